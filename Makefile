@@ -1,0 +1,69 @@
+# auv-mpc: the two commands a user needs are `make mission` and `make test` (see README.md).
+# Each step redoes its work only when its inputs changed, so a warm run costs seconds.
+SHELL := /bin/bash
+.SHELLFLAGS := -eo pipefail -c
+.DEFAULT_GOAL := help
+
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+RUN := scripts/ros_env.sh
+# colcon itself needs no ROS prefixes; without this it warns that the venv has no local_setup.
+COLCON := env AMENT_PREFIX_PATH= colcon
+PACKAGES := src auv_msgs_py auv_sim auv_planner auv_tracker
+VENV_STAMP := $(VENV)/.requirements.stamp
+BUILD_STAMP := install/.build.stamp
+# With --symlink-install the Python sources are used in place; only the manifests, entry
+# points and resource markers need a rebuild.
+BUILD_INPUTS := $(wildcard $(addsuffix /package.xml,$(PACKAGES)) $(addsuffix /setup.py,$(PACKAGES)) \
+	$(addsuffix /setup.cfg,$(PACKAGES)) $(addsuffix /resource/*,$(PACKAGES))) colcon_defaults.yaml colcon.meta
+
+MISSION_ARGS ?=
+PYTEST_ARGS ?=
+
+.PHONY: help setup build mission test lint pytest reproduce bench soak clean
+
+help:
+	@echo "make mission   run the integrated mission (sim + planner + tracker + recorder) -> out/mission"
+	@echo "make test      lint and run the whole test suite"
+	@echo "make reproduce paper tables (Section 5.1 / 5.2); make bench  speed benchmarks"
+
+$(VENV_STAMP): requirements/requirements.txt
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements/requirements.txt
+	@touch $@
+
+setup: $(VENV_STAMP)
+
+$(BUILD_STAMP): $(VENV_STAMP) $(BUILD_INPUTS)
+	@# A malformed package.xml makes colcon fall back to plain Python silently: refuse that.
+	@n=$$($(RUN) $(COLCON) list | grep -c "(ros.ament_python)"); [ "$$n" -eq 5 ] || \
+	  { $(RUN) $(COLCON) list; echo "expected 5 ros.ament_python packages, colcon sees $$n"; exit 1; }
+	$(RUN) $(COLCON) build --event-handlers console_cohesion- summary+ > log-build.txt || \
+	  { cat log-build.txt; exit 1; }
+	@rm -f log-build.txt
+	@touch $@
+
+build: $(BUILD_STAMP)
+
+mission: $(BUILD_STAMP)
+	$(RUN) $(PY) scripts/run_mission.py $(MISSION_ARGS)
+
+lint: $(VENV_STAMP)
+	$(VENV)/bin/ruff check .
+
+pytest: $(BUILD_STAMP)
+	$(RUN) $(PY) -m pytest $(PYTEST_ARGS)
+
+test: lint pytest
+
+reproduce: $(BUILD_STAMP)
+	$(RUN) $(PY) scripts/reproduce_tracking.py
+	$(RUN) $(PY) scripts/reproduce_planning.py
+
+bench: $(BUILD_STAMP)
+	$(RUN) $(PY) scripts/bench_tracker.py
+	$(RUN) $(PY) scripts/bench_planner.py
+
+clean:
+	rm -rf build install log

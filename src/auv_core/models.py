@@ -1,0 +1,175 @@
+"""Vehicle models: planar kinematics (SPEC §1) and the 3-DOF Falcon dynamics (SPEC §5).
+
+This is the only definition of the models in the project. The planner, the tracker, the simulator
+and the tests all call these functions; each takes ``ops`` (``backend.NUMPY`` or
+``backend.CASADI``) so one formula yields both the numeric plant and the symbolic OCP model.
+
+Frames (REP-103): world ENU, heading ``psi`` counter-clockwise from +x (east); body FLU, so
+surge ``u`` forward, sway ``v`` to port (left), yaw rate ``r`` counter-clockwise.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .backend import NUMPY, Ops, ops_for
+from .validation import require_finite, require_positive
+
+#: Falcon's four horizontal thrusters: tau = B f (SPEC §5), rows surge [N], sway [N], yaw [N m].
+FALCON_THRUST_MATRIX = (
+    (0.7974, 0.8643, 0.8127, 0.8270),
+    (0.6032, 0.5029, -0.5824, -0.5610),
+    (0.2945, -0.3302, -0.2847, 0.3505),
+)
+
+
+@dataclass(frozen=True)
+class FalconParams:
+    """Falcon AUV hydrodynamic parameters (SPEC §5), SI units.
+
+    Inertia terms include added mass: ``M_x = m - X_u̇`` [kg], ``M_y = m - Y_v̇`` [kg],
+    ``M_psi = I_z - N_ṙ`` [kg m²]. Linear drag ``X_u, Y_v`` [kg/s], ``N_r`` [kg m²/s];
+    quadratic drag ``D_u, D_v`` [kg/m], ``D_r`` [kg m²].
+    """
+
+    M_x: float = 283.6
+    M_y: float = 593.2
+    M_psi: float = 29.0
+    X_u: float = 26.9
+    Y_v: float = 35.8
+    N_r: float = 3.5
+    D_u: float = 241.3
+    D_v: float = 503.8
+    D_r: float = 76.9
+    thrust_matrix: tuple = field(default=FALCON_THRUST_MATRIX)
+    thrust_max: float = 500.0  # N, per thruster
+
+    def __post_init__(self):
+        for name in ("M_x", "M_y", "M_psi", "thrust_max"):
+            require_positive(f"FalconParams.{name}", getattr(self, name))
+        for name in ("X_u", "Y_v", "N_r", "D_u", "D_v", "D_r"):
+            value = getattr(self, name)
+            require_finite(f"FalconParams.{name}", value)
+            if value < 0:
+                raise ValueError(f"FalconParams.{name} must be >= 0 (damping), got {value!r}")
+        b = np.asarray(self.thrust_matrix, dtype=float)
+        if b.ndim != 2 or b.shape[0] != 3 or not np.all(np.isfinite(b)):
+            raise ValueError(
+                f"FalconParams.thrust_matrix must be a finite 3 x n matrix, got shape {b.shape}"
+            )
+        if np.linalg.matrix_rank(b) < 3:
+            raise ValueError("FalconParams.thrust_matrix must have rank 3 (all three axes actuated)")
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """diag(M) as a vector (M_x, M_y, M_psi)."""
+        return np.array([self.M_x, self.M_y, self.M_psi])
+
+
+def wrap_angle(angle):
+    """Wrap an angle [rad] (scalar or array) to (-pi, pi]."""
+    return angle - 2.0 * np.pi * np.ceil((np.asarray(angle) - np.pi) / (2.0 * np.pi))
+
+
+def unicycle_rhs(p, u, ops: Ops | None = None):
+    """Planner kinematics (SPEC §1): ṗ for p = (x, y, psi) [m, m, rad], u = (v, omega) [m/s, rad/s]."""
+    ops = ops or ops_for(p)
+    psi = p[2]
+    v, omega = u[0], u[1]
+    return ops.stack([v * ops.cos(psi), v * ops.sin(psi), omega + 0 * psi])
+
+
+def body_to_world_rate(psi, nu, ops: Ops):
+    """η̇ = R(psi) ν: body velocities (u, v, r) [FLU] -> world rates (ẋ, ẏ, ψ̇) [ENU]."""
+    c, s = ops.cos(psi), ops.sin(psi)
+    u, v, r = nu[0], nu[1], nu[2]
+    return [u * c - v * s, u * s + v * c, r + 0 * psi]
+
+
+def falcon_accel(nu, tau, params: FalconParams, ops: Ops):
+    """ν̇ = M⁻¹ (τ − C(ν)ν − D(ν)ν) for ν = (u, v, r), τ = (τ_u, τ_v, τ_r), as a list of three."""
+    p = params
+    u, v, r = nu[0], nu[1], nu[2]
+    du = (p.M_y * v * r - p.X_u * u - p.D_u * u * ops.abs(u) + tau[0]) / p.M_x
+    dv = (-p.M_x * u * r - p.Y_v * v - p.D_v * v * ops.abs(v) + tau[1]) / p.M_y
+    dr = ((p.M_x - p.M_y) * u * v - p.N_r * r - p.D_r * r * ops.abs(r) + tau[2]) / p.M_psi
+    return [du, dv, dr]
+
+
+def falcon_rhs(x, tau, params: FalconParams = FalconParams(), ops: Ops | None = None):
+    """Falcon dynamics (SPEC §5): ẋ for x = (x, y, psi, u, v, r), τ body-frame [N, N, N m]."""
+    ops = ops or ops_for(x)
+    nu = [x[3], x[4], x[5]]
+    return ops.stack(body_to_world_rate(x[2], nu, ops) + falcon_accel(nu, tau, params, ops))
+
+
+def rk4_step(f: Callable, x, u, dt: float):
+    """One classical Runge-Kutta step of ẋ = f(x, u) with u held over dt [s]."""
+    k1 = f(x, u)
+    k2 = f(x + 0.5 * dt * k1, u)
+    k3 = f(x + 0.5 * dt * k2, u)
+    k4 = f(x + dt * k3, u)
+    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def rk4_integrate(f: Callable, x, u, dt: float, substeps: int = 1):
+    """Integrate over dt [s] in ``substeps`` equal RK4 steps (the plant runs finer than control)."""
+    h = dt / substeps
+    for _ in range(substeps):
+        x = rk4_step(f, x, u, h)
+    return x
+
+
+def falcon_step(x, tau, dt: float, params: FalconParams = FalconParams(), substeps: int = 1):
+    """Numeric plant step: state after dt [s] under constant τ, RK4 with ``substeps`` steps."""
+    return rk4_integrate(
+        lambda xx, tt: falcon_rhs(xx, tt, params, NUMPY),
+        np.asarray(x, dtype=float),
+        np.asarray(tau, dtype=float),
+        dt,
+        substeps,
+    )
+
+
+def allocate_thrust(tau, params: FalconParams = FalconParams()) -> np.ndarray:
+    """Thruster forces f = B⁺ τ [N], each clipped to ±thrust_max (SPEC §5, §11)."""
+    b = np.asarray(params.thrust_matrix, dtype=float)
+    f = np.linalg.pinv(b) @ np.asarray(tau, dtype=float)
+    return np.clip(f, -params.thrust_max, params.thrust_max)
+
+
+def thrust_to_wrench(f, params: FalconParams = FalconParams()) -> np.ndarray:
+    """Body wrench τ = B f [N, N, N m] delivered by thruster forces f [N]."""
+    return np.asarray(params.thrust_matrix, dtype=float) @ np.asarray(f, dtype=float)
+
+
+def saturate_through_thrusters(tau, params: FalconParams = FalconParams()) -> np.ndarray:
+    """The wrench the four thrusters can really deliver when asked for τ."""
+    return thrust_to_wrench(allocate_thrust(tau, params), params)
+
+
+def kinetic_energy(x, params: FalconParams = FalconParams()) -> float:
+    """½ νᵀ M ν [J]: without thrust, damping must make this non-increasing (C is skew)."""
+    nu = np.asarray(x, dtype=float)[3:6]
+    return 0.5 * float(nu @ (params.inertia * nu))
+
+
+__all__ = [
+    "FALCON_THRUST_MATRIX",
+    "FalconParams",
+    "allocate_thrust",
+    "body_to_world_rate",
+    "falcon_accel",
+    "falcon_rhs",
+    "falcon_step",
+    "kinetic_energy",
+    "rk4_integrate",
+    "rk4_step",
+    "saturate_through_thrusters",
+    "thrust_to_wrench",
+    "unicycle_rhs",
+    "wrap_angle",
+]
