@@ -1,0 +1,127 @@
+"""Helpers for tests that run real node processes over DDS.
+
+``resolve_executable`` finds an executable exactly as ``ros2 run`` does; ``NodeProcess`` starts one
+in its own process group, waits until its node is on the graph, stops it with SIGINT and keeps its
+output for the failure report; ``GraphProbe`` is a small rclpy node that looks at the graph.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+#: package -> {executable: default node name}
+NODE_PACKAGES = {
+    "auv_sim": {"auv_sim_node": "auv_sim"},
+    "auv_planner": {"empc_planner": "empc_planner"},
+    "auv_tracker": {"lmpc_tracker": "lmpc_tracker"},
+}
+
+
+def resolve_executable(package: str, executable: str) -> Path:
+    """Path of ``executable`` of ``package``, resolved as ``ros2 run`` resolves it.
+
+    ament index -> package prefix -> ``<prefix>/lib/<package>/<executable>``, which must be a file
+    with the executable bit set.
+    """
+    from ament_index_python.packages import get_package_prefix
+
+    prefix = Path(get_package_prefix(package))
+    path = prefix / "lib" / package / executable
+    if not path.is_file():
+        raise FileNotFoundError(f"no executable {executable!r} in {path.parent}")
+    if not os.access(path, os.X_OK):
+        raise PermissionError(f"{path} is not executable")
+    return path
+
+
+class NodeProcess:
+    """One node executable in a subprocess, with its combined output kept in a temp file."""
+
+    def __init__(self, argv: list[str], env: dict[str, str], label: str):
+        self.argv = [str(a) for a in argv]
+        self.label = label
+        self._log = tempfile.NamedTemporaryFile(prefix=f"{label}-", suffix=".log", delete=False)
+        self.proc = subprocess.Popen(
+            self.argv,
+            env=env,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,  # a test's SIGINT never reaches pytest, and we can kill the group
+        )
+
+    @property
+    def returncode(self):
+        return self.proc.poll()
+
+    def output(self) -> str:
+        self._log.flush()
+        return Path(self._log.name).read_text(errors="replace")
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 15.0) -> int:
+        """Send ``sig``; if the process is still there after ``timeout`` s, kill its group."""
+        if self.proc.poll() is None:
+            try:
+                self.proc.send_signal(sig)
+                self.proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait(timeout=5)
+        return self.proc.returncode
+
+    def kill(self):
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait(timeout=5)
+
+
+class GraphProbe:
+    """An rclpy node on a private context and domain, for looking at the graph from a test."""
+
+    def __init__(self, domain_id: int, name: str = "test_probe"):
+        import rclpy
+
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node(name, context=self.context)
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_for(self, seconds: float):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
+
+    def node_names(self) -> set[str]:
+        return {name for name, _ns in self.node.get_node_names_and_namespaces()}
+
+    def wait_for_node(self, name: str, timeout: float, process: NodeProcess | None = None) -> bool:
+        """True once a node called ``name`` is on the graph; False on timeout or process exit."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if name in self.node_names():
+                return True
+            if process is not None and process.returncode is not None:
+                return False
+            self.spin_for(0.1)
+        return False
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self._rclpy.shutdown(context=self.context)
+
+
+def python_cmd(*args) -> list[str]:
+    """argv running a Python file or module with the venv interpreter (never system python)."""
+    return [sys.executable, *map(str, args)]
