@@ -1,0 +1,257 @@
+"""Tracking reference x_D, τ_D from a planned path (SPEC §6, §11 "any path in").
+
+A reference answers one question, vectorised over query times: at times ``t`` (K,) [s], what are the
+desired pose, the desired 6-state ``x_D = (x_D, y_D, ψ_D, u_D, v_D = 0, r_D)``, the feed-forward wrench
+``τ_D`` and the world-frame derivatives the sliding-mode law τ_h needs (ẋ_D, ẏ_D, ẍ_D, ÿ_D, r_D, ṙ_D)?
+
+Frames: world ENU for positions [m] and heading ψ [rad, counter-clockwise from +x, wrapped to (-π, π]];
+body FLU for (u, v, r) [m/s, m/s, rad/s] and τ = (τ_u [N], τ_v [N], τ_r [N m]).
+
+Two sources: :class:`PlanReference` (a :class:`auv_core.plan.Plan`, with planned (v, ω) or bare poses)
+and :class:`SineReference` (the analytic sine of Section 5.2: x_D = 0.5 t, y_D = sin 0.5 t).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .models import FalconParams, wrap_angle
+from .plan import Plan
+from .validation import require_finite, require_positive
+
+#: Column order of :attr:`ReferenceSample.terms`, the inputs of τ_h (SPEC §7) at each query time.
+#: The Falcon parameters of SPEC §5, the default model of every reference.
+DEFAULT_FALCON = FalconParams()
+
+REFERENCE_TERMS = ("x_D", "y_D", "psi_D", "xdot_D", "ydot_D", "xddot_D", "yddot_D", "r_D", "rdot_D")
+
+
+@dataclass(frozen=True)
+class ReferenceSample:
+    """The reference at K query times (SPEC §6); every array has K rows.
+
+    ``times`` (K,) [s]; ``state`` (K, 6) x_D; ``wrench`` (K, 3) τ_D; ``terms`` (K, 9) in the order of
+    :data:`REFERENCE_TERMS` (pose, world velocity, world acceleration, r_D, ṙ_D).
+    """
+
+    times: np.ndarray
+    state: np.ndarray
+    wrench: np.ndarray
+    terms: np.ndarray
+
+    @property
+    def pose(self) -> np.ndarray:
+        """(K, 3) rows (x_D, y_D, ψ_D)."""
+        return self.state[:, :3]
+
+
+def feedforward_wrench(u_d, udot_d, r_d, rdot_d, params: FalconParams) -> np.ndarray:
+    """τ_D (K, 3) from the body reference ν_D = (u_D, 0, r_D) and its rate (SPEC §6).
+
+    τ_uD = M_x u̇_D + X_u u_D + D_u u_D|u_D|,  τ_vD = M_x u_D r_D,  τ_rD = M_ψ ṙ_D + N_r r_D + D_r r_D|r_D|.
+    """
+    p = params
+    tau_u = p.M_x * udot_d + p.X_u * u_d + p.D_u * u_d * np.abs(u_d)
+    tau_v = p.M_x * u_d * r_d
+    tau_r = p.M_psi * rdot_d + p.N_r * r_d + p.D_r * r_d * np.abs(r_d)
+    return np.stack([tau_u, tau_v, tau_r], axis=1)
+
+
+def _assemble(times, x, y, psi, speed, speed_rate, xdot, ydot, xddot, yddot, r, rdot, params):
+    """Pack the per-time columns into a :class:`ReferenceSample` (v_D = 0 by construction)."""
+    zeros = np.zeros_like(times)
+    state = np.stack([x, y, psi, speed, zeros, r], axis=1)
+    wrench = feedforward_wrench(speed, speed_rate, r, rdot, params)
+    terms = np.stack([x, y, psi, xdot, ydot, xddot, yddot, r, rdot], axis=1)
+    return ReferenceSample(times=times, state=state, wrench=wrench, terms=terms)
+
+
+class SineReference:
+    """Analytic sine reference of Section 5.2 (SPEC §8 decision): x_D = a t, y_D = A sin(w t).
+
+    Defaults a = 0.5 m/s, A = 1 m, w = 0.5 rad/s. Heading ψ_D = atan2(ẏ, ẋ), u_D = ‖(ẋ, ẏ)‖,
+    r_D = (ẋÿ − ẏẍ)/(ẋ² + ẏ²); u̇_D and ṙ_D analytically (no finite differences needed).
+    """
+
+    def __init__(
+        self,
+        x_speed: float = 0.5,
+        amplitude: float = 1.0,
+        frequency: float = 0.5,
+        params: FalconParams = DEFAULT_FALCON,
+    ):
+        self.x_speed = require_positive("SineReference.x_speed", x_speed)
+        self.amplitude = require_finite("SineReference.amplitude", amplitude)
+        self.frequency = require_finite("SineReference.frequency", frequency)
+        self.params = params
+        self.end_time = np.inf
+
+    def sample(self, times) -> ReferenceSample:
+        """The reference at ``times`` (K,) [s]."""
+        t = np.atleast_1d(np.asarray(times, dtype=float))
+        a, amp, w = self.x_speed, self.amplitude, self.frequency
+        sin, cos = np.sin(w * t), np.cos(w * t)
+        x, y = a * t, amp * sin
+        xd, yd = np.full_like(t, a), amp * w * cos
+        xdd, ydd = np.zeros_like(t), -amp * w * w * sin
+        yddd = -amp * w**3 * cos  # x''' = 0
+        speed_sq = xd * xd + yd * yd
+        speed = np.sqrt(speed_sq)
+        cross = xd * ydd - yd * xdd
+        speed_rate = (xd * xdd + yd * ydd) / speed
+        r = cross / speed_sq
+        # d/dt (cross / speed²): cross' = ẋ y''' − ẏ x''' (the ẍÿ terms cancel), (speed²)' = 2(ẋẍ + ẏÿ).
+        rdot = (xd * yddd) / speed_sq - cross * 2.0 * (xd * xdd + yd * ydd) / speed_sq**2
+        psi = np.arctan2(yd, xd)
+        return _assemble(t, x, y, psi, speed, speed_rate, xd, yd, xdd, ydd, r, rdot, self.params)
+
+
+def inputs_from_poses(times, poses) -> np.ndarray:
+    """(v, ω) per segment (K-1, 2) from consecutive poses and stamps (SPEC §6, a bare nav_msgs/Path).
+
+    Each segment is taken as a constant-(v, ω) arc: ω = wrap(Δψ)/Δt, and v from the chord projected on
+    the mid-arc heading ψ_i + Δψ/2 divided by sinc(Δψ/2) (exact for a unicycle arc; the sign of the
+    projection gives reversing segments a negative v).
+    """
+    times = np.asarray(times, dtype=float)
+    poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+    dt = np.diff(times)
+    dpsi = wrap_angle(np.diff(poses[:, 2]))
+    mid = poses[:-1, 2] + 0.5 * dpsi
+    along = np.diff(poses[:, 0]) * np.cos(mid) + np.diff(poses[:, 1]) * np.sin(mid)
+    arc_factor = np.sinc(0.5 * dpsi / np.pi)  # np.sinc(x) = sin(πx)/(πx)
+    return np.stack([along / (dt * arc_factor), dpsi / dt], axis=1)
+
+
+def time_parameterise(
+    poses,
+    start_time: float,
+    nominal_speed: float = 0.3,
+    nominal_yaw_rate: float = 0.5,
+    min_segment_time: float = 1e-3,
+) -> Plan:
+    """A :class:`Plan` from poses without usable stamps (SPEC §11 "any path in").
+
+    Each segment gets Δt = max(chord / nominal_speed [m/s], |Δψ| / nominal_yaw_rate [rad/s],
+    min_segment_time [s]); stamps start at ``start_time`` [s]. Consecutive duplicate poses are dropped
+    (a zero-length, zero-turn segment carries no motion and would give Δt = 0).
+    """
+    nominal_speed = require_positive("nominal_speed", nominal_speed)
+    nominal_yaw_rate = require_positive("nominal_yaw_rate", nominal_yaw_rate)
+    min_segment_time = require_positive("min_segment_time", min_segment_time)
+    poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+    if poses.shape[0] == 0:
+        raise ValueError("path has no poses")
+    chord = np.hypot(np.diff(poses[:, 0]), np.diff(poses[:, 1]))
+    turn = np.abs(wrap_angle(np.diff(poses[:, 2])))
+    keep = np.concatenate([[True], (chord > 1e-9) | (turn > 1e-9)])
+    poses, chord, turn = poses[keep], chord[keep[1:]], turn[keep[1:]]
+    dt = np.maximum(np.maximum(chord / nominal_speed, turn / nominal_yaw_rate), min_segment_time)
+    times = require_finite("start_time", start_time) + np.concatenate([[0.0], np.cumsum(dt)])
+    return Plan(times=times, poses=poses)
+
+
+def plan_from_path(
+    stamps,
+    poses,
+    *,
+    start_time: float,
+    nominal_speed: float = 0.3,
+    nominal_yaw_rate: float = 0.5,
+) -> Plan:
+    """A :class:`Plan` from a nav_msgs/Path-like input: stamps (K,) [s] and poses (K, 3).
+
+    Strictly increasing stamps are used as they are; otherwise (all zero, or not increasing — another
+    planner that does not time its path) the path is re-timed at the nominal speed from ``start_time``.
+    """
+    stamps = np.asarray(stamps, dtype=float).reshape(-1)
+    if stamps.size > 1 and np.all(np.diff(stamps) > 0.0):
+        return Plan(times=stamps, poses=poses)
+    if stamps.size == 1 and stamps[0] > 0.0:
+        return Plan(times=stamps, poses=poses)
+    return time_parameterise(poses, start_time, nominal_speed, nominal_yaw_rate)
+
+
+class PlanReference:
+    """Reference from a :class:`Plan` (SPEC §6).
+
+    Segment i, t ∈ [t_i, t_{i+1}), is the unicycle arc from pose i under its (v_i, ω_i) (planned, or from
+    :func:`inputs_from_poses`): ψ_D = ψ_i + ω_i τ, position along the arc (closed form, so the pose is
+    exact wherever the planner's model is). u_D = v_i, r_D = ω_i, and u̇_D, ṙ_D by forward finite
+    differences of the segment inputs (zero in the last segment). Before the first stamp the first pose
+    and after the last stamp the last pose are held at rest (ν_D = 0, τ_D = 0).
+    """
+
+    def __init__(self, plan: Plan, params: FalconParams = DEFAULT_FALCON):
+        self.plan = plan
+        self.params = params
+        self.end_time = plan.end_time
+        times, poses = plan.times, plan.poses
+        if len(plan) == 1:
+            inputs = np.zeros((0, 2))
+        elif plan.inputs is not None:
+            inputs = plan.inputs
+        else:
+            inputs = inputs_from_poses(times, poses)
+        self._times = times
+        self._poses = poses
+        self._v = inputs[:, 0]
+        self._w = inputs[:, 1]
+        dt = np.diff(times)
+        if inputs.shape[0] > 0:
+            self._vdot = np.append(np.diff(self._v) / dt[:-1], 0.0)
+            self._wdot = np.append(np.diff(self._w) / dt[:-1], 0.0)
+        else:
+            self._vdot = self._wdot = np.zeros(0)
+
+    def sample(self, times) -> ReferenceSample:
+        """The reference at ``times`` (K,) [s], vectorised (one searchsorted, no Python loop)."""
+        t = np.atleast_1d(np.asarray(times, dtype=float))
+        nseg = self._v.size
+        before = t < self._times[0]
+        after = t >= self._times[-1]
+        moving = ~(before | after)
+        seg = np.clip(np.searchsorted(self._times, t, side="right") - 1, 0, max(nseg - 1, 0))
+        anchor = np.where(after, len(self._times) - 1, np.where(before, 0, seg))
+        base = self._poses[anchor]
+        if nseg == 0:
+            zeros = np.zeros_like(t)
+            v = w = vdot = wdot = tau = zeros
+        else:
+            v = np.where(moving, self._v[seg], 0.0)
+            w = np.where(moving, self._w[seg], 0.0)
+            vdot = np.where(moving, self._vdot[seg], 0.0)
+            wdot = np.where(moving, self._wdot[seg], 0.0)
+            tau = np.where(moving, t - self._times[seg], 0.0)
+        turn = w * tau
+        chord_heading = base[:, 2] + 0.5 * turn
+        chord = v * tau * np.sinc(0.5 * turn / np.pi)
+        x = base[:, 0] + chord * np.cos(chord_heading)
+        y = base[:, 1] + chord * np.sin(chord_heading)
+        psi = base[:, 2] + turn
+        c, s = np.cos(psi), np.sin(psi)
+        xd, yd = v * c, v * s
+        xdd = vdot * c - v * w * s
+        ydd = vdot * s + v * w * c
+        return _assemble(t, x, y, wrap_angle(psi), v, vdot, xd, yd, xdd, ydd, w, wdot, self.params)
+
+
+def station_reference(pose, params: FalconParams = DEFAULT_FALCON) -> PlanReference:
+    """Hold station at ``pose`` (x [m], y [m], ψ [rad]) at rest, for all time."""
+    single = Plan(times=np.array([0.0]), poses=np.asarray(pose, dtype=float).reshape(1, 3))
+    return PlanReference(single, params)
+
+
+__all__ = [
+    "REFERENCE_TERMS",
+    "PlanReference",
+    "ReferenceSample",
+    "SineReference",
+    "feedforward_wrench",
+    "inputs_from_poses",
+    "plan_from_path",
+    "station_reference",
+    "time_parameterise",
+]
