@@ -1,0 +1,50 @@
+"""Topic names, frame ids and QoS profiles of the suite: the one place they are defined.
+
+Names are relative, so a namespace (``--ros-args -r __ns:=/auv1``) or a remap
+(``-r odom:=/nav/odometry``) plugs the nodes into an existing stack.
+"""
+
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+
+ODOM = "odom"  # nav_msgs/Odometry: vehicle state, twist in the body frame (REP-105)
+OBSTACLES = "obstacles"  # visualization_msgs/MarkerArray: circles + velocity arrows
+PLAN = "plan"  # nav_msgs/Path: published by the planner only when it re-solves
+WRENCH = "cmd_wrench"  # geometry_msgs/WrenchStamped: body-frame thrust command
+GOAL = "goal_pose"  # geometry_msgs/PoseStamped: planner goal (Nav2's name)
+DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray (absolute, the ROS convention)
+CLOCK = "/clock"  # rosgraph_msgs/Clock from the simulator
+
+WORLD_FRAME = "map"  # ENU, REP-103
+BODY_FRAME = "base_link"  # FLU, REP-103
+
+OBSTACLE_NS = "obstacles"  # CYLINDER markers, id = obstacle id
+VELOCITY_NS = "obstacle_velocities"  # ARROW markers, same id, points = [c, c + w * 1 s]
+
+#: Control-loop data: every message matters in lock-step, so reliable and a short queue.
+CONTROL_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: Latched data (the current plan, the goal): a node that (re)joins late still gets the last one.
+LATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+#: /diagnostics as diagnostic_updater publishes it.
+DIAGNOSTICS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
