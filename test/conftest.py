@@ -8,6 +8,7 @@ import shutil
 import subprocess
 
 import pytest
+
 from ros_harness import GraphProbe, NodeProcess
 
 

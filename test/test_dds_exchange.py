@@ -5,6 +5,7 @@ import time
 from pathlib import Path
 
 import pytest
+
 from ros_harness import python_cmd
 
 PEERS = Path(__file__).parent / "peers"

@@ -4,6 +4,7 @@ import os
 import signal
 
 import pytest
+
 from ros_harness import NODE_PACKAGES, resolve_executable
 
 EXECUTABLES = [(pkg, exe) for pkg, exes in NODE_PACKAGES.items() for exe in exes]
