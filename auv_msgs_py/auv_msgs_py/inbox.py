@@ -48,8 +48,9 @@ class Inbox:
     def _callback(self, msg):
         try:
             stamp = None
-            if self._stamp_of is not None:
-                stamp = time_to_sec(self._stamp_of(msg))
+            raw_stamp = self._stamp_of(msg) if self._stamp_of is not None else None
+            if raw_stamp is not None:
+                stamp = time_to_sec(raw_stamp)
                 if self.stamp is not None and stamp <= self.stamp:
                     word = "duplicated" if stamp == self.stamp else "going backwards"
                     raise MessageRejected(
@@ -64,7 +65,8 @@ class Inbox:
             self._reject(MessageRejected("<message>", type(err).__name__, str(err)))
             return
         self.value = value
-        self.stamp = stamp
+        if stamp is not None:
+            self.stamp = stamp
         self.received_at = self._node.get_clock().now().nanoseconds * 1e-9
         self.accepted += 1
         if self._on_value is not None:

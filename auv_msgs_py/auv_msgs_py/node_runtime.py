@@ -1,36 +1,65 @@
-"""Process plumbing shared by every node executable: init, spin, clean shutdown on SIGINT/SIGTERM."""
+"""Process plumbing shared by every node executable: init, spin, clean shutdown, exit status.
+
+Exit status: 0 after Ctrl-C / SIGTERM, 2 when start-up validation fails (a bad parameter or scene
+file: one line naming the field and value, before anything moves), 3 when the node gives up at run
+time (``FatalNodeError``, e.g. the lock-step simulator's command timeout).
+"""
 
 from __future__ import annotations
 
+import sys
+
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+
+EXIT_OK, EXIT_BAD_CONFIG, EXIT_FATAL = 0, 2, 3
+
+
+class FatalNodeError(RuntimeError):
+    """Raised from a callback when the node cannot go on; ends the process with EXIT_FATAL."""
 
 
 def run_node(make_node, args=None) -> int:
-    """Create the node with ``make_node()`` and spin it until Ctrl-C / SIGTERM; return exit status.
-
-    A ``ValueError`` raised while the node is built (a bad parameter or scene file) is printed as
-    one line naming the field and exits with status 2, before anything moves.
-    """
+    """Create the node with ``make_node()`` and spin it until shutdown; return the exit status."""
     rclpy.init(args=args)
     node = None
+    status = EXIT_OK
     try:
-        node = make_node()
-        rclpy.spin(node)
+        try:
+            node = make_node()
+        except (ValueError, ParameterException) as err:
+            print(f"[fatal] bad configuration: {err}", file=sys.stderr, flush=True)
+            return EXIT_BAD_CONFIG
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as err:
-        print(f"[fatal] {err}", flush=True)
-        return 2
+    except FatalNodeError as err:
+        print(f"[fatal] {err}", file=sys.stderr, flush=True)
+        status = EXIT_FATAL
     finally:
         if node is not None:
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
-    return 0
+    return status
+
+
+def main_for(make_node):
+    """A console-script ``main`` for a node class: ``main = main_for(MyNode)``."""
+
+    def main(args=None):
+        sys.exit(run_node(make_node, args))
+
+    return main
 
 
 def spin_until_shutdown(name: str, args=None) -> int:
-    """Spin a bare node called ``name`` (used by executables whose logic is not in yet)."""
+    """Spin a bare node called ``name``."""
     return run_node(lambda: Node(name), args)

@@ -1,11 +1,181 @@
-"""Placeholder auv_sim node: joins the ROS graph and spins until stopped."""
+"""auv_sim node: the Falcon plant and the scene's moving obstacles, over ROS.
 
-from auv_msgs_py.node_runtime import spin_until_shutdown
+Publishes ``/clock``, ``odom`` (nav_msgs/Odometry), ``obstacles`` (visualization_msgs/MarkerArray)
+and ``/diagnostics``; applies the latest ``cmd_wrench`` (geometry_msgs/WrenchStamped, body frame).
+
+Modes
+- ``lockstep``: publishes step k, then waits for the wrench stamped with step k's time before it
+  integrates the step. Deterministic and as fast as the controllers allow. A command that does not
+  come within ``command_timeout_s`` (wall clock) ends the node with a clear error, never a hang.
+- ``realtime``: steps on a wall-clock timer (``real_time_factor``) with the latest wrench; a wrench
+  older than ``command_timeout_s`` of sim time is replaced by zero thrust (the vehicle coasts).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from visualization_msgs.msg import MarkerArray
+
+from auv_core.scene import load_scene
+from auv_core.simulator import SimParams, Simulator
+from auv_msgs_py import conversions as cv
+from auv_msgs_py import diagnostics as diag
+from auv_msgs_py import topics
+from auv_msgs_py.inbox import Inbox
+from auv_msgs_py.node_runtime import FatalNodeError, main_for
+from auv_msgs_py.params import declare_dataclass
 
 
-def main(args=None):
-    spin_until_shutdown("auv_sim", args)
+@dataclass(frozen=True)
+class SimNodeParams:
+    """Node-level settings of the simulator (the plant's own are ``SimParams``)."""
 
+    scene: str = "fig4"  # shipped scene name or path to a scene YAML file
+    mode: str = "lockstep"  # "lockstep" or "realtime"
+    real_time_factor: float = 1.0  # realtime mode: sim seconds per wall second
+    command_timeout_s: float = 10.0  # lockstep: wall s to wait for a step's wrench; realtime: sim s
+    startup_timeout_s: float = 120.0  # lockstep: wall s to wait for the first wrench (solver builds)
+    expected_subscribers: int = 2  # lockstep: odom subscribers to see before publishing step 0
+    stop_at_duration: bool = True  # stop stepping at the scene's duration
+
+    def __post_init__(self):
+        if self.mode not in ("lockstep", "realtime"):
+            raise ValueError(f"mode must be 'lockstep' or 'realtime', got {self.mode!r}")
+        for name in ("real_time_factor", "command_timeout_s", "startup_timeout_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        if self.expected_subscribers < 0:
+            raise ValueError(f"expected_subscribers must be >= 0, got {self.expected_subscribers!r}")
+
+
+class SimNode(Node):
+    def __init__(self):
+        super().__init__(
+            "auv_sim", parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, False)]
+        )
+        self.cfg = declare_dataclass(self, SimNodeParams)
+        self.plant_params = declare_dataclass(self, SimParams)
+        self.scene = load_scene(self.cfg.scene)
+        self.sim = Simulator(self.scene, self.plant_params)
+
+        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, 10)
+        self.odom_pub = self.create_publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
+        self.obstacle_pub = self.create_publisher(MarkerArray, topics.OBSTACLES, topics.CONTROL_QOS)
+        self.diag_pub = self.create_publisher(
+            diag.DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS
+        )
+        self.wrench = Inbox(
+            self, WrenchStamped, topics.WRENCH, cv.tau_from_wrench, topics.CONTROL_QOS,
+            on_value=self._on_wrench,
+        )
+        self.started = False
+        self.finished = False
+        self.wait_since = time.monotonic()
+        self.commands_missed = 0
+        if self.cfg.mode == "lockstep":
+            self.create_timer(0.05, self._lockstep_watch, clock=self._wall_clock())
+        else:
+            period = self.plant_params.dt / self.cfg.real_time_factor
+            self.create_timer(period, self._realtime_tick, clock=self._wall_clock())
+            self._publish_state()
+            self.started = True
+        self.get_logger().info(
+            f"scene {self.scene.name!r} ({len(self.scene.obstacles)} obstacles), mode {self.cfg.mode}, "
+            f"dt {self.plant_params.dt} s x {self.plant_params.substeps} substeps"
+        )
+
+    def _wall_clock(self):
+        from rclpy.clock import Clock as RosClock
+        from rclpy.clock import ClockType
+
+        return RosClock(clock_type=ClockType.STEADY_TIME)
+
+    # --- publishing -----------------------------------------------------------------------------
+
+    def _publish_state(self):
+        t = self.sim.t
+        self.clock_pub.publish(Clock(clock=cv.sec_to_time(t)))
+        self.obstacle_pub.publish(cv.obstacles_to_markers(self.sim.obstacles(), t))
+        self.odom_pub.publish(cv.state_to_odometry(self.sim.x, t))
+        level = diag.ERROR if self.sim.collided else diag.OK
+        message = "collision" if self.sim.collided else ("finished" if self.finished else "running")
+        self.diag_pub.publish(
+            diag.diagnostic_array(
+                self, level, message,
+                {
+                    "sim_time_s": t,
+                    "steps": self.sim.steps,
+                    "clearance_m": self.sim.clearance(),
+                    "min_clearance_m": self.sim.min_clearance,
+                    "collided": self.sim.collided,
+                    "commands_missed": self.commands_missed,
+                    "wrench_rejected": self.wrench.rejected,
+                    "mode": self.cfg.mode,
+                },
+                stamp=cv.sec_to_time(t),
+            )
+        )
+        self.wait_since = time.monotonic()
+
+    def _advance(self, tau):
+        if self.finished:
+            return
+        self.sim.step(tau)
+        if self.cfg.stop_at_duration and self.sim.t >= self.scene.duration - 1e-9:
+            self.finished = True
+            self.get_logger().info(f"scene duration {self.scene.duration} s reached; plant stopped")
+        self._publish_state()
+
+    # --- lock-step ------------------------------------------------------------------------------
+
+    def _lockstep_watch(self):
+        if not self.started:
+            if (
+                self.count_subscribers(topics.ODOM) >= self.cfg.expected_subscribers
+                and self.count_publishers(topics.WRENCH) >= 1
+            ):
+                self.started = True
+                self._publish_state()
+            return
+        if self.finished:
+            return
+        limit = self.cfg.startup_timeout_s if self.sim.steps == 0 else self.cfg.command_timeout_s
+        waited = time.monotonic() - self.wait_since
+        if waited > limit:
+            raise FatalNodeError(
+                f"lock-step: no {self.resolve_topic_name(topics.WRENCH)} stamped "
+                f"t = {self.sim.t:.3f} s within {limit:.1f} s (is the tracker running?)"
+            )
+
+    def _on_wrench(self, tau):
+        if self.cfg.mode != "lockstep":
+            return
+        if not self.started or self.finished:
+            return
+        if abs(self.wrench.stamp - self.sim.t) > 1e-6:
+            return  # a command for another step (late or early): not this step's
+        self._advance(tau)
+
+    # --- real time ------------------------------------------------------------------------------
+
+    def _realtime_tick(self):
+        tau = self.wrench.value
+        fresh = self.wrench.stamp is not None and self.sim.t - self.wrench.stamp <= self.cfg.command_timeout_s
+        if tau is None or not fresh:
+            self.commands_missed += 1
+            tau = np.zeros(3)  # no fresh command: thrusters off, the vehicle coasts
+        self._advance(tau)
+
+
+main = main_for(SimNode)
 
 if __name__ == "__main__":
     main()

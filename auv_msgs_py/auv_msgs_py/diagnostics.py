@@ -1,0 +1,33 @@
+"""diagnostic_msgs helpers: every node reports its state on /diagnostics, the ROS convention."""
+
+from __future__ import annotations
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
+                          DiagnosticStatus.STALE)
+
+
+def _text(value) -> str:
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return str(value)
+
+
+def diagnostic_array(node, level: int, message: str, values: dict, stamp=None) -> DiagnosticArray:
+    """One DiagnosticArray with one status named after ``node`` carrying ``values`` as key/values."""
+    status = DiagnosticStatus(
+        level=level,
+        name=node.get_fully_qualified_name(),
+        message=message,
+        hardware_id="auv-mpc",
+        values=[KeyValue(key=k, value=_text(v)) for k, v in values.items()],
+    )
+    array = DiagnosticArray(status=[status])
+    array.header.stamp = stamp if stamp is not None else node.get_clock().now().to_msg()
+    return array
+
+
+def values_of(array: DiagnosticArray) -> dict[str, str]:
+    """The key/values of the first status (for tests and the mission monitor)."""
+    return {kv.key: kv.value for kv in array.status[0].values} if array.status else {}
