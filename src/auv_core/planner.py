@@ -1,0 +1,296 @@
+"""The event-triggered planner (SPEC §3, §4, Algorithm 1): OCP + κ switch + trigger + fallback.
+
+``EventTriggeredPlanner.step(t, pose, obstacles)`` is one pass of Algorithm 1's loop: t [s] (from the
+caller, never from a clock), pose (x [m], y [m], ψ [rad]) measured in the world frame ENU (REP-103),
+obstacles as ``ObstacleState`` with velocities. It returns the (v [m/s], ω [rad/s]) to apply now and,
+when it solved, the new ``Plan`` (times t + i·T, N_p+1 poses, N_p inputs).
+
+Safety: every plan is checked against all obstacles predicted at constant velocity, at the samples and
+between them (``check_substeps`` per interval, the vehicle's own RK4 path). A solve that fails or whose
+plan does not pass is discarded: the last feasible sequence is kept while its remainder, rolled out
+from the measured pose, still passes the same check; otherwise the planner commands zero velocity and
+reports ``no_feasible_plan``. No plan that enters an obstacle (by r_j + r_auv) is ever returned.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .backend import NUMPY
+from .hazard import collision_hazard, hazard_rate_threshold
+from .models import rk4_step, unicycle_rhs
+from .obstacles import ObstacleState
+from .plan import Plan
+from .planner_ocp import PlannerOCP, rollout
+from .planner_params import SOLVERS, PlannerParams
+from .trigger import CAUSE_INITIAL, CAUSE_RETRY, EventTrigger, KappaSwitch
+
+STATUS_SOLVED = "solved"                  # a new plan was computed and passed the check
+STATUS_FOLLOWING = "following_plan"       # no event: executing the stored sequence
+STATUS_FALLBACK = "fallback_last_plan"    # the solve failed; the last feasible sequence is still clear
+STATUS_NO_PLAN = "no_feasible_plan"       # the solve failed and nothing clear is left: stop
+
+
+class GoalRejected(ValueError):
+    """A goal the planner refuses (inside an obstacle, or not finite); the message says why."""
+
+
+@dataclass(frozen=True)
+class PlannerStep:
+    """What one ``step`` decided. ``command`` = (v [m/s], ω [rad/s]) to apply from t until t + T."""
+
+    t: float
+    command: tuple[float, float]
+    solved: bool                 # a solve was attempted at this step
+    cause: str | None            # why (see trigger.CAUSES), None when no event fired
+    plan: Plan | None            # the new plan when the solve succeeded
+    status: str                  # STATUS_*
+    kappa: int
+    hazard: float                # A_s at the vehicle [(m/s)²]
+    hazard_rate: float           # ΔA_s [(m/s)²/s]
+    a_delta: float               # A_δ in force [(m/s)²/s]
+    fixed_point_hazard: float    # A_s at A (measured)
+    solve_time: float            # [s], 0 when no solve
+    solver_status: str
+    iterations: int
+    reached: bool
+
+
+@functools.lru_cache(maxsize=8)
+def shared_ocp(params: PlannerParams) -> PlannerOCP:
+    """One OCP per distinct parameter set, built once per process and reused by every planner."""
+    return PlannerOCP(params)
+
+
+def min_clearance(poses: np.ndarray, times: np.ndarray, obstacles: Sequence[ObstacleState],
+                  r_auv: float, t_ref: float) -> float:
+    """Smallest ‖p − o_j(t)‖ − r_j − r_auv [m] over the sampled poses at ``times``, obstacles predicted
+    at constant velocity from their state at ``t_ref``. Negative means inside an obstacle."""
+    if not obstacles:
+        return math.inf
+    o = np.array([(*ob.center, *ob.velocity, ob.radius) for ob in obstacles], dtype=float)
+    dt = (np.asarray(times) - t_ref)[:, None]
+    ox = o[None, :, 0] + o[None, :, 2] * dt
+    oy = o[None, :, 1] + o[None, :, 3] * dt
+    gap = np.hypot(poses[:, 0:1] - ox, poses[:, 1:2] - oy) - o[None, :, 4] - r_auv
+    return float(gap.min())
+
+
+def densify(p0, inputs: np.ndarray, t0: float, T: float, substeps: int) -> tuple:
+    """The vehicle's path under ``inputs`` at ``substeps`` points per interval: (times, poses)."""
+    h = T / substeps
+    poses = [np.asarray(p0, dtype=float)]
+    for u in inputs:
+        for _ in range(substeps):
+            poses.append(rk4_step(lambda x, uu: unicycle_rhs(x, uu, NUMPY), poses[-1], u, h))
+    times = t0 + h * np.arange(len(poses))
+    return times, np.array(poses)
+
+
+class EventTriggeredPlanner:
+    """Algorithm 1 as an object. Build once; call ``step`` every sample T."""
+
+    def __init__(self, params: PlannerParams | None = None, target: Sequence[float] | None = None,
+                 fixed_point: Sequence[float] = (0.0, 0.0), ocp: PlannerOCP | None = None):
+        params = params or PlannerParams()
+        self.params = params
+        self.ocp = ocp if ocp is not None else shared_ocp(params)
+        if self.ocp.params != params:
+            raise ValueError("the OCP was built for different PlannerParams")
+        self.trigger = EventTrigger(fixed_point, params.N_p, params.T, params.hazard,
+                                    params.trigger_rel_tol, params.trigger_abs_tol,
+                                    time_triggered=not params.event_triggered)
+        self.kappa_switch = KappaSwitch(params.A_delta or 1.0, params.beta_ratio)
+        self.target: np.ndarray | None = None
+        if target is not None:
+            self.set_goal(target)
+        self._plan: Plan | None = None
+        self._prev_hazard: tuple[float, float] | None = None
+        self._ids: frozenset[int] | None = None
+        self._max_speed: dict[int, float] = {}
+        self._last_command = (0.0, 0.0)
+        self._retry = False
+
+    # -- goal --------------------------------------------------------------------------------------
+    def goal_problem(self, target: Sequence[float], obstacles: Sequence[ObstacleState] = ()) -> str | None:
+        """Why ``target`` (x, y, ψ) cannot be a goal among ``obstacles``, or None if it can."""
+        try:
+            goal = np.asarray(target, dtype=float).reshape(3)
+        except ValueError:
+            return f"goal must be (x, y, psi), got {target!r}"
+        if not np.all(np.isfinite(goal)):
+            return f"goal must be finite, got {tuple(goal)}"
+        for o in obstacles:
+            gap = math.dist(goal[:2], o.center) - o.radius - self.params.r_auv
+            if gap < 0.0:
+                return (f"goal ({goal[0]:.3f}, {goal[1]:.3f}) is inside obstacle {o.id} (centre "
+                        f"({o.center[0]:.3f}, {o.center[1]:.3f}), radius {o.radius:.3f} m + AUV radius "
+                        f"{self.params.r_auv:.3f} m; {-gap:.3f} m too close)")
+        return None
+
+    def set_goal(self, target: Sequence[float], obstacles: Sequence[ObstacleState] = ()) -> None:
+        """Set the target pose (x, y, ψ); raise GoalRejected (with the reason) if it is not admissible.
+
+        A new goal invalidates the stored sequence, so the next step solves (cause ``initial``).
+        """
+        problem = self.goal_problem(target, obstacles)
+        if problem:
+            raise GoalRejected(problem)
+        self.target = np.asarray(target, dtype=float).reshape(3).copy()
+        self.target[2] = float(np.arctan2(np.sin(self.target[2]), np.cos(self.target[2])))
+        self.trigger.invalidate()
+
+    def set_fixed_point(self, fixed_point: Sequence[float]) -> None:
+        """Move the trigger's fixed point A [m]; the next step solves."""
+        self.trigger.set_fixed_point(fixed_point)
+
+    def reached(self, pose: Sequence[float]) -> bool:
+        """‖(x, y) − target‖ ≤ goal_tolerance [m] (heading is not required)."""
+        return self.target is not None and math.dist(pose[:2], self.target[:2]) <= self.params.goal_tolerance
+
+    @property
+    def plan(self) -> Plan | None:
+        """The stored (last feasible) plan."""
+        return self._plan
+
+    # -- one step of Algorithm 1 ------------------------------------------------------------------
+    def step(self, t: float, pose: Sequence[float], obstacles: Sequence[ObstacleState],
+             velocity: Sequence[float] | None = None) -> PlannerStep:
+        """Decide the input for [t, t + T). ``velocity`` (ẋ, ẏ) [m/s] of the vehicle for A_s; default
+        from the last command and the measured heading."""
+        if self.target is None:
+            raise RuntimeError("no goal set: call set_goal(target) first")
+        pr = self.params
+        t = float(t)
+        pose = np.asarray(pose, dtype=float).reshape(3)
+        obstacles = list(obstacles)
+        self._update_threshold(obstacles)
+        if velocity is None:
+            v = self._last_command[0]
+            velocity = (v * math.cos(pose[2]), v * math.sin(pose[2]))
+        hazard = collision_hazard(pose[:2], velocity, obstacles, pr.hazard)
+        rate = 0.0
+        if self._prev_hazard is not None and t > self._prev_hazard[0]:
+            rate = (hazard - self._prev_hazard[1]) / (t - self._prev_hazard[0])
+        self._prev_hazard = (t, hazard)
+        kappa, switched_on = self.kappa_switch.update(rate)
+
+        cause = self.trigger.cause(t, obstacles, switched_on)
+        if cause is None and self._retry:
+            cause = CAUSE_RETRY
+        fixed_hazard = self.trigger.predictor.measure(obstacles)
+        common = dict(t=t, kappa=kappa, hazard=hazard, hazard_rate=rate,
+                      a_delta=self.kappa_switch.a_delta, fixed_point_hazard=fixed_hazard,
+                      reached=self.reached(pose))
+        if cause is None:
+            command = self._stored_input(t)
+            if command is not None:
+                return self._emit(command, False, None, None, STATUS_FOLLOWING, 0.0, "", 0, common)
+            cause = CAUSE_RETRY  # nothing stored covers t (cannot happen unless t jumped): solve
+
+        sol = self.ocp.solve(pose, self.target, kappa, obstacles, self._warm_start(t),
+                             max_iter=pr.sqp_max_iter_cold if cause == CAUSE_INITIAL else None)
+        plan = None
+        if sol.success:
+            times = t + pr.T * np.arange(pr.N_p + 1)
+            if self._plan_is_clear(pose, sol.inputs, t, obstacles):
+                plan = Plan(times, sol.poses, sol.inputs)
+        if plan is not None:
+            self._plan = plan
+            self._retry = False
+            self.trigger.record_solve(t, obstacles)
+            command = (float(sol.inputs[0, 0]), float(sol.inputs[0, 1]))
+            return self._emit(command, True, cause, plan, STATUS_SOLVED, sol.solve_time, sol.status,
+                              sol.iterations, common)
+        # The solve failed or its plan was not clear: keep the last feasible sequence if still clear.
+        self._retry = True
+        status = sol.status if not sol.success else "plan_not_clear"
+        remaining = self._remaining_inputs(t)
+        if remaining is not None and self._plan_is_clear(pose, remaining, t, obstacles):
+            command = (float(remaining[0, 0]), float(remaining[0, 1]))
+            return self._emit(command, True, cause, None, STATUS_FALLBACK, sol.solve_time, status,
+                              sol.iterations, common)
+        self._plan = None
+        return self._emit((0.0, 0.0), True, cause, None, STATUS_NO_PLAN, sol.solve_time, status,
+                          sol.iterations, common)
+
+    # -- helpers -----------------------------------------------------------------------------------
+    def _emit(self, command, solved, cause, plan, status, solve_time, solver_status, iterations, common):
+        self._last_command = command
+        return PlannerStep(command=command, solved=solved, cause=cause, plan=plan, status=status,
+                           solve_time=solve_time, solver_status=solver_status, iterations=iterations,
+                           **common)
+
+    def _update_threshold(self, obstacles: Sequence[ObstacleState]) -> None:
+        """A_δ (eq. 8) at the start and whenever the obstacle set changes (SPEC §2 Decision); each
+        obstacle's ‖w_j‖_max is the largest speed seen for its id so far."""
+        for o in obstacles:
+            self._max_speed[o.id] = max(self._max_speed.get(o.id, 0.0), o.speed)
+        ids = frozenset(o.id for o in obstacles)
+        if self.params.A_delta is not None or ids == self._ids:
+            if self.params.A_delta is not None:
+                self.kappa_switch.set_threshold(self.params.A_delta)
+            self._ids = ids
+            return
+        self._ids = ids
+        speeds = [self._max_speed[i] for i in ids]
+        # With no obstacle A_s ≡ 0 and κ can never switch; keep a positive threshold for the switch.
+        a_delta = hazard_rate_threshold(speeds, self.params.v_max, self.params.T, self.params.K_t)
+        self.kappa_switch.set_threshold(a_delta if a_delta > 0 else math.inf)
+
+    def _index(self, t: float) -> int | None:
+        if self._plan is None:
+            return None
+        i = int(math.floor((t - self._plan.times[0]) / self.params.T + 1e-6))
+        return i if 0 <= i < len(self._plan) - 1 else None
+
+    def _stored_input(self, t: float) -> tuple[float, float] | None:
+        i = self._index(t)
+        if i is None:
+            return None
+        u = self._plan.inputs[i]
+        return (float(u[0]), float(u[1]))
+
+    def _remaining_inputs(self, t: float) -> np.ndarray | None:
+        i = self._index(t)
+        return None if i is None else self._plan.inputs[i:]
+
+    def _warm_start(self, t: float) -> np.ndarray | None:
+        """The stored inputs shifted to t, padded with the last one (SPEC §3 warm start)."""
+        remaining = self._remaining_inputs(t)
+        if remaining is None:
+            if self._plan is None:
+                return None
+            # Sequence exhausted: hold its last input (a far better guess than rest).
+            remaining = self._plan.inputs[-1:]
+        n = self.params.N_p
+        pad = np.repeat(remaining[-1:], n - remaining.shape[0], axis=0)
+        return np.vstack([remaining, pad])
+
+    def _plan_is_clear(self, pose, inputs: np.ndarray, t: float, obstacles: Sequence[ObstacleState]) -> bool:
+        """The path under ``inputs`` from ``pose`` avoids every predicted obstacle, between samples too."""
+        poses = self.ocp.dense_path(pose, inputs[: self.params.N_p])
+        times = t + (self.params.T / self.params.check_substeps) * np.arange(poses.shape[0])
+        return min_clearance(poses, times, obstacles, self.params.r_auv, t) >= 0.0
+
+
+__all__ = [
+    "SOLVERS",
+    "STATUS_FALLBACK",
+    "STATUS_FOLLOWING",
+    "STATUS_NO_PLAN",
+    "STATUS_SOLVED",
+    "EventTriggeredPlanner",
+    "GoalRejected",
+    "PlannerParams",
+    "PlannerStep",
+    "densify",
+    "min_clearance",
+    "rollout",
+    "shared_ocp",
+]
