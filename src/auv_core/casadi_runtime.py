@@ -1,0 +1,95 @@
+"""CasADi at run time: compiled code cached on disk, and zero-copy calls (SPEC §12).
+
+SPEC §12: build solver objects once, call them many times; compiled code is cached. The tracker's QP
+data (a dense Gauss-Newton Hessian of a condensed horizon, ~70k SX instructions) costs ~0.3 ms in
+CasADi's virtual machine and a few tens of µs compiled. The cache key is a hash of the serialised
+function and the CasADi version, so a changed problem never loads stale code.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+
+def default_cache_dir() -> Path:
+    """``<repo>/.cache/auv_core`` when the package runs from a source tree, else ``~/.cache/auv_core``."""
+    repo = Path(__file__).resolve().parents[2]
+    if (repo / ".git").exists() or (repo / "ruff.toml").exists():
+        return repo / ".cache" / "auv_core"
+    return Path.home() / ".cache" / "auv_core"
+
+
+def compiled(function: ca.Function, cache_dir: str | os.PathLike | None = None) -> ca.Function:
+    """``function`` as native code loaded from the cache (compiled with the system C compiler on a miss).
+
+    Falls back to the uncompiled function, with a warning, when no compiler is available or it fails,
+    so a missing toolchain costs speed, never correctness.
+    """
+    directory = Path(cache_dir) if cache_dir else default_cache_dir()
+    key = hashlib.sha1((ca.__version__ + function.serialize()).encode()).hexdigest()[:16]
+    name = function.name()
+    library = directory / f"{name}_{key}.so"
+    if not library.exists():
+        compiler = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
+        if compiler is None:
+            warnings.warn(f"no C compiler: {name} runs uncompiled (slower)", stacklevel=2)
+            return function
+        directory.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=directory) as work:
+            source = Path(work) / f"{name}.c"
+            gen = ca.CodeGenerator(source.name, {"with_header": False})
+            gen.add(function)
+            gen.generate(work + os.sep)
+            partial = Path(work) / library.name
+            result = subprocess.run(
+                [compiler, "-O1", "-fPIC", "-shared", "-o", str(partial), str(source), "-lm"],
+                capture_output=True, text=True, check=False,
+            )
+            if result.returncode != 0:
+                warnings.warn(f"compiling {name} failed, running uncompiled: {result.stderr[:500]}",
+                              stacklevel=2)
+                return function
+            os.replace(partial, library)  # atomic: a parallel process sees the whole file or none
+    return ca.external(name, str(library))
+
+
+
+
+class BufferedCall:
+    """Call a CasADi Function through preallocated numpy buffers (no DM conversions).
+
+    A plain Python call converts every argument and result to/from DM, which for the tracker's
+    30 x 30 QP costs ~10x the solve itself (SPEC §12: the per-step overhead must stay below the solve).
+    ``inputs[i]`` / ``outputs[i]`` are flat float arrays of the i-th argument's / result's nonzeros
+    (column-major); write the inputs in place, call, read the outputs.
+    """
+
+    def __init__(self, function: ca.Function):
+        self.function = function
+        self.inputs = [np.zeros(function.nnz_in(i)) for i in range(function.n_in())]
+        self.outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
+        self._buffer, self._evaluate = function.buffer()
+        for i, array in enumerate(self.inputs):
+            self._buffer.set_arg(i, memoryview(array))
+        for i, array in enumerate(self.outputs):
+            self._buffer.set_res(i, memoryview(array))
+
+    def __call__(self) -> list[np.ndarray]:
+        self._evaluate()
+        return self.outputs
+
+    def stats(self) -> dict:
+        """Solver statistics of the last call (the buffer's own memory object, not the function's)."""
+        return self._buffer.stats()
+
+
+__all__ = ["BufferedCall", "compiled", "default_cache_dir"]

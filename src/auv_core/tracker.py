@@ -1,0 +1,411 @@
+"""Lyapunov-based MPC tracker (SPEC §8, §11, §12): the LMPC of Problem 2 with a τ_h fallback.
+
+Problem (per control step, measured state x₀ [world ENU pose, body FLU velocities], time t [s]):
+
+    min Σ_{i=0}^{N−1} ‖x_i − x_D,i‖²_Q + ‖τ_i − τ_D,i‖²_R
+    s.t. x_{i+1} = RK4(x_i, τ_i) (Falcon model, :mod:`auv_core.models`),  |τ_i| ≤ τ_max,
+         sᵀ G(ψ₀) τ₀ ≤ max(ρ·V̇_h, V̇_h) − sᵀa        (contraction, SPEC §11; V̇_h = sᵀ(a + G·sat τ_h))
+
+The OCP is condensed (single shooting, decision = the N wrenches scaled by τ_max, so the variables are
+O(1) although Q = 1e4 and R = 1e-8). x₀ is fixed, so the contraction is one linear row in τ₀.
+
+Solvers (``TrackerParams.solver``):
+- ``"rti-daqp"`` (default, chosen by measurement, see docs/TRACKING.md): real-time iteration —
+  ``sqp_iterations`` Gauss-Newton QPs per step (1 = RTI), the dense QP solved by DAQP;
+- ``"rti-qrqp"``: the same QP with CasADi's qrqp;
+- ``"ipopt"``: the full NLP (exact Hessian) with IPOPT, to tolerance ``ipopt_tol``.
+
+Every solver output is checked — solver status, finiteness, the box, the contraction (to
+``contraction_tol``), the time budget — and on any failure the step applies sat(τ_h) and says why.
+Solver objects are built once in the constructor; a step only builds a parameter vector (vectorised
+numpy) and calls them. All SX; the per-step QP data is compiled to C once and cached under .cache/.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .backend import CASADI, NUMPY
+from .casadi_runtime import BufferedCall, compiled
+from .ismc import IsmcController, IsmcGains, input_matrix, ismc_wrench, sliding_drift, sliding_surface
+from .models import FalconParams, falcon_rhs, falcon_step, rk4_step
+from .reference import DEFAULT_FALCON, station_reference
+from .validation import (
+    require_int_at_least,
+    require_non_negative,
+    require_positive,
+    require_vector,
+)
+
+SOLVERS = ("rti-daqp", "rti-qrqp", "ipopt")
+
+
+@dataclass(frozen=True)
+class TrackerParams:
+    """LMPC settings (SPEC §8 Section 5.2 defaults, §11 ρ, §12 solver); validated at construction.
+
+    ``horizon`` N steps of ``sample_time`` T [s]; ``state_weights`` diag Q_t for (x, y, ψ, u, v, r);
+    ``input_weights`` diag R_t; ``tau_max`` (N, N, N m) per-axis bound; ``rho`` ∈ (0, 1] contraction
+    relaxation; ``use_contraction`` False gives plain MPC (the comparison row). Budgets: ``sqp_iterations``
+    QPs per step (RTI = 1), ``max_qp_iterations`` per QP (0 forces a fallback), ``max_nlp_iterations``
+    for IPOPT, ``max_solve_time`` [s] wall time of the solver calls in one step. Tolerances:
+    ``contraction_tol`` relative (to 1 + |sᵀa| + |bound|), ``bound_tol`` relative to τ_max. ``compile``
+the QP-data function to C once, cached in ``cache_dir`` (None: ``<repo>/.cache/auv_core``).
+    """
+
+    horizon: int = 10
+    sample_time: float = 0.2
+    state_weights: tuple = (1e4, 1e4, 1e3, 10.0, 10.0, 10.0)
+    input_weights: tuple = (1e-8, 1e-8, 1e-8)
+    tau_max: tuple = (1000.0, 1000.0, 500.0)
+    rho: float = 1.0
+    use_contraction: bool = True
+    solver: str = "rti-daqp"
+    sqp_iterations: int = 1
+    max_qp_iterations: int = 1000
+    max_nlp_iterations: int = 200
+    max_solve_time: float = 0.1
+    contraction_tol: float = 1e-7
+    bound_tol: float = 1e-7
+    ipopt_tol: float = 1e-8
+    compile: bool = True
+    cache_dir: str | None = None
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        set_(self, "horizon", require_int_at_least("TrackerParams.horizon", self.horizon, 2))
+        set_(self, "sample_time", require_positive("TrackerParams.sample_time", self.sample_time))
+        set_(self, "state_weights", require_vector("TrackerParams.state_weights", self.state_weights, 6))
+        set_(self, "input_weights", require_vector("TrackerParams.input_weights", self.input_weights, 3))
+        for name in ("state_weights", "input_weights"):
+            for i, w in enumerate(getattr(self, name)):
+                require_non_negative(f"TrackerParams.{name}[{i}]", w)
+        if min(self.input_weights) <= 0.0 and min(self.state_weights) <= 0.0:
+            raise ValueError("TrackerParams.input_weights must be > 0 when a state weight is 0")
+        set_(self, "tau_max", require_vector("TrackerParams.tau_max", self.tau_max, 3, positive=True))
+        rho = require_positive("TrackerParams.rho", self.rho)
+        if rho > 1.0:
+            raise ValueError(f"TrackerParams.rho must be in (0, 1], got {self.rho!r}")
+        set_(self, "rho", rho)
+        if not isinstance(self.use_contraction, bool):
+            raise ValueError(f"TrackerParams.use_contraction must be a bool, got {self.use_contraction!r}")
+        if self.solver not in SOLVERS:
+            raise ValueError(f"TrackerParams.solver must be one of {SOLVERS}, got {self.solver!r}")
+        set_(self, "sqp_iterations",
+             require_int_at_least("TrackerParams.sqp_iterations", self.sqp_iterations, 1))
+        set_(self, "max_qp_iterations",
+             require_int_at_least("TrackerParams.max_qp_iterations", self.max_qp_iterations, 0))
+        set_(self, "max_nlp_iterations",
+             require_int_at_least("TrackerParams.max_nlp_iterations", self.max_nlp_iterations, 0))
+        set_(self, "max_solve_time", require_positive("TrackerParams.max_solve_time", self.max_solve_time))
+        for name in ("contraction_tol", "bound_tol", "ipopt_tol"):
+            set_(self, name, require_positive(f"TrackerParams.{name}", getattr(self, name)))
+
+
+@dataclass(frozen=True)
+class TrackerStep:
+    """What one tracker step did (SPEC §8).
+
+    ``tau`` (3,) the wrench to apply [N, N, N m], always finite and within τ_max; ``fallback`` True when
+    it is sat(τ_h) because the solver output was rejected, ``reason`` why ('' otherwise); ``tau_h`` (3,)
+    sat(τ_h) at this step; ``lyapunov`` V = ½‖s‖²; ``vdot`` sᵀṡ under ``tau``; ``vdot_bound``
+    max(ρV̇_h, V̇_h); ``contraction_ok`` vdot ≤ bound within tolerance; ``solve_time`` [s] solver calls;
+    ``step_time`` [s] the whole step; ``iterations`` solver iterations; ``tau_sequence`` (N, 3) the
+    accepted horizon (or the τ_h rollout on fallback).
+    """
+
+    tau: np.ndarray
+    fallback: bool
+    reason: str
+    tau_h: np.ndarray
+    lyapunov: float
+    vdot: float
+    vdot_bound: float
+    contraction_ok: bool
+    solve_time: float
+    step_time: float
+    iterations: int
+    tau_sequence: np.ndarray = field(repr=False)
+
+
+class LmpcTracker:
+    """The LMPC of SPEC §8 with its τ_h fallback, built once, stepped every control period.
+
+    Typical use (the tracker node)::
+
+        tracker = LmpcTracker(TrackerParams())
+        tracker.set_reference(PlanReference(plan))       # on every new plan
+        result = tracker.step(t, measured_state)           # every control step
+        apply(result.tau)
+    """
+
+    def __init__(
+        self,
+        params: TrackerParams | None = None,
+        model: FalconParams = DEFAULT_FALCON,
+        gains: IsmcGains | None = None,
+    ):
+        self.params = params or TrackerParams()
+        self.model = model
+        self.gains = gains or IsmcGains()
+        self._tau_max = np.asarray(self.params.tau_max, dtype=float)
+        n = self.params.horizon
+        self._offsets = np.arange(n) * self.params.sample_time
+        self._tau_scale_seq = np.tile(self._tau_max, n)
+        self._build_problem()
+        self._ismc = IsmcController(self.gains, self.model)
+        self._reference = None
+        self._warm: np.ndarray | None = None
+        self.step_count = 0
+        self.fallback_count = 0
+        self.fallback_reasons: Counter = Counter()
+
+    # ---------------------------------------------------------------- construction
+    def _build_problem(self) -> None:
+        """The condensed OCP in CasADi SX and the solver objects (once)."""
+        p, n, T = self.params, self.params.horizon, self.params.sample_time
+        nu = 3 * n
+        u = ca.SX.sym("u", nu)  # τ_i / τ_max, stacked i = 0..N−1
+        x0 = ca.SX.sym("x0", 6)
+        z = ca.SX.sym("z", 3)
+        terms0 = ca.SX.sym("terms0", 9)
+        xref = ca.SX.sym("xref", 6, n)
+        tauref = ca.SX.sym("tauref", 3, n)
+        rho = ca.SX.sym("rho")  # a parameter, not a constant: one compiled function serves every ρ
+        par = ca.vertcat(x0, z, terms0, ca.vec(xref), ca.vec(tauref), rho)
+        self._n_par = par.numel()
+
+        tau_max = ca.DM(self._tau_max)
+        taus = [u[3 * i: 3 * i + 3] * tau_max for i in range(n)]
+
+        def rhs(xx, tt):
+            return falcon_rhs(xx, tt, self.model, CASADI)
+
+        sq_q = ca.DM(np.sqrt(p.state_weights))
+        sq_r = ca.DM(np.sqrt(p.input_weights))
+        residuals = []
+        xi = x0
+        for i in range(n - 1):  # x_0 is measured: its cost term is a constant
+            xi = rk4_step(rhs, xi, taus[i], T)
+            residuals.append(sq_q * (xi - xref[:, i + 1]))
+        residuals += [sq_r * (taus[i] - tauref[:, i]) for i in range(n)]
+        res = ca.vertcat(*residuals)
+        # Gauss-Newton (SPEC §12: the exact Hessian is indefinite): the compiled function returns the
+        # residual and its Jacobian; H = 2JᵀJ is one small numpy product (far cheaper than in SX).
+        jac = ca.densify(ca.jacobian(res, u))
+        hess_sparsity = ca.Sparsity.dense(nu, nu)
+
+        # Contraction row (SPEC §8, §11): x₀ is a parameter, so everything but τ₀ is a number.
+        s = ca.vertcat(*sliding_surface(x0, terms0, z, self.gains, CASADI))
+        a = ca.vertcat(*sliding_drift(x0, terms0, z, self.gains, self.model, CASADI))
+        g_mat = ca.vertcat(*[ca.horzcat(*row) for row in input_matrix(x0[2], self.model, CASADI)])
+        tau_h = ca.vertcat(*ismc_wrench(x0, terms0, z, self.gains, self.model, CASADI))
+        tau_h_sat = ca.fmin(ca.fmax(tau_h, -tau_max), tau_max)
+        s_g = s.T @ g_mat
+        s_a = s.T @ a
+        vdot_h = s_a + s_g @ tau_h_sat
+        bound = ca.fmax(rho * vdot_h, vdot_h)
+        row = ca.horzcat(s_g * tau_max.T, ca.DM.zeros(1, nu - 3))
+        upper = bound - s_a
+        v_val = 0.5 * s.T @ s
+
+        step_data = ca.Function(
+            "lmpc_step_data", [u, par], [res, jac, row, upper, tau_h_sat, v_val, s_g, s_a, vdot_h, bound]
+        )
+        self._step_data = BufferedCall(compiled(step_data, p.cache_dir) if p.compile else step_data)
+        self._n_res = res.numel()
+        nc = 1 if p.use_contraction else 0
+        a_sp = row.sparsity() if nc else ca.Sparsity(0, nu)
+        if p.solver == "rti-daqp":
+            opts = {"daqp": {"iter_limit": p.max_qp_iterations}, "error_on_fail": False}
+            self._qp = BufferedCall(ca.conic("lmpc_qp", "daqp", {"h": hess_sparsity, "a": a_sp}, opts))
+        elif p.solver == "rti-qrqp":
+            opts = {"max_iter": p.max_qp_iterations, "print_iter": False, "print_header": False,
+                    "print_info": False, "error_on_fail": False}
+            self._qp = BufferedCall(ca.conic("lmpc_qp", "qrqp", {"h": hess_sparsity, "a": a_sp}, opts))
+        if p.solver != "ipopt":
+            qp_in = self._qp.inputs  # h, g, a, lba, uba, lbx, ubx, x0, lam_x0, lam_a0, ...
+            qp_in[3][:] = -np.inf
+            qp_in[5][:] = -1.0
+            qp_in[6][:] = 1.0
+        else:
+            nlp = {"x": u, "p": par, "f": res.T @ res}
+            if nc:
+                nlp["g"] = row @ u - upper
+            opts = {
+                "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                "ipopt.max_iter": p.max_nlp_iterations, "ipopt.tol": p.ipopt_tol,
+                "ipopt.max_cpu_time": p.max_solve_time, "error_on_fail": False,
+            }
+            self._nlp = ca.nlpsol("lmpc_nlp", "ipopt", nlp, opts)
+
+    # ---------------------------------------------------------------- reference and state
+    def set_reference(self, reference, *, reset_integral: bool = True) -> None:
+        """Track ``reference`` (anything with ``sample(times)``, e.g. PlanReference) from now on.
+
+        A new plan restarts the integral state z = ∫e (default) and the warm start (the next step
+        rolls τ_h out again), so nothing of the old reference leaks into the new one.
+        """
+        if not hasattr(reference, "sample"):
+            raise TypeError(f"reference must have a sample(times) method, got {type(reference).__name__}")
+        self._reference = reference
+        if reset_integral:
+            self._ismc.reset()
+        self._warm = None
+
+    def hold_station(self, pose) -> None:
+        """Track the pose (x [m], y [m], ψ [rad]) at rest from now on."""
+        self.set_reference(station_reference(pose, self.model))
+
+    def reset(self) -> None:
+        """Forget the integral state, the warm start and the counters (keeps the reference)."""
+        self._ismc.reset()
+        self._warm = None
+        self.step_count = 0
+        self.fallback_count = 0
+        self.fallback_reasons = Counter()
+
+    @property
+    def integral(self) -> np.ndarray:
+        """z = ∫e (3,) of the sliding surface [m s, m s, rad s]."""
+        return self._ismc.integral.copy()
+
+    # ---------------------------------------------------------------- one control step
+    def step(self, t: float, x, reference=None) -> TrackerStep:
+        """One control step at time t [s] from the measured state x (6,): the wrench to apply."""
+        started = time.perf_counter()
+        if reference is not None and reference is not self._reference:
+            self.set_reference(reference)
+        if self._reference is None:
+            raise RuntimeError("LmpcTracker.step: no reference set (call set_reference or hold_station)")
+        x = np.asarray(x, dtype=float).reshape(-1)
+        if x.shape != (6,) or not np.all(np.isfinite(x)):
+            raise ValueError(f"measured state must be 6 finite numbers, got {x!r}")
+        t = float(t)
+        sample = self._reference.sample(t + self._offsets)
+        terms0 = sample.terms[0]
+        self._ismc.advance(t, x, terms0)
+        par = self._parameter_vector(x, terms0, sample)
+        if self._warm is None:
+            self._warm = self._tau_h_rollout(x, sample) / self._tau_scale_seq
+        data = self._evaluate_step_data(self._warm, par)
+        tau_h_sat = data[4].copy()
+        v_val, s_a, bound = float(data[5][0]), float(data[7][0]), float(data[9][0])
+        s_g = data[6].copy()
+        if not np.all(np.isfinite(tau_h_sat)):
+            tau_h_sat = np.zeros(3)  # unreachable for a finite state; never hand out NaN
+
+        solve_started = time.perf_counter()
+        u_opt, iterations, failure = self._solve(par, data)
+        solve_time = time.perf_counter() - solve_started
+        tol = self.params.contraction_tol * (1.0 + abs(s_a) + abs(bound))
+        if failure is None and solve_time > self.params.max_solve_time:
+            failure = f"time budget exceeded ({solve_time * 1e3:.2f} ms)"
+        if failure is None and not np.all(np.isfinite(u_opt)):
+            failure = "non-finite solver output"
+        if failure is None and np.max(np.abs(u_opt)) > 1.0 + self.params.bound_tol:
+            failure = f"bounds violated (|τ|/τ_max = {np.max(np.abs(u_opt)):.6g})"
+        if failure is None:
+            tau0 = np.clip(u_opt[:3] * self._tau_max, -self._tau_max, self._tau_max)
+            if self.params.use_contraction and s_a + float(s_g @ tau0) > bound + tol:
+                failure = f"contraction violated by {s_a + float(s_g @ tau0) - bound:.3g}"
+
+        if failure is None:
+            tau = tau0
+            seq = np.clip(u_opt, -1.0, 1.0) * self._tau_scale_seq
+            self._warm = np.concatenate([u_opt[3:], u_opt[-3:]]).clip(-1.0, 1.0)
+        else:
+            tau = tau_h_sat
+            seq = self._tau_h_rollout(x, sample)
+            self._warm = None  # restart from a τ_h rollout next step
+            self.fallback_count += 1
+            self.fallback_reasons[failure.split(" (")[0].split(" by ")[0]] += 1
+        self.step_count += 1
+        vdot = s_a + float(s_g @ tau)
+        return TrackerStep(
+            tau=tau,
+            fallback=failure is not None,
+            reason=failure or "",
+            tau_h=tau_h_sat,
+            lyapunov=v_val,
+            vdot=vdot,
+            vdot_bound=bound,
+            contraction_ok=bool(vdot <= bound + tol),
+            solve_time=solve_time,
+            step_time=time.perf_counter() - started,
+            iterations=iterations,
+            tau_sequence=seq.reshape(-1, 3),
+        )
+
+    def _parameter_vector(self, x, terms0, sample) -> np.ndarray:
+        """[x₀, z, terms₀, vec x_D, vec τ_D, ρ], ψ_D unwrapped along the horizon next to ψ₀ (vectorised)."""
+        xref = sample.state.copy()
+        psi = np.unwrap(xref[:, 2])
+        xref[:, 2] = psi + 2.0 * np.pi * np.round((x[2] - psi[0]) / (2.0 * np.pi))
+        return np.concatenate(
+            [x, self._ismc.integral, terms0, xref.ravel(), sample.wrench.ravel(), [self.params.rho]]
+        )
+
+    def _evaluate_step_data(self, u, par) -> list[np.ndarray]:
+        """The compiled step data at linearisation point u: [res, vec J, row, upper, sat τ_h, V, sᵀG, sᵀa,
+        V̇_h, bound] as flat arrays (buffers reused by the next call: copy what must survive)."""
+        self._step_data.inputs[0][:] = u
+        self._step_data.inputs[1][:] = par
+        return self._step_data()
+
+    def _solve(self, par, data):
+        """Run the configured solver from the warm start: (u, iterations, failure message or None).
+
+        ``data`` is the step-data evaluated at the warm start (the first RTI linearisation)."""
+        p = self.params
+        u = self._warm
+        if p.solver == "ipopt":
+            sol = self._nlp(x0=u, p=par, lbx=-1.0, ubx=1.0, lbg=-np.inf, ubg=0.0)
+            stats = self._nlp.stats()
+            u_opt = np.asarray(sol["x"], dtype=float).ravel()
+            if not stats["success"]:
+                return u_opt, int(stats.get("iter_count", 0)), f"solver failed ({stats['return_status']})"
+            return u_opt, int(stats.get("iter_count", 0)), None
+        iterations = 0
+        qp_in = self._qp.inputs
+        for k in range(p.sqp_iterations):
+            if k > 0:
+                data = self._evaluate_step_data(u, par)
+            res, jac = data[0], data[1].reshape(-1, self._n_res).T  # J stored column-major
+            # min ‖res + J(v − u)‖²  ⇔  min ½ vᵀ(2JᵀJ)v + (2Jᵀ(res − J u))ᵀ v: the QP variable is v itself.
+            hess = 2.0 * jac.T @ jac
+            qp_in[0][:] = hess.ravel()  # symmetric: row- and column-major agree
+            qp_in[1][:] = 2.0 * jac.T @ (res - jac @ u)
+            if p.use_contraction:
+                qp_in[2][:] = data[2]
+                qp_in[4][:] = data[3]
+            qp_in[7][:] = u
+            u = self._qp()[0].copy()
+            stats = self._qp.stats()
+            iterations += max(int(stats.get("iter_count", 1)), 1)
+            if not stats["success"]:
+                return u, iterations, f"solver failed ({stats.get('return_status', 'unknown')})"
+        return u, iterations, None
+
+    def _tau_h_rollout(self, x, sample) -> np.ndarray:
+        """sat(τ_h) along the predicted horizon (the first warm start, SPEC §8), stacked (3N,)."""
+        p, z = self.params, self._ismc.integral.copy()
+        xi, out = x.copy(), []
+        for i in range(p.horizon):
+            terms = sample.terms[i]
+            tau_h = ismc_wrench(xi, terms, z, self.gains, self.model, NUMPY)
+            tau = np.clip(tau_h, -self._tau_max, self._tau_max)
+            out.append(tau)
+            e = np.array([xi[0] - terms[0], xi[1] - terms[1], math.remainder(xi[2] - terms[2], 2 * math.pi)])
+            z = z + p.sample_time * e
+            xi = falcon_step(xi, tau, p.sample_time, self.model)
+        return np.concatenate(out)
+
+
+__all__ = ["SOLVERS", "LmpcTracker", "TrackerParams", "TrackerStep"]

@@ -1,0 +1,167 @@
+"""LMPC tracker (SPEC §8, §11): contraction on every step, the τ_h fallback, validation, plan changes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from auv_core.backend import NUMPY
+from auv_core.ismc import IsmcGains, input_matrix, ismc_wrench, sliding_drift, sliding_surface
+from auv_core.models import FalconParams, falcon_step, wrap_angle
+from auv_core.reference import SineReference
+from auv_core.tracker import LmpcTracker, TrackerParams
+
+MODEL = FalconParams()
+GAINS = IsmcGains()
+X0 = np.array([0.0, 0.0, np.pi / 3, 0.0, 0.0, 0.0])
+
+
+def _closed_loop(tracker, reference, steps, x0=X0, check=None):
+    tracker.set_reference(reference)
+    x, t, results = x0.copy(), 0.0, []
+    for _ in range(steps):
+        result = tracker.step(t, x)
+        if check:
+            check(t, x, result)
+        results.append(result)
+        x = falcon_step(x, result.tau, tracker.params.sample_time, MODEL, substeps=10)
+        t += tracker.params.sample_time
+    return x, results
+
+
+@pytest.mark.parametrize("rho", [1.0, 0.3])
+def test_contraction_holds_on_every_step(rho):
+    """Recompute sᵀṡ independently (numpy law, the tracker's integral) and check the §11 bound each step."""
+    params = TrackerParams(rho=rho)
+    tracker = LmpcTracker(params)
+    reference = SineReference()
+    tau_max = np.array(params.tau_max)
+    worst = []
+
+    def check(t, x, result):
+        terms = reference.sample([t]).terms[0]
+        z = tracker.integral
+        s = np.array(sliding_surface(x, terms, z, GAINS))
+        a = np.array(sliding_drift(x, terms, z, GAINS, MODEL))
+        g = np.array(input_matrix(x[2], MODEL, NUMPY), dtype=float)
+        tau_h = np.clip(ismc_wrench(x, terms, z, GAINS, MODEL), -tau_max, tau_max)
+        vdot_h = s @ (a + g @ tau_h)
+        bound = max(rho * vdot_h, vdot_h)
+        vdot = s @ (a + g @ result.tau)
+        assert np.all(np.isfinite(result.tau)) and np.all(np.abs(result.tau) <= tau_max)
+        assert result.contraction_ok
+        assert vdot <= bound + 1e-6 * (1 + abs(s @ a) + abs(bound)), (t, vdot, bound)
+        assert result.vdot == pytest.approx(vdot, rel=1e-8, abs=1e-10)
+        worst.append(vdot - bound)
+
+    x_end, results = _closed_loop(tracker, reference, 120, check=check)
+    assert tracker.fallback_count == 0, tracker.fallback_reasons
+    assert sum(r.fallback for r in results) == 0
+    # the LMPC tracks: the final position error is at the millimetre level
+    assert np.hypot(*(x_end[:2] - reference.sample([24.0]).state[0, :2])) < 0.01
+    # the constraint is really active in part of the run (else the test would prove nothing)
+    assert np.sum(np.array(worst) > -1e-6) >= 10
+
+
+def test_without_contraction_tracks_tighter():
+    """The comparison row (SPEC §11): plain MPC is not bound by sᵀṡ ≤ V̇_h and tracks tighter."""
+    reference = SineReference()
+    errors = {}
+    for use in (True, False):
+        tracker = LmpcTracker(TrackerParams(use_contraction=use))
+        x_end, results = _closed_loop(tracker, reference, 60)
+        errors[use] = np.hypot(*(x_end[:2] - reference.sample([12.0]).state[0, :2]))
+        assert tracker.fallback_count == 0
+    assert errors[False] < errors[True]
+
+
+def test_iteration_budget_zero_falls_back_to_clipped_tau_h():
+    tracker = LmpcTracker(TrackerParams(max_qp_iterations=0))
+    reference = SineReference()
+    tau_max = np.array(tracker.params.tau_max)
+
+    def check(t, x, result):
+        terms = reference.sample([t]).terms[0]
+        expected = np.clip(ismc_wrench(x, terms, tracker.integral, GAINS, MODEL), -tau_max, tau_max)
+        assert result.fallback and result.reason.startswith("solver failed")
+        np.testing.assert_allclose(result.tau, expected, rtol=1e-9, atol=1e-9)
+        assert np.all(np.isfinite(result.tau))
+
+    _closed_loop(tracker, reference, 15, check=check)
+    assert tracker.fallback_count == 15
+    assert tracker.fallback_reasons["solver failed"] == 15
+
+
+def test_nan_solver_output_is_never_applied():
+    tracker = LmpcTracker(TrackerParams())
+    real_qp = tracker._qp
+
+    class NanQp:
+        inputs = real_qp.inputs
+
+        def __call__(self):
+            outputs = real_qp()
+            outputs[0][:] = np.nan
+            return outputs
+
+        def stats(self):
+            return {"success": True, "iter_count": 1}
+
+    tracker._qp = NanQp()
+    _, results = _closed_loop(tracker, SineReference(), 5)
+    assert all(r.fallback and r.reason == "non-finite solver output" for r in results)
+    assert all(np.all(np.isfinite(r.tau)) for r in results)
+    assert tracker.fallback_count == 5
+
+
+def test_ipopt_iteration_budget_zero_falls_back():
+    tracker = LmpcTracker(TrackerParams(solver="ipopt", max_nlp_iterations=0))
+    _, results = _closed_loop(tracker, SineReference(), 3)
+    assert all(r.fallback for r in results) and tracker.fallback_count == 3
+    assert all(np.all(np.isfinite(r.tau)) for r in results)
+
+
+def test_ipopt_agrees_with_rti():
+    reference = SineReference()
+    ends = []
+    for solver in ("rti-daqp", "ipopt"):
+        tracker = LmpcTracker(TrackerParams(solver=solver))
+        x_end, _ = _closed_loop(tracker, reference, 25)
+        assert tracker.fallback_count == 0
+        ends.append(x_end)
+    assert np.hypot(*(ends[0][:2] - ends[1][:2])) < 2e-3
+
+
+@pytest.mark.parametrize(
+    "field,value",
+    [("horizon", 1), ("rho", 1.5), ("rho", 0.0), ("solver", "hpipm"), ("tau_max", (1.0, 2.0)),
+     ("sample_time", -0.2), ("max_qp_iterations", -1), ("state_weights", (1, 1, 1, 1, 1, float("nan")))],
+)
+def test_validation_names_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        TrackerParams(**{field: value})
+
+
+def test_non_finite_state_is_rejected():
+    tracker = LmpcTracker(TrackerParams())
+    tracker.hold_station((0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="finite"):
+        tracker.step(0.0, [0, 0, np.nan, 0, 0, 0])
+
+
+def test_hold_station_across_the_heading_wrap_and_reset_on_new_reference():
+    tracker = LmpcTracker(TrackerParams())
+    target = (1.0, -0.5, np.pi - 0.05)
+    tracker.hold_station(target)
+    x = np.array([0.8, -0.4, -np.pi + 0.05, 0.0, 0.0, 0.0])  # 0.1 rad away, across ±π
+    t = 0.0
+    for _ in range(100):
+        result = tracker.step(t, x)
+        x = falcon_step(x, result.tau, 0.2, MODEL, substeps=10)
+        t += 0.2
+        assert abs(wrap_angle(x[2] - target[2])) < 0.5  # never turns the long way round
+    assert np.hypot(x[0] - target[0], x[1] - target[1]) < 0.01
+    assert abs(wrap_angle(x[2] - target[2])) < 0.01
+    assert np.any(tracker.integral != 0.0)
+    tracker.set_reference(SineReference())
+    assert np.all(tracker.integral == 0.0)
