@@ -24,8 +24,11 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, PoseStamped, Quaternion, WrenchStamped
 from nav_msgs.msg import Odometry, Path
+from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
+from auv_core.backend import NUMPY
+from auv_core.models import body_to_world_rate
 from auv_core.obstacles import ObstacleState
 from auv_core.plan import Plan
 
@@ -124,6 +127,12 @@ def state_from_odometry(msg: Odometry, world_frame: str | None = WORLD_FRAME) ->
     )
 
 
+def world_velocity(x) -> tuple[float, float]:
+    """(ẋ, ẏ) [m/s] in the world frame of a state with body velocities (u, v) (FLU -> ENU)."""
+    rates = body_to_world_rate(x[2], x[3:6], NUMPY)
+    return float(rates[0]), float(rates[1])
+
+
 # --- Plan <-> Path ------------------------------------------------------------------------------
 
 
@@ -141,6 +150,11 @@ def plan_to_path(plan: Plan, world_frame=WORLD_FRAME) -> Path:
         pose.pose.orientation = quaternion_from_yaw(float(psi))
         msg.poses.append(pose)
     return msg
+
+
+def station_path(pose, t: float, world_frame=WORLD_FRAME) -> Path:
+    """A one-pose path: "hold this pose from t on" (the planner's stop)."""
+    return plan_to_path(Plan([t], np.asarray(pose, dtype=float).reshape(1, 3)), world_frame)
 
 
 def path_poses_from_msg(msg: Path, world_frame: str | None = WORLD_FRAME):
@@ -209,6 +223,11 @@ def obstacles_to_markers(obstacles, t: float, world_frame=WORLD_FRAME) -> Marker
         arrow.color.r, arrow.color.a = 0.9, 0.9
         markers.append(arrow)
     return MarkerArray(markers=markers)
+
+
+def obstacles_stamp(msg: MarkerArray) -> Time | None:
+    """The stamp of an obstacle array: its first marker's (None for an empty array)."""
+    return msg.markers[0].header.stamp if msg.markers else None
 
 
 def obstacles_from_markers(msg: MarkerArray, world_frame: str | None = WORLD_FRAME):
@@ -289,3 +308,27 @@ def pose_from_pose_stamped(msg: PoseStamped, world_frame: str | None = WORLD_FRA
             yaw_from_quaternion(msg.pose.orientation, "pose.orientation"),
         ]
     )
+
+
+# --- planner step acknowledgement (lock-step) ---------------------------------------------------
+
+
+def planner_step_to_msg(t: float, plan_stamp: Time | None) -> Header:
+    """The planner's "step at t done" note: stamp = t, frame_id = the current plan's header stamp.
+
+    The tracker in lock-step waits for this note and for the plan it names, so it always tracks
+    the plan the planner meant for this step, whatever order DDS delivers the two in.
+    """
+    msg = Header(stamp=sec_to_time(t))
+    msg.frame_id = "" if plan_stamp is None else f"{plan_stamp.sec}.{plan_stamp.nanosec:09d}"
+    return msg
+
+
+def planner_step_from_msg(msg: Header) -> tuple[float, str]:
+    """-> (t [s], plan stamp key or "" when the planner has no plan yet)."""
+    return time_to_sec(msg.stamp), msg.frame_id
+
+
+def stamp_key(stamp: Time) -> str:
+    """The key ``planner_step_to_msg`` uses for a plan's header stamp."""
+    return f"{stamp.sec}.{stamp.nanosec:09d}"

@@ -15,6 +15,7 @@ ODOM = "odom"  # nav_msgs/Odometry: vehicle state, twist in the body frame (REP-
 OBSTACLES = "obstacles"  # visualization_msgs/MarkerArray: circles + velocity arrows
 PLAN = "plan"  # nav_msgs/Path: published by the planner only when it re-solves
 WRENCH = "cmd_wrench"  # geometry_msgs/WrenchStamped: body-frame thrust command
+PLANNER_STEP = "planner_step"  # std_msgs/Header: the planner finished step `stamp` (lock-step sync)
 GOAL = "goal_pose"  # geometry_msgs/PoseStamped: planner goal (Nav2's name)
 DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray (absolute, the ROS convention)
 CLOCK = "/clock"  # rosgraph_msgs/Clock from the simulator

@@ -1,11 +1,225 @@
-"""Placeholder lmpc_tracker node: joins the ROS graph and spins until stopped."""
+"""lmpc_tracker node: Algorithm 2 with messages (SPEC §6–§8).
 
-from auv_msgs_py.node_runtime import spin_until_shutdown
+Subscribes ``plan`` (nav_msgs/Path, any producer: stamps all zero are re-timed at a nominal speed)
+and ``odom`` (nav_msgs/Odometry); on every odometry message runs one LMPC step and publishes
+``cmd_wrench`` (geometry_msgs/WrenchStamped, body frame, stamped with the odometry's stamp) and
+``/diagnostics`` (solve time, fallbacks, V, watchdog state, rejected inputs).
+
+Without a path it holds station at the first good pose. With ``wait_for_planner`` (lock-step
+runs) it computes step k only after the planner's ``planner_step`` note for step k and the plan
+that note names, so a run is deterministic; if the planner falls silent for
+``planner_wait_timeout_s`` it stops waiting and tracks what it has (then holds station at its end).
+With no fresh odometry for ``odom_timeout_s`` (node clock) it publishes zero thrust and reports ERROR.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry, Path
+from rclpy.node import Node
+from std_msgs.msg import Header
+
+from auv_core.models import FalconParams
+from auv_core.reference import PlanReference, plan_from_path
+from auv_core.tracker import LmpcTracker, TrackerParams
+from auv_msgs_py import conversions as cv
+from auv_msgs_py import diagnostics as diag
+from auv_msgs_py import topics
+from auv_msgs_py.inbox import Inbox
+from auv_msgs_py.node_runtime import main_for
+from auv_msgs_py.params import declare_dataclass
 
 
-def main(args=None):
-    spin_until_shutdown("lmpc_tracker", args)
+@dataclass(frozen=True)
+class TrackerNodeParams:
+    """Node-level settings of the tracker (the controller's own are ``TrackerParams``)."""
 
+    wait_for_planner: bool = False  # lock-step: compute step k after the planner's note for step k
+    planner_wait_timeout_s: float = 3.0  # wall s to wait for that note before tracking what we have
+    odom_timeout_s: float = 1.0  # node-clock s without odometry before thrust is cut
+    nominal_speed: float = 0.3  # m/s, for paths without timing (all stamps zero)
+    nominal_yaw_rate: float = 0.5  # rad/s, likewise
+
+    def __post_init__(self):
+        for name in ("planner_wait_timeout_s", "odom_timeout_s", "nominal_speed", "nominal_yaw_rate"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0 and np.isfinite(value)):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+class TrackerNode(Node):
+    def __init__(self):
+        super().__init__("lmpc_tracker")
+        self.cfg = declare_dataclass(self, TrackerNodeParams)
+        self.model = declare_dataclass(self, FalconParams, prefix="falcon.")
+        self.tracker = LmpcTracker(declare_dataclass(self, TrackerParams), model=self.model)
+        self.reference_kind = "none"
+        self.plan_key = ""  # header stamp key of the plan being tracked
+        self.pending: tuple[float, np.ndarray] | None = None  # odometry waiting for the planner
+        self.pending_since = 0.0
+        self.planner_silent = False
+        self.acks: dict[float, str] = {}
+        self.watchdog_tripped = False
+        self.watchdog_trips = 0
+        self.non_finite_refused = 0
+
+        self.wrench_pub = self.create_publisher(WrenchStamped, topics.WRENCH, topics.CONTROL_QOS)
+        self.diag_pub = self.create_publisher(
+            diag.DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS
+        )
+        self.odom = Inbox(
+            self, Odometry, topics.ODOM, cv.state_from_odometry, topics.CONTROL_QOS,
+            on_value=self._on_odom,
+        )
+        self.path = Inbox(
+            self, Path, topics.PLAN, lambda m: (cv.stamp_key(m.header.stamp), cv.path_poses_from_msg(m)),
+            topics.LATCHED_QOS, on_value=self._on_path, stamp_of=None,
+        )
+        self.steps_in = Inbox(
+            self, Header, topics.PLANNER_STEP, cv.planner_step_from_msg, topics.CONTROL_QOS,
+            on_value=self._on_planner_step, stamp_of=lambda m: m.stamp,
+        )
+        self.create_timer(0.05, self._watch, clock=_steady_clock())
+        self.get_logger().info(
+            f"LMPC tracker up: solver {self.tracker.params.solver}, N = {self.tracker.params.horizon}, "
+            f"rho = {self.tracker.params.rho}, wait_for_planner = {self.cfg.wait_for_planner}"
+        )
+
+    # --- inputs ---------------------------------------------------------------------------------
+
+    def _on_path(self, value):
+        key, (stamps, poses) = value
+        start = self.odom.stamp if self.odom.stamp is not None else 0.0
+        plan = plan_from_path(
+            stamps, poses, start_time=start,
+            nominal_speed=self.cfg.nominal_speed, nominal_yaw_rate=self.cfg.nominal_yaw_rate,
+        )
+        self.tracker.set_reference(PlanReference(plan, self.model))
+        self.reference_kind = "plan"
+        self.plan_key = key
+        self._try_pending()
+
+    def _on_planner_step(self, value):
+        t, key = value
+        self.acks[round(t, 6)] = key
+        self.planner_silent = False
+        self._try_pending()
+
+    def _on_odom(self, x):
+        t = self.odom.stamp
+        if self.watchdog_tripped:
+            self.get_logger().info("odometry is back: tracking resumes")
+            self.watchdog_tripped = False
+        if self.reference_kind == "none":
+            self.tracker.hold_station(x[:3])
+            self.reference_kind = "station"
+        if self.cfg.wait_for_planner and not self.planner_silent:
+            self.pending = (t, x)
+            self.pending_since = time.monotonic()
+            self._try_pending()
+        else:
+            self._control(t, x)
+
+    def _try_pending(self):
+        if self.pending is None:
+            return
+        t, x = self.pending
+        key = self.acks.get(round(t, 6))
+        if key is None or (key and key != self.plan_key):
+            return  # the planner has not finished this step, or its plan has not arrived yet
+        self.pending = None
+        self.acks = {k: v for k, v in self.acks.items() if k > t}
+        self._control(t, x)
+
+    def _watch(self):
+        waited = time.monotonic() - self.pending_since
+        if self.pending is not None and waited > self.cfg.planner_wait_timeout_s:
+            self.get_logger().warning(
+                f"no planner note for t = {self.pending[0]:.3f} s within "
+                f"{self.cfg.planner_wait_timeout_s} s: tracking without waiting until the planner is back"
+            )
+            self.planner_silent = True
+            t, x = self.pending
+            self.pending = None
+            self._control(t, x)
+        if self.odom.received_at is None:
+            return
+        age = self.get_clock().now().nanoseconds * 1e-9 - self.odom.received_at
+        if age > self.cfg.odom_timeout_s:
+            if not self.watchdog_tripped:
+                self.watchdog_trips += 1
+                self.get_logger().error(f"no odometry for {age:.2f} s: thrust cut to zero")
+            self.watchdog_tripped = True
+            self._publish(np.zeros(3), self.get_clock().now().nanoseconds * 1e-9)
+            self.diag_pub.publish(
+                diag.diagnostic_array(
+                    self, diag.ERROR, "odometry timeout: zero thrust",
+                    self._status_values({"odom_age_s": age}),
+                )
+            )
+
+    # --- control --------------------------------------------------------------------------------
+
+    def _control(self, t: float, x):
+        result = self.tracker.step(t, x)
+        self._publish(result.tau, t)
+        level = diag.WARN if result.fallback else diag.OK
+        message = f"fallback to tau_h: {result.reason}" if result.fallback else "tracking"
+        self.diag_pub.publish(
+            diag.diagnostic_array(
+                self, level, message,
+                self._status_values(
+                    {
+                        "t": t,
+                        "solve_ms": result.solve_time * 1e3,
+                        "step_ms": result.step_time * 1e3,
+                        "fallback": result.fallback,
+                        "lyapunov_V": result.lyapunov,
+                        "vdot": result.vdot,
+                        "vdot_bound": result.vdot_bound,
+                        "contraction_ok": result.contraction_ok,
+                        "tau": ",".join(f"{v:.6g}" for v in result.tau),
+                    }
+                ),
+                stamp=cv.sec_to_time(t),
+            )
+        )
+
+    def _publish(self, tau, t: float):
+        try:
+            self.wrench_pub.publish(cv.tau_to_wrench(tau, t))
+        except cv.MessageRejected as err:
+            # Last line of defence: never a NaN on the wire; cut thrust instead and count it.
+            self.non_finite_refused += 1
+            self.get_logger().error(f"refused to publish {err}; publishing zero thrust")
+            self.wrench_pub.publish(cv.tau_to_wrench(np.zeros(3), t))
+
+    def _status_values(self, extra: dict) -> dict:
+        values = {
+            "steps": self.tracker.step_count,
+            "fallbacks": self.tracker.fallback_count,
+            "reference": self.reference_kind,
+            "watchdog_trips": self.watchdog_trips,
+            "non_finite_refused": self.non_finite_refused,
+            "odom_rejected": self.odom.rejected,
+            "path_rejected": self.path.rejected,
+            "planner_silent": self.planner_silent,
+        }
+        values.update(extra)
+        return values
+
+
+def _steady_clock():
+    from rclpy.clock import Clock, ClockType
+
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
+main = main_for(TrackerNode)
 
 if __name__ == "__main__":
     main()
