@@ -56,7 +56,7 @@ class TrackerParams:
     QPs per step (RTI = 1), ``max_qp_iterations`` per QP (0 forces a fallback), ``max_nlp_iterations``
     for IPOPT, ``max_solve_time`` [s] wall time of the solver calls in one step. Tolerances:
     ``contraction_tol`` relative (to 1 + |sᵀa| + |bound|), ``bound_tol`` relative to τ_max. ``compile``
-the QP-data function to C once, cached in ``cache_dir`` (None: ``<repo>/.cache/auv_core``).
+the QP-data function to C once, cached in ``cache_dir`` ("": ``<repo>/.cache/auv_core``).
     """
 
     horizon: int = 10
@@ -75,7 +75,7 @@ the QP-data function to C once, cached in ``cache_dir`` (None: ``<repo>/.cache/a
     bound_tol: float = 1e-7
     ipopt_tol: float = 1e-8
     compile: bool = True
-    cache_dir: str | None = None
+    cache_dir: str = ""
 
     def __post_init__(self):
         set_ = object.__setattr__
