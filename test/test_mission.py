@@ -1,0 +1,103 @@
+"""The integrated mission over real DDS: three node processes, a recorder, one bag (issue 5)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import bag_io
+from auv_msgs_py import conversions as cv
+
+REPO = Path(__file__).resolve().parents[1]
+MISSION = REPO / "scripts" / "run_mission.py"
+
+
+def run_mission(out: Path, *args, timeout=300) -> tuple[subprocess.CompletedProcess, dict]:
+    proc = subprocess.run(
+        [sys.executable, MISSION, "--out", out, "--quiet", *args],
+        capture_output=True, text=True, timeout=timeout, check=False,
+    )
+    summary_path = out / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+    return proc, summary
+
+
+@pytest.fixture(scope="module")
+def fig4_runs(tmp_path_factory):
+    """Two lock-step runs of the Fig. 4 mission (the second only for the determinism check)."""
+    runs = []
+    for i in range(2):
+        out = tmp_path_factory.mktemp(f"fig4_run{i}")
+        proc, summary = run_mission(out, "--scene", "fig4", *(["--no-plots"] if i else []))
+        runs.append((out, proc, summary))
+    return runs
+
+
+@pytest.mark.ros
+def test_fig4_mission_reaches_goal_without_collision(fig4_runs):
+    out, proc, summary = fig4_runs[0]
+    assert proc.returncode == 0, f"mission failed:\n{proc.stdout}\n{proc.stderr}"
+    assert summary["reached"] is True
+    assert summary["collisions"] == 0
+    assert summary["min_clearance_m"] > 0.0
+    assert summary["final_distance_m"] <= summary["goal_tolerance_m"]
+    for key in ("tracker_solve_ms", "planner_solve_ms"):
+        assert set(summary[key]) == {"median", "p95", "max"}
+    assert np.isfinite(summary["tracking_rmse_m"])
+    assert (out / "path.png").stat().st_size > 0 and (out / "inputs.png").stat().st_size > 0
+
+
+@pytest.mark.ros
+def test_paths_only_on_solves_and_a_wrench_every_step(fig4_runs):
+    out, _proc, summary = fig4_runs[0]
+    assert summary["path_messages"] == summary["planner_solves"]
+    assert summary["path_messages"] * 4 < summary["steps"], "the trigger must solve far less than each step"
+    # One wrench per step the sim integrated, plus possibly the one answering the final odometry.
+    assert summary["steps"] <= summary["wrench_messages"] <= summary["steps"] + 1
+
+
+@pytest.mark.ros
+def test_bag_reads_back_with_rosbags_and_rclpy(fig4_runs):
+    out, _proc, summary = fig4_runs[0]
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([out / "bag"]) as reader:
+        topics = {c.topic: c.msgtype for c in reader.connections}
+        count = sum(1 for _ in reader.messages())
+    assert topics["/odom"] == "nav_msgs/msg/Odometry"
+    assert topics["/plan"] == "nav_msgs/msg/Path"
+    assert topics["/cmd_wrench"] == "geometry_msgs/msg/WrenchStamped"
+    assert count == summary["bag_messages"]
+    msgs = bag_io.read_bag(out / "bag", topics=["/plan"])
+    stamps, poses = cv.path_poses_from_msg(msgs["/plan"][0][1])
+    assert len(stamps) == 11 and np.all(np.diff(stamps) > 0)
+
+
+@pytest.mark.ros
+def test_two_lockstep_runs_publish_identical_messages(fig4_runs):
+    (out_a, _, sa), (out_b, _, sb) = fig4_runs
+    assert sa["steps"] == sb["steps"] and sa["path_messages"] == sb["path_messages"]
+    a = bag_io.read_bag(out_a / "bag", topics=["/odom", "/cmd_wrench", "/plan"])
+    b = bag_io.read_bag(out_b / "bag", topics=["/odom", "/cmd_wrench", "/plan"])
+    for topic in ("/odom", "/cmd_wrench", "/plan"):
+        ma = [m for _, m in a[topic]]
+        mb = [m for _, m in b[topic]]
+        n = min(len(ma), len(mb))
+        assert n > 0 and abs(len(ma) - len(mb)) <= 1, topic
+        assert ma[:n] == mb[:n], f"{topic} differs between two lock-step runs"
+
+
+@pytest.mark.ros
+def test_bad_scene_stops_mission_before_anything_starts(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: bad\nstart: [0, 0, 0]\ntarget: [1, 1, 0]\nobstacles:\n  - id: 1\n"
+                   "    center: [0.5, 0.5]\n    radius: -0.2\n")
+    proc, _ = run_mission(tmp_path / "out", "--scene", str(bad))
+    assert proc.returncode == 2
+    assert "radius" in proc.stderr and "-0.2" in proc.stderr
+    assert not (tmp_path / "out" / "bag").exists()
