@@ -36,6 +36,11 @@ class SaturatedIsmc:
         self._reference = reference
         self._tau_max = np.asarray(tau_max, dtype=float)
 
+    @property
+    def integral(self) -> np.ndarray:
+        """z = ∫e (3,) of the sliding surface."""
+        return self._ctrl.integral.copy()
+
     def step(self, t: float, x):
         terms = self._reference.sample([t]).terms[0]
         self._ctrl.advance(t, x, terms)
