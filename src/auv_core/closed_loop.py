@@ -1,0 +1,127 @@
+"""Planner + tracker + plant without ROS: the integrated method of Section 4 (Fig. 3) in one loop.
+
+The same objects the nodes hold, wired the way the nodes wire them: every step the planner sees
+the measured pose and the obstacles, a new plan replaces the tracker's reference, a
+``no_feasible_plan`` makes the tracker hold station where the vehicle is, and the plant integrates
+the tracker's wrench. Used by the soak and by tests that need many runs fast.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .backend import NUMPY
+from .models import body_to_world_rate
+from .planner import STATUS_NO_PLAN, EventTriggeredPlanner, GoalRejected
+from .planner_params import PlannerParams
+from .reference import PlanReference
+from .scene import Scene
+from .simulator import SimParams, Simulator
+from .tracker import LmpcTracker, TrackerParams
+
+
+@dataclass
+class ClosedLoopResult:
+    """What one run did. ``outcome`` is one of reached, collision, no_feasible_plan, timeout,
+    goal_refused; ``reason`` says more."""
+
+    scene: str
+    outcome: str
+    reason: str
+    steps: int
+    sim_time: float
+    min_clearance: float
+    final_distance: float
+    planner_solves: int
+    no_feasible_plan_steps: int
+    tracker_fallbacks: int
+    non_finite_outputs: int
+    wall_time: float
+    positions: np.ndarray = field(repr=False)
+
+
+def run_closed_loop(
+    scene: Scene,
+    planner_params: PlannerParams | None = None,
+    tracker: LmpcTracker | None = None,
+    sim_params: SimParams | None = None,
+    goal_tolerance: float = 0.1,
+    stop_on_no_plan_s: float = 5.0,
+) -> ClosedLoopResult:
+    """Run ``scene`` until the goal is reached (within ``goal_tolerance`` [m]), a collision, the
+    scene's duration, or ``stop_on_no_plan_s`` of uninterrupted ``no_feasible_plan``.
+
+    A fresh planner is made per run (its OCP is built once per parameter set and shared); pass a
+    ``tracker`` to reuse its compiled solver across runs: its state and counters are reset here.
+    """
+    started = time.perf_counter()
+    planner_params = planner_params or PlannerParams(r_auv=scene.auv_radius)
+    planner = EventTriggeredPlanner(planner_params, fixed_point=scene.fixed_point_or_centre)
+    tracker = tracker or LmpcTracker(TrackerParams())
+    tracker.reset()
+    sim = Simulator(scene, sim_params or SimParams(dt=planner.params.T))
+    outcome, reason = "timeout", f"scene duration {scene.duration} s reached"
+    solves = no_plan_steps = non_finite = 0
+    no_plan_since = None
+    positions = [sim.x[:2].copy()]
+    try:
+        planner.set_goal(scene.target, sim.obstacles())
+    except GoalRejected as err:
+        return _result(scene, "goal_refused", str(err), sim, 0, 0, tracker, 0, started, positions)
+    tracker.hold_station(sim.x[:3])
+    while sim.t < scene.duration - 1e-9:
+        obstacles = sim.obstacles()
+        rates = body_to_world_rate(sim.x[2], sim.x[3:6], NUMPY)
+        step = planner.step(sim.t, sim.x[:3], obstacles, velocity=(float(rates[0]), float(rates[1])))
+        solves += int(step.solved)
+        if step.plan is not None:
+            tracker.set_reference(PlanReference(step.plan, tracker.model))
+            no_plan_since = None
+        elif step.status == STATUS_NO_PLAN:
+            no_plan_steps += 1
+            if no_plan_since is None:
+                no_plan_since = sim.t
+                tracker.hold_station(sim.x[:3])
+            elif sim.t - no_plan_since >= stop_on_no_plan_s:
+                outcome, reason = "no_feasible_plan", f"no feasible plan for {stop_on_no_plan_s} s"
+                break
+        result = tracker.step(sim.t, sim.x)
+        tau = result.tau
+        if not np.all(np.isfinite(tau)):
+            non_finite += 1
+            tau = np.zeros(3)
+        sim.step(tau)
+        positions.append(sim.x[:2].copy())
+        if sim.collided:
+            outcome, reason = "collision", f"clearance {sim.min_clearance:.3f} m at t = {sim.t:.1f} s"
+            break
+        if sim.distance_to(scene.target) <= goal_tolerance:
+            outcome, reason = "reached", f"within {goal_tolerance} m at t = {sim.t:.1f} s"
+            break
+    return _result(scene, outcome, reason, sim, solves, no_plan_steps, tracker, non_finite, started,
+                   positions)
+
+
+def _result(scene, outcome, reason, sim, solves, no_plan_steps, tracker, non_finite, started, positions):
+    return ClosedLoopResult(
+        scene=scene.name,
+        outcome=outcome,
+        reason=reason,
+        steps=sim.steps,
+        sim_time=sim.t,
+        min_clearance=sim.min_clearance,
+        final_distance=sim.distance_to(scene.target),
+        planner_solves=solves,
+        no_feasible_plan_steps=no_plan_steps,
+        tracker_fallbacks=tracker.fallback_count,
+        non_finite_outputs=non_finite,
+        wall_time=time.perf_counter() - started,
+        positions=np.array(positions),
+    )
+
+
+__all__ = ["ClosedLoopResult", "run_closed_loop"]
+
