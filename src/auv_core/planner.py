@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import math
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -241,7 +242,7 @@ class EventTriggeredPlanner:
         speeds = [self._max_speed[i] for i in ids]
         # With no obstacle A_s ≡ 0 and κ can never switch; keep a positive threshold for the switch.
         a_delta = hazard_rate_threshold(speeds, self.params.v_max, self.params.T, self.params.K_t)
-        self.kappa_switch.set_threshold(a_delta if a_delta > 0 else math.inf)
+        self.kappa_switch.set_threshold(a_delta if a_delta > 0 else sys.float_info.max)
 
     def _index(self, t: float) -> int | None:
         if self._plan is None:

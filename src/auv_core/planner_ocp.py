@@ -240,25 +240,42 @@ class PlannerOCP:
         return full[: k * self.params.check_substeps + 1]
 
     def _solve_sqp(self, w, param, active, max_iter):
-        n_rows_per_step = self.params.n_obstacle_slots
+        """Gauss-Newton SQP. Steps are boxed to ``trust`` (full GN steps can cycle between active
+        sets); the best iterate that satisfies the nonlinear constraints is kept, so an unconverged
+        solve still returns a feasible sequence when it met one."""
         row_active = np.tile(active, self.params.N_p)
-        assert row_active.size == self.n_c and n_rows_per_step == active.size
+        trust = np.tile([0.5 * self.params.v_max, 0.5 * self.params.omega_max], self.params.N_p)
+        best, best_cost = None, np.inf
+        status = "max_iter"
         for it in range(1, max_iter + 1):
             r, jr, c, jc = (np.asarray(v) for v in self.qp_data(w, param))
             r = r.reshape(-1)
             c = c.reshape(-1)
+            cost = float(r @ r)
+            if cost < best_cost and (not row_active.any() or c[row_active].min() >= -1e-6):
+                best, best_cost = w.copy(), cost
             h = jr.T @ jr + _QP_REG * np.eye(self.n_u)
             g = jr.T @ r
             lba = np.where(row_active, -c, -np.inf)
-            sol = self._qp(h=h, g=g, a=jc, lba=lba, uba=np.inf, lbx=self.lbw - w, ubx=self.ubw - w)
+            sol = self._qp(h=h, g=g, a=jc, lba=lba, uba=np.inf, lbx=np.maximum(self.lbw - w, -trust),
+                           ubx=np.minimum(self.ubw - w, trust))
             stats = self._qp.stats()
             if not stats.get("success", False):
-                return False, f"qp_failed:{stats.get('return_status', '?')}", w, it
+                status = f"qp_failed:{stats.get('return_status', '?')}"
+                break
             step = np.asarray(sol["x"]).reshape(-1)
             w = np.clip(w + step, self.lbw, self.ubw)
             if np.max(np.abs(step)) < self.params.sqp_tol:
                 return True, "converged", w, it
-        return True, "max_iter", w, max_iter
+        else:
+            it = max_iter
+            r, c, _ = self.residual_fn(w, param)
+            c = np.asarray(c).reshape(-1)
+            if not row_active.any() or c[row_active].min() >= -1e-6:
+                return True, status, w, it
+        if best is not None:
+            return True, status + ":best_feasible_iterate", best, it
+        return False, status, w, it
 
     def _solve_ipopt(self, w, param, active):
         row_active = np.tile(active, self.params.N_p)

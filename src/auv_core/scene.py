@@ -311,8 +311,10 @@ def random_scene(
     """
     rng = np.random.default_rng(seed)
     w = half_width
+    # Headings roughly eastward: a unicycle asked to stop sideways at its target can sit in a local
+    # minimum of the quadratic cost (it cannot move laterally), which is not what these scenes test.
     start = (-w, float(rng.uniform(-0.6 * w, 0.6 * w)), float(rng.uniform(-math.pi / 2, math.pi / 2)))
-    target = (w, float(rng.uniform(-0.6 * w, 0.6 * w)), float(rng.uniform(-math.pi / 2, math.pi / 2)))
+    target = (w, float(rng.uniform(-0.6 * w, 0.6 * w)), float(rng.uniform(-math.pi / 6, math.pi / 6)))
     count = int(rng.integers(n_obstacles[0], n_obstacles[1] + 1))
     obstacles: list[ObstacleSpec] = []
     attempts = 0
