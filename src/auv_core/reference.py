@@ -60,11 +60,17 @@ def feedforward_wrench(u_d, udot_d, r_d, rdot_d, params: FalconParams) -> np.nda
 
 
 def _assemble(times, x, y, psi, speed, speed_rate, xdot, ydot, xddot, yddot, r, rdot, params):
-    """Pack the per-time columns into a :class:`ReferenceSample` (v_D = 0 by construction)."""
-    zeros = np.zeros_like(times)
-    state = np.stack([x, y, psi, speed, zeros, r], axis=1)
-    wrench = feedforward_wrench(speed, speed_rate, r, rdot, params)
-    terms = np.stack([x, y, psi, xdot, ydot, xddot, yddot, r, rdot], axis=1)
+    """Pack the per-time columns into a :class:`ReferenceSample` (v_D = 0 by construction).
+
+    One preallocated block, written column by column (the tracker samples every step: SPEC §12).
+    """
+    block = np.empty((times.size, 18))
+    state, wrench, terms = block[:, :6], block[:, 6:9], block[:, 9:]
+    state[:, 0], state[:, 1], state[:, 2], state[:, 3], state[:, 4], state[:, 5] = x, y, psi, speed, 0.0, r
+    wrench[:] = feedforward_wrench(speed, speed_rate, r, rdot, params)
+    terms[:, :3] = state[:, :3]
+    terms[:, 3], terms[:, 4], terms[:, 5], terms[:, 6] = xdot, ydot, xddot, yddot
+    terms[:, 7], terms[:, 8] = r, rdot
     return ReferenceSample(times=times, state=state, wrench=wrench, terms=terms)
 
 

@@ -193,7 +193,10 @@ class LmpcTracker:
         xi = x0
         for i in range(n - 1):  # x_0 is measured: its cost term is a constant
             xi = rk4_step(rhs, xi, taus[i], T)
-            residuals.append(sq_q * (xi - xref[:, i + 1]))
+            err = xi - xref[:, i + 1]
+            # heading error wrapped inside the model (derivative 1): ψ_D needs no unwrapping per step
+            err = ca.vertcat(err[:2], ca.atan2(ca.sin(err[2]), ca.cos(err[2])), err[3:])
+            residuals.append(sq_q * err)
         residuals += [sq_r * (taus[i] - tauref[:, i]) for i in range(n)]
         res = ca.vertcat(*residuals)
         # Gauss-Newton (SPEC §12: the exact Hessian is indefinite): the compiled function returns the
@@ -344,12 +347,9 @@ class LmpcTracker:
         )
 
     def _parameter_vector(self, x, terms0, sample) -> np.ndarray:
-        """[x₀, z, terms₀, vec x_D, vec τ_D, ρ], ψ_D unwrapped along the horizon next to ψ₀ (vectorised)."""
-        xref = sample.state.copy()
-        psi = np.unwrap(xref[:, 2])
-        xref[:, 2] = psi + 2.0 * np.pi * np.round((x[2] - psi[0]) / (2.0 * np.pi))
+        """[x₀, z, terms₀, vec x_D, vec τ_D, ρ] (vectorised; ψ_D as sampled, the OCP wraps the error)."""
         return np.concatenate(
-            [x, self._ismc.integral, terms0, xref.ravel(), sample.wrench.ravel(), [self.params.rho]]
+            [x, self._ismc.integral, terms0, sample.state.ravel(), sample.wrench.ravel(), [self.params.rho]]
         )
 
     def _evaluate_step_data(self, u, par) -> list[np.ndarray]:
