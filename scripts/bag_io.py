@@ -1,0 +1,155 @@
+"""Reading rosbag2 bags of `bag_recorder.py` (or `ros2 bag record`), and the type metadata both need.
+
+Import with `scripts/` on sys.path: `import bag_io`.  Works for mcap and sqlite3 storage and for bags split
+into several files.  Timestamps are the bag's log time (receive time) in integer nanoseconds.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+from functools import lru_cache
+from pathlib import Path
+
+import yaml
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys.base import Nodetype
+
+__all__ = [
+    "bag_summary",
+    "get_message_class",
+    "message_definition",
+    "read_bag",
+    "stamp_ns",
+    "stamp_s",
+]
+
+
+def get_message_class(type_name: str) -> type:
+    """The rclpy message class for a ROS 2 type name such as ``nav_msgs/msg/Odometry``.
+
+    rosidl_runtime_py (which has `get_message`) is not in the wheels, so this imports ``pkg.msg`` directly.
+    Raises ValueError for a malformed name and ImportError/AttributeError for an unknown package or type.
+    """
+    parts = type_name.split("/")
+    if len(parts) != 3 or not all(parts):
+        raise ValueError(f"not a ROS 2 type name (expected pkg/msg/Name): {type_name!r}")
+    pkg, kind, name = parts
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+@lru_cache(maxsize=1)
+def _typestore():
+    """The Jazzy typestore of rosbags, extended on demand with .msg files from the ament share dirs."""
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def _find_msg_file(type_name: str) -> Path | None:
+    """The installed ``share/<pkg>/msg/<Name>.msg`` of a type, searched along AMENT_PREFIX_PATH."""
+    pkg, kind, name = type_name.split("/")
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        candidate = Path(prefix, "share", pkg, kind, f"{name}.msg")
+        if prefix and candidate.is_file():
+            return candidate
+    return None
+
+
+def _nested_names(fields) -> set[str]:
+    """Type names referenced by a rosbags field list (including inside arrays and sequences)."""
+    names = set()
+    for _, desc in fields:
+        if desc[0] in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+            desc = desc[1][0]
+        if desc[0] == Nodetype.NAME:
+            names.add(desc[1])
+    return names
+
+
+def _ensure_registered(type_name: str) -> None:
+    """Register a type missing from the Jazzy typestore (and its missing nested types) from its .msg file."""
+    store = _typestore()
+    pending, found = [type_name], {}
+    while pending:
+        name = pending.pop()
+        if name in store.fielddefs or name in found:
+            continue
+        path = _find_msg_file(name)
+        if path is None:
+            raise KeyError(f"no message definition for {name!r} (not in rosbags' Jazzy store nor on disk)")
+        types = get_types_from_msg(path.read_text(), name)
+        found.update(types)
+        pending.extend(_nested_names(types[name][1]))
+    if found:
+        store.register(found)
+
+
+def message_definition(type_name: str) -> tuple[str, str]:
+    """(msgdef text in ros2msg format, RIHS01 type hash) of a type, as rosbag2 stores them per topic."""
+    _ensure_registered(type_name)
+    store = _typestore()
+    msgdef, _ = store.generate_msgdef(type_name, ros_version=2)
+    return msgdef, store.hash_rihs01(type_name)
+
+
+def read_bag(path: str | os.PathLike, topics: list[str] | None = None) -> dict[str, list[tuple[int, object]]]:
+    """Every message of a bag, deserialised with rclpy, grouped by topic in log-time order.
+
+    Args:
+        path: the bag directory (with metadata.yaml).
+        topics: restrict to these topics; None reads all.
+    Returns:
+        {topic: [(t_ns, msg), ...]} with t_ns the log (receive) time in ns; topics recorded without
+        messages map to an empty list.
+    """
+    # Imported here so that bag_summary works without sourcing ROS.
+    from rclpy.serialization import deserialize_message
+
+    out: dict[str, list[tuple[int, object]]] = {}
+    with Reader(Path(path)) as reader:
+        conns = [c for c in reader.connections if topics is None or c.topic in topics]
+        classes = {c.id: get_message_class(c.msgtype) for c in conns}
+        for conn in conns:
+            out.setdefault(conn.topic, [])
+        if not conns:
+            return out
+        for conn, t_ns, raw in reader.messages(connections=conns):
+            out[conn.topic].append((t_ns, deserialize_message(bytes(raw), classes[conn.id])))
+    for msgs in out.values():
+        # Splits are written in time order, but a topic spread over several connections is merged here.
+        msgs.sort(key=lambda item: item[0])
+    return out
+
+
+def bag_summary(path: str | os.PathLike) -> dict:
+    """What a bag holds, from its metadata (no message is read).
+
+    Returns:
+        {"path", "storage" ("mcap" or "sqlite3"), "files" (storage file count), "message_count",
+         "start_ns" (None when empty), "duration_s", "topics": {topic: {"type", "count"}}}
+    """
+    meta = yaml.safe_load(Path(path, "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    topics = {
+        t["topic_metadata"]["name"]: {"type": t["topic_metadata"]["type"], "count": t["message_count"]}
+        for t in meta["topics_with_message_count"]
+    }
+    count = meta["message_count"]
+    return {
+        "path": str(path),
+        "storage": meta["storage_identifier"],
+        "files": len(meta["relative_file_paths"]),
+        "message_count": count,
+        "start_ns": meta["starting_time"]["nanoseconds_since_epoch"] if count else None,
+        "duration_s": meta["duration"]["nanoseconds"] / 1e9,
+        "topics": topics,
+    }
+
+
+def stamp_ns(stamp) -> int:
+    """A builtin_interfaces/Time (e.g. ``msg.header.stamp``) in integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def stamp_s(stamp) -> float:
+    """A builtin_interfaces/Time in seconds (float, for plotting)."""
+    return stamp_ns(stamp) / 1e9

@@ -1,0 +1,404 @@
+"""Record ROS 2 topics to a rosbag2 (mcap or sqlite3) that survives SIGKILL of the recorder.
+
+Usage (from the repo root, through scripts/ros_env.sh):
+    .venv/bin/python scripts/bag_recorder.py -o OUT/bag --topic /odom nav_msgs/msg/Odometry --topic /path
+    .venv/bin/python scripts/bag_recorder.py -o OUT/bag --all [--exclude REGEX] [--storage sqlite3]
+
+Kill-safety: the bag is a sequence of split files.  Every `--split-period` seconds (wall, steady clock) the
+split being filled is closed (rosbags writes it to a staging dir, then it is moved into the bag dir) and
+metadata.yaml is rewritten atomically (temp file + rename) to list only closed splits.  A SIGKILLed recorder
+therefore leaves a complete, readable bag of everything except the open split: at most one split period of
+data (plus the time it takes to close a split).  SIGINT/SIGTERM/SIGHUP close the open split and exit 0.
+
+Subscriptions are raw (no deserialisation) and adapt to the publishers' offered QoS as rosbag2 does:
+reliable only if every publisher is reliable, transient-local only if every publisher is, so best-effort
+and latched publishers are all recorded.  Log time = receive time from the node clock: wall time by
+default (the rosbag2 default), /clock time with --use-sim-time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import bag_io
+import rclpy
+import yaml
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2.metadata import dump_qos_v9
+
+BAG_VERSION = 9  # the rosbag2 metadata version Jazzy writes
+STORAGE = {"mcap": (StoragePlugin.MCAP, ".mcap"), "sqlite3": (StoragePlugin.SQLITE3, ".db3")}
+NS_PER_S = 1_000_000_000
+
+
+@dataclass
+class TopicRecord:
+    """One recorded topic: what goes into every split and into metadata.yaml."""
+
+    name: str
+    msgtype: str
+    msgdef: str
+    rihs01: str
+    offered_qos: list[Qos]  # fixed at subscription time: readers match split connections on it
+    count: int = 0  # messages in closed splits, i.e. in the bag as metadata.yaml describes it
+
+
+@dataclass
+class SplitFile:
+    """A closed split, as listed in metadata.yaml `files`."""
+
+    name: str
+    start_ns: int
+    end_ns: int
+    count: int
+
+
+@dataclass
+class OpenSplit:
+    """The split being filled (in memory for mcap, in a staging sqlite file for sqlite3)."""
+
+    writer: Writer
+    staged_file: Path
+    connections: dict = field(default_factory=dict)  # topic -> rosbags Connection
+    counts: dict = field(default_factory=dict)  # topic -> messages in this split
+    start_ns: int = 2**63 - 1
+    end_ns: int = 0
+    count: int = 0
+
+
+class SplitBagWriter:
+    """A rosbag2 written as closed split files; metadata.yaml always describes exactly the closed splits."""
+
+    def __init__(self, path: Path, storage: str):
+        if path.exists():
+            raise FileExistsError(f"{path} exists already, not overwriting")
+        self.path = path
+        self.storage = storage
+        self.plugin, self.suffix = STORAGE[storage]
+        self.staging = path / ".staging"  # hidden: rosbag2 readers only open the files metadata lists
+        self.staging.mkdir(parents=True)
+        self.topics: dict[str, TopicRecord] = {}
+        self.files: list[SplitFile] = []
+        self.split: OpenSplit | None = None
+        self.dirty = False  # topics declared since metadata.yaml was last written
+        self._write_metadata()  # a valid (empty) bag from the very start
+
+    def add_topic(self, record: TopicRecord) -> None:
+        """Declare a topic; it is listed in metadata.yaml (count 0) from the next rotation on."""
+        self.topics[record.name] = record
+        self.dirty = True
+
+    def write(self, topic: str, t_ns: int, data: bytes) -> None:
+        """Append one serialised message with log time t_ns (ns) to the open split."""
+        record = self.topics[topic]
+        split = self.split or self._open_split()
+        conn = split.connections.get(topic)
+        if conn is None:
+            conn = split.writer.add_connection(
+                topic, record.msgtype, msgdef=record.msgdef, rihs01=record.rihs01,
+                offered_qos_profiles=record.offered_qos,
+            )
+            split.connections[topic] = conn
+        split.writer.write(conn, t_ns, data)
+        split.start_ns, split.end_ns = min(split.start_ns, t_ns), max(split.end_ns, t_ns)
+        split.count += 1
+        split.counts[topic] = split.counts.get(topic, 0) + 1
+
+    def rotate(self) -> None:
+        """Close the open split (if it holds messages), move it into the bag, publish new metadata."""
+        split, self.split = self.split, None
+        if split is not None:
+            split.writer.close()
+            name = f"{self.path.name}_{len(self.files)}{self.suffix}"
+            # Same file system: the rename is atomic, so the bag dir never holds a half-written split.
+            os.replace(split.staged_file, self.path / name)
+            shutil.rmtree(split.staged_file.parent, ignore_errors=True)
+            self.files.append(SplitFile(name, split.start_ns, split.end_ns, split.count))
+            for topic, count in split.counts.items():
+                self.topics[topic].count += count
+        if split is not None or self.dirty:
+            self._write_metadata()
+
+    def close(self) -> None:
+        """Final rotation; removes the staging dir."""
+        self.rotate()
+        shutil.rmtree(self.staging, ignore_errors=True)
+
+    def _open_split(self) -> OpenSplit:
+        name = f"{self.path.name}_{len(self.files)}"
+        writer = Writer(self.staging / name, version=BAG_VERSION, storage_plugin=self.plugin)
+        writer.open()
+        self.split = OpenSplit(writer, self.staging / name / f"{name}{self.suffix}")
+        return self.split
+
+    def _write_metadata(self) -> None:
+        """Rewrite metadata.yaml atomically (temp + rename): a kill never leaves it half written.
+
+        No fsync: the goal is surviving a killed process, whose written pages the kernel keeps anyway.
+        """
+        start = min((f.start_ns for f in self.files), default=0)
+        end = max((f.end_ns for f in self.files), default=0)
+        topics = [
+            {
+                "topic_metadata": {
+                    "name": t.name,
+                    "type": t.msgtype,
+                    "serialization_format": "cdr",
+                    "offered_qos_profiles": dump_qos_v9(t.offered_qos),
+                    "type_description_hash": t.rihs01,
+                },
+                "message_count": t.count,
+            }
+            for t in self.topics.values()
+        ]
+        info = {
+            "version": BAG_VERSION,
+            "storage_identifier": self.storage,
+            "duration": {"nanoseconds": max(0, end - start)},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": sum(f.count for f in self.files),
+            "topics_with_message_count": topics,
+            "compression_format": "",
+            "compression_mode": "",
+            "relative_file_paths": [f.name for f in self.files],
+            "files": [
+                {
+                    "path": f.name,
+                    "starting_time": {"nanoseconds_since_epoch": f.start_ns},
+                    "duration": {"nanoseconds": f.end_ns - f.start_ns},
+                    "message_count": f.count,
+                }
+                for f in self.files
+            ],
+            "custom_data": None,
+            "ros_distro": os.environ.get("ROS_DISTRO", "jazzy"),
+        }
+        dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # the C dumper: this runs every split
+        text = yaml.dump({"rosbag2_bagfile_information": info}, Dumper=dumper, sort_keys=False)
+        tmp = self.path / "metadata.yaml.tmp"
+        tmp.write_text(text)
+        os.replace(tmp, self.path / "metadata.yaml")
+        self.dirty = False
+
+
+def _qos_time(duration) -> QosTime:
+    """An rclpy Duration as rosbag2's {sec, nsec}; Infinite (INT64_MAX ns) maps as rosbag2 writes it."""
+    sec, nsec = divmod(duration.nanoseconds, NS_PER_S)
+    return QosTime(sec, nsec)
+
+
+def offered_qos(profile: QoSProfile) -> Qos:
+    """A publisher's discovered QoS in rosbags' form (discovery reports history as unknown, depth 0)."""
+    return Qos(
+        history=QosHistory(int(profile.history)),
+        depth=profile.depth,
+        reliability=QosReliability(int(profile.reliability)),
+        durability=QosDurability(int(profile.durability)),
+        deadline=_qos_time(profile.deadline),
+        lifespan=_qos_time(profile.lifespan),
+        liveliness=QosLiveliness(int(profile.liveliness)),
+        liveliness_lease_duration=_qos_time(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions,
+    )
+
+
+def adapted_qos(publishers: list, depth: int) -> QoSProfile:
+    """A subscription QoS every current publisher can match, keeping the strongest guarantees they all give.
+
+    Reliable only if all publishers are reliable (a reliable reader cannot match a best-effort writer);
+    transient-local only if all are (so latched messages are replayed to us; a transient-local reader
+    cannot match a volatile writer).  This is rosbag2's adaptation rule.
+    """
+    reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
+    latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publishers)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
+def is_hidden(topic: str) -> bool:
+    """ROS hidden topics have a name component starting with '_' (rosbag2 skips them by default)."""
+    return any(part.startswith("_") for part in topic.split("/"))
+
+
+class Recorder(Node):
+    """Discovers the wanted topics, subscribes raw with adapted QoS, and feeds a SplitBagWriter."""
+
+    def __init__(self, args: argparse.Namespace, bag: SplitBagWriter):
+        overrides = [Parameter("use_sim_time", value=True)] if args.use_sim_time else []
+        super().__init__(
+            args.node_name, enable_rosout=False, start_parameter_services=False,
+            parameter_overrides=overrides,
+        )
+        self.bag = bag
+        self.args = args
+        self.wanted = dict(args.topic or [])  # topic -> type name, or None to take it from the graph
+        self.exclude = re.compile(args.exclude) if args.exclude else None
+        self.subs: dict = {}
+        self.skipped: set[str] = set()  # topics refused once (with a warning), not retried
+        self.warned_qos: set[str] = set()
+        # Rotation and discovery run on the steady clock: with sim time the ROS clock can stall or race.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(args.split_period, bag.rotate, clock=steady)
+        self.create_timer(args.discovery_period, self.discover, clock=steady)
+        self.discover()
+
+    def _foreign_publishers(self, topic: str) -> list:
+        """Publishers of a topic other than this node (its /parameter_events would otherwise count)."""
+        me = (self.get_name(), self.get_namespace())
+        return [
+            p for p in self.get_publishers_info_by_topic(topic)
+            if (p.node_name, p.node_namespace) != me
+        ]
+
+    def _candidates(self) -> dict[str, str]:
+        """Topics to subscribe now: topic -> type name."""
+        graph = dict(self.get_topic_names_and_types())
+        found = {}
+        for topic, types in graph.items():
+            if self.args.all:
+                if is_hidden(topic) or (self.exclude and self.exclude.search(topic)):
+                    continue
+                msgtype = types[0]
+            elif topic in self.wanted:
+                msgtype = self.wanted[topic] or types[0]
+                if msgtype not in types:
+                    self._skip(topic, f"publishers offer {types}, not the requested {msgtype}")
+                    continue
+            else:
+                continue
+            if len(types) > 1:
+                self.get_logger().warning(f"{topic} has several types {types}; recording {msgtype}")
+            found[topic] = msgtype
+        return found
+
+    def _skip(self, topic: str, why: str) -> None:
+        if topic not in self.skipped:
+            self.skipped.add(topic)
+            self.get_logger().error(f"not recording {topic}: {why}")
+
+    def discover(self) -> None:
+        """Subscribe to wanted topics that now have publishers; warn about publishers we cannot match."""
+        for topic, msgtype in self._candidates().items():
+            if topic in self.skipped:
+                continue
+            publishers = self._foreign_publishers(topic)
+            if topic in self.subs:
+                self._check_late_publishers(topic, publishers)
+            elif publishers:
+                self._subscribe(topic, msgtype, publishers)
+
+    def _subscribe(self, topic: str, msgtype: str, publishers: list) -> None:
+        try:
+            cls = bag_io.get_message_class(msgtype)
+            msgdef, rihs01 = bag_io.message_definition(msgtype)
+        except (ImportError, AttributeError, KeyError, ValueError) as err:
+            self._skip(topic, f"type {msgtype} unavailable ({err})")
+            return
+        qos = adapted_qos(publishers, self.args.qos_depth)
+        offered = [offered_qos(p.qos_profile) for p in publishers]
+        self.bag.add_topic(TopicRecord(topic, msgtype, msgdef, rihs01, offered))
+        self.subs[topic] = (qos, self.create_subscription(
+            cls, topic, lambda data, topic=topic: self.on_message(topic, data), qos, raw=True,
+        ))
+        self.get_logger().info(
+            f"recording {topic} [{msgtype}] ({qos.reliability.name.lower()}, {qos.durability.name.lower()})"
+        )
+
+    def _check_late_publishers(self, topic: str, publishers: list) -> None:
+        """A reliable / transient-local subscription cannot match a weaker publisher that came later."""
+        qos, _ = self.subs[topic]
+        if topic not in self.warned_qos and adapted_qos(publishers, qos.depth) != qos:
+            self.warned_qos.add(topic)
+            self.get_logger().warning(
+                f"a publisher on {topic} offers weaker QoS than the recorder subscribed with; "
+                "its messages may not be recorded"
+            )
+
+    def on_message(self, topic: str, data: bytes) -> None:
+        self.bag.write(topic, self.get_clock().now().nanoseconds, data)
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("-o", "--output", type=Path, help="bag directory to create (default rosbag2_<time>)")
+    parser.add_argument(
+        "--topic", nargs="+", action="append", metavar=("NAME", "TYPE"),
+        help="record NAME (type e.g. nav_msgs/msg/Odometry; taken from the graph if omitted); repeatable",
+    )
+    parser.add_argument("-a", "--all", action="store_true", help="record every (non-hidden) topic, as found")
+    parser.add_argument("--exclude", help="with --all: skip topics matching this regular expression")
+    parser.add_argument("-s", "--storage", choices=sorted(STORAGE), default="mcap")
+    parser.add_argument(
+        "--split-period", type=float, default=0.5,
+        help="seconds between split closes = data at risk on SIGKILL (default 0.5)",
+    )
+    parser.add_argument("--discovery-period", type=float, default=0.1, help="graph poll period, s")
+    parser.add_argument("--qos-depth", type=int, default=100, help="subscription history depth")
+    parser.add_argument("--use-sim-time", action="store_true", help="log time = /clock time, not wall")
+    parser.add_argument("--node-name", default="bag_recorder")
+    args = parser.parse_args(argv)
+    if not args.all and not args.topic:
+        parser.error("give --topic NAME [TYPE] (repeatable) or --all")
+    if args.topic:
+        if any(len(t) > 2 for t in args.topic):
+            parser.error("--topic takes NAME and optionally TYPE")
+        args.topic = [(t[0], t[1] if len(t) == 2 else None) for t in args.topic]
+    if args.split_period <= 0 or args.discovery_period <= 0 or args.qos_depth < 1:
+        parser.error("--split-period and --discovery-period must be > 0, --qos-depth >= 1")
+    if args.output is None:
+        args.output = Path(time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv if argv is None else argv
+    args = parse_args(remove_ros_args(argv)[1:])
+    try:
+        bag = SplitBagWriter(args.output.resolve(), args.storage)
+    except FileExistsError as err:
+        print(f"bag_recorder: {err}", file=sys.stderr)
+        return 2
+    # Own signal handling: rclpy's handler would shut the context down under us mid-write.
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, lambda signum, _frame: stop.append(signum))
+    node = Recorder(args, bag)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while not stop:
+            executor.spin_once(timeout_sec=0.1)  # the signal handler runs when this returns
+    finally:
+        bag.close()
+        executor.remove_node(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    counts = " ".join(f"{t.name}={t.count}" for t in bag.topics.values())
+    total = sum(t.count for t in bag.topics.values())
+    print(f"bag_recorder: {total} messages in {len(bag.files)} {args.storage} files -> {bag.path} [{counts}]")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
