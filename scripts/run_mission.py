@@ -63,6 +63,7 @@ def parse_args(argv=None):
     ap.add_argument("--wall-timeout", type=float, default=600.0, help="give up after this many wall s")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
+    ap.add_argument("--domain-id", type=int, help="use this ROS_DOMAIN_ID (default: a free one)")
     return ap.parse_args(argv)
 
 
@@ -203,7 +204,7 @@ def run(args) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
 
-    with domain_id() as did:
+    with (_fixed_domain(args.domain_id) if args.domain_id is not None else domain_id()) as did:
         env = dict(os.environ, ROS_DOMAIN_ID=str(did), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         _shm_clean()
         commands = node_commands(args, scene, scene_path, bag_dir)
@@ -229,6 +230,17 @@ def run(args) -> int:
             monitor.close()
             _shm_clean()
         return _finish(args, scene, out, bag_dir, monitor, children, result, did)
+
+
+class _fixed_domain:
+    def __init__(self, did: int):
+        self.did = did
+
+    def __enter__(self) -> int:
+        return self.did
+
+    def __exit__(self, *exc) -> None:
+        return None
 
 
 def _wait_for_nodes(monitor, children, names, timeout, stop_reason) -> bool:
@@ -363,6 +375,11 @@ def mission_summary(scene, bag_dir: Path, result: dict, goal_tolerance: float) -
     if tracker_d:
         summary["tracker_fallbacks"] = int(tracker_d[-1]["fallbacks"])
         summary["tracker_solve_ms"] = summary_stats(float(d["solve_ms"]) for d in tracker_d)
+    summary["rejected_inputs"] = {
+        node: {k: int(v) for k, v in entries[-1].items() if k.endswith("_rejected")}
+        for node, entries in diag_by_node.items()
+        if entries
+    }
     summary["path_messages"] = len(msgs.get("/plan", []))
     summary["wrench_messages"] = len(msgs.get("/cmd_wrench", []))
     summary["odom_messages"] = len(odom)

@@ -116,6 +116,26 @@ class GraphProbe:
             self.spin_for(0.1)
         return False
 
+    def listen(self, msg_type, topic: str, qos=10) -> list:
+        """Keep every message on ``topic`` in the returned list (appended as they arrive)."""
+        received: list = []
+        self.node.create_subscription(msg_type, topic, received.append, qos)
+        return received
+
+    def publisher(self, msg_type, topic: str, qos=10):
+        return self.node.create_publisher(msg_type, topic, qos)
+
+    def wait_until(self, predicate, timeout: float, processes=()) -> bool:
+        """Spin until ``predicate()`` is true; False on timeout or if one of ``processes`` exits."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            if any(p.returncode is not None for p in processes):
+                return False
+            self.spin_for(0.05)
+        return predicate()
+
     def close(self):
         self.executor.shutdown()
         self.node.destroy_node()

@@ -8,6 +8,7 @@ counted. The last good value stays available, with the time it arrived.
 
 from __future__ import annotations
 
+import time
 from collections import Counter
 from collections.abc import Callable
 
@@ -37,6 +38,7 @@ class Inbox:
         self.value = None
         self.stamp: float | None = None  # header stamp of the last good message [s]
         self.received_at: float | None = None  # node clock time it arrived [s]
+        self.received_wall: float | None = None  # steady clock time it arrived [s]
         self.accepted = 0
         self.rejections: Counter = Counter()  # field -> count
         self.subscription = node.create_subscription(msg_type, topic, self._callback, qos)
@@ -68,6 +70,7 @@ class Inbox:
         if stamp is not None:
             self.stamp = stamp
         self.received_at = self._node.get_clock().now().nanoseconds * 1e-9
+        self.received_wall = time.monotonic()
         self.accepted += 1
         if self._on_value is not None:
             self._on_value(value)

@@ -81,14 +81,16 @@ class PlannerNode(Node):
         )
         self.obstacles = Inbox(
             self, MarkerArray, topics.OBSTACLES, cv.obstacles_from_markers, topics.CONTROL_QOS,
-            on_value=lambda _o: self._try_step(), stamp_of=cv.obstacles_stamp,
+            on_value=self._on_obstacles, stamp_of=cv.obstacles_stamp,
         )
         self.goal_in = Inbox(
             self, PoseStamped, topics.GOAL, cv.pose_from_pose_stamped, topics.LATCHED_QOS,
             on_value=self._on_goal,
         )
-        if all(math.isfinite(v) for v in self.cfg.goal):
-            self._set_goal(np.asarray(self.cfg.goal, dtype=float))
+        # A goal parameter is checked against the obstacles once they are known (first message).
+        self.pending_goal = np.asarray(self.cfg.goal, dtype=float)
+        if not all(math.isfinite(v) for v in self.pending_goal):
+            self.pending_goal = None
         self.create_timer(self.cfg.status_period_s, self._report_idle, clock=_steady_clock())
         p = self.planner.params
         self.get_logger().info(
@@ -99,7 +101,14 @@ class PlannerNode(Node):
     # --- goal -----------------------------------------------------------------------------------
 
     def _on_goal(self, pose):
+        self.pending_goal = None
         self._set_goal(pose)
+
+    def _on_obstacles(self, _obstacles):
+        if self.pending_goal is not None:
+            goal, self.pending_goal = self.pending_goal, None
+            self._set_goal(goal)
+        self._try_step()
 
     def _set_goal(self, pose):
         obstacles = self.obstacles.value or []
@@ -184,7 +193,7 @@ class PlannerNode(Node):
             reasons.append(f"no valid odometry on {self.resolve_topic_name(topics.ODOM)}")
         if self.obstacles.value is None:
             reasons.append(f"no valid obstacles on {self.resolve_topic_name(topics.OBSTACLES)}")
-        if self.planner.target is None:
+        if self.planner.target is None and self.pending_goal is None:
             reasons.append(self.goal_refusal or f"no goal (parameter goal or {topics.GOAL})")
         if not reasons:
             return

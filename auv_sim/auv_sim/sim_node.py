@@ -8,7 +8,8 @@ Modes
   integrates the step. Deterministic and as fast as the controllers allow. A command that does not
   come within ``command_timeout_s`` (wall clock) ends the node with a clear error, never a hang.
 - ``realtime``: steps on a wall-clock timer (``real_time_factor``) with the latest wrench; a wrench
-  older than ``command_timeout_s`` of sim time is replaced by zero thrust (the vehicle coasts).
+  older than ``stale_command_s`` of sim time is replaced by zero thrust (the vehicle coasts, and
+  the diagnostics say so at WARN level).
 """
 
 from __future__ import annotations
@@ -41,7 +42,8 @@ class SimNodeParams:
     scene: str = "fig4"  # shipped scene name or path to a scene YAML file
     mode: str = "lockstep"  # "lockstep" or "realtime"
     real_time_factor: float = 1.0  # realtime mode: sim seconds per wall second
-    command_timeout_s: float = 10.0  # lockstep: wall s to wait for a step's wrench; realtime: sim s
+    command_timeout_s: float = 10.0  # lockstep: wall s to wait for a step's wrench before giving up
+    stale_command_s: float = 0.6  # realtime: sim s after which the last wrench is dropped (coast)
     startup_timeout_s: float = 120.0  # lockstep: wall s to wait for the first wrench (solver builds)
     expected_subscribers: int = 2  # lockstep: odom subscribers to see before publishing step 0
     stop_at_duration: bool = True  # stop stepping at the scene's duration
@@ -49,7 +51,7 @@ class SimNodeParams:
     def __post_init__(self):
         if self.mode not in ("lockstep", "realtime"):
             raise ValueError(f"mode must be 'lockstep' or 'realtime', got {self.mode!r}")
-        for name in ("real_time_factor", "command_timeout_s", "startup_timeout_s"):
+        for name in ("real_time_factor", "command_timeout_s", "stale_command_s", "startup_timeout_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
         if self.expected_subscribers < 0:
@@ -80,6 +82,7 @@ class SimNode(Node):
         self.finished = False
         self.wait_since = time.monotonic()
         self.commands_missed = 0
+        self.coasting = False
         if self.cfg.mode == "lockstep":
             self.create_timer(0.05, self._lockstep_watch, clock=self._wall_clock())
         else:
@@ -105,8 +108,11 @@ class SimNode(Node):
         self.clock_pub.publish(Clock(clock=cv.sec_to_time(t)))
         self.obstacle_pub.publish(cv.obstacles_to_markers(self.sim.obstacles(), t))
         self.odom_pub.publish(cv.state_to_odometry(self.sim.x, t))
-        level = diag.ERROR if self.sim.collided else diag.OK
-        message = "collision" if self.sim.collided else ("finished" if self.finished else "running")
+        level, message = diag.OK, "finished" if self.finished else "running"
+        if self.coasting:
+            level, message = diag.WARN, "no fresh wrench: thrusters off, coasting"
+        if self.sim.collided:
+            level, message = diag.ERROR, "collision"
         self.diag_pub.publish(
             diag.diagnostic_array(
                 self, level, message,
@@ -168,8 +174,9 @@ class SimNode(Node):
 
     def _realtime_tick(self):
         tau = self.wrench.value
-        fresh = self.wrench.stamp is not None and self.sim.t - self.wrench.stamp <= self.cfg.command_timeout_s
-        if tau is None or not fresh:
+        fresh = self.wrench.stamp is not None and self.sim.t - self.wrench.stamp <= self.cfg.stale_command_s
+        self.coasting = tau is None or not fresh
+        if self.coasting:
             self.commands_missed += 1
             tau = np.zeros(3)  # no fresh command: thrusters off, the vehicle coasts
         self._advance(tau)

@@ -9,7 +9,9 @@ Without a path it holds station at the first good pose. With ``wait_for_planner`
 runs) it computes step k only after the planner's ``planner_step`` note for step k and the plan
 that note names, so a run is deterministic; if the planner falls silent for
 ``planner_wait_timeout_s`` it stops waiting and tracks what it has (then holds station at its end).
-With no fresh odometry for ``odom_timeout_s`` (node clock) it publishes zero thrust and reports ERROR.
+With no fresh odometry for ``odom_timeout_s`` it publishes zero thrust and reports ERROR until
+odometry returns. The watchdog runs on the steady clock: with ``use_sim_time`` a dead simulator
+also stops the ROS clock, and the watchdog must still fire.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ class TrackerNodeParams:
 
     wait_for_planner: bool = False  # lock-step: compute step k after the planner's note for step k
     planner_wait_timeout_s: float = 3.0  # wall s to wait for that note before tracking what we have
-    odom_timeout_s: float = 1.0  # node-clock s without odometry before thrust is cut
+    odom_timeout_s: float = 1.0  # wall s without odometry before thrust is cut (watchdog)
     nominal_speed: float = 0.3  # m/s, for paths without timing (all stamps zero)
     nominal_yaw_rate: float = 0.5  # rad/s, likewise
 
@@ -146,9 +148,9 @@ class TrackerNode(Node):
             t, x = self.pending
             self.pending = None
             self._control(t, x)
-        if self.odom.received_at is None:
-            return
-        age = self.get_clock().now().nanoseconds * 1e-9 - self.odom.received_at
+        if self.odom.received_wall is None or self.pending is not None:
+            return  # nothing received yet, or the silence is ours (waiting for the planner)
+        age = time.monotonic() - self.odom.received_wall
         if age > self.cfg.odom_timeout_s:
             if not self.watchdog_tripped:
                 self.watchdog_trips += 1

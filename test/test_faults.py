@@ -1,0 +1,283 @@
+"""Faults over real DDS (issue 6): dead nodes, bad input, bad parameters, signals to the mission."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from nav_msgs.msg import Path as PathMsg
+from visualization_msgs.msg import MarkerArray
+
+from auv_msgs_py import conversions as cv
+from auv_msgs_py import topics
+from ros_harness import resolve_executable
+
+pytestmark = pytest.mark.ros
+
+REPO = Path(__file__).resolve().parents[1]
+EXE = {"sim": ("auv_sim", "auv_sim_node"), "planner": ("auv_planner", "empc_planner"),
+       "tracker": ("auv_tracker", "lmpc_tracker")}
+FIG4_GOAL = "goal:=[2.5, 2.0, 0.0]"
+
+
+def argv(role: str, *params: str) -> list:
+    out = [resolve_executable(*EXE[role]), "--ros-args"]
+    for p in params:
+        out += ["-p", p]
+    return out
+
+
+def statuses(diags: list, node: str) -> list:
+    return [s for array in diags for s in array.status if s.name.lstrip("/") == node]
+
+
+def values(status) -> dict:
+    return {kv.key: kv.value for kv in status.values}
+
+
+def odom_t(msgs) -> float:
+    return cv.time_to_sec(msgs[-1].header.stamp) if msgs else -1.0
+
+
+def start_lockstep_mission(launch, *, tracker_params=(), sim_params=()):
+    planner = launch(argv("planner", "use_sim_time:=true", FIG4_GOAL, "obstacle_sync:=exact"), "planner")
+    tracker = launch(argv("tracker", "use_sim_time:=true", "wait_for_planner:=true",
+                          "planner_wait_timeout_s:=1.0", *tracker_params), "tracker")
+    sim = launch(argv("sim", "mode:=lockstep", "expected_subscribers:=3", *sim_params), "sim")
+    return planner, tracker, sim
+
+
+def test_planner_killed_tracker_holds_then_new_planner_finishes(launch, graph_probe):
+    odom = graph_probe.listen(Odometry, topics.ODOM, topics.CONTROL_QOS)
+    paths = graph_probe.listen(PathMsg, topics.PLAN, topics.LATCHED_QOS)
+    planner, tracker, sim = start_lockstep_mission(launch)
+    assert graph_probe.wait_until(lambda: odom_t(odom) >= 2.0, 90, [tracker, sim]), "mission did not start"
+    planner.kill()
+    killed_at = odom_t(odom)
+    # The tracker stops waiting for the dead planner, finishes the path it has, then holds station.
+    assert graph_probe.wait_until(lambda: odom_t(odom) >= killed_at + 6.0, 60, [tracker, sim])
+    last_plan_end = cv.path_poses_from_msg(paths[-1])[1][-1]
+    x = cv.state_from_odometry(odom[-1])
+    assert math.dist(x[:2], last_plan_end[:2]) < 0.15, (x, last_plan_end)
+    assert abs(x[3]) < 0.05, f"not holding station: surge {x[3]:.3f} m/s"
+    assert math.dist(x[:2], (2.5, 2.0)) > 0.3, "goal reached without a planner: the test proves nothing"
+    launch(argv("planner", "use_sim_time:=true", FIG4_GOAL, "obstacle_sync:=exact"), "planner2")
+
+    def reached():
+        return bool(odom) and math.dist(cv.state_from_odometry(odom[-1])[:2], (2.5, 2.0)) < 0.1
+
+    assert graph_probe.wait_until(reached, 90, [tracker, sim]), "the restarted planner did not finish"
+
+
+def test_tracker_killed_in_lockstep_sim_times_out_clearly(launch, graph_probe):
+    odom = graph_probe.listen(Odometry, topics.ODOM, topics.CONTROL_QOS)
+    _planner, tracker, sim = start_lockstep_mission(launch, sim_params=["command_timeout_s:=2.0"])
+    assert graph_probe.wait_until(lambda: odom_t(odom) >= 1.0, 90, [sim]), "mission did not start"
+    tracker.kill()
+    end = time.monotonic() + 30
+    while sim.returncode is None and time.monotonic() < end:
+        graph_probe.spin_for(0.1)
+    assert sim.returncode == 3, f"sim did not give up (status {sim.returncode})"
+    assert "no /cmd_wrench stamped" in sim.output() and "tracker" in sim.output()
+
+
+def test_tracker_killed_in_realtime_vehicle_coasts_and_sim_reports(launch, graph_probe):
+    diags = graph_probe.listen(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
+    launch(argv("planner", "use_sim_time:=true", FIG4_GOAL), "planner")
+    tracker = launch(argv("tracker", "use_sim_time:=true"), "tracker")
+    sim = launch(argv("sim", "mode:=realtime", "real_time_factor:=2.0"), "sim")
+
+    def tracking():
+        return any(values(s).get("solve_ms") for s in statuses(diags, "lmpc_tracker"))
+
+    assert graph_probe.wait_until(tracking, 90, [sim, tracker]), "tracker never ran"
+    tracker.kill()
+
+    def coasting():
+        return any("coasting" in s.message and s.level == 1 for s in statuses(diags, "auv_sim"))
+
+    assert graph_probe.wait_until(coasting, 20, [sim]), "sim never reported coasting"
+
+
+def test_tracker_watchdog_cuts_thrust_until_odometry_returns(launch, graph_probe):
+    wrenches = graph_probe.listen(WrenchStamped, topics.WRENCH, topics.CONTROL_QOS)
+    diags = graph_probe.listen(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
+    odom_pub = graph_probe.publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
+    tracker = launch(argv("tracker", "odom_timeout_s:=0.5"), "tracker")
+    assert graph_probe.wait_until(lambda: odom_pub.get_subscription_count() > 0, 30, [tracker])
+    x = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+
+    def feed(t0, n):
+        for k in range(n):
+            odom_pub.publish(cv.state_to_odometry(x, t0 + 0.2 * k))
+            graph_probe.spin_for(0.05)
+
+    feed(1.0, 5)
+    # Holding station at the first pose while nothing is planned: wrenches, no error.
+    assert graph_probe.wait_until(lambda: len(wrenches) >= 3, 10, [tracker])
+    graph_probe.spin_for(1.5)  # odometry silent for longer than the watchdog allows
+    errors = [s for s in statuses(diags, "lmpc_tracker") if s.level == 2 and "odometry timeout" in s.message]
+    assert errors, "no ERROR diagnostic for stale odometry"
+    zero = cv.tau_from_wrench(wrenches[-1])
+    assert np.all(zero == 0.0)
+    count = len(wrenches)
+    x[0] = 0.5  # back with a pose away from the station: the tracker must push again
+    feed(3.0, 5)
+    assert graph_probe.wait_until(lambda: len(wrenches) > count + 2, 10, [tracker])
+    assert np.any(cv.tau_from_wrench(wrenches[-1]) != 0.0)
+    assert statuses(diags, "lmpc_tracker")[-1].level != 2
+
+
+def test_bad_input_is_rejected_counted_and_named(launch, graph_probe):
+    diags = graph_probe.listen(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
+    odom_pub = graph_probe.publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
+    path_pub = graph_probe.publisher(PathMsg, topics.PLAN, topics.LATCHED_QOS)
+    tracker = launch(argv("tracker"), "tracker")
+    assert graph_probe.wait_until(lambda: odom_pub.get_subscription_count() > 0, 30, [tracker])
+    good = cv.state_to_odometry(np.zeros(6), 2.0)
+    odom_pub.publish(good)
+    bad = cv.state_to_odometry(np.zeros(6), 2.2)
+    bad.twist.twist.linear.x = float("nan")
+    odom_pub.publish(bad)
+    odom_pub.publish(cv.state_to_odometry(np.zeros(6), 1.0))  # stamp going backwards
+    path_pub.publish(PathMsg(header=good.header))  # empty path
+    odom_pub.publish(cv.state_to_odometry(np.zeros(6), 2.4))
+
+    def counted():
+        last = [values(s) for s in statuses(diags, "lmpc_tracker") if "odom_rejected" in values(s)]
+        return last and int(last[-1]["odom_rejected"]) >= 2 and int(last[-1]["path_rejected"]) >= 1
+
+    assert graph_probe.wait_until(counted, 15, [tracker]), "rejections not counted in /diagnostics"
+    out = tracker.output()
+    assert "twist.twist.linear.x" in out and "nan" in out
+    assert "going backwards" in out and "empty path" in out
+    assert tracker.returncode is None
+
+
+def test_planner_without_odometry_publishes_nothing_and_says_why(launch, graph_probe):
+    paths = graph_probe.listen(PathMsg, topics.PLAN, topics.LATCHED_QOS)
+    diags = graph_probe.listen(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
+    planner = launch(argv("planner", FIG4_GOAL, "status_period_s:=0.3"), "planner")
+
+    def idle_reported():
+        return any("no valid odometry" in s.message for s in statuses(diags, "empc_planner"))
+
+    assert graph_probe.wait_until(idle_reported, 30, [planner])
+    assert paths == []
+
+
+def test_goal_inside_obstacle_is_refused(launch, graph_probe):
+    from auv_core.obstacles import ObstacleState
+
+    pub = graph_probe.publisher(MarkerArray, topics.OBSTACLES, topics.CONTROL_QOS)
+    planner = launch(argv("planner", "goal:=[1.0, 1.0, 0.0]"), "planner")
+    assert graph_probe.wait_until(lambda: pub.get_subscription_count() > 0, 30, [planner])
+    pub.publish(cv.obstacles_to_markers([ObstacleState(4, (1.1, 1.0), 0.3)], 0.0))
+    assert graph_probe.wait_until(lambda: "goal refused" in planner.output(), 15, [planner])
+    assert "inside obstacle 4" in planner.output()
+
+
+@pytest.mark.parametrize(
+    ("role", "param", "needle"),
+    [("sim", "substeps:=0", "substeps"), ("sim", "mode:=fast", "mode"),
+     ("planner", "v_max:=-0.5", "v_max"), ("tracker", "horizon:=0", "horizon"),
+     ("tracker", "rho:=1.5", "rho")],
+)
+def test_bad_parameter_stops_node_naming_it(role, param, needle, ros_env):
+    proc = subprocess.run([str(a) for a in argv(role, param)], env=ros_env, capture_output=True,
+                          text=True, timeout=60, check=False)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert needle in proc.stderr and param.split(":=")[1] in proc.stderr
+
+
+def _children_in_domain(did: int) -> list[int]:
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            env = (entry / "environ").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if f"ROS_DOMAIN_ID={did}".encode() in env:
+            found.append(int(entry.name))
+    return found
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_signal_to_mission_stops_every_child_and_closes_the_bag(sig, tmp_path, ros_domain):
+    out = tmp_path / "mission"
+    proc = subprocess.Popen(
+        [sys.executable, REPO / "scripts" / "run_mission.py", "--out", out, "--realtime", "--no-plots",
+         "--domain-id", str(ros_domain)],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+    deadline = time.monotonic() + 120
+    for line in proc.stdout:
+        if "t = " in line and float(line.split("t = ")[1].split()[0]) >= 1.0:
+            break
+        assert time.monotonic() < deadline, "mission never started"
+    proc.send_signal(sig)
+    rest, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 1, rest
+    time.sleep(0.5)
+    assert _children_in_domain(ros_domain) == [], "orphan processes left behind"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["reason"] == f"stopped by {signal.Signals(sig).name}"
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([out / "bag"]) as reader:
+        read = sum(1 for _ in reader.messages())
+        declared = reader.message_count
+    assert read == declared == summary["bag_messages"] > 0
+
+
+def test_garbage_beside_a_mission_is_rejected_and_mission_succeeds(tmp_path, ros_domain, graph_probe):
+    from auv_core.obstacles import ObstacleState
+
+    out = tmp_path / "mission"
+    proc = subprocess.Popen(
+        [sys.executable, REPO / "scripts" / "run_mission.py", "--out", out, "--quiet", "--no-plots",
+         "--domain-id", str(ros_domain)],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+    odom_pub = graph_probe.publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
+    path_pub = graph_probe.publisher(PathMsg, topics.PLAN, topics.CONTROL_QOS)
+    marker_pub = graph_probe.publisher(MarkerArray, topics.OBSTACLES, topics.CONTROL_QOS)
+    nan_odom = cv.state_to_odometry(np.zeros(6), 0.0)
+    nan_odom.pose.pose.position.x = float("nan")
+    bad_markers = cv.obstacles_to_markers([ObstacleState(9, (0.0, 0.0), 0.2)], 0.0)
+    bad_markers.markers[1].scale.x = -1.0
+    zero_quat = cv.state_to_odometry(np.zeros(6), 0.0)
+    zero_quat.pose.pose.orientation.w = 0.0
+    deadline = time.monotonic() + 300
+    k = 0
+    while proc.poll() is None and time.monotonic() < deadline:
+        k += 1
+        stamp = cv.sec_to_time(1000.0 + k)  # far ahead of the mission's clock
+        nan_odom.header.stamp = zero_quat.header.stamp = stamp
+        odom_pub.publish(nan_odom if k % 2 else zero_quat)
+        path_pub.publish(PathMsg(header=nan_odom.header))
+        for m in bad_markers.markers:
+            m.header.stamp = stamp
+        marker_pub.publish(bad_markers)
+        graph_probe.spin_for(0.05)
+    output, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 0, output
+    summary = json.loads((out / "summary.json").read_text())
+    rejected = summary["rejected_inputs"]
+    assert rejected["lmpc_tracker"]["odom_rejected"] > 0
+    assert rejected["lmpc_tracker"]["path_rejected"] > 0
+    assert rejected["empc_planner"]["odom_rejected"] > 0
+    assert rejected["empc_planner"]["obstacles_rejected"] > 0
