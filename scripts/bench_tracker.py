@@ -160,9 +160,9 @@ def main(argv=None):
     rows = {}
     build = {}
     for name, params in [
-        ("daqp 2 GN-SQP (chosen)", TrackerParams(solver="rti-daqp", sqp_iterations=2)),
-        ("daqp 1 QP (pure RTI)", TrackerParams(solver="rti-daqp", sqp_iterations=1)),
-        ("qrqp 2 GN-SQP", TrackerParams(solver="rti-qrqp", sqp_iterations=2)),
+        ("daqp RTI (chosen)", TrackerParams(solver="rti-daqp", sqp_iterations=1)),
+        ("daqp 2 GN-SQP", TrackerParams(solver="rti-daqp", sqp_iterations=2)),
+        ("qrqp RTI", TrackerParams(solver="rti-qrqp", sqp_iterations=1)),
         ("ipopt", TrackerParams(solver="ipopt")),
         ("converged (ipopt 1e-10)", TrackerParams(solver="ipopt", ipopt_tol=1e-10, max_nlp_iterations=3000,
                                                   max_solve_time=10.0)),
@@ -181,7 +181,7 @@ def main(argv=None):
         rows["do-mpc"] = (run, ms, None)
 
     converged = rows["converged (ipopt 1e-10)"][0]
-    chosen_median = np.median(rows["daqp 2 GN-SQP (chosen)"][1])
+    chosen_median = np.median(rows["daqp RTI (chosen)"][1])
     conv_rmse = tracking_rmse(converged)
     table = []
     for name, (run, ms, fallbacks) in rows.items():

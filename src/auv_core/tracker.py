@@ -11,8 +11,8 @@ O(1) although Q = 1e4 and R = 1e-8). x₀ is fixed, so the contraction is one li
 
 Solvers (``TrackerParams.solver``):
 - ``"rti-daqp"`` (default, chosen by measurement, see docs/TRACKING.md): real-time iteration —
-  ``sqp_iterations`` full-step Gauss-Newton QPs per step (1 = pure RTI; default 2, which brings the
-  closed loop to within 1 % of the converged solution's RMSE for ~10 % more time), dense QP by DAQP;
+  ``sqp_iterations`` full-step Gauss-Newton QPs per step (default 1 = pure RTI: closed-loop RMSE within
+  5 % of the converged solution; 2 brings it within 1 % for ~0.1 ms more), dense QP by DAQP;
 - ``"rti-qrqp"``: the same QP with CasADi's qrqp;
 - ``"ipopt"``: the full NLP (exact Hessian) with IPOPT, to tolerance ``ipopt_tol``.
 
@@ -54,7 +54,7 @@ class TrackerParams:
     ``horizon`` N steps of ``sample_time`` T [s]; ``state_weights`` diag Q_t for (x, y, ψ, u, v, r);
     ``input_weights`` diag R_t; ``tau_max`` (N, N, N m) per-axis bound; ``rho`` ∈ (0, 1] contraction
     relaxation; ``use_contraction`` False gives plain MPC (the comparison row). Budgets: ``sqp_iterations``
-    QPs per step (1 = pure RTI, default 2), ``max_qp_iterations`` per QP (0 forces a fallback),
+    QPs per step (default 1 = pure RTI), ``max_qp_iterations`` per QP (0 forces a fallback),
     ``max_nlp_iterations`` for IPOPT, ``max_solve_time`` [s] wall time of the solver calls in one step.
     Tolerances:
     ``contraction_tol`` relative (to 1 + |sᵀa| + |bound|), ``bound_tol`` relative to τ_max. ``compile``
@@ -69,7 +69,7 @@ class TrackerParams:
     rho: float = 1.0
     use_contraction: bool = True
     solver: str = "rti-daqp"
-    sqp_iterations: int = 2
+    sqp_iterations: int = 1
     max_qp_iterations: int = 1000
     max_nlp_iterations: int = 200
     max_solve_time: float = 0.1
