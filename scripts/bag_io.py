@@ -126,11 +126,15 @@ def bag_summary(path: str | os.PathLike) -> dict:
 
     Returns:
         {"path", "storage" ("mcap" or "sqlite3"), "files" (storage file count), "message_count",
-         "start_ns" (None when empty), "duration_s", "topics": {topic: {"type", "count"}}}
+         "start_ns" (None when empty), "duration_s", "topics": {topic: {"type", "hash" (RIHS01), "count"}}}
     """
     meta = yaml.safe_load(Path(path, "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     topics = {
-        t["topic_metadata"]["name"]: {"type": t["topic_metadata"]["type"], "count": t["message_count"]}
+        t["topic_metadata"]["name"]: {
+            "type": t["topic_metadata"]["type"],
+            "hash": t["topic_metadata"].get("type_description_hash", ""),
+            "count": t["message_count"],
+        }
         for t in meta["topics_with_message_count"]
     }
     count = meta["message_count"]

@@ -28,7 +28,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import bag_io
 import rclpy
 import yaml
 from rclpy.clock import Clock, ClockType
@@ -41,6 +40,8 @@ from rclpy.utilities import remove_ros_args
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.metadata import dump_qos_v9
+
+import bag_io
 
 BAG_VERSION = 9  # the rosbag2 metadata version Jazzy writes
 STORAGE = {"mcap": (StoragePlugin.MCAP, ".mcap"), "sqlite3": (StoragePlugin.SQLITE3, ".db3")}
