@@ -165,3 +165,34 @@ def test_hold_station_across_the_heading_wrap_and_reset_on_new_reference():
     assert np.any(tracker.integral != 0.0)
     tracker.set_reference(SineReference())
     assert np.all(tracker.integral == 0.0)
+
+
+def test_tracks_a_bare_stamped_path_then_holds_its_end_and_swaps_plans_via_step():
+    """A nav_msgs/Path-like plan (poses + stamps, no inputs): follow it, then hold its last pose."""
+    from auv_core.plan import Plan
+    from auv_core.reference import PlanReference
+
+    dt, v, w = 0.2, 0.4, 0.15
+    poses = [np.array([0.0, 0.0, 0.0])]
+    for _ in range(40):  # an exact constant-(v, ω) arc, sampled like a planner's output
+        x_, y_, psi = poses[-1]
+        chord = v * dt * np.sinc(w * dt / (2 * np.pi))
+        poses.append(np.array([x_ + chord * np.cos(psi + w * dt / 2), y_ + chord * np.sin(psi + w * dt / 2),
+                               wrap_angle(psi + w * dt)]))
+    poses = np.array(poses)
+    plan = PlanReference(Plan(np.arange(len(poses)) * dt, poses))
+    tracker = LmpcTracker(TrackerParams())
+    x, t = np.array([0.05, -0.05, 0.1, 0.0, 0.0, 0.0]), 0.0
+    for k in range(80):  # 8 s of path, then 8 s of holding the end pose
+        result = tracker.step(t, x, reference=plan)
+        assert np.all(np.isfinite(result.tau)) and result.contraction_ok
+        x = falcon_step(x, result.tau, dt, MODEL, substeps=10)
+        t += dt
+        if k == 39:
+            assert np.hypot(*(x[:2] - plan.sample([t]).pose[0, :2])) < 0.02
+    assert tracker.fallback_count == 0
+    assert np.hypot(*(x[:2] - poses[-1, :2])) < 0.01 and abs(x[3]) < 0.02
+    # a new reference passed to step() replaces the old one and restarts the integral
+    before = tracker.integral
+    tracker.step(t, x, reference=SineReference())
+    assert np.any(before != 0.0) and np.all(tracker.integral == 0.0)
