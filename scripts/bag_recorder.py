@@ -37,14 +37,27 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.interfaces import (
+    Connection,
+    ConnectionExtRosbag2,
+    MessageDefinition,
+    MessageDefinitionFormat,
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+from rosbags.rosbag2.enums import CompressionMode
 from rosbags.rosbag2.metadata import dump_qos_v9
+from rosbags.rosbag2.storage_mcap import McapWriter
+from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 
 import bag_io
 
 BAG_VERSION = 9  # the rosbag2 metadata version Jazzy writes
-STORAGE = {"mcap": (StoragePlugin.MCAP, ".mcap"), "sqlite3": (StoragePlugin.SQLITE3, ".db3")}
+STORAGE = {"mcap": (McapWriter, ".mcap"), "sqlite3": (Sqlite3Writer, ".db3")}
 NS_PER_S = 1_000_000_000
 
 
@@ -57,6 +70,7 @@ class TopicRecord:
     msgdef: str
     rihs01: str
     offered_qos: list[Qos]  # fixed at subscription time: readers match split connections on it
+    qos_text: str = ""  # offered_qos as the YAML text the storage files keep
     count: int = 0  # messages in closed splits, i.e. in the bag as metadata.yaml describes it
 
 
@@ -74,7 +88,7 @@ class SplitFile:
 class OpenSplit:
     """The split being filled (in memory for mcap, in a staging sqlite file for sqlite3)."""
 
-    writer: Writer
+    storage: object  # rosbags' McapWriter or Sqlite3Writer
     staged_file: Path
     connections: dict = field(default_factory=dict)  # topic -> rosbags Connection
     counts: dict = field(default_factory=dict)  # topic -> messages in this split
@@ -102,6 +116,7 @@ class SplitBagWriter:
 
     def add_topic(self, record: TopicRecord) -> None:
         """Declare a topic; it is listed in metadata.yaml (count 0) from the next rotation on."""
+        record.qos_text = _dump_yaml(dump_qos_v9(record.offered_qos)).strip()
         self.topics[record.name] = record
         self.dirty = True
 
@@ -109,14 +124,8 @@ class SplitBagWriter:
         """Append one serialised message with log time t_ns (ns) to the open split."""
         record = self.topics[topic]
         split = self.split or self._open_split()
-        conn = split.connections.get(topic)
-        if conn is None:
-            conn = split.writer.add_connection(
-                topic, record.msgtype, msgdef=record.msgdef, rihs01=record.rihs01,
-                offered_qos_profiles=record.offered_qos,
-            )
-            split.connections[topic] = conn
-        split.writer.write(conn, t_ns, data)
+        conn = split.connections.get(topic) or self._add_connection(split, record)
+        split.storage.write(conn, t_ns, data)
         split.start_ns, split.end_ns = min(split.start_ns, t_ns), max(split.end_ns, t_ns)
         split.count += 1
         split.counts[topic] = split.counts.get(topic, 0) + 1
@@ -125,14 +134,15 @@ class SplitBagWriter:
         """Close the open split (if it holds messages), move it into the bag, publish new metadata."""
         split, self.split = self.split, None
         if split is not None:
-            split.writer.close()
             name = f"{self.path.name}_{len(self.files)}{self.suffix}"
-            # Same file system: the rename is atomic, so the bag dir never holds a half-written split.
-            os.replace(split.staged_file, self.path / name)
-            shutil.rmtree(split.staged_file.parent, ignore_errors=True)
             self.files.append(SplitFile(name, split.start_ns, split.end_ns, split.count))
             for topic, count in split.counts.items():
                 self.topics[topic].count += count
+            # Each storage file embeds the bag's metadata as of its close, as rosbag2 does.
+            split.storage.close(BAG_VERSION, _dump_yaml(self._info()))
+            # Same file system: the rename is atomic, so the bag dir never holds a half-written split.
+            os.replace(split.staged_file, self.path / name)
+            shutil.rmtree(split.staged_file.parent, ignore_errors=True)
         if split is not None or self.dirty:
             self._write_metadata()
 
@@ -142,17 +152,39 @@ class SplitBagWriter:
         shutil.rmtree(self.staging, ignore_errors=True)
 
     def _open_split(self) -> OpenSplit:
+        # rosbags' storage writers directly, not its Writer: Writer re-serialises QoS and metadata with
+        # ruamel.yaml at every split (tens of ms of pure Python that stall the executor), and this class
+        # writes metadata.yaml itself anyway.
         name = f"{self.path.name}_{len(self.files)}"
-        writer = Writer(self.staging / name, version=BAG_VERSION, storage_plugin=self.plugin)
-        writer.open()
-        self.split = OpenSplit(writer, self.staging / name / f"{name}{self.suffix}")
+        (self.staging / name).mkdir()
+        storage = self.plugin(self.staging / name, CompressionMode.NONE)  # creates <name>/<name><suffix>
+        self.split = OpenSplit(storage, self.staging / name / f"{name}{self.suffix}")
         return self.split
+
+    def _add_connection(self, split: OpenSplit, record: TopicRecord) -> Connection:
+        conn = Connection(
+            id=len(split.connections) + 1, topic=record.name, msgtype=record.msgtype,
+            msgdef=MessageDefinition(MessageDefinitionFormat.MSG, record.msgdef), digest=record.rihs01,
+            msgcount=0, ext=ConnectionExtRosbag2("cdr", record.offered_qos), owner=None,
+        )
+        if all(c.msgtype != record.msgtype for c in split.connections.values()):
+            split.storage.add_msgtype(conn)  # one schema per type and file
+        split.storage.add_connection(conn, record.qos_text)
+        split.connections[record.name] = conn
+        return conn
 
     def _write_metadata(self) -> None:
         """Rewrite metadata.yaml atomically (temp + rename): a kill never leaves it half written.
 
         No fsync: the goal is surviving a killed process, whose written pages the kernel keeps anyway.
         """
+        tmp = self.path / "metadata.yaml.tmp"
+        tmp.write_text(_dump_yaml({"rosbag2_bagfile_information": self._info()}))
+        os.replace(tmp, self.path / "metadata.yaml")
+        self.dirty = False
+
+    def _info(self) -> dict:
+        """rosbag2_bagfile_information (version 9) describing the closed splits."""
         start = min((f.start_ns for f in self.files), default=0)
         end = max((f.end_ns for f in self.files), default=0)
         topics = [
@@ -190,12 +222,12 @@ class SplitBagWriter:
             "custom_data": None,
             "ros_distro": os.environ.get("ROS_DISTRO", "jazzy"),
         }
-        dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # the C dumper: this runs every split
-        text = yaml.dump({"rosbag2_bagfile_information": info}, Dumper=dumper, sort_keys=False)
-        tmp = self.path / "metadata.yaml.tmp"
-        tmp.write_text(text)
-        os.replace(tmp, self.path / "metadata.yaml")
-        self.dirty = False
+        return info
+
+
+def _dump_yaml(data) -> str:
+    """YAML text with PyYAML's C dumper when present: this runs at every split."""
+    return yaml.dump(data, Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper), sort_keys=False)
 
 
 def _qos_time(duration) -> QosTime:
@@ -328,7 +360,9 @@ class Recorder(Node):
     def _check_late_publishers(self, topic: str, publishers: list) -> None:
         """A reliable / transient-local subscription cannot match a weaker publisher that came later."""
         qos, _ = self.subs[topic]
-        if topic not in self.warned_qos and adapted_qos(publishers, qos.depth) != qos:
+        now = adapted_qos(publishers, qos.depth)
+        weaker = (now.reliability, now.durability) != (qos.reliability, qos.durability)
+        if topic not in self.warned_qos and weaker:
             self.warned_qos.add(topic)
             self.get_logger().warning(
                 f"a publisher on {topic} offers weaker QoS than the recorder subscribed with; "
@@ -354,7 +388,10 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         help="seconds between split closes = data at risk on SIGKILL (default 0.5)",
     )
     parser.add_argument("--discovery-period", type=float, default=0.1, help="graph poll period, s")
-    parser.add_argument("--qos-depth", type=int, default=100, help="subscription history depth")
+    parser.add_argument(
+        "--qos-depth", type=int, default=1000,
+        help="subscription history depth: a burst this long is buffered while Python catches up",
+    )
     parser.add_argument("--use-sim-time", action="store_true", help="log time = /clock time, not wall")
     parser.add_argument("--node-name", default="bag_recorder")
     args = parser.parse_args(argv)
