@@ -26,6 +26,21 @@ def clean_shared_memory():
     _shm_clean()
 
 
+@pytest.fixture(scope="session", autouse=True)
+def warm_solver_cache():
+    """Compile the default planner and tracker once, before any node process needs them.
+
+    The compiled code is cached on disk (.cache/auv_core), so node processes started by the tests
+    load it in milliseconds instead of each compiling it (tens of seconds on a fresh clone).
+    """
+    from auv_core.planner import EventTriggeredPlanner
+    from auv_core.planner_params import PlannerParams
+    from auv_core.tracker import LmpcTracker
+
+    EventTriggeredPlanner(PlannerParams())
+    LmpcTracker()
+
+
 @pytest.fixture
 def ros_domain(monkeypatch):
     """A ROS_DOMAIN_ID no other test process on this machine holds, set for child processes."""

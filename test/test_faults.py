@@ -20,6 +20,7 @@ from nav_msgs.msg import Path as PathMsg
 from visualization_msgs.msg import MarkerArray
 
 from auv_msgs_py import conversions as cv
+from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
 from ros_harness import resolve_executable
 
@@ -61,23 +62,26 @@ def start_lockstep_mission(launch, *, tracker_params=(), sim_params=()):
 def test_planner_killed_tracker_holds_then_new_planner_finishes(launch, graph_probe):
     odom = graph_probe.listen(Odometry, topics.ODOM, topics.CONTROL_QOS)
     paths = graph_probe.listen(PathMsg, topics.PLAN, topics.LATCHED_QOS)
-    planner, tracker, sim = start_lockstep_mission(launch)
-    assert graph_probe.wait_until(lambda: odom_t(odom) >= 2.0, 90, [tracker, sim]), "mission did not start"
+    planner = launch(argv("planner", "use_sim_time:=true", FIG4_GOAL), "planner")
+    tracker = launch(argv("tracker", "use_sim_time:=true"), "tracker")
+    # Real time at 1x: the tracker must keep up with the plant even on a loaded 2-core machine.
+    sim = launch(argv("sim", "mode:=realtime", "real_time_factor:=1.0"), "sim")
+    assert graph_probe.wait_until(lambda: paths and odom_t(odom) >= 2.0, 90, [tracker, sim]), "no start"
     planner.kill()
     killed_at = odom_t(odom)
-    # The tracker stops waiting for the dead planner, finishes the path it has, then holds station.
+    # The tracker finishes the path it has (2 s of plan at most), then holds station at its end.
     assert graph_probe.wait_until(lambda: odom_t(odom) >= killed_at + 6.0, 60, [tracker, sim])
     last_plan_end = cv.path_poses_from_msg(paths[-1])[1][-1]
     x = cv.state_from_odometry(odom[-1])
     assert math.dist(x[:2], last_plan_end[:2]) < 0.15, (x, last_plan_end)
     assert abs(x[3]) < 0.05, f"not holding station: surge {x[3]:.3f} m/s"
     assert math.dist(x[:2], (2.5, 2.0)) > 0.3, "goal reached without a planner: the test proves nothing"
-    launch(argv("planner", "use_sim_time:=true", FIG4_GOAL, "obstacle_sync:=exact"), "planner2")
+    launch(argv("planner", "use_sim_time:=true", FIG4_GOAL), "planner2")
 
     def reached():
         return bool(odom) and math.dist(cv.state_from_odometry(odom[-1])[:2], (2.5, 2.0)) < 0.1
 
-    assert graph_probe.wait_until(reached, 90, [tracker, sim]), "the restarted planner did not finish"
+    assert graph_probe.wait_until(reached, 60, [tracker, sim]), "the restarted planner did not finish"
 
 
 def test_tracker_killed_in_lockstep_sim_times_out_clearly(launch, graph_probe):
@@ -105,7 +109,7 @@ def test_tracker_killed_in_realtime_vehicle_coasts_and_sim_reports(launch, graph
     tracker.kill()
 
     def coasting():
-        return any("coasting" in s.message and s.level == 1 for s in statuses(diags, "auv_sim"))
+        return any("coasting" in s.message and s.level == diag.WARN for s in statuses(diags, "auv_sim"))
 
     assert graph_probe.wait_until(coasting, 20, [sim]), "sim never reported coasting"
 
@@ -115,7 +119,7 @@ def test_tracker_watchdog_cuts_thrust_until_odometry_returns(launch, graph_probe
     diags = graph_probe.listen(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
     odom_pub = graph_probe.publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
     tracker = launch(argv("tracker", "odom_timeout_s:=0.5"), "tracker")
-    assert graph_probe.wait_until(lambda: odom_pub.get_subscription_count() > 0, 30, [tracker])
+    assert graph_probe.wait_until(lambda: odom_pub.get_subscription_count() > 0, 90, [tracker])
     x = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
 
     def feed(t0, n):
@@ -127,7 +131,8 @@ def test_tracker_watchdog_cuts_thrust_until_odometry_returns(launch, graph_probe
     # Holding station at the first pose while nothing is planned: wrenches, no error.
     assert graph_probe.wait_until(lambda: len(wrenches) >= 3, 10, [tracker])
     graph_probe.spin_for(1.5)  # odometry silent for longer than the watchdog allows
-    errors = [s for s in statuses(diags, "lmpc_tracker") if s.level == 2 and "odometry timeout" in s.message]
+    errors = [s for s in statuses(diags, "lmpc_tracker")
+              if s.level == diag.ERROR and "odometry timeout" in s.message]
     assert errors, "no ERROR diagnostic for stale odometry"
     zero = cv.tau_from_wrench(wrenches[-1])
     assert np.all(zero == 0.0)
@@ -136,7 +141,7 @@ def test_tracker_watchdog_cuts_thrust_until_odometry_returns(launch, graph_probe
     feed(3.0, 5)
     assert graph_probe.wait_until(lambda: len(wrenches) > count + 2, 10, [tracker])
     assert np.any(cv.tau_from_wrench(wrenches[-1]) != 0.0)
-    assert statuses(diags, "lmpc_tracker")[-1].level != 2
+    assert statuses(diags, "lmpc_tracker")[-1].level != diag.ERROR
 
 
 def test_bad_input_is_rejected_counted_and_named(launch, graph_probe):
@@ -144,7 +149,7 @@ def test_bad_input_is_rejected_counted_and_named(launch, graph_probe):
     odom_pub = graph_probe.publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
     path_pub = graph_probe.publisher(PathMsg, topics.PLAN, topics.LATCHED_QOS)
     tracker = launch(argv("tracker"), "tracker")
-    assert graph_probe.wait_until(lambda: odom_pub.get_subscription_count() > 0, 30, [tracker])
+    assert graph_probe.wait_until(lambda: odom_pub.get_subscription_count() > 0, 90, [tracker])
     good = cv.state_to_odometry(np.zeros(6), 2.0)
     odom_pub.publish(good)
     bad = cv.state_to_odometry(np.zeros(6), 2.2)
@@ -173,7 +178,7 @@ def test_planner_without_odometry_publishes_nothing_and_says_why(launch, graph_p
     def idle_reported():
         return any("no valid odometry" in s.message for s in statuses(diags, "empc_planner"))
 
-    assert graph_probe.wait_until(idle_reported, 30, [planner])
+    assert graph_probe.wait_until(idle_reported, 90, [planner])
     assert paths == []
 
 
@@ -182,7 +187,7 @@ def test_goal_inside_obstacle_is_refused(launch, graph_probe):
 
     pub = graph_probe.publisher(MarkerArray, topics.OBSTACLES, topics.CONTROL_QOS)
     planner = launch(argv("planner", "goal:=[1.0, 1.0, 0.0]"), "planner")
-    assert graph_probe.wait_until(lambda: pub.get_subscription_count() > 0, 30, [planner])
+    assert graph_probe.wait_until(lambda: pub.get_subscription_count() > 0, 90, [planner])
     pub.publish(cv.obstacles_to_markers([ObstacleState(4, (1.1, 1.0), 0.3)], 0.0))
     assert graph_probe.wait_until(lambda: "goal refused" in planner.output(), 15, [planner])
     assert "inside obstacle 4" in planner.output()

@@ -8,6 +8,7 @@ counted. The last good value stays available, with the time it arrived.
 
 from __future__ import annotations
 
+import math
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -41,6 +42,7 @@ class Inbox:
         self.received_wall: float | None = None  # steady clock time it arrived [s]
         self.accepted = 0
         self.rejections: Counter = Counter()  # field -> count
+        self._warned_at: dict[str, float] = {}
         self.subscription = node.create_subscription(msg_type, topic, self._callback, qos)
 
     @property
@@ -77,11 +79,15 @@ class Inbox:
 
     def _reject(self, err: MessageRejected):
         self.rejections[err.field] += 1
-        self._node.get_logger().warning(
-            f"rejected message on {self._node.resolve_topic_name(self.topic)}: {err} "
-            f"({self.rejections[err.field]} so far for this field)",
-            throttle_duration_sec=WARN_PERIOD_S,
-        )
+        # Rate-limited per field (rclpy's own throttle is per call site, so one bad field would
+        # hide every other): the first of each field at once, then at most one per WARN_PERIOD_S.
+        now = time.monotonic()
+        if now - self._warned_at.get(err.field, -math.inf) >= WARN_PERIOD_S:
+            self._warned_at[err.field] = now
+            self._node.get_logger().warning(
+                f"rejected message on {self._node.resolve_topic_name(self.topic)}: {err} "
+                f"({self.rejections[err.field]} so far for this field)"
+            )
 
     def reset_stamp(self):
         """Forget the last stamp (e.g. when sim time restarts) so the next message is accepted."""

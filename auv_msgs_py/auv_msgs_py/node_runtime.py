@@ -32,6 +32,10 @@ def run_node(make_node, args=None) -> int:
         except (ValueError, ParameterException) as err:
             print(f"[fatal] bad configuration: {err}", file=sys.stderr, flush=True)
             return EXIT_BAD_CONFIG
+        except Exception:
+            if not rclpy.ok():
+                return EXIT_OK  # stopped (SIGINT/SIGTERM) while still building its solvers
+            raise
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
