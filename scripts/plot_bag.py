@@ -54,7 +54,8 @@ def plot_mission(bag: Path, out_dir: Path, scene=None) -> list[Path]:
         ax.plot(centers[:, 0], centers[:, 1], color="tab:green", lw=1)
         ax.annotate(str(oid), c1, ha="center", va="center", fontsize=8)
     for i, (_, poses) in enumerate(paths):
-        ax.plot(poses[:, 0], poses[:, 1], "r--", lw=0.9, label="planned (each solve)" if i == 0 else None)
+        label = "planned (each solve)" if i == 0 else None
+        ax.plot(poses[:, 0], poses[:, 1], "r--", lw=1.0, zorder=3, label=label)
     if odom:
         xy = np.array([x[:2] for _, x in odom])
         ax.plot(xy[:, 0], xy[:, 1], "b-", lw=1.6, label="vehicle")
