@@ -31,6 +31,7 @@ from rclpy.signals import SignalHandlerOptions
 
 import bag_io
 from auv_core.metrics import path_length, rmse, summary_stats, tracking_errors
+from auv_core.plan import Plan
 from auv_core.scene import SceneError, load_scene
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import topics
@@ -336,13 +337,11 @@ def mission_summary(scene, bag_dir: Path, result: dict, goal_tolerance: float) -
         return summary
     msgs = bag_io.read_bag(bag_dir)
     summary["bag_messages"] = sum(len(v) for v in msgs.values())
-    odom = [(cv.time_to_sec(m.header.stamp), cv.state_from_odometry(m)) for _, m in msgs.get("/odom", [])]
-    plans = []
-    for _, m in msgs.get("/plan", []):
-        stamps, poses = cv.path_poses_from_msg(m)
-        from auv_core.plan import Plan
-
-        plans.append((float(stamps[0]), Plan(stamps, poses)))
+    # The bag holds everything that was on the wire, garbage included: read it back through the same
+    # validation the nodes use, and count only what a node would have accepted.
+    odom = _accepted(msgs.get("/odom", []),
+                     lambda m: (cv.time_to_sec(m.header.stamp), cv.state_from_odometry(m)))
+    plans = _accepted(msgs.get("/plan", []), _timed_plan)
     diag_by_node: dict[str, list[dict]] = {}
     for _, m in msgs.get("/diagnostics", []):
         for status in m.status:
@@ -380,13 +379,28 @@ def mission_summary(scene, bag_dir: Path, result: dict, goal_tolerance: float) -
         for node, entries in diag_by_node.items()
         if entries
     }
-    summary["path_messages"] = len(msgs.get("/plan", []))
+    summary["path_messages"] = len(plans)
     summary["wrench_messages"] = len(msgs.get("/cmd_wrench", []))
     summary["odom_messages"] = len(odom)
     if summary["wall_time_s"] > 0:
         summary["real_time_factor"] = round(summary["sim_time_s"] / summary["wall_time_s"], 2)
     summary["reached"] = bool(summary["reached"] and result["reason"] == "reached")
     return summary
+
+
+def _timed_plan(msg) -> tuple[float, Plan]:
+    stamps, poses = cv.path_poses_from_msg(msg)
+    return float(stamps[0]), Plan(stamps, poses)
+
+
+def _accepted(entries, convert) -> list:
+    out = []
+    for _, msg in entries:
+        try:
+            out.append(convert(msg))
+        except (cv.MessageRejected, ValueError):
+            continue
+    return out
 
 
 def _shm_clean():

@@ -74,7 +74,11 @@ def test_planner_killed_tracker_holds_then_new_planner_finishes(launch, graph_pr
     last_plan_end = cv.path_poses_from_msg(paths[-1])[1][-1]
     x = cv.state_from_odometry(odom[-1])
     assert math.dist(x[:2], last_plan_end[:2]) < 0.15, (x, last_plan_end)
-    assert abs(x[3]) < 0.05, f"not holding station: surge {x[3]:.3f} m/s"
+    # Holding station: over the last 2 s the vehicle stays put (it may dither in sway/yaw: the
+    # exact-sgn τ_h inside the contraction chatters, see docs/TRACKING.md).
+    now = odom_t(odom)
+    recent = [cv.state_from_odometry(m)[:2] for m in odom if cv.time_to_sec(m.header.stamp) >= now - 2]
+    assert max(math.dist(p, x[:2]) for p in recent) < 0.1, "not holding station"
     assert math.dist(x[:2], (2.5, 2.0)) > 0.3, "goal reached without a planner: the test proves nothing"
     launch(argv("planner", "use_sim_time:=true", FIG4_GOAL), "planner2")
 
@@ -286,3 +290,26 @@ def test_garbage_beside_a_mission_is_rejected_and_mission_succeeds(tmp_path, ros
     assert rejected["lmpc_tracker"]["path_rejected"] > 0
     assert rejected["empc_planner"]["odom_rejected"] > 0
     assert rejected["empc_planner"]["obstacles_rejected"] > 0
+
+
+@pytest.mark.parametrize(("role", "package", "config"), [
+    ("sim", "auv_sim", "auv_sim.yaml"), ("planner", "auv_planner", "empc_planner.yaml"),
+    ("tracker", "auv_tracker", "lmpc_tracker.yaml"),
+])
+def test_shipped_params_file_loads_and_a_bad_one_is_refused(role, package, config, ros_env, tmp_path):
+    from ament_index_python.packages import get_package_share_directory
+
+    shipped = Path(get_package_share_directory(package)) / "config" / config
+    proc = subprocess.Popen([str(a) for a in argv(role)] + ["--params-file", str(shipped)], env=ros_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    time.sleep(8.0)
+    assert proc.poll() is None, f"node exited with the shipped {config}: {proc.communicate()[0]}"
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=30) == 0
+    node = {"sim": "auv_sim", "planner": "empc_planner", "tracker": "lmpc_tracker"}[role]
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(f"{node}:\n  ros__parameters:\n    dt: -0.2\n    T: -0.2\n    sample_time: -0.2\n")
+    proc = subprocess.run([str(a) for a in argv(role)] + ["--params-file", str(bad)], env=ros_env,
+                          capture_output=True, text=True, timeout=60, check=False)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "-0.2" in proc.stderr

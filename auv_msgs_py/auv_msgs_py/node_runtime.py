@@ -38,7 +38,7 @@ def run_node(make_node, args=None) -> int:
             raise
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin()
+        _spin_guarded(executor, node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except FatalNodeError as err:
@@ -53,6 +53,23 @@ def run_node(make_node, args=None) -> int:
         if rclpy.ok():
             rclpy.shutdown()
     return status
+
+
+def _spin_guarded(executor, node):
+    """Spin until shutdown; a message rclpy itself cannot take (a RuntimeError inside
+    ``take_message``) is logged, counted and skipped instead of ending the process."""
+    failures = 0
+    while rclpy.ok():
+        try:
+            executor.spin_once(timeout_sec=0.1)
+        except (FatalNodeError, KeyboardInterrupt, ExternalShutdownException):
+            raise
+        except RuntimeError as err:
+            failures += 1
+            node.get_logger().error(f"dropped an incoming message rclpy could not take: {err} "
+                                    f"({failures} so far)", throttle_duration_sec=5.0)
+            if failures > 1000:
+                raise FatalNodeError(f"{failures} messages could not be taken; giving up") from err
 
 
 def main_for(make_node):

@@ -25,6 +25,7 @@ from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from std_msgs.msg import Header
 
+from auv_core.ismc import IsmcGains
 from auv_core.models import FalconParams
 from auv_core.reference import PlanReference, plan_from_path
 from auv_core.tracker import LmpcTracker, TrackerParams
@@ -58,7 +59,8 @@ class TrackerNode(Node):
         super().__init__("lmpc_tracker")
         self.cfg = declare_dataclass(self, TrackerNodeParams)
         self.model = declare_dataclass(self, FalconParams, prefix="falcon.")
-        self.tracker = LmpcTracker(declare_dataclass(self, TrackerParams), model=self.model)
+        gains = declare_dataclass(self, IsmcGains, prefix="ismc.")
+        self.tracker = LmpcTracker(declare_dataclass(self, TrackerParams), model=self.model, gains=gains)
         self.reference_kind = "none"
         self.plan_key = ""  # header stamp key of the plan being tracked
         self.pending: tuple[float, np.ndarray] | None = None  # odometry waiting for the planner

@@ -1,0 +1,12 @@
+# empc_planner parameters (defaults shown, SPEC §3-§4). ros2 run auv_planner empc_planner --ros-args --params-file this.yaml
+# Every field of PlannerNodeParams (auv_planner/planner_node.py) and PlannerParams (auv_core) is a parameter.
+empc_planner:
+  ros__parameters:
+    # goal: [2.5, 2.0, 0.0]   # x, y, psi [m, m, rad]; unset: wait for a goal on goal_pose
+    fixed_point: [0.0, 0.0]    # the trigger's fixed point A [m]
+    obstacle_sync: latest      # latest (any source) | exact (the simulator, lock-step)
+    T: 0.2
+    N_p: 10
+    v_max: 0.8
+    r_auv: 0.1
+    event_triggered: true      # false: solve every step (time-triggered comparison)

@@ -1,0 +1,14 @@
+# lmpc_tracker parameters (defaults shown, SPEC §7-§8, §11). ros2 run auv_tracker lmpc_tracker --ros-args --params-file this.yaml
+# Every field of TrackerNodeParams (auv_tracker/tracker_node.py), TrackerParams, IsmcGains and FalconParams is a parameter.
+lmpc_tracker:
+  ros__parameters:
+    wait_for_planner: false    # lock-step: wait for the planner's step note
+    odom_timeout_s: 1.0        # watchdog: wall s without odometry before thrust is cut
+    nominal_speed: 0.3         # m/s, for paths without timing
+    horizon: 10
+    sample_time: 0.2
+    tau_max: [1000.0, 1000.0, 500.0]
+    rho: 1.0                   # relaxed contraction (SPEC §11), (0, 1]
+    solver: rti-daqp           # rti-daqp | rti-qrqp | ipopt
+    ismc:
+      boundary_layer: 0.0      # 0: exact sgn (SPEC); e.g. 0.05: tanh layer, far less thruster chatter
