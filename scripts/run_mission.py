@@ -83,7 +83,7 @@ class Monitor:
         self.paths = 0
         self.diag: dict[str, dict[str, str]] = {}
         self.node.create_subscription(Odometry, topics.ODOM, self._on_odom, topics.CONTROL_QOS)
-        self.node.create_subscription(PathMsg, topics.PLAN, self._on_path, topics.LATCHED_QOS)
+        self.node.create_subscription(PathMsg, topics.PLAN, self._on_path, topics.CONTROL_QOS)
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diag,
                                       topics.DIAGNOSTICS_QOS)
 

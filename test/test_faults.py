@@ -151,7 +151,7 @@ def test_tracker_watchdog_cuts_thrust_until_odometry_returns(launch, graph_probe
 def test_bad_input_is_rejected_counted_and_named(launch, graph_probe):
     diags = graph_probe.listen(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
     odom_pub = graph_probe.publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
-    path_pub = graph_probe.publisher(PathMsg, topics.PLAN, topics.LATCHED_QOS)
+    path_pub = graph_probe.publisher(PathMsg, topics.PLAN, topics.CONTROL_QOS)
     tracker = launch(argv("tracker"), "tracker")
     assert graph_probe.wait_until(lambda: odom_pub.get_subscription_count() > 0, 90, [tracker])
     good = cv.state_to_odometry(np.zeros(6), 2.0)

@@ -34,7 +34,10 @@ CONTROL_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-#: Latched data (the current plan, the goal): a node that (re)joins late still gets the last one.
+#: Latched data (the current plan, the goal) is *published* transient-local, so a late subscriber
+#: that asks for it (a recorder, RViz) still gets the last one. Our own subscriptions use
+#: CONTROL_QOS instead: a volatile reader matches both volatile and transient-local writers, so a
+#: plan or goal from any other node (Nav2, RViz's goal tool: reliable, volatile) is accepted too.
 LATCHED_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1,

@@ -84,7 +84,7 @@ class PlannerNode(Node):
             on_value=self._on_obstacles, stamp_of=cv.obstacles_stamp,
         )
         self.goal_in = Inbox(
-            self, PoseStamped, topics.GOAL, cv.pose_from_pose_stamped, topics.LATCHED_QOS,
+            self, PoseStamped, topics.GOAL, cv.pose_from_pose_stamped, topics.CONTROL_QOS,
             on_value=self._on_goal,
         )
         # A goal parameter is checked against the obstacles once they are known (first message).

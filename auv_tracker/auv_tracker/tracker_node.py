@@ -81,7 +81,7 @@ class TrackerNode(Node):
         )
         self.path = Inbox(
             self, Path, topics.PLAN, lambda m: (cv.stamp_key(m.header.stamp), cv.path_poses_from_msg(m)),
-            topics.LATCHED_QOS, on_value=self._on_path, stamp_of=None,
+            topics.CONTROL_QOS, on_value=self._on_path, stamp_of=None,
         )
         self.steps_in = Inbox(
             self, Header, topics.PLANNER_STEP, cv.planner_step_from_msg, topics.CONTROL_QOS,
