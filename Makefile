@@ -64,6 +64,7 @@ reproduce: $(BUILD_STAMP)
 bench: $(BUILD_STAMP)
 	$(RUN) $(PY) scripts/bench_tracker.py
 	$(RUN) $(PY) scripts/bench_planner.py
+	$(RUN) $(PY) scripts/bench_mission.py --make
 
 clean:
 	rm -rf build install log
