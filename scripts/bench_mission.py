@@ -45,7 +45,8 @@ def main(argv=None) -> int:
         factor = summary["sim_time_s"] / summary["wall_time_s"]
         factors.append(factor)
         print(f"{i:>3} {summary['sim_time_s']:>8.1f} {summary['wall_time_s']:>18.3f} "
-              f"{summary['startup_s']:>13.2f} {factor:>12.1f} {summary['planner_solves']:>7} {summary['steps']:>6}")
+              f"{summary['startup_s']:>13.2f} {factor:>12.1f} {summary['planner_solves']:>7} "
+              f"{summary['steps']:>6}")
     median = statistics.median(factors)
     print(f"\nlock-step speed: median {median:.1f}x real time (target >= {TARGET_FACTOR:.0f}x: "
           f"{'met' if median >= TARGET_FACTOR else 'NOT met'}; ratio to target {median / TARGET_FACTOR:.2f})")
