@@ -63,17 +63,26 @@ def collision_hazard_sym(p, v_p, ox, oy, wx, wy, active, params: HazardParams):
     return ca.sum1(active * terms)
 
 
+def obstacle_array(obstacles: Sequence[ObstacleState]) -> np.ndarray:
+    """Rows (x [m], y [m], vx [m/s], vy [m/s], radius [m]), one per obstacle: built once per planner
+    step and shared by the hazard, the trigger, the OCP parameters and the collision check."""
+    if isinstance(obstacles, np.ndarray):
+        return obstacles
+    return np.array([(*ob.center, *ob.velocity, ob.radius) for ob in obstacles], dtype=float).reshape(-1, 5)
+
+
 def collision_hazard(
     point: Sequence[float],
     point_velocity: Sequence[float],
-    obstacles: Sequence[ObstacleState],
+    obstacles: Sequence[ObstacleState] | np.ndarray,
     params: HazardParams | None = None,
 ) -> float:
-    """A_s(P, t) of eq. 4 (SPEC §2) for point P [m] moving at ``point_velocity`` [m/s]."""
+    """A_s(P, t) of eq. 4 (SPEC §2) for point P [m] moving at ``point_velocity`` [m/s]; ``obstacles``
+    as ObstacleStates or as an :func:`obstacle_array`."""
     params = params or HazardParams()
-    if not obstacles:
+    if len(obstacles) == 0:
         return 0.0
-    o = np.array([(*ob.center, *ob.velocity) for ob in obstacles], dtype=float)
+    o = obstacle_array(obstacles)
     terms = collision_hazard_terms(point[0], point[1], point_velocity[0], point_velocity[1],
                                    o[:, 0], o[:, 1], o[:, 2], o[:, 3], params, NUMPY)
     return float(np.sum(terms))
@@ -109,14 +118,14 @@ class FixedPointPredictor:
         self._t0 = 0.0
         self._snapshot: np.ndarray = np.zeros((0, 4))
 
-    def measure(self, obstacles: Sequence[ObstacleState]) -> float:
-        """A_s(A, t) from the measured obstacles at t."""
+    def measure(self, obstacles: Sequence[ObstacleState] | np.ndarray) -> float:
+        """A_s(A, t) from the measured obstacles at t (ObstacleStates or an obstacle_array)."""
         return collision_hazard(self.point, (0.0, 0.0), obstacles, self.params)
 
-    def reset(self, t: float, obstacles: Sequence[ObstacleState]) -> None:
+    def reset(self, t: float, obstacles: Sequence[ObstacleState] | np.ndarray) -> None:
         """Take the obstacle snapshot at the solve time t_k [s] that the prediction extrapolates."""
         self._t0 = float(t)
-        self._snapshot = np.array([(*o.center, *o.velocity) for o in obstacles], dtype=float).reshape(-1, 4)
+        self._snapshot = obstacle_array(obstacles)[:, :4].copy()
 
     def predicted(self, t: float) -> float:
         """Â(t): hazard at A with every obstacle moved at constant velocity from t_k to t."""
@@ -140,6 +149,7 @@ __all__ = [
     "collision_hazard_sym",
     "collision_hazard_terms",
     "hazard_residual",
+    "obstacle_array",
     "hazard_rate",
     "hazard_rate_threshold",
 ]

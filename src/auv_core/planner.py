@@ -7,8 +7,10 @@ when it solved, the new ``Plan`` (times t + i·T, N_p+1 poses, N_p inputs).
 
 Safety: every plan is checked against all obstacles predicted at constant velocity, at the samples and
 between them (``check_substeps`` per interval, the vehicle's own RK4 path). A solve that fails or whose
-plan does not pass is discarded: the last feasible sequence is kept while its remainder, rolled out
-from the measured pose, still passes the same check; otherwise the planner commands zero velocity and
+plan does not pass is discarded and the recovery runs (``recovery``, beyond the SPEC): boxed SQP from a
+few topologically distinct guesses (planner_guesses), then the clear unoptimised guess (an evasive
+manoeuvre). If none is clear, the last feasible sequence is kept while its remainder, rolled out from
+the measured pose, still passes the same check; otherwise the planner commands zero velocity and
 reports ``no_feasible_plan``. No plan that enters an obstacle (by r_j + r_auv) is ever returned.
 """
 
@@ -17,16 +19,18 @@ from __future__ import annotations
 import functools
 import math
 import sys
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from .backend import NUMPY
-from .hazard import collision_hazard, hazard_rate_threshold
+from .hazard import collision_hazard, hazard_rate_threshold, obstacle_array
 from .models import rk4_step, unicycle_rhs
 from .obstacles import ObstacleState
 from .plan import Plan
+from .planner_guesses import recovery_guesses, steer_towards
 from .planner_ocp import PlannerOCP, rollout
 from .planner_params import SOLVERS, PlannerParams
 from .trigger import CAUSE_INITIAL, CAUSE_RETRY, EventTrigger, KappaSwitch
@@ -35,6 +39,7 @@ STATUS_SOLVED = "solved"                  # a new plan was computed and passed t
 STATUS_FOLLOWING = "following_plan"       # no event: executing the stored sequence
 STATUS_FALLBACK = "fallback_last_plan"    # the solve failed; the last feasible sequence is still clear
 STATUS_NO_PLAN = "no_feasible_plan"       # the solve failed and nothing clear is left: stop
+STATUS_EVASIVE = "evasive_plan"           # no optimised plan was clear; an unoptimised clear manoeuvre
 
 
 class GoalRejected(ValueError):
@@ -170,21 +175,22 @@ class EventTriggeredPlanner:
         t = float(t)
         pose = np.asarray(pose, dtype=float).reshape(3)
         obstacles = list(obstacles)
+        arr = obstacle_array(obstacles)  # once per step, shared by everything below
         self._update_threshold(obstacles)
         if velocity is None:
             v = self._last_command[0]
             velocity = (v * math.cos(pose[2]), v * math.sin(pose[2]))
-        hazard = collision_hazard(pose[:2], velocity, obstacles, pr.hazard)
+        hazard = collision_hazard(pose[:2], velocity, arr, pr.hazard)
         rate = 0.0
         if self._prev_hazard is not None and t > self._prev_hazard[0]:
             rate = (hazard - self._prev_hazard[1]) / (t - self._prev_hazard[0])
         self._prev_hazard = (t, hazard)
         kappa, switched_on = self.kappa_switch.update(rate)
 
-        cause = self.trigger.cause(t, obstacles, switched_on)
+        fixed_hazard = self.trigger.predictor.measure(arr)
+        cause = self.trigger.cause(t, obstacles, switched_on, measured=fixed_hazard)
         if cause is None and self._retry:
             cause = CAUSE_RETRY
-        fixed_hazard = self.trigger.predictor.measure(obstacles)
         common = dict(t=t, kappa=kappa, hazard=hazard, hazard_rate=rate,
                       a_delta=self.kappa_switch.a_delta, fixed_point_hazard=fixed_hazard,
                       reached=self.reached(pose))
@@ -194,31 +200,92 @@ class EventTriggeredPlanner:
                 return self._emit(command, False, None, None, STATUS_FOLLOWING, 0.0, "", 0, common)
             cause = CAUSE_RETRY  # nothing stored covers t (cannot happen unless t jumped): solve
 
-        sol = self.ocp.solve(pose, self.target, kappa, obstacles, self._warm_start(t),
-                             max_iter=pr.sqp_max_iter_cold if cause == CAUSE_INITIAL else None)
-        plan = None
-        if sol.success:
-            times = t + pr.T * np.arange(pr.N_p + 1)
-            if self._plan_is_clear(pose, sol.inputs, t, obstacles):
-                plan = Plan(times, sol.poses, sol.inputs)
-        if plan is not None:
-            self._plan = plan
+        found = self._solve(t, pose, kappa, obstacles, arr, cause)
+        if found.plan is not None:
+            self._plan = found.plan
             self._retry = False
-            self.trigger.record_solve(t, obstacles)
-            command = (float(sol.inputs[0, 0]), float(sol.inputs[0, 1]))
-            return self._emit(command, True, cause, plan, STATUS_SOLVED, sol.solve_time, sol.status,
-                              sol.iterations, common)
-        # The solve failed or its plan was not clear: keep the last feasible sequence if still clear.
+            self.trigger.record_solve(t, obstacles, arr)
+            command = (float(found.plan.inputs[0, 0]), float(found.plan.inputs[0, 1]))
+            return self._emit(command, True, cause, found.plan, found.status, found.solve_time,
+                              found.solver_status, found.iterations, common)
+        # Nothing new is clear: keep the last feasible sequence while its remainder is still clear.
         self._retry = True
-        status = sol.status if not sol.success else "plan_not_clear"
         remaining = self._remaining_inputs(t)
         if remaining is not None and self._plan_is_clear(pose, remaining, t, obstacles):
             command = (float(remaining[0, 0]), float(remaining[0, 1]))
-            return self._emit(command, True, cause, None, STATUS_FALLBACK, sol.solve_time, status,
-                              sol.iterations, common)
+            return self._emit(command, True, cause, None, STATUS_FALLBACK, found.solve_time,
+                              found.solver_status, found.iterations, common)
         self._plan = None
-        return self._emit((0.0, 0.0), True, cause, None, STATUS_NO_PLAN, sol.solve_time, status,
-                          sol.iterations, common)
+        return self._emit((0.0, 0.0), True, cause, None, STATUS_NO_PLAN, found.solve_time,
+                          found.solver_status, found.iterations, common)
+
+    # -- solving -----------------------------------------------------------------------------------
+    def _solve(self, t: float, pose: np.ndarray, kappa: int, obstacles: list[ObstacleState],
+               arr: np.ndarray, cause: str) -> _Found:
+        """A new plan that passes the collision check, or none (SPEC §3 and the recovery).
+
+        1. The configured solver from the shifted previous plan (a real-time iteration by default).
+        2. If that fails or is not clear (or there is no previous plan): boxed Gauss-Newton SQP from
+           each of ``planner_guesses.recovery_guesses`` (and the warm start), the cheapest clear result.
+        3. If no optimised sequence is clear: the clear raw guess closest to the target, if any — an
+           evasive manoeuvre, e.g. stepping aside of an approaching obstacle (status ``evasive_plan``).
+        """
+        pr = self.params
+        started = time.perf_counter()
+        check = _ClearanceCheck(arr, pr.r_auv, pr.T / pr.check_substeps, self.ocp.dense_points)
+        warm = self._warm_start(t, pose)
+        param = self.ocp.parameter_vector(pose, self.target, kappa, arr)
+        iterations = 0
+        status = "no_warm_start"
+        if warm is not None and cause != CAUSE_INITIAL:
+            sol = self.ocp.solve(pose, self.target, kappa, obstacles, warm, is_clear=check, param=param)
+            iterations, status = sol.iterations, sol.status
+            if sol.success and check(sol.dense):
+                return _Found(self._make_plan(t, sol.poses, sol.inputs), STATUS_SOLVED, sol.status,
+                              sol.iterations, time.perf_counter() - started)
+            if not pr.recovery:
+                return _Found(None, STATUS_NO_PLAN, status if not sol.success else "plan_not_clear",
+                              iterations, time.perf_counter() - started)
+        guesses = recovery_guesses(pose, self.target, obstacles, pr.N_p, pr.T, pr.v_max, pr.omega_max,
+                                   pr.r_auv)
+        if warm is not None:
+            guesses.insert(0, ("warm", warm))
+        best = None  # (cost, name, w, samples)
+        p_vec, active = param
+        max_iter = pr.sqp_max_iter_cold if cause == CAUSE_INITIAL else pr.recovery_iterations
+        for name, guess in guesses:
+            w0 = np.clip(guess.reshape(-1), self.ocp.lbw, self.ocp.ubw)
+            _, _, w, its, _ = self.ocp.solve_sqp(w0, p_vec, active, max_iter)
+            iterations += its
+            samples, dense = self.ocp.paths(pose, w)
+            if check(dense):
+                cost, _ = self.ocp.cost(w, p_vec, active)
+                if best is None or cost < best[0]:
+                    best = (cost, name, w, samples)
+            if cause == CAUSE_INITIAL and best is not None and name == "toward_target":
+                break  # a first plan: the direct guess, optimised and clear, is good enough
+        if best is not None:
+            _, name, w, samples = best
+            return _Found(self._make_plan(t, samples, w.reshape(pr.N_p, 2)), STATUS_SOLVED,
+                          f"recovered:{name}", iterations, time.perf_counter() - started)
+        # Optimised nothing clear: an unoptimised guess that is clear (evasive manoeuvre).
+        evasive = None
+        for name, guess in guesses:
+            w = np.clip(guess.reshape(-1), self.ocp.lbw, self.ocp.ubw)
+            samples, dense = self.ocp.paths(pose, w)
+            if check(dense):
+                cost, _ = self.ocp.cost(w, p_vec, active)
+                if evasive is None or cost < evasive[0]:
+                    evasive = (cost, name, w, samples)
+        if evasive is not None:
+            _, name, w, samples = evasive
+            return _Found(self._make_plan(t, samples, w.reshape(pr.N_p, 2)), STATUS_EVASIVE,
+                          f"evasive:{name}", iterations, time.perf_counter() - started)
+        return _Found(None, STATUS_NO_PLAN, f"{status}:recovery_failed", iterations,
+                      time.perf_counter() - started)
+
+    def _make_plan(self, t: float, poses: np.ndarray, inputs: np.ndarray) -> Plan:
+        return Plan(t + self.params.T * np.arange(self.params.N_p + 1), poses, inputs)
 
     # -- helpers -----------------------------------------------------------------------------------
     def _emit(self, command, solved, cause, plan, status, solve_time, solver_status, iterations, common):
@@ -261,27 +328,75 @@ class EventTriggeredPlanner:
         i = self._index(t)
         return None if i is None else self._plan.inputs[i:]
 
-    def _warm_start(self, t: float) -> np.ndarray | None:
-        """The stored inputs shifted to t, padded with the last one (SPEC §3 warm start)."""
-        remaining = self._remaining_inputs(t)
-        if remaining is None:
-            if self._plan is None:
-                return None
-            # Sequence exhausted: hold its last input (a far better guess than rest).
-            remaining = self._plan.inputs[-1:]
-        n = self.params.N_p
-        pad = np.repeat(remaining[-1:], n - remaining.shape[0], axis=0)
+    def _warm_start(self, t: float, pose: np.ndarray) -> np.ndarray | None:
+        """The stored inputs shifted to t (SPEC §3 warm start), padded by ``warm_pad``: "hold" repeats
+        the last input; "steer" continues from the plan's predicted end pose (or the measured pose
+        when the sequence is exhausted) turning towards the target at a speed that reaches it in the
+        padded time — when the sequence is exhausted the whole guess is padding, and holding a turn
+        for N_p steps is a poor guess for the single Gauss-Newton step of a real-time iteration."""
+        if self._plan is None:
+            return None
+        pr = self.params
+        i = self._index(t)
+        remaining = self._plan.inputs[i:] if i is not None else self._plan.inputs[:0]
+        n_pad = pr.N_p - remaining.shape[0]
+        if n_pad == 0:
+            return remaining
+        if pr.warm_pad == "hold" or self.target is None:
+            last = remaining[-1:] if remaining.shape[0] else self._plan.inputs[-1:]
+            return np.vstack([remaining, np.repeat(last, n_pad, axis=0)])
+        start = self._plan.poses[-1] if remaining.shape[0] else pose
+        distance = math.dist(start[:2], self.target[:2])
+        speed = min(pr.v_max, distance / (n_pad * pr.T))
+        heading = math.atan2(self.target[1] - start[1], self.target[0] - start[0])
+        pad = steer_towards(start, heading, speed, n_pad, pr.T, pr.omega_max)
         return np.vstack([remaining, pad])
 
     def _plan_is_clear(self, pose, inputs: np.ndarray, t: float, obstacles: Sequence[ObstacleState]) -> bool:
         """The path under ``inputs`` from ``pose`` avoids every predicted obstacle, between samples too."""
-        poses = self.ocp.dense_path(pose, inputs[: self.params.N_p])
-        times = t + (self.params.T / self.params.check_substeps) * np.arange(poses.shape[0])
-        return min_clearance(poses, times, obstacles, self.params.r_auv, t) >= 0.0
+        pr = self.params
+        dense = self.ocp.dense_path(pose, inputs[: pr.N_p])
+        return _ClearanceCheck(obstacle_array(obstacles), pr.r_auv, pr.T / pr.check_substeps,
+                               dense.shape[0])(dense)
+
+
+@dataclass(frozen=True)
+class _Found:
+    """What ``_solve`` found: a clear plan or None, with the solver's account."""
+
+    plan: Plan | None
+    status: str
+    solver_status: str
+    iterations: int
+    solve_time: float
+
+
+class _ClearanceCheck:
+    """``check(dense_path) -> bool``: the path (poses at t + k·h, k = 0..) keeps ≥ 0 clearance from every
+    obstacle (``hazard.obstacle_array`` at t) predicted at constant velocity (hull r_auv to surface).
+    The obstacles' predicted centres are computed once per step for all candidate paths."""
+
+    def __init__(self, o: np.ndarray, r_auv: float, h: float, points: int):
+        self.empty = o.shape[0] == 0
+        if self.empty:
+            return
+        dt = (h * np.arange(points))[:, None]
+        self.ox = o[None, :, 0] + o[None, :, 2] * dt
+        self.oy = o[None, :, 1] + o[None, :, 3] * dt
+        self.reach2 = (o[:, 4] + r_auv) ** 2
+
+    def __call__(self, dense: np.ndarray) -> bool:
+        if self.empty:
+            return True
+        k = dense.shape[0]
+        dx = dense[:, 0:1] - self.ox[:k]
+        dy = dense[:, 1:2] - self.oy[:k]
+        return bool(np.all(dx * dx + dy * dy >= self.reach2))
 
 
 __all__ = [
     "SOLVERS",
+    "STATUS_EVASIVE",
     "STATUS_FALLBACK",
     "STATUS_FOLLOWING",
     "STATUS_NO_PLAN",

@@ -18,10 +18,11 @@ from .validation import (
     require_vector,
 )
 
-#: Solvers of the OCP (SPEC §12). "sqp-daqp": Gauss-Newton SQP, each QP by daqp, up to sqp_max_iter
-#: iterations ("rti-daqp" = exactly one: real-time iteration); "sqp-qrqp" the same with qrqp;
-#: "ipopt": the same NLP (cost and constraints) by IPOPT, exact Hessian, for comparison.
-SOLVERS = ("sqp-daqp", "rti-daqp", "sqp-qrqp", "ipopt")
+#: Solvers of the OCP (SPEC §12). "rti-daqp": real-time iteration, rti_iterations Gauss-Newton QPs
+#: (daqp) from the shifted previous plan; "sqp-daqp": Gauss-Newton SQP to sqp_tol, up to sqp_max_iter
+#: iterations; "sqp-qrqp" the same with qrqp; "ipopt": the same NLP (cost and constraints) by IPOPT,
+#: exact Hessian, for comparison. The default is chosen by measurement (docs/PLANNING.md).
+SOLVERS = ("rti-daqp", "sqp-daqp", "sqp-qrqp", "ipopt")
 
 
 @dataclass(frozen=True)
@@ -49,10 +50,18 @@ class PlannerParams:
     trigger_abs_tol: float = 1e-9
     event_triggered: bool = True    # False: solve every step (time-triggered comparison)
     n_obstacle_slots: int = 12      # obstacles the OCP sees (nearest first); the plan check sees all
-    solver: str = "sqp-daqp"
-    sqp_max_iter: int = 10          # per warm-started solve (stops earlier at sqp_tol)
-    sqp_max_iter_cold: int = 15     # first solve / after a failure
+    solver: str = "rti-daqp"
+    rti_iterations: int = 1         # Gauss-Newton QPs per warm-started rti solve
+    rti_trust: bool = False         # box the rti steps like the sqp steps (sqp_trust)
+    warm_pad: str = "steer"         # warm start beyond the stored sequence: "steer" (to target) or "hold"
+    sqp_max_iter: int = 10          # per warm-started sqp solve (stops earlier at sqp_tol)
+    sqp_max_iter_cold: int = 15     # sqp: first solve / new goal
     sqp_tol: float = 1e-4           # stop when max |Δu| below this
+    sqp_trust: float = 0.5          # sqp steps boxed to this fraction of (v_max, ω_max)
+    slack_penalty: float = 1e3      # linear and quadratic weight of the QP's constraint slack
+    qp_row_distance: float = 1.0    # obstacle rows enter a QP when within this [m] of the linearised path
+    recovery: bool = True           # on a failed/unclear solve, retry from distinct initial guesses
+    recovery_iterations: int = 8    # boxed Gauss-Newton iterations per recovery guess
     check_substeps: int = 10        # collision check between samples, per sample interval
     goal_tolerance: float = 0.1     # reached when ‖(x, y) − target‖ ≤ this [m]
     jit: bool = True                # compile the QP-data function to C, cached under .cache/
@@ -67,7 +76,7 @@ class PlannerParams:
         for name in ("P", "S", "collision_margin"):
             require_non_negative(f"PlannerParams.{name}", getattr(self, name))
         for name in ("v_max", "omega_max", "K_t", "d_min", "hazard_eps", "sigma_g", "r_auv", "sqp_tol",
-                     "goal_tolerance"):
+                     "goal_tolerance", "sqp_trust", "slack_penalty", "qp_row_distance"):
             require_positive(f"PlannerParams.{name}", getattr(self, name))
         if require_finite("PlannerParams.q", self.q) < 1.0:
             raise ValueError(f"PlannerParams.q must be >= 1, got {self.q!r}")
@@ -78,9 +87,16 @@ class PlannerParams:
         require_non_negative("PlannerParams.trigger_rel_tol", self.trigger_rel_tol)
         require_non_negative("PlannerParams.trigger_abs_tol", self.trigger_abs_tol)
         require_int_at_least("PlannerParams.n_obstacle_slots", self.n_obstacle_slots, 1)
+        require_int_at_least("PlannerParams.rti_iterations", self.rti_iterations, 1)
+        require_int_at_least("PlannerParams.recovery_iterations", self.recovery_iterations, 1)
+        for name in ("recovery", "rti_trust", "event_triggered", "jit"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"PlannerParams.{name} must be true or false, got {getattr(self, name)!r}")
         require_int_at_least("PlannerParams.sqp_max_iter", self.sqp_max_iter, 1)
         require_int_at_least("PlannerParams.sqp_max_iter_cold", self.sqp_max_iter_cold, 1)
         require_int_at_least("PlannerParams.check_substeps", self.check_substeps, 1)
+        if self.warm_pad not in ("steer", "hold"):
+            raise ValueError(f"PlannerParams.warm_pad must be 'steer' or 'hold', got {self.warm_pad!r}")
         if self.solver not in SOLVERS:
             raise ValueError(f"PlannerParams.solver must be one of {SOLVERS}, got {self.solver!r}")
 

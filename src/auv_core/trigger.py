@@ -97,9 +97,12 @@ class EventTrigger:
         """Whether the ids differ from those at the last solve (a velocity change is not seen here)."""
         return frozenset(o.id for o in obstacles) != self._ids
 
-    def hazard_departed(self, t: float, obstacles: Sequence[ObstacleState]) -> bool:
-        """|A_s(A, t) − Â(t)| beyond tolerance: some obstacle did not move as predicted."""
-        measured = self.predictor.measure(obstacles)
+    def hazard_departed(self, t: float, obstacles: Sequence[ObstacleState],
+                        measured: float | None = None) -> bool:
+        """|A_s(A, t) − Â(t)| beyond tolerance: some obstacle did not move as predicted. ``measured``:
+        A_s(A, t) if the caller has it already."""
+        if measured is None:
+            measured = self.predictor.measure(obstacles)
         predicted = self.predictor.predicted(t)
         self.last_measured, self.last_predicted = measured, predicted
         return abs(measured - predicted) > self.rel_tol * max(abs(measured), abs(predicted)) + self.abs_tol
@@ -108,8 +111,10 @@ class EventTrigger:
         # Half a sample of slack: times arrive as floats (t_k + i*T accumulates rounding).
         return self.t_k is None or t >= self.t_k + (self.n_p - 0.5) * self.T
 
-    def cause(self, t: float, obstacles: Sequence[ObstacleState], kappa_switched_on: bool) -> str | None:
-        """The first cause that fires at t, in the order initial, set, κ, hazard, exhausted; else None."""
+    def cause(self, t: float, obstacles: Sequence[ObstacleState], kappa_switched_on: bool,
+              measured: float | None = None) -> str | None:
+        """The first cause that fires at t, in the order initial, set, κ, hazard, exhausted; else None.
+        ``measured``: A_s(A, t) if the caller has it already."""
         if self.t_k is None:
             return CAUSE_INITIAL
         if self.time_triggered:
@@ -118,17 +123,18 @@ class EventTrigger:
             return CAUSE_OBSTACLE_SET
         if kappa_switched_on:
             return CAUSE_KAPPA
-        if self.hazard_departed(t, obstacles):
+        if self.hazard_departed(t, obstacles, measured):
             return CAUSE_HAZARD
         if self.sequence_exhausted(t):
             return CAUSE_EXHAUSTED
         return None
 
-    def record_solve(self, t: float, obstacles: Sequence[ObstacleState]) -> None:
-        """A new sequence was stored at t_k = t, planned against ``obstacles``."""
+    def record_solve(self, t: float, obstacles: Sequence[ObstacleState], array=None) -> None:
+        """A new sequence was stored at t_k = t, planned against ``obstacles`` (``array``: their
+        hazard.obstacle_array, if the caller has it)."""
         self.t_k = float(t)
         self._ids = frozenset(o.id for o in obstacles)
-        self.predictor.reset(t, obstacles)
+        self.predictor.reset(t, obstacles if array is None else array)
 
 
 __all__ = [

@@ -1,0 +1,84 @@
+"""Initial guesses for the planner's recovery (beyond the SPEC; SPEC §3 only asks for a warm start).
+
+A local solver (Gauss-Newton from one guess) can miss an escape that exists: warm-started from a plan
+that ran into a moving obstacle, its linearisation points the wrong way. Starting it again from a few
+input sequences that differ in topology — turn left, turn right, head for the target, back off, head
+away from the most threatening obstacle — finds the escape in almost every case, because obstacles here
+are much slower than the vehicle. Each guess is a (N_p, 2) array of (v [m/s], ω [rad/s]) within the
+input bounds; the pose is (x, y, ψ) [m, m, rad] in ENU. Nothing here is trusted: every sequence, guess
+or optimised, goes through the planner's collision check.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from .obstacles import ObstacleState
+
+
+def _wrap(angle: float) -> float:
+    return math.atan2(math.sin(angle), math.cos(angle))
+
+
+def steer_towards(pose: Sequence[float], heading: float, speed: float, n: int, T: float,
+                  omega_max: float, backwards: bool = False) -> np.ndarray:
+    """Turn at most ω_max towards ``heading`` [rad] while driving at ``speed`` [m/s] (backwards: the
+    vehicle's tail points along ``heading`` and v = −speed). Heading-only kinematics: a guess."""
+    psi = float(pose[2])
+    out = np.empty((n, 2))
+    for i in range(n):
+        facing = psi + math.pi if backwards else psi
+        omega = float(np.clip(_wrap(heading - facing) / T, -omega_max, omega_max))
+        out[i] = (-speed if backwards else speed, omega)
+        psi += omega * T
+    return out
+
+
+def threat(pose: Sequence[float], obstacles: Sequence[ObstacleState], r_auv: float) -> ObstacleState | None:
+    """The obstacle that comes closest within the next 2 s at constant velocity (the vehicle at rest):
+    the one an evasive manoeuvre must get away from. None without obstacles."""
+    if not obstacles:
+        return None
+    o = np.array([(*ob.center, *ob.velocity, ob.radius) for ob in obstacles], dtype=float)
+    dt = np.linspace(0.0, 2.0, 11)[:, None]
+    gap = np.hypot(pose[0] - o[None, :, 0] - o[None, :, 2] * dt,
+                   pose[1] - o[None, :, 1] - o[None, :, 3] * dt) - o[None, :, 4] - r_auv
+    return obstacles[int(np.argmin(gap.min(axis=0)))]
+
+
+def recovery_guesses(pose: Sequence[float], target: Sequence[float], obstacles: Sequence[ObstacleState],
+                     n: int, T: float, v_max: float, omega_max: float,
+                     r_auv: float) -> list[tuple[str, np.ndarray]]:
+    """Named initial guesses (N_p, 2), distinct in the way they pass or flee the obstacles."""
+    x, y = float(pose[0]), float(pose[1])
+    to_target = math.atan2(target[1] - y, target[0] - x)
+    half = n // 2
+    guesses = [
+        ("toward_target", steer_towards(pose, to_target, v_max, n, T, omega_max)),
+        ("left", np.tile([v_max, omega_max], (n, 1))),
+        ("right", np.tile([v_max, -omega_max], (n, 1))),
+        ("left_then_straight", np.vstack([np.tile([v_max, omega_max], (half, 1)),
+                                          np.tile([v_max, 0.0], (n - half, 1))])),
+        ("right_then_straight", np.vstack([np.tile([v_max, -omega_max], (half, 1)),
+                                           np.tile([v_max, 0.0], (n - half, 1))])),
+        ("reverse", np.tile([-v_max, 0.0], (n, 1))),
+    ]
+    worst = threat(pose, obstacles, r_auv)
+    if worst is not None:
+        # Away from the threat: along the line from its centre through the vehicle, and sideways of
+        # its motion (fleeing straight ahead of a moving obstacle only buys time; stepping aside ends it).
+        away = math.atan2(y - worst.center[1], x - worst.center[0])
+        guesses += [("away_forward", steer_towards(pose, away, v_max, n, T, omega_max)),
+                    ("away_backward", steer_towards(pose, away, v_max, n, T, omega_max, backwards=True))]
+        if worst.speed > 1e-9:
+            motion = math.atan2(worst.velocity[1], worst.velocity[0])
+            side = math.copysign(math.pi / 2, _wrap(away - motion) or 1.0)
+            guesses.append(("aside_of_motion", steer_towards(pose, motion + side, v_max, n, T, omega_max)))
+    guesses.append(("stop", np.zeros((n, 2))))
+    return guesses
+
+
+__all__ = ["recovery_guesses", "steer_towards", "threat"]
