@@ -174,6 +174,7 @@ def node_commands(args, scene, scene_path: str, bag_dir: Path) -> dict[str, list
         "sim": [resolve_executable(*NODES["sim"]), "--ros-args",
                 *([] if not args.params_file else ["--params-file", str(args.params_file)]),
                 "-p", f"scene:={scene_path}", "-p", f"mode:={'lockstep' if lockstep else 'realtime'}",
+                "-p", f"stop_at_goal_m:={float(args.goal_tolerance)!r}",
                 "-p", "expected_subscribers:=4"],  # planner, tracker, recorder, this monitor
     }
 

@@ -47,6 +47,7 @@ class SimNodeParams:
     startup_timeout_s: float = 120.0  # lockstep: wall s to wait for the first wrench (solver builds)
     expected_subscribers: int = 2  # lockstep: odom subscribers to see before publishing step 0
     stop_at_duration: bool = True  # stop stepping at the scene's duration
+    stop_at_goal_m: float = 0.0  # > 0: stop stepping once this close to the scene's target [m]
 
     def __post_init__(self):
         if self.mode not in ("lockstep", "realtime"):
@@ -54,6 +55,8 @@ class SimNodeParams:
         for name in ("real_time_factor", "command_timeout_s", "stale_command_s", "startup_timeout_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        if not (self.stop_at_goal_m >= 0.0):
+            raise ValueError(f"stop_at_goal_m must be >= 0, got {self.stop_at_goal_m!r}")
         if self.expected_subscribers < 0:
             raise ValueError(f"expected_subscribers must be >= 0, got {self.expected_subscribers!r}")
 
@@ -125,6 +128,7 @@ class SimNode(Node):
                     "commands_missed": self.commands_missed,
                     "wrench_rejected": self.wrench.rejected,
                     "mode": self.cfg.mode,
+                    "finished": self.finished,
                 },
                 stamp=cv.sec_to_time(t),
             )
@@ -138,6 +142,11 @@ class SimNode(Node):
         if self.cfg.stop_at_duration and self.sim.t >= self.scene.duration - 1e-9:
             self.finished = True
             self.get_logger().info(f"scene duration {self.scene.duration} s reached; plant stopped")
+        tol = self.cfg.stop_at_goal_m
+        if tol > 0.0 and self.sim.distance_to(self.scene.target) <= tol:
+            # The sim, not the mission script, decides the last step: runs end at the same step.
+            self.finished = True
+            self.get_logger().info(f"within {tol} m of the target at t = {self.sim.t:.1f} s; plant stopped")
         self._publish_state()
 
     # --- lock-step ------------------------------------------------------------------------------
