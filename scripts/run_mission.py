@@ -35,21 +35,12 @@ from auv_core.plan import Plan
 from auv_core.scene import SceneError, load_scene
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import topics
+from auv_msgs_py.node_runtime import resolve_executable
 
 REPO = Path(__file__).resolve().parents[1]
 NODES = {"sim": ("auv_sim", "auv_sim_node"), "planner": ("auv_planner", "empc_planner"),
          "tracker": ("auv_tracker", "lmpc_tracker")}
 NODE_NAMES = {"sim": "auv_sim", "planner": "empc_planner", "tracker": "lmpc_tracker"}
-
-
-def resolve_executable(package: str, executable: str) -> Path:
-    """What ``ros2 run package executable`` would start."""
-    from ament_index_python.packages import get_package_prefix
-
-    path = Path(get_package_prefix(package)) / "lib" / package / executable
-    if not (path.is_file() and os.access(path, os.X_OK)):
-        raise FileNotFoundError(f"{path} is not an executable (run `make build`)")
-    return path
 
 
 def parse_args(argv=None):

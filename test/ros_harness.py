@@ -15,6 +15,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from auv_msgs_py.node_runtime import resolve_executable  # noqa: F401  (re-exported for tests)
+
 REPO = Path(__file__).resolve().parents[1]
 #: package -> {executable: default node name}
 NODE_PACKAGES = {
@@ -22,23 +24,6 @@ NODE_PACKAGES = {
     "auv_planner": {"empc_planner": "empc_planner"},
     "auv_tracker": {"lmpc_tracker": "lmpc_tracker"},
 }
-
-
-def resolve_executable(package: str, executable: str) -> Path:
-    """Path of ``executable`` of ``package``, resolved as ``ros2 run`` resolves it.
-
-    ament index -> package prefix -> ``<prefix>/lib/<package>/<executable>``, which must be a file
-    with the executable bit set.
-    """
-    from ament_index_python.packages import get_package_prefix
-
-    prefix = Path(get_package_prefix(package))
-    path = prefix / "lib" / package / executable
-    if not path.is_file():
-        raise FileNotFoundError(f"no executable {executable!r} in {path.parent}")
-    if not os.access(path, os.X_OK):
-        raise PermissionError(f"{path} is not executable")
-    return path
 
 
 class NodeProcess:

@@ -31,7 +31,7 @@ from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
 from auv_msgs_py.inbox import Inbox
-from auv_msgs_py.node_runtime import main_for
+from auv_msgs_py.node_runtime import main_for, steady_clock
 from auv_msgs_py.params import declare_dataclass
 
 
@@ -91,7 +91,7 @@ class PlannerNode(Node):
         self.pending_goal = np.asarray(self.cfg.goal, dtype=float)
         if not all(math.isfinite(v) for v in self.pending_goal):
             self.pending_goal = None
-        self.create_timer(self.cfg.status_period_s, self._report_idle, clock=_steady_clock())
+        self.create_timer(self.cfg.status_period_s, self._report_idle, clock=steady_clock())
         p = self.planner.params
         self.get_logger().info(
             f"EMPC planner up: solver {p.solver}, N_p = {p.N_p}, T = {p.T} s, "
@@ -206,12 +206,6 @@ class PlannerNode(Node):
                  "obstacles_rejected": self.obstacles.rejected, "goal_rejected": self.goal_in.rejected},
             )
         )
-
-
-def _steady_clock():
-    from rclpy.clock import Clock, ClockType
-
-    return Clock(clock_type=ClockType.STEADY_TIME)
 
 
 main = main_for(PlannerNode)

@@ -31,7 +31,7 @@ from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
 from auv_msgs_py.inbox import Inbox
-from auv_msgs_py.node_runtime import FatalNodeError, main_for
+from auv_msgs_py.node_runtime import FatalNodeError, main_for, steady_clock
 from auv_msgs_py.params import declare_dataclass
 
 
@@ -87,22 +87,16 @@ class SimNode(Node):
         self.commands_missed = 0
         self.coasting = False
         if self.cfg.mode == "lockstep":
-            self.create_timer(0.05, self._lockstep_watch, clock=self._wall_clock())
+            self.create_timer(0.05, self._lockstep_watch, clock=steady_clock())
         else:
             period = self.plant_params.dt / self.cfg.real_time_factor
-            self.create_timer(period, self._realtime_tick, clock=self._wall_clock())
+            self.create_timer(period, self._realtime_tick, clock=steady_clock())
             self._publish_state()
             self.started = True
         self.get_logger().info(
             f"scene {self.scene.name!r} ({len(self.scene.obstacles)} obstacles), mode {self.cfg.mode}, "
             f"dt {self.plant_params.dt} s x {self.plant_params.substeps} substeps"
         )
-
-    def _wall_clock(self):
-        from rclpy.clock import Clock as RosClock
-        from rclpy.clock import ClockType
-
-        return RosClock(clock_type=ClockType.STEADY_TIME)
 
     # --- publishing -----------------------------------------------------------------------------
 

@@ -33,7 +33,7 @@ from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
 from auv_msgs_py.inbox import Inbox
-from auv_msgs_py.node_runtime import main_for
+from auv_msgs_py.node_runtime import main_for, steady_clock
 from auv_msgs_py.params import declare_dataclass
 
 
@@ -87,7 +87,7 @@ class TrackerNode(Node):
             self, Header, topics.PLANNER_STEP, cv.planner_step_from_msg, topics.CONTROL_QOS,
             on_value=self._on_planner_step, stamp_of=lambda m: m.stamp,
         )
-        self.create_timer(0.05, self._watch, clock=_steady_clock())
+        self.create_timer(0.05, self._watch, clock=steady_clock())
         self.get_logger().info(
             f"LMPC tracker up: solver {self.tracker.params.solver}, N = {self.tracker.params.horizon}, "
             f"rho = {self.tracker.params.rho}, wait_for_planner = {self.cfg.wait_for_planner}"
@@ -215,12 +215,6 @@ class TrackerNode(Node):
         }
         values.update(extra)
         return values
-
-
-def _steady_clock():
-    from rclpy.clock import Clock, ClockType
-
-    return Clock(clock_type=ClockType.STEADY_TIME)
 
 
 main = main_for(TrackerNode)
