@@ -60,6 +60,7 @@ def ros_env(ros_domain):
 
 @pytest.fixture
 def graph_probe(ros_domain):
+
     probe = GraphProbe(ros_domain)
     yield probe
     probe.close()
@@ -75,6 +76,8 @@ def pytest_runtest_makereport(item, call):
 @pytest.fixture
 def launch(request, ros_env):
     """Start node processes; all are stopped at teardown, and their output printed on failure."""
+    from ros_harness import NodeProcess
+
     started: list[NodeProcess] = []
 
     def _launch(argv, label, env=None):

@@ -15,8 +15,6 @@ import tempfile
 import time
 from pathlib import Path
 
-from auv_msgs_py.node_runtime import resolve_executable  # noqa: F401  (re-exported for tests)
-
 REPO = Path(__file__).resolve().parents[1]
 #: package -> {executable: default node name}
 NODE_PACKAGES = {
@@ -24,6 +22,13 @@ NODE_PACKAGES = {
     "auv_planner": {"empc_planner": "empc_planner"},
     "auv_tracker": {"lmpc_tracker": "lmpc_tracker"},
 }
+
+
+def resolve_executable(package: str, executable: str) -> Path:
+    """Path of ``executable`` of ``package``, resolved as ``ros2 run`` resolves it."""
+    from auv_msgs_py.node_runtime import resolve_executable as resolve
+
+    return resolve(package, executable)
 
 
 class NodeProcess:
