@@ -160,8 +160,11 @@ def node_commands(args, scene, scene_path: str, bag_dir: Path) -> dict[str, list
                     "-p", f"r_auv:={float(scene.auv_radius)!r}",
                     "-p", f"obstacle_sync:={'exact' if lockstep else 'latest'}",
                     "-p", f"event_triggered:={'false' if args.no_trigger else 'true'}"],
+        # In real time the tracker still waits for the planner's step note, briefly: at the steps
+        # where a plan runs out, the new one is then used at once instead of one step late.
         "tracker": [resolve_executable(*NODES["tracker"]), "--ros-args", *common,
-                    "-p", f"wait_for_planner:={'true' if lockstep else 'false'}"],
+                    "-p", "wait_for_planner:=true",
+                    "-p", f"planner_wait_timeout_s:={3.0 if lockstep else 0.08!r}"],
         "sim": [resolve_executable(*NODES["sim"]), "--ros-args",
                 *([] if not args.params_file else ["--params-file", str(args.params_file)]),
                 "-p", f"scene:={scene_path}", "-p", f"mode:={'lockstep' if lockstep else 'realtime'}",

@@ -45,7 +45,7 @@ class SimNodeParams:
     command_timeout_s: float = 10.0  # lockstep: wall s to wait for a step's wrench before giving up
     stale_command_s: float = 0.6  # realtime: sim s after which the last wrench is dropped (coast)
     startup_timeout_s: float = 120.0  # lockstep: wall s to wait for the first wrench (solver builds)
-    expected_subscribers: int = 2  # lockstep: odom subscribers to see before publishing step 0
+    expected_subscribers: int = 2  # odom subscribers to see before step 0 (0: start at once)
     stop_at_duration: bool = True  # stop stepping at the scene's duration
     stop_at_goal_m: float = 0.0  # > 0: stop stepping once this close to the scene's target [m]
 
@@ -91,8 +91,6 @@ class SimNode(Node):
         else:
             period = self.plant_params.dt / self.cfg.real_time_factor
             self.create_timer(period, self._realtime_tick, clock=steady_clock())
-            self._publish_state()
-            self.started = True
         self.get_logger().info(
             f"scene {self.scene.name!r} ({len(self.scene.obstacles)} obstacles), mode {self.cfg.mode}, "
             f"dt {self.plant_params.dt} s x {self.plant_params.substeps} substeps"
@@ -145,14 +143,19 @@ class SimNode(Node):
 
     # --- lock-step ------------------------------------------------------------------------------
 
+    def _ready(self) -> bool:
+        """Start (publish step 0) once the expected odometry subscribers and a wrench publisher are
+        matched: before that, messages would go nowhere and the first seconds would be unobserved."""
+        if not self.started and (
+            self.count_subscribers(topics.ODOM) >= self.cfg.expected_subscribers
+            and self.count_publishers(topics.WRENCH) >= min(1, self.cfg.expected_subscribers)
+        ):
+            self.started = True
+            self._publish_state()
+        return self.started
+
     def _lockstep_watch(self):
-        if not self.started:
-            if (
-                self.count_subscribers(topics.ODOM) >= self.cfg.expected_subscribers
-                and self.count_publishers(topics.WRENCH) >= 1
-            ):
-                self.started = True
-                self._publish_state()
+        if not self._ready():
             return
         if self.finished:
             return
@@ -176,6 +179,8 @@ class SimNode(Node):
     # --- real time ------------------------------------------------------------------------------
 
     def _realtime_tick(self):
+        if not self._ready():
+            return
         tau = self.wrench.value
         fresh = self.wrench.stamp is not None and self.sim.t - self.wrench.stamp <= self.cfg.stale_command_s
         self.coasting = tau is None or not fresh

@@ -144,7 +144,8 @@ class TrackerNode(Node):
         if self.pending is not None and waited > self.cfg.planner_wait_timeout_s:
             self.get_logger().warning(
                 f"no planner note for t = {self.pending[0]:.3f} s within "
-                f"{self.cfg.planner_wait_timeout_s} s: tracking without waiting until the planner is back"
+                f"{self.cfg.planner_wait_timeout_s} s: tracking without waiting until the planner is back",
+                throttle_duration_sec=5.0,
             )
             self.planner_silent = True
             t, x = self.pending
