@@ -232,7 +232,8 @@ class EventTriggeredPlanner:
         """
         pr = self.params
         started = time.perf_counter()
-        check = _ClearanceCheck(arr, pr.r_auv, pr.T / pr.check_substeps, self.ocp.dense_points)
+        check = _ClearanceCheck(arr, pr.r_auv, pr.T / pr.check_substeps, self.ocp.dense_points, pose,
+                                tail=pr.tail_check)
         warm = self._warm_start(t, pose)
         param = self.ocp.parameter_vector(pose, self.target, kappa, arr)
         iterations = 0
@@ -253,10 +254,12 @@ class EventTriggeredPlanner:
         best = None  # (cost, name, w, samples)
         p_vec, active = param
         max_iter = pr.sqp_max_iter_cold if cause == CAUSE_INITIAL else pr.recovery_iterations
+        tried = []  # (name, inputs) of every optimised and raw sequence, for the evasive phase
         for name, guess in guesses:
             w0 = np.clip(guess.reshape(-1), self.ocp.lbw, self.ocp.ubw)
             _, _, w, its, _ = self.ocp.solve_sqp(w0, p_vec, active, max_iter)
             iterations += its
+            tried += [(name, w), (f"{name}_unoptimised", w0)]
             samples, dense = self.ocp.paths(pose, w)
             if check(dense):
                 cost, _ = self.ocp.cost(w, p_vec, active)
@@ -268,12 +271,16 @@ class EventTriggeredPlanner:
             _, name, w, samples = best
             return _Found(self._make_plan(t, samples, w.reshape(pr.N_p, 2)), STATUS_SOLVED,
                           f"recovered:{name}", iterations, time.perf_counter() - started)
-        # Optimised nothing clear: an unoptimised guess that is clear (evasive manoeuvre).
+        # Evasive phase: any tried sequence — optimised or not — clear over the horizon (without the
+        # tail), and for obstacles whose inflated circle already holds the vehicle, going at most
+        # escape_depth deeper than now on its way out (an obstacle closing in sideways can leave no
+        # strictly receding path).
+        escape = _ClearanceCheck(arr, pr.r_auv, pr.T / pr.check_substeps, self.ocp.dense_points, pose,
+                                 pr.escape_depth if check.intruded else 0.0)
         evasive = None
-        for name, guess in guesses:
-            w = np.clip(guess.reshape(-1), self.ocp.lbw, self.ocp.ubw)
+        for name, w in tried:
             samples, dense = self.ocp.paths(pose, w)
-            if check(dense):
+            if escape(dense):
                 cost, _ = self.ocp.cost(w, p_vec, active)
                 if evasive is None or cost < evasive[0]:
                     evasive = (cost, name, w, samples)
@@ -357,7 +364,7 @@ class EventTriggeredPlanner:
         pr = self.params
         dense = self.ocp.dense_path(pose, inputs[: pr.N_p])
         return _ClearanceCheck(obstacle_array(obstacles), pr.r_auv, pr.T / pr.check_substeps,
-                               dense.shape[0])(dense)
+                               dense.shape[0], np.asarray(pose, dtype=float))(dense)
 
 
 @dataclass(frozen=True)
@@ -372,18 +379,42 @@ class _Found:
 
 
 class _ClearanceCheck:
-    """``check(dense_path) -> bool``: the path (poses at t + k·h, k = 0..) keeps ≥ 0 clearance from every
-    obstacle (``hazard.obstacle_array`` at t) predicted at constant velocity (hull r_auv to surface).
-    The obstacles' predicted centres are computed once per step for all candidate paths."""
+    """``check(dense_path) -> bool``: the path (poses at t + k·h, k = 0..; its first pose the measured
+    one) keeps ≥ 0 clearance from every obstacle (``hazard.obstacle_array`` at t) predicted at constant
+    velocity (hull r_auv to surface). The obstacles' predicted centres are computed once per step for
+    all candidate paths.
 
-    def __init__(self, o: np.ndarray, r_auv: float, h: float, points: int):
+    An obstacle whose inflated circle r_j + r_auv already contains the measured pose (the tracker's
+    error against a plan that grazed it, or an obstacle that moved into a stopped vehicle) cannot be
+    cleared at the first point by any path: for it the path must never come closer than the vehicle
+    is now (less ``escape_depth`` [m], used only by the evasive phase) — leaving it, not entering it.
+    Without this, the planner would stop exactly where a moving obstacle is about to run into it."""
+
+    def __init__(self, o: np.ndarray, r_auv: float, h: float, points: int, pose: np.ndarray | None = None,
+                 escape_depth: float = 0.0, tail: float = 0.0):
         self.empty = o.shape[0] == 0
+        self.intruded = False
         if self.empty:
             return
+        self.points = points
         dt = (h * np.arange(points))[:, None]
         self.ox = o[None, :, 0] + o[None, :, 2] * dt
         self.oy = o[None, :, 1] + o[None, :, 3] * dt
         self.reach2 = (o[:, 4] + r_auv) ** 2
+        # The tail: the full path's last pose held for ``tail`` s more against the moving obstacles, so
+        # a plan does not end where an obstacle is about to arrive (a gap closing behind the horizon).
+        self.tail_x = self.tail_y = None
+        if tail > 0.0:
+            dt_tail = (h * (points - 1) + np.linspace(tail / 4, tail, 4))[:, None]
+            self.tail_x = o[None, :, 0] + o[None, :, 2] * dt_tail
+            self.tail_y = o[None, :, 1] + o[None, :, 3] * dt_tail
+        if pose is not None:
+            d0 = (pose[0] - o[:, 0]) ** 2 + (pose[1] - o[:, 1]) ** 2
+            inside = d0 < self.reach2
+            self.intruded = bool(inside.any())
+            # 1e-12 m² absorbs rounding at the first point (the path's first pose is the measured one).
+            allowed = np.maximum(np.sqrt(d0) - escape_depth, 0.0) ** 2 - 1e-12
+            self.reach2 = np.where(inside, allowed, self.reach2)
 
     def __call__(self, dense: np.ndarray) -> bool:
         if self.empty:
@@ -391,6 +422,12 @@ class _ClearanceCheck:
         k = dense.shape[0]
         dx = dense[:, 0:1] - self.ox[:k]
         dy = dense[:, 1:2] - self.oy[:k]
+        if not np.all(dx * dx + dy * dy >= self.reach2):
+            return False
+        if self.tail_x is None or k != self.points:
+            return True
+        dx = dense[-1, 0] - self.tail_x
+        dy = dense[-1, 1] - self.tail_y
         return bool(np.all(dx * dx + dy * dy >= self.reach2))
 
 

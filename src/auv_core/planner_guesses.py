@@ -24,15 +24,19 @@ def _wrap(angle: float) -> float:
 
 
 def steer_towards(pose: Sequence[float], heading: float, speed: float, n: int, T: float,
-                  omega_max: float, backwards: bool = False) -> np.ndarray:
+                  omega_max: float, backwards: bool = False, align_first: bool = False) -> np.ndarray:
     """Turn at most ω_max towards ``heading`` [rad] while driving at ``speed`` [m/s] (backwards: the
-    vehicle's tail points along ``heading`` and v = −speed). Heading-only kinematics: a guess."""
+    vehicle's tail points along ``heading`` and v = −speed). ``align_first``: speed scaled by
+    max(0, cos(heading error)), so the vehicle turns (almost) on the spot before it goes — the way out
+    of a gap too narrow to turn in while moving. Heading-only kinematics: a guess."""
     psi = float(pose[2])
     out = np.empty((n, 2))
     for i in range(n):
         facing = psi + math.pi if backwards else psi
-        omega = float(np.clip(_wrap(heading - facing) / T, -omega_max, omega_max))
-        out[i] = (-speed if backwards else speed, omega)
+        error = _wrap(heading - facing)
+        omega = float(np.clip(error / T, -omega_max, omega_max))
+        v = speed * max(0.0, math.cos(error)) if align_first else speed
+        out[i] = (-v if backwards else v, omega)
         psi += omega * T
     return out
 
@@ -71,12 +75,19 @@ def recovery_guesses(pose: Sequence[float], target: Sequence[float], obstacles: 
         # Away from the threat: along the line from its centre through the vehicle, and sideways of
         # its motion (fleeing straight ahead of a moving obstacle only buys time; stepping aside ends it).
         away = math.atan2(y - worst.center[1], x - worst.center[0])
-        guesses += [("away_forward", steer_towards(pose, away, v_max, n, T, omega_max)),
-                    ("away_backward", steer_towards(pose, away, v_max, n, T, omega_max, backwards=True))]
+        headings = [("away", away)]
         if worst.speed > 1e-9:
             motion = math.atan2(worst.velocity[1], worst.velocity[0])
             side = math.copysign(math.pi / 2, _wrap(away - motion) or 1.0)
-            guesses.append(("aside_of_motion", steer_towards(pose, motion + side, v_max, n, T, omega_max)))
+            headings += [("aside_of_motion", motion + side), ("other_side_of_motion", motion - side)]
+        for name, heading in headings:
+            guesses += [(f"{name}_forward", steer_towards(pose, heading, v_max, n, T, omega_max)),
+                        (f"{name}_backward", steer_towards(pose, heading, v_max, n, T, omega_max,
+                                                           backwards=True)),
+                        (f"{name}_turn_first", steer_towards(pose, heading, v_max, n, T, omega_max,
+                                                             align_first=True))]
+    guesses.append(("target_turn_first", steer_towards(pose, to_target, v_max, n, T, omega_max,
+                                                       align_first=True)))
     guesses.append(("stop", np.zeros((n, 2))))
     return guesses
 

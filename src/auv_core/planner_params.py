@@ -62,6 +62,9 @@ class PlannerParams:
     qp_row_distance: float = 1.0    # obstacle rows enter a QP when within this [m] of the linearised path
     recovery: bool = True           # on a failed/unclear solve, retry from distinct initial guesses
     recovery_iterations: int = 8    # boxed Gauss-Newton iterations per recovery guess
+    tail_check: float = 1.0         # a new plan's end pose must stay clear this long after it [s]
+    escape_depth: float = 0.03      # evasive plans may go this much deeper [m] into an obstacle circle
+                                    # (r_j + r_auv) that already holds the vehicle, on the way out
     check_substeps: int = 10        # collision check between samples, per sample interval
     goal_tolerance: float = 0.1     # reached when ‖(x, y) − target‖ ≤ this [m]
     jit: bool = True                # compile the QP-data function to C, cached under .cache/
@@ -73,7 +76,7 @@ class PlannerParams:
         object.__setattr__(self, "R", require_vector("PlannerParams.R", self.R, 2, positive=True))
         for i, qv in enumerate(self.Q):
             require_non_negative(f"PlannerParams.Q[{i}]", qv)
-        for name in ("P", "S", "collision_margin"):
+        for name in ("P", "S", "collision_margin", "escape_depth", "tail_check"):
             require_non_negative(f"PlannerParams.{name}", getattr(self, name))
         for name in ("v_max", "omega_max", "K_t", "d_min", "hazard_eps", "sigma_g", "r_auv", "sqp_tol",
                      "goal_tolerance", "sqp_trust", "slack_penalty", "qp_row_distance"):

@@ -22,21 +22,41 @@ from auv_core.scene import load_scene, obstacles_at, random_scene
 N_RANDOM = int(os.environ.get("AUV_MPC_RANDOM_SCENES", "150"))
 
 
-def independent_clearance(plan, obstacles, r_auv, substeps=5):
-    """Min hull-to-surface distance along a plan's inputs from its first pose, obstacles at constant
-    velocity — recomputed here with the model, independent of the planner's own check."""
+def independent_gaps(plan, obstacles, r_auv, substeps=5):
+    """Hull-to-surface distances (points, obstacles) along a plan's inputs from its first pose, obstacles
+    at constant velocity — recomputed here with the model, independent of the planner's own check."""
     pose, t0, h = plan.poses[0].copy(), plan.times[0], (plan.times[1] - plan.times[0]) / substeps
-    best = math.inf
+    o = np.array([(*ob.center, *ob.velocity, ob.radius) for ob in obstacles]).reshape(-1, 5)
+    rows = []
     for i, u in enumerate(plan.inputs):
         for k in range(substeps + 1):
             t = plan.times[i] + k * h
-            if obstacles:
-                o = np.array([(*ob.center, *ob.velocity, ob.radius) for ob in obstacles])
-                d = np.hypot(pose[0] - o[:, 0] - o[:, 2] * (t - t0), pose[1] - o[:, 1] - o[:, 3] * (t - t0))
-                best = min(best, float(np.min(d - o[:, 4])) - r_auv)
+            d = np.hypot(pose[0] - o[:, 0] - o[:, 2] * (t - t0), pose[1] - o[:, 1] - o[:, 3] * (t - t0))
+            rows.append(d - o[:, 4] - r_auv)
             if k < substeps:
                 pose = rk4_step(unicycle_rhs, pose, u, h)
-    return best
+    return np.array(rows)
+
+
+def plan_intrusion(plan, obstacles, r_auv):
+    """How far [m] a plan goes into an obstacle (hull r_auv) beyond where it starts: 0 if it never
+    enters one. An obstacle that already holds the first pose (it moved onto the vehicle) may only be
+    left: the plan must not come closer to it than it starts."""
+    if not obstacles:
+        return 0.0
+    gaps = independent_gaps(plan, obstacles, r_auv)
+    allowed = np.minimum(gaps[0], 0.0)
+    return float(max(0.0, np.max(allowed - gaps)))
+
+
+def obstacle_arrived_on_vehicle(run, scene):
+    """Whether an obstacle appeared (was absent one sample before) already overlapping the vehicle."""
+    for k, t in enumerate(run.times[1:], start=1):
+        before = {o.id for o in obstacles_at(scene, run.times[k - 1])}
+        for o in obstacles_at(scene, t):
+            if o.id not in before and math.dist(run.poses[k][:2], o.center) < o.radius + scene.auv_radius:
+                return True
+    return False
 
 
 def test_fig4_reaches_collision_free_with_far_fewer_solves():
@@ -62,29 +82,61 @@ def test_random_scenes_never_plan_into_an_obstacle():
         run = run_scene(scene)
         for step in run.steps:
             if step.plan is not None:
-                clear = independent_clearance(step.plan, obstacles_at(scene, step.t), scene.auv_radius)
-                assert clear >= -1e-3, f"seed {seed}: plan at t={step.t} enters an obstacle by {-clear:.4f} m"
+                depth = plan_intrusion(step.plan, obstacles_at(scene, step.t), scene.auv_radius)
+                assert depth <= 1e-3, f"seed {seed}: plan at t={step.t} enters an obstacle by {depth:.4f} m"
             assert step.command == (0.0, 0.0) or step.status != STATUS_NO_PLAN
         # The vehicle itself only touches an obstacle after the planner reported no_feasible_plan
-        # (stopped, and a moving obstacle ran into it).
+        # (stopped, and a moving obstacle ran into it) or when an obstacle appeared on top of it.
         if run.min_clearance_between < 0.0:
-            assert run.no_feasible_plan, f"seed {seed}: collision without no_feasible_plan"
+            assert run.no_feasible_plan or obstacle_arrived_on_vehicle(run, scene), \
+                f"seed {seed}: collision without no_feasible_plan"
         key = "reached" if run.reached else "no_feasible_plan" if run.no_feasible_plan else "neither"
         outcomes[key] += 1
     # "neither": caught in a local minimum of the 2 s horizon until the scene's duration ran out
     # (a known limit of a short-horizon MPC, reported in docs/PLANNING.md); it must stay rare.
-    assert outcomes["neither"] <= max(1, N_RANDOM // 20), outcomes
-    assert outcomes["reached"] >= 0.8 * N_RANDOM, outcomes
+    assert outcomes["neither"] <= max(1, N_RANDOM // 50), outcomes
+    assert outcomes["reached"] >= 0.95 * N_RANDOM, outcomes
 
 
-def test_blocked_vehicle_stops_and_reports_no_feasible_plan():
+def test_unavoidable_obstacle_stops_and_reports_no_feasible_plan():
     planner = EventTriggeredPlanner(PlannerParams(), target=(3.0, 0.0, 0.0))
     free = planner.step(0.0, (0.0, 0.0, 0.0), [])
     assert free.status == STATUS_SOLVED and free.command[0] > 0.5
-    # an obstacle appears on top of the vehicle: nothing is clear any more
-    trapped = planner.step(0.2, (0.16, 0.0, 0.0), [Obs(9, (0.2, 0.0), 0.3)])
+    # a large obstacle closing head-on at 2 m/s: no path of the vehicle (0.8 m/s) escapes it in 2 s
+    wall = Obs(9, (1.5, 0.0), 1.0, velocity=(-2.0, 0.0))
+    trapped = planner.step(0.2, free.plan.poses[1], [wall])
     assert trapped.solved and trapped.cause == "obstacle_set_changed"
     assert trapped.status == STATUS_NO_PLAN and trapped.command == (0.0, 0.0) and trapped.plan is None
+
+
+def test_obstacle_on_top_of_the_vehicle_is_only_left():
+    planner = EventTriggeredPlanner(PlannerParams(), target=(3.0, 0.0, 0.0))
+    planner.step(0.0, (0.0, 0.0, 0.0), [])
+    # an obstacle appears on top of the vehicle: a returned plan may only lead away from it
+    on_top = [Obs(9, (0.2, 0.05), 0.3)]
+    step = planner.step(0.2, (0.16, 0.0, 0.0), on_top)
+    assert step.solved
+    if step.plan is not None:
+        gaps = independent_gaps(step.plan, on_top, planner.params.r_auv)[:, 0]
+        assert np.all(gaps >= gaps[0] - 1e-6) and gaps[-1] > gaps[0] + 0.05
+    else:
+        assert step.status == STATUS_NO_PLAN and step.command == (0.0, 0.0)
+
+
+def test_stopped_vehicle_evades_an_approaching_obstacle():
+    # Stopped in a pocket (a wall east and north), an obstacle coming from the west at 0.2 m/s, the
+    # warm start pointing into the wall: the first Gauss-Newton step fails there (the planner before
+    # the recovery reported no_feasible_plan and stood still); the recovery finds a way out that is
+    # clear of the whole prediction.
+    params = PlannerParams()
+    planner = EventTriggeredPlanner(params, target=(3.0, 0.0, 0.0))
+    planner.step(0.0, (0.0, 0.0, 0.0), [])
+    obstacles = [Obs(1, (0.5, 0.0), 0.2), Obs(2, (0.45, 0.4), 0.2), Obs(4, (0.45, -0.4), 0.2),
+                 Obs(5, (0.0, 0.55), 0.2), Obs(3, (-0.7, 0.0), 0.3, velocity=(0.2, 0.0))]
+    step = planner.step(0.2, (0.0, 0.0, 0.0), obstacles, velocity=(0.0, 0.0))
+    assert step.plan is not None and step.status in (STATUS_SOLVED, "evasive_plan"), step
+    gaps = independent_gaps(step.plan, obstacles, params.r_auv)
+    assert float(gaps.min()) >= -1e-6  # standing still, the mover would reach the vehicle by 0.1 m
 
 
 def test_failed_solve_keeps_last_clear_sequence():
