@@ -40,7 +40,9 @@ from auv_msgs_py.node_runtime import resolve_executable
 REPO = Path(__file__).resolve().parents[1]
 NODES = {"sim": ("auv_sim", "auv_sim_node"), "planner": ("auv_planner", "empc_planner"),
          "tracker": ("auv_tracker", "lmpc_tracker")}
-NODE_NAMES = {"sim": "auv_sim", "planner": "empc_planner", "tracker": "lmpc_tracker"}
+# Our planner re-plans before its plans end: the tracker continues each one over its own horizon
+# (N·T = 2 s) instead of braking towards the end of every plan (docs/TRACKING.md).
+PLAN_EXTENSION_S = 2.0
 
 
 def parse_args(argv=None):
@@ -164,6 +166,7 @@ def node_commands(args, scene, scene_path: str, bag_dir: Path) -> dict[str, list
         # where a plan runs out, the new one is then used at once instead of one step late.
         "tracker": [resolve_executable(*NODES["tracker"]), "--ros-args", *common,
                     "-p", "wait_for_planner:=true",
+                    "-p", f"plan_extension_s:={PLAN_EXTENSION_S!r}",
                     "-p", f"planner_wait_timeout_s:={3.0 if lockstep else 0.08!r}"],
         "sim": [resolve_executable(*NODES["sim"]), "--ros-args",
                 *([] if not args.params_file else ["--params-file", str(args.params_file)]),

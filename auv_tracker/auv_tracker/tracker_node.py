@@ -27,7 +27,7 @@ from std_msgs.msg import Header
 
 from auv_core.ismc import IsmcGains
 from auv_core.models import FalconParams
-from auv_core.reference import PlanReference, plan_from_path
+from auv_core.reference import PlanReference, extend_plan, plan_from_path
 from auv_core.tracker import LmpcTracker, TrackerParams
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
@@ -46,12 +46,18 @@ class TrackerNodeParams:
     odom_timeout_s: float = 1.0  # wall s without odometry before thrust is cut (watchdog)
     nominal_speed: float = 0.3  # m/s, for paths without timing (all stamps zero)
     nominal_yaw_rate: float = 0.5  # rad/s, likewise
+    # Continue each plan this long past its end at its last (v, ω): for a receding-horizon planner
+    # whose plans are replaced before they end (ours: set it to the tracker horizon N·T). 0 = SPEC §6:
+    # hold the last pose at rest (right for a complete path to a goal).
+    plan_extension_s: float = 0.0
 
     def __post_init__(self):
         for name in ("planner_wait_timeout_s", "odom_timeout_s", "nominal_speed", "nominal_yaw_rate"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0 and np.isfinite(value)):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        if not (self.plan_extension_s >= 0.0 and np.isfinite(self.plan_extension_s)):
+            raise ValueError(f"plan_extension_s must be a finite number >= 0, got {self.plan_extension_s!r}")
 
 
 class TrackerNode(Node):
@@ -102,7 +108,7 @@ class TrackerNode(Node):
             stamps, poses, start_time=start,
             nominal_speed=self.cfg.nominal_speed, nominal_yaw_rate=self.cfg.nominal_yaw_rate,
         )
-        self.tracker.set_reference(PlanReference(plan, self.model))
+        self.tracker.set_reference(PlanReference(extend_plan(plan, self.cfg.plan_extension_s), self.model))
         self.reference_kind = "plan"
         self.plan_key = key
         self._try_pending()

@@ -17,7 +17,7 @@ from .backend import NUMPY
 from .models import body_to_world_rate
 from .planner import STATUS_NO_PLAN, EventTriggeredPlanner, GoalRejected
 from .planner_params import PlannerParams
-from .reference import PlanReference
+from .reference import PlanReference, extend_plan
 from .scene import Scene
 from .simulator import SimParams, Simulator
 from .tracker import LmpcTracker, TrackerParams
@@ -50,12 +50,15 @@ def run_closed_loop(
     sim_params: SimParams | None = None,
     goal_tolerance: float = 0.1,
     stop_on_no_plan_s: float = 5.0,
+    plan_extension_s: float = 2.0,
 ) -> ClosedLoopResult:
     """Run ``scene`` until the goal is reached (within ``goal_tolerance`` [m]), a collision, the
     scene's duration, or ``stop_on_no_plan_s`` of uninterrupted ``no_feasible_plan``.
 
-    A fresh planner is made per run (its OCP is built once per parameter set and shared); pass a
-    ``tracker`` to reuse its compiled solver across runs: its state and counters are reset here.
+    Each plan is continued ``plan_extension_s`` [s] past its end (``reference.extend_plan``), as the
+    mission configures the tracker node. A fresh planner is made per run (its OCP is built once per
+    parameter set and shared); pass a ``tracker`` to reuse its compiled solver across runs: its state
+    and counters are reset here.
     """
     started = time.perf_counter()
     planner_params = planner_params or PlannerParams(r_auv=scene.auv_radius)
@@ -78,7 +81,7 @@ def run_closed_loop(
         step = planner.step(sim.t, sim.x[:3], obstacles, velocity=(float(rates[0]), float(rates[1])))
         solves += int(step.solved)
         if step.plan is not None:
-            tracker.set_reference(PlanReference(step.plan, tracker.model))
+            tracker.set_reference(PlanReference(extend_plan(step.plan, plan_extension_s), tracker.model))
             no_plan_since = None
         elif step.status == STATUS_NO_PLAN:
             no_plan_steps += 1

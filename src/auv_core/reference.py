@@ -19,7 +19,7 @@ import numpy as np
 
 from .models import FalconParams, wrap_angle
 from .plan import Plan
-from .validation import require_finite, require_positive
+from .validation import require_finite, require_non_negative, require_positive
 
 #: Column order of :attr:`ReferenceSample.terms`, the inputs of τ_h (SPEC §7) at each query time.
 #: The Falcon parameters of SPEC §5, the default model of every reference.
@@ -129,6 +129,33 @@ def inputs_from_poses(times, poses) -> np.ndarray:
     along = np.diff(poses[:, 0]) * np.cos(mid) + np.diff(poses[:, 1]) * np.sin(mid)
     arc_factor = np.sinc(0.5 * dpsi / np.pi)  # np.sinc(x) = sin(πx)/(πx)
     return np.stack([along / (dt * arc_factor), dpsi / dt], axis=1)
+
+
+def arc_end(pose, v: float, omega: float, duration: float) -> np.ndarray:
+    """Pose (x, y, ψ) after ``duration`` [s] on the unicycle arc of constant (v, ω) from ``pose``."""
+    turn = omega * duration
+    heading = pose[2] + 0.5 * turn
+    chord = v * duration * np.sinc(0.5 * turn / np.pi)
+    return np.array([pose[0] + chord * np.cos(heading), pose[1] + chord * np.sin(heading),
+                     float(wrap_angle(pose[2] + turn))])
+
+
+def extend_plan(plan: Plan, seconds: float) -> Plan:
+    """``plan`` continued for ``seconds`` [s] past its end at its last (v, ω) (beyond SPEC §6).
+
+    A receding-horizon planner replaces its plan before the end, but the tracker's horizon looks
+    past that end; holding the last pose at rest there makes it brake before every re-plan. With
+    the continuation it keeps going until the next plan arrives; a plan ending at rest (the goal)
+    continues at rest. ``seconds = 0`` returns ``plan`` unchanged (SPEC: hold the last pose).
+    """
+    seconds = require_non_negative("extend_plan seconds", seconds)
+    if seconds == 0.0 or len(plan) < 2:
+        return plan
+    inputs = plan.inputs if plan.inputs is not None else inputs_from_poses(plan.times, plan.poses)
+    v, omega = inputs[-1]
+    end = arc_end(plan.poses[-1], v, omega, seconds)
+    return Plan(np.append(plan.times, plan.end_time + seconds), np.vstack([plan.poses, end]),
+                np.vstack([inputs, inputs[-1:]]))
 
 
 def time_parameterise(

@@ -104,3 +104,21 @@ def test_station_reference_is_a_pose_at_rest():
     s = station_reference((1.0, 2.0, -3.0)).sample([-1.0, 0.0, 42.0])
     np.testing.assert_allclose(s.state, np.tile([1.0, 2.0, -3.0, 0, 0, 0], (3, 1)))
     assert np.all(s.wrench == 0.0)
+
+
+def test_extend_plan_continues_the_last_arc_and_zero_keeps_spec_behaviour():
+    from auv_core.reference import arc_end, extend_plan
+
+    start = np.array([0.0, 0.0, 0.0])
+    middle = arc_end(start, 0.5, 0.0, 0.2)
+    end = arc_end(middle, 0.5, 0.3, 0.2)
+    plan = Plan([0.0, 0.2, 0.4], np.array([start, middle, end]), np.array([[0.5, 0.0], [0.5, 0.3]]))
+    assert extend_plan(plan, 0.0) is plan
+    longer = extend_plan(plan, 1.0)
+    assert longer.end_time == pytest.approx(1.4)
+    ref = PlanReference(longer).sample([0.9, 2.0])
+    # Inside the extension: still moving at the last (v, ω), on the same arc.
+    assert ref.state[0, 3] == pytest.approx(0.5) and ref.state[0, 5] == pytest.approx(0.3)
+    np.testing.assert_allclose(ref.state[0, :2], arc_end(end, 0.5, 0.3, 0.5)[:2], atol=1e-12)
+    # Past the extension: at rest at its end.
+    assert ref.state[1, 3] == 0.0 and ref.state[1, 5] == 0.0
