@@ -30,6 +30,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 import bag_io
+from auv_core.closed_loop import TRACKING_MARGIN_M
 from auv_core.metrics import path_length, rmse, summary_stats, tracking_errors
 from auv_core.plan import Plan
 from auv_core.scene import SceneError, load_scene
@@ -54,6 +55,8 @@ def parse_args(argv=None):
     ap.add_argument("--storage", choices=["mcap", "sqlite3"], default="mcap", help="bag storage")
     ap.add_argument("--params-file", type=Path, help="ROS parameter YAML passed to every node")
     ap.add_argument("--goal-tolerance", type=float, default=0.1, help="reached within this [m]")
+    ap.add_argument("--tracking-margin", type=float, default=TRACKING_MARGIN_M,
+                    help="the planner plans for the vehicle radius plus this [m]")
     ap.add_argument("--wall-timeout", type=float, default=600.0, help="give up after this many wall s")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -159,7 +162,7 @@ def node_commands(args, scene, scene_path: str, bag_dir: Path) -> dict[str, list
         "planner": [resolve_executable(*NODES["planner"]), "--ros-args", *common,
                     "-p", f"goal:={_float_list(scene.target)}",
                     "-p", f"fixed_point:={_float_list(fixed_point)}",
-                    "-p", f"r_auv:={float(scene.auv_radius)!r}",
+                    "-p", f"r_auv:={float(scene.auv_radius) + args.tracking_margin!r}",
                     "-p", f"obstacle_sync:={'exact' if lockstep else 'latest'}",
                     "-p", f"event_triggered:={'false' if args.no_trigger else 'true'}"],
         # In real time the tracker still waits for the planner's step note, briefly: at the steps

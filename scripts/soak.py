@@ -16,8 +16,7 @@ import sys
 import time
 from collections import Counter
 
-from auv_core.closed_loop import run_closed_loop
-from auv_core.planner_params import PlannerParams
+from auv_core.closed_loop import TRACKING_MARGIN_M, planner_params_for, run_closed_loop
 from auv_core.scene import random_scene
 from auv_core.tracker import LmpcTracker, TrackerParams
 
@@ -26,7 +25,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenes", type=int, default=500)
     ap.add_argument("--seed", type=int, default=0, help="first seed; scene i uses seed + i")
-    ap.add_argument("--tracking-margin", type=float, default=0.05,
+    ap.add_argument("--tracking-margin", type=float, default=TRACKING_MARGIN_M,
                     help="added to the vehicle radius the planner plans with [m]")
     ap.add_argument("--json", help="write per-scene results here")
     args = ap.parse_args(argv)
@@ -39,8 +38,7 @@ def main(argv=None) -> int:
     started = time.perf_counter()
     for i in range(args.scenes):
         scene = random_scene(args.seed + i)
-        params = PlannerParams(r_auv=scene.auv_radius + args.tracking_margin)
-        r = run_closed_loop(scene, params, tracker)
+        r = run_closed_loop(scene, planner_params_for(scene, args.tracking_margin), tracker)
         outcomes[r.outcome] += 1
         worst = min(worst, r.min_clearance)
         non_finite += r.non_finite_outputs

@@ -22,6 +22,15 @@ from .scene import Scene
 from .simulator import SimParams, Simulator
 from .tracker import LmpcTracker, TrackerParams
 
+#: The planner plans for a vehicle this much larger than it is [m]: the tracker follows the plan to
+#: within a few cm (tracking RMSE 0.015 m on the shipped scenes), and the plant must keep clear.
+TRACKING_MARGIN_M = 0.05
+
+
+def planner_params_for(scene: Scene, margin: float = TRACKING_MARGIN_M, **overrides) -> PlannerParams:
+    """PlannerParams for ``scene``: its vehicle radius plus the tracking margin."""
+    return PlannerParams(r_auv=scene.auv_radius + margin, **overrides)
+
 
 @dataclass
 class ClosedLoopResult:
@@ -61,7 +70,7 @@ def run_closed_loop(
     and counters are reset here.
     """
     started = time.perf_counter()
-    planner_params = planner_params or PlannerParams(r_auv=scene.auv_radius)
+    planner_params = planner_params or planner_params_for(scene)
     planner = EventTriggeredPlanner(planner_params, fixed_point=scene.fixed_point_or_centre)
     tracker = tracker or LmpcTracker(TrackerParams())
     tracker.reset()

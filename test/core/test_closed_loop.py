@@ -8,13 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from auv_core.closed_loop import run_closed_loop
-from auv_core.planner_params import PlannerParams
+from auv_core.closed_loop import planner_params_for, run_closed_loop
 from auv_core.scene import load_scene, random_scene
 from auv_core.tracker import LmpcTracker
 
 EXPLICIT_OUTCOMES = {"reached", "no_feasible_plan", "timeout", "goal_refused"}
-TRACKING_MARGIN = 0.05  # the soak's: the planner plans for a vehicle this much larger
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +23,7 @@ def tracker():
 @pytest.mark.parametrize("name", ["fig4", "fig6", "fig7"])
 def test_shipped_scenes_reach_the_goal_in_closed_loop(name, tracker):
     scene = load_scene(name)
-    r = run_closed_loop(scene, PlannerParams(r_auv=scene.auv_radius + TRACKING_MARGIN), tracker)
+    r = run_closed_loop(scene, planner_params_for(scene), tracker)
     assert r.outcome == "reached", r.reason
     assert r.min_clearance > 0.0 and r.non_finite_outputs == 0
     assert r.planner_solves * 4 < r.steps
@@ -35,7 +33,7 @@ def test_seeded_random_scenes_never_collide_nor_output_nan(tracker):
     outcomes = []
     for seed in range(1000, 1012):
         scene = random_scene(seed)
-        r = run_closed_loop(scene, PlannerParams(r_auv=scene.auv_radius + TRACKING_MARGIN), tracker)
+        r = run_closed_loop(scene, planner_params_for(scene), tracker)
         outcomes.append(r.outcome)
         assert r.outcome != "collision", f"seed {seed}: {r.reason}"
         assert r.outcome in EXPLICIT_OUTCOMES and r.reason
