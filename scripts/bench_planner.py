@@ -2,10 +2,11 @@
 """Whole planner step time (EventTriggeredPlanner.step) for the chosen solver vs IPOPT on the same OCP
 (issue 4: median ≤ 1 ms on solve steps and ≥ 8× faster than IPOPT), same run, printed as ratios.
 
-Paired: on fig7 (10 obstacles, 3 moving) the vehicle follows the chosen solver's command kinematically;
-at every step each solver's planner is stepped with the identical (t, pose, obstacles) — the same OCP
-at the same states, each warm-started from its own previous plan. Time-triggered (a solve every step)
-and event-triggered. Rows: all steps, and the solve steps only (what the target is about).
+Same states: on fig7 (10 obstacles, 3 moving) the vehicle follows the chosen solver's commands
+kinematically; the (t, pose, obstacles) of every step are recorded, and a fresh planner per solver is
+stepped through them (each warm-started from its own previous plan) — the same OCP at the same states,
+one solver at a time. Time-triggered (a solve every step) and event-triggered. Rows: all steps, and the
+solve steps only (what the target is about).
 """
 
 from __future__ import annotations
@@ -19,31 +20,39 @@ from auv_core.planner import EventTriggeredPlanner, PlannerParams
 from auv_core.scene import load_scene, obstacles_at
 
 
-def paired_run(scene, solvers: list[str], event: bool) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """{solver: (step wall times [s], solved flags)} along the trajectory driven by solvers[0]."""
-    planners = {}
-    for solver in solvers:
-        planners[solver] = EventTriggeredPlanner(PlannerParams(solver=solver, event_triggered=event),
-                                                 fixed_point=scene.fixed_point_or_centre)
-        planners[solver].set_goal(scene.target)
-    lead = planners[solvers[0]]
+def drive(scene, solver: str, event: bool) -> list[tuple]:
+    """The (t, pose, obstacles) of every step while the vehicle follows ``solver``'s commands."""
+    planner = EventTriggeredPlanner(PlannerParams(solver=solver, event_triggered=event),
+                                    fixed_point=scene.fixed_point_or_centre)
+    planner.set_goal(scene.target)
     pose = np.array(scene.start, float)
-    times = {s: [] for s in solvers}
-    solved = {s: [] for s in solvers}
-    for k in range(int(round(scene.duration / lead.params.T))):
-        t = k * lead.params.T
-        obs = obstacles_at(scene, t)
-        if lead.reached(pose):
+    states = []
+    for k in range(int(round(scene.duration / planner.params.T))):
+        t = k * planner.params.T
+        if planner.reached(pose):
             break
-        command = None
-        for solver, planner in planners.items():
+        obs = obstacles_at(scene, t)
+        states.append((t, pose.copy(), obs))
+        res = planner.step(t, pose, obs)
+        pose = planner.ocp.dense_path(pose, np.array([res.command]))[-1]
+    return states
+
+
+def replay(scene, states: list[tuple], solver: str, event: bool,
+           repeat: int) -> tuple[np.ndarray, np.ndarray]:
+    """(step wall times [s], solved flags) of a fresh planner stepped through ``states``, ``repeat``
+    times (pooled). Each solver runs alone, so no solver pollutes another's caches."""
+    times, solved = [], []
+    for _ in range(repeat):
+        planner = EventTriggeredPlanner(PlannerParams(solver=solver, event_triggered=event),
+                                        fixed_point=scene.fixed_point_or_centre)
+        planner.set_goal(scene.target)
+        for t, pose, obs in states:
             t0 = time.perf_counter()
             res = planner.step(t, pose, obs)
-            times[solver].append(time.perf_counter() - t0)
-            solved[solver].append(res.solved)
-            command = res.command if command is None else command
-        pose = lead.ocp.dense_path(pose, np.array([command]))[-1]
-    return {s: (np.array(times[s]), np.array(solved[s])) for s in solvers}
+            times.append(time.perf_counter() - t0)
+            solved.append(res.solved)
+    return np.array(times), np.array(solved)
 
 
 def ms(x: np.ndarray) -> str:
@@ -58,17 +67,19 @@ def main() -> None:
     ap.add_argument("--scene", default="fig7")
     ap.add_argument("--solver", default=PlannerParams().solver, help="the solver under test")
     ap.add_argument("--also", nargs="*", default=["sqp-daqp"], help="further solvers to time alongside")
+    ap.add_argument("--repeat", type=int, default=3, help="replays per solver, pooled")
     args = ap.parse_args()
     scene = load_scene(args.scene)
     solvers = [args.solver] + [s for s in args.also if s not in (args.solver, "ipopt")] + ["ipopt"]
-    for event in (False, True):
-        paired_run(scene, solvers, event)  # warm-up: builds and compiles (cached) once
-    print(f"scene {args.scene}, whole EventTriggeredPlanner.step wall time [ms], paired on the trajectory "
-          f"driven by {args.solver}")
+    print(f"scene {args.scene}, whole EventTriggeredPlanner.step wall time [ms] on the states of the "
+          f"trajectory driven by {args.solver}, {args.repeat} replays each")
     print(f"{'mode':6} {'solver':9} {'steps':>5} {'solves':>6} | {'solve steps: median':>19} {'p95':>8} "
           f"{'max':>8} | {'all steps: median':>17} {'p95':>8} {'max':>8}")
     for event in (False, True):
-        res = paired_run(scene, solvers, event)
+        states = drive(scene, args.solver, event)
+        for solver in solvers:
+            replay(scene, states[:3], solver, event, 1)  # warm-up: builds and compiles (cached) once
+        res = {solver: replay(scene, states, solver, event, args.repeat) for solver in solvers}
         mode = "event" if event else "every"
         for solver in solvers:
             t, s = res[solver]
