@@ -59,6 +59,8 @@ def main(argv=None) -> int:
     print(f"  timeout                 {outcomes['timeout']}")
     print(f"  goal refused            {outcomes['goal_refused']}")
     print(f"  collisions              {outcomes['collision']}")
+    print(f"  obstacle appeared on the vehicle (unavoidable, not a collision of the method) "
+          f"{outcomes['appeared_on_vehicle']}")
     print(f"  non-finite outputs      {non_finite}")
     print(f"  tracker fallbacks       {fallbacks}")
     print(f"  worst clearance         {worst:.4f} m")

@@ -19,7 +19,7 @@ from .planner import STATUS_NO_PLAN, EventTriggeredPlanner, GoalRejected
 from .planner_params import PlannerParams
 from .reference import PlanReference, extend_plan
 from .scene import Scene
-from .simulator import SimParams, Simulator
+from .simulator import SimParams, Simulator, clearance
 from .tracker import LmpcTracker, TrackerParams
 
 #: The planner plans for a vehicle this much larger than it is [m]: the tracker follows the plan to
@@ -35,7 +35,8 @@ def planner_params_for(scene: Scene, margin: float = TRACKING_MARGIN_M, **overri
 @dataclass
 class ClosedLoopResult:
     """What one run did. ``outcome`` is one of reached, collision, no_feasible_plan, timeout,
-    goal_refused; ``reason`` says more."""
+    goal_refused, appeared_on_vehicle (an obstacle came into existence overlapping the vehicle: no
+    planner can avoid that, and Assumption 1 of the paper excludes it); ``reason`` says more."""
 
     scene: str
     outcome: str
@@ -84,8 +85,16 @@ def run_closed_loop(
     except GoalRejected as err:
         return _result(scene, "goal_refused", str(err), sim, 0, 0, tracker, 0, started, positions)
     tracker.hold_station(sim.x[:3])
+    seen: set[int] = set()
     while sim.t < scene.duration - 1e-9:
         obstacles = sim.obstacles()
+        new = [o for o in obstacles if o.id not in seen]
+        seen.update(o.id for o in new)
+        on_vehicle = [o.id for o in new if clearance(sim.x[0], sim.x[1], [o], scene.auv_radius) < 0.0]
+        if on_vehicle and sim.t > 0.0:
+            outcome = "appeared_on_vehicle"
+            reason = f"obstacle {on_vehicle[0]} appeared on the vehicle at t = {sim.t:.1f} s"
+            break
         rates = body_to_world_rate(sim.x[2], sim.x[3:6], NUMPY)
         step = planner.step(sim.t, sim.x[:3], obstacles, velocity=(float(rates[0]), float(rates[1])))
         solves += int(step.solved)
@@ -108,7 +117,15 @@ def run_closed_loop(
         sim.step(tau)
         positions.append(sim.x[:2].copy())
         if sim.collided:
-            outcome, reason = "collision", f"clearance {sim.min_clearance:.3f} m at t = {sim.t:.1f} s"
+            # An obstacle that came into existence inside the vehicle between two samples was
+            # never seen by the planner: that is not a collision of the method.
+            unseen = [o.id for o in sim.obstacles() if o.id not in seen
+                      and clearance(sim.x[0], sim.x[1], [o], scene.auv_radius) < 0.0]
+            if unseen:
+                outcome = "appeared_on_vehicle"
+                reason = f"obstacle {unseen[0]} appeared on the vehicle before t = {sim.t:.1f} s"
+            else:
+                outcome, reason = "collision", f"clearance {sim.min_clearance:.3f} m at t = {sim.t:.1f} s"
             break
         if sim.distance_to(scene.target) <= goal_tolerance:
             outcome, reason = "reached", f"within {goal_tolerance} m at t = {sim.t:.1f} s"

@@ -12,7 +12,7 @@ from auv_core.closed_loop import planner_params_for, run_closed_loop
 from auv_core.scene import load_scene, random_scene
 from auv_core.tracker import LmpcTracker
 
-EXPLICIT_OUTCOMES = {"reached", "no_feasible_plan", "timeout", "goal_refused"}
+EXPLICIT_OUTCOMES = {"reached", "no_feasible_plan", "timeout", "goal_refused", "appeared_on_vehicle"}
 
 
 @pytest.fixture(scope="module")
