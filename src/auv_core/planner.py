@@ -275,6 +275,8 @@ class EventTriggeredPlanner:
         # tail), and for obstacles whose inflated circle already holds the vehicle, going at most
         # escape_depth deeper than now on its way out (an obstacle closing in sideways can leave no
         # strictly receding path).
+        # Ranked by how long its end pose stays free (the tail margin, capped at 0: every tail-clear one
+        # is equally good), then by cost: here safety comes before the cost.
         escape = _ClearanceCheck(arr, pr.r_auv, pr.T / pr.check_substeps, self.ocp.dense_points, pose,
                                  pr.escape_depth if check.intruded else 0.0)
         evasive = None
@@ -282,8 +284,9 @@ class EventTriggeredPlanner:
             samples, dense = self.ocp.paths(pose, w)
             if escape(dense):
                 cost, _ = self.ocp.cost(w, p_vec, active)
-                if evasive is None or cost < evasive[0]:
-                    evasive = (cost, name, w, samples)
+                rank = (-min(0.0, check.tail_margin(dense)), cost)
+                if evasive is None or rank < evasive[0]:
+                    evasive = (rank, name, w, samples)
         if evasive is not None:
             _, name, w, samples = evasive
             return _Found(self._make_plan(t, samples, w.reshape(pr.N_p, 2)), STATUS_EVASIVE,
@@ -426,9 +429,16 @@ class _ClearanceCheck:
             return False
         if self.tail_x is None or k != self.points:
             return True
+        return self.tail_margin(dense) >= 0.0
+
+    def tail_margin(self, dense: np.ndarray) -> float:
+        """min over the tail of (distance² − reach²) [m²] at the path's last pose: how far from being
+        caught there it stays (+inf without obstacles or tail)."""
+        if self.empty or self.tail_x is None:
+            return math.inf
         dx = dense[-1, 0] - self.tail_x
         dy = dense[-1, 1] - self.tail_y
-        return bool(np.all(dx * dx + dy * dy >= self.reach2))
+        return float(np.min(dx * dx + dy * dy - self.reach2))
 
 
 __all__ = [
