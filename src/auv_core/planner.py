@@ -241,7 +241,7 @@ class EventTriggeredPlanner:
         if warm is not None and cause != CAUSE_INITIAL:
             sol = self.ocp.solve(pose, self.target, kappa, obstacles, warm, is_clear=check, param=param)
             iterations, status = sol.iterations, sol.status
-            if sol.success and check(sol.dense):
+            if sol.success and (sol.clear if sol.clear is not None else check(sol.dense)):
                 return _Found(self._make_plan(t, sol.poses, sol.inputs), STATUS_SOLVED, sol.status,
                               sol.iterations, time.perf_counter() - started)
             if not pr.recovery:

@@ -85,6 +85,7 @@ class OcpSolution:
     iterations: int
     cost: float
     solve_time: float
+    clear: bool | None = None  # the caller's is_clear verdict on ``dense`` when the solver asked it
 
 
 def rollout(p0, inputs: np.ndarray, T: float) -> np.ndarray:
@@ -277,18 +278,21 @@ class PlannerOCP:
         t0 = time.perf_counter()
         cost = float("nan")
         paths = None
+        clear = None
         if self._nlp is not None:
             success, status, w, iters = self._solve_ipopt(w, param, active)
         elif pr.solver == "rti-daqp":
             iters = pr.rti_iterations if max_iter is None else max_iter
             success, status, w, iters, paths = self._solve_rti(p0, w, param, active, iters, is_clear)
+            if success and is_clear is not None:
+                clear = not status.endswith("not_clear")
         else:
             if max_iter is None:
                 max_iter = pr.sqp_max_iter if warm is not None else pr.sqp_max_iter_cold
             success, status, w, iters, cost = self.solve_sqp(w, param, active, max_iter)
         samples, dense = paths if paths is not None else self.paths(p0, w)
         return OcpSolution(success, status, w.reshape(pr.N_p, 2), samples, dense, iters, cost,
-                           time.perf_counter() - t0)
+                           time.perf_counter() - t0, clear)
 
     def gauss_newton_step(self, w: np.ndarray, param: np.ndarray | None, row_active: np.ndarray,
                           trust: np.ndarray | None) -> tuple[np.ndarray | None, float, np.ndarray]:

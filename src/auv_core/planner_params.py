@@ -59,7 +59,7 @@ class PlannerParams:
     sqp_tol: float = 1e-4           # stop when max |Δu| below this
     sqp_trust: float = 0.5          # sqp steps boxed to this fraction of (v_max, ω_max)
     slack_penalty: float = 1e3      # linear and quadratic weight of the QP's constraint slack
-    qp_row_distance: float = 1.0    # obstacle rows enter a QP when within this [m] of the linearised path
+    qp_row_distance: float = 0.5    # obstacle rows enter a QP when within this [m] of the linearised path
     recovery: bool = True           # on a failed/unclear solve, retry from distinct initial guesses
     recovery_iterations: int = 8    # boxed Gauss-Newton iterations per recovery guess
     tail_check: float = 1.0         # a new plan's end pose must stay clear this long after it [s]
