@@ -25,7 +25,13 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
-from auv_core.planner import STATUS_NO_PLAN, EventTriggeredPlanner, GoalRejected
+from auv_core.planner import (
+    STATUS_EVASIVE,
+    STATUS_FALLBACK,
+    STATUS_NO_PLAN,
+    EventTriggeredPlanner,
+    GoalRejected,
+)
 from auv_core.planner_params import PlannerParams
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
@@ -154,7 +160,8 @@ class PlannerNode(Node):
             self._publish_path(cv.station_path(x[:3], t))
             self.stopped_for_no_plan = True
         self.step_pub.publish(cv.planner_step_to_msg(t, self.last_path_stamp))
-        level = diag.ERROR if result.status == STATUS_NO_PLAN else diag.OK
+        level = {STATUS_NO_PLAN: diag.ERROR, STATUS_EVASIVE: diag.WARN, STATUS_FALLBACK: diag.WARN}.get(
+            result.status, diag.OK)
         self.diag_pub.publish(
             diag.diagnostic_array(
                 self, level, result.status,
