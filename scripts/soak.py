@@ -40,7 +40,8 @@ def main(argv=None) -> int:
         scene = random_scene(args.seed + i)
         r = run_closed_loop(scene, planner_params_for(scene, args.tracking_margin), tracker)
         outcomes[r.outcome] += 1
-        worst = min(worst, r.min_clearance)
+        if r.outcome != "appeared_on_vehicle":
+            worst = min(worst, r.min_clearance)
         non_finite += r.non_finite_outputs
         fallbacks += r.tracker_fallbacks
         no_plan_reported += int(r.no_feasible_plan_steps > 0)
@@ -63,7 +64,7 @@ def main(argv=None) -> int:
           f"{outcomes['appeared_on_vehicle']}")
     print(f"  non-finite outputs      {non_finite}")
     print(f"  tracker fallbacks       {fallbacks}")
-    print(f"  worst clearance         {worst:.4f} m")
+    print(f"  worst clearance         {worst:.4f} m (excluding obstacles appeared on the vehicle)")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=1)
