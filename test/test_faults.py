@@ -224,14 +224,19 @@ def _children_in_domain(did: int) -> list[int]:
     return found
 
 
+def start_mission(out: Path, domain: int, *args: str) -> subprocess.Popen:
+    """The README's mission script on the test's own domain, output in a pipe."""
+    return subprocess.Popen(
+        [sys.executable, REPO / "scripts" / "run_mission.py", "--out", out, "--no-plots",
+         "--domain-id", str(domain), *args],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+
+
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_signal_to_mission_stops_every_child_and_closes_the_bag(sig, tmp_path, ros_domain):
     out = tmp_path / "mission"
-    proc = subprocess.Popen(
-        [sys.executable, REPO / "scripts" / "run_mission.py", "--out", out, "--realtime", "--no-plots",
-         "--domain-id", str(ros_domain)],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-    )
+    proc = start_mission(out, ros_domain, "--realtime")
     deadline = time.monotonic() + 120
     for line in proc.stdout:
         if "t = " in line and float(line.split("t = ")[1].split()[0]) >= 1.0:
@@ -256,11 +261,7 @@ def test_garbage_beside_a_mission_is_rejected_and_mission_succeeds(tmp_path, ros
     from auv_core.obstacles import ObstacleState
 
     out = tmp_path / "mission"
-    proc = subprocess.Popen(
-        [sys.executable, REPO / "scripts" / "run_mission.py", "--out", out, "--quiet", "--no-plots",
-         "--domain-id", str(ros_domain)],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-    )
+    proc = start_mission(out, ros_domain, "--quiet")
     odom_pub = graph_probe.publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
     path_pub = graph_probe.publisher(PathMsg, topics.PLAN, topics.CONTROL_QOS)
     marker_pub = graph_probe.publisher(MarkerArray, topics.OBSTACLES, topics.CONTROL_QOS)
