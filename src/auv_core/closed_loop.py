@@ -24,7 +24,10 @@ from .tracker import LmpcTracker, TrackerParams
 
 #: The planner plans for a vehicle this much larger than it is [m]: the tracker follows the plan to
 #: within a few cm (tracking RMSE 0.015 m on the shipped scenes), and the plant must keep clear.
-TRACKING_MARGIN_M = 0.05
+#: Chosen by the 500-scene soak: 0.05 m left 2 collisions (one an obstacle starting to move into a
+#: vehicle passing close), 0.07 m leaves 1 (an obstacle appearing inside the stopping distance) for
+#: 2 more timeouts in local minima.
+TRACKING_MARGIN_M = 0.07
 
 
 def planner_params_for(scene: Scene, margin: float = TRACKING_MARGIN_M, **overrides) -> PlannerParams:
