@@ -63,8 +63,9 @@ class PlannerParams:
     recovery: bool = True           # on a failed/unclear solve, retry from distinct initial guesses
     recovery_iterations: int = 8    # boxed Gauss-Newton iterations per recovery guess
     tail_check: float = 1.0         # a new plan's end pose must stay clear this long after it [s]
-    escape_depth: float = 0.03      # evasive plans may go this much deeper [m] into an obstacle circle
-                                    # (r_j + r_auv) that already holds the vehicle, on the way out
+    escape_depth: float = 0.015     # evasive plans may go this much deeper [m] into an obstacle circle
+                                    # (r_j + r_auv) that already holds the vehicle, on the way out; kept
+                                    # below collision_margin, so they never reach the obstacle itself
     check_substeps: int = 10        # collision check between samples, per sample interval
     goal_tolerance: float = 0.1     # reached when ‖(x, y) − target‖ ≤ this [m]
     jit: bool = True                # compile the QP-data function to C, cached under .cache/

@@ -19,7 +19,7 @@ from auv_core.planner import (
 from auv_core.planning_run import run_scene
 from auv_core.scene import load_scene, obstacles_at, random_scene
 
-N_RANDOM = int(os.environ.get("AUV_MPC_RANDOM_SCENES", "150"))
+N_RANDOM = int(os.environ.get("AUV_MPC_RANDOM_SCENES", "300"))
 
 
 def independent_gaps(plan, obstacles, r_auv, substeps=5):
@@ -59,6 +59,22 @@ def obstacle_arrived_on_vehicle(run, scene):
     return False
 
 
+def contact_follows_a_velocity_change(run, scene):
+    """Whether each sample where the vehicle touches an obstacle comes right after that obstacle changed
+    its velocity (started moving or turned) within one sample: the plan was clear of the prediction,
+    the obstacle broke it before the next solve could react."""
+    touched = False
+    for k, t in enumerate(run.times[1:], start=1):
+        for o in obstacles_at(scene, t):
+            if math.dist(run.poses[k][:2], o.center) - o.radius - scene.auv_radius >= 0.0:
+                continue
+            touched = True
+            prev = {p.id: p for p in obstacles_at(scene, run.times[k - 1])}
+            if o.id not in prev or prev[o.id].velocity == o.velocity:
+                return False
+    return touched
+
+
 def test_fig4_reaches_collision_free_with_far_fewer_solves():
     scene = load_scene("fig4")
     every = run_scene(scene, event_triggered=False)
@@ -88,7 +104,8 @@ def test_random_scenes_never_plan_into_an_obstacle():
         # The vehicle itself only touches an obstacle after the planner reported no_feasible_plan
         # (stopped, and a moving obstacle ran into it) or when an obstacle appeared on top of it.
         if run.min_clearance_between < 0.0:
-            assert run.no_feasible_plan or obstacle_arrived_on_vehicle(run, scene), \
+            assert (run.no_feasible_plan or obstacle_arrived_on_vehicle(run, scene)
+                    or contact_follows_a_velocity_change(run, scene)), \
                 f"seed {seed}: collision without no_feasible_plan"
         key = "reached" if run.reached else "no_feasible_plan" if run.no_feasible_plan else "neither"
         outcomes[key] += 1
