@@ -289,12 +289,13 @@ def _supervise(args, scene, monitor, children, stop_reason, started, result) -> 
                 return "scene duration reached"
             if not args.quiet and now - last_print >= 1.0:
                 last_print = now
-                factor = monitor.t / max(result["wall_time_s"], 1e-9)
+                wall = result["wall_time_s"]
+                speed = f"{monitor.t / wall:4.1f}x real time" if wall > 0.5 else "starting"
                 print(f"  t = {monitor.t:6.1f} s  distance to goal {dist:5.2f} m  "
                       f"solves {monitor.value('empc_planner', 'solves', '0'):>3}  paths {monitor.paths:>3}  "
                       f"fallbacks {monitor.value('lmpc_tracker', 'fallbacks', '0'):>3}  "
                       f"clearance {float(monitor.value('auv_sim', 'clearance_m', 'nan')):5.2f} m  "
-                      f"({factor:4.1f}x real time)", flush=True)
+                      f"({speed})", flush=True)
         if now - started > args.wall_timeout:
             return f"wall timeout {args.wall_timeout:.0f} s"
 
