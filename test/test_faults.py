@@ -314,3 +314,60 @@ def test_shipped_params_file_loads_and_a_bad_one_is_refused(role, package, confi
                           capture_output=True, text=True, timeout=60, check=False)
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert "-0.2" in proc.stderr
+
+
+def test_tracker_follows_a_path_without_timing_from_another_planner(launch, graph_probe):
+    """A nav_msgs/Path with all stamps zero (as many planners send) is re-timed, not refused."""
+    wrenches = graph_probe.listen(WrenchStamped, topics.WRENCH, topics.CONTROL_QOS)
+    diags = graph_probe.listen(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
+    odom_pub = graph_probe.publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
+    path_pub = graph_probe.publisher(PathMsg, topics.PLAN, 10)  # default QoS, as Nav2 publishes
+    tracker = launch(argv("tracker"), "tracker")
+    assert graph_probe.wait_until(lambda: path_pub.get_subscription_count() > 0, 90, [tracker])
+    odom_pub.publish(cv.state_to_odometry(np.zeros(6), 1.0))
+    graph_probe.spin_for(0.3)
+    from auv_core.plan import Plan
+
+    path = cv.plan_to_path(Plan([1.0, 2.0, 3.0], [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]))
+    for pose in path.poses:
+        pose.header.stamp = cv.sec_to_time(0.0)
+    path.header.stamp = cv.sec_to_time(0.0)
+    path_pub.publish(path)
+    graph_probe.spin_for(0.3)
+    for k in range(1, 6):
+        odom_pub.publish(cv.state_to_odometry(np.zeros(6), 1.0 + 0.2 * k))
+        graph_probe.spin_for(0.1)
+
+    def tracking_the_path():
+        last = [values(s) for s in statuses(diags, "lmpc_tracker") if "reference" in values(s)]
+        return last and last[-1]["reference"] == "plan"
+
+    assert graph_probe.wait_until(tracking_the_path, 15, [tracker]), tracker.output()
+    assert cv.tau_from_wrench(wrenches[-1])[0] > 0.0, "not pushing forward along the path"
+    assert "empty path" not in tracker.output() and "rejected message on /plan" not in tracker.output()
+
+
+def test_planner_takes_its_goal_from_the_goal_topic(launch, graph_probe):
+    from geometry_msgs.msg import PoseStamped
+
+    from auv_core.obstacles import ObstacleState
+
+    paths = graph_probe.listen(PathMsg, topics.PLAN, topics.LATCHED_QOS)
+    odom_pub = graph_probe.publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
+    marker_pub = graph_probe.publisher(MarkerArray, topics.OBSTACLES, topics.CONTROL_QOS)
+    goal_pub = graph_probe.publisher(PoseStamped, topics.GOAL, 10)
+    planner = launch(argv("planner"), "planner")
+    assert graph_probe.wait_until(lambda: goal_pub.get_subscription_count() > 0, 90, [planner])
+    goal = PoseStamped()
+    goal.header.frame_id = "map"
+    goal.pose.position.x, goal.pose.position.y = 3.0, 1.0
+    goal.pose.orientation = cv.quaternion_from_yaw(0.0)
+    goal_pub.publish(goal)
+    for k in range(5):
+        t = 0.2 * k
+        marker_pub.publish(cv.obstacles_to_markers([ObstacleState(1, (1.5, -1.0), 0.3)], t))
+        odom_pub.publish(cv.state_to_odometry(np.zeros(6), t))
+        graph_probe.spin_for(0.1)
+    assert graph_probe.wait_until(lambda: len(paths) > 0, 15, [planner]), planner.output()
+    stamps, poses = cv.path_poses_from_msg(paths[0])
+    assert len(poses) == 11 and poses[-1][0] > poses[0][0], "plan does not head for the goal"

@@ -95,7 +95,10 @@ def quaternion_from_yaw(psi: float) -> Quaternion:
 
 
 def state_to_odometry(x, t: float, world_frame=WORLD_FRAME, body_frame=BODY_FRAME) -> Odometry:
-    """Core state (x, y, psi, u, v, r) at time t [s] -> nav_msgs/Odometry."""
+    """Core state (x, y, psi, u, v, r) at time t [s] -> nav_msgs/Odometry (non-finite refused)."""
+    values = [float(v) for v in x]
+    if not all(math.isfinite(v) for v in values):
+        raise MessageRejected("state", values, "refusing to publish a non-finite state")
     msg = Odometry()
     msg.header.stamp = sec_to_time(t)
     msg.header.frame_id = world_frame

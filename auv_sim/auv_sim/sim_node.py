@@ -131,6 +131,9 @@ class SimNode(Node):
         if self.finished:
             return
         self.sim.step(tau)
+        if not np.all(np.isfinite(self.sim.x)):
+            # Cannot happen for a finite wrench; if it ever does, stop rather than publish NaN.
+            raise FatalNodeError(f"plant state became non-finite at t = {self.sim.t:.3f} s: {self.sim.x}")
         if self.cfg.stop_at_duration and self.sim.t >= self.scene.duration - 1e-9:
             self.finished = True
             self.get_logger().info(f"scene duration {self.scene.duration} s reached; plant stopped")

@@ -111,3 +111,8 @@ def test_wrench_round_trip_and_nan_refused():
 def test_time_conversion_round_trip():
     for t in (0.0, 0.2, 23.999999999, 1e5 + 0.123456789):
         assert cv.time_to_sec(cv.sec_to_time(t)) == pytest.approx(t, abs=1e-9)
+
+
+def test_non_finite_state_is_refused_at_the_publisher():
+    with pytest.raises(cv.MessageRejected, match="non-finite state"):
+        cv.state_to_odometry([0.0, np.inf, 0.0, 0.0, 0.0, 0.0], 0.0)
