@@ -27,6 +27,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="first seed; scene i uses seed + i")
     ap.add_argument("--tracking-margin", type=float, default=TRACKING_MARGIN_M,
                     help="added to the vehicle radius the planner plans with [m]")
+    ap.add_argument("--appearing", type=float, default=0.0, metavar="P",
+                    help="also let obstacles appear mid-run with probability P each (beyond the issue's "
+                         "generator: one may appear on or just ahead of the vehicle)")
     ap.add_argument("--json", help="write per-scene results here")
     args = ap.parse_args(argv)
 
@@ -37,7 +40,7 @@ def main(argv=None) -> int:
     non_finite = fallbacks = no_plan_reported = 0
     started = time.perf_counter()
     for i in range(args.scenes):
-        scene = random_scene(args.seed + i)
+        scene = random_scene(args.seed + i, appear_probability=args.appearing)
         r = run_closed_loop(scene, planner_params_for(scene, args.tracking_margin), tracker)
         outcomes[r.outcome] += 1
         if r.outcome != "appeared_on_vehicle":
@@ -53,7 +56,7 @@ def main(argv=None) -> int:
                   flush=True)
     wall = time.perf_counter() - started
     print(f"\n{args.scenes} scenes in {wall:.0f} s (seeds {args.seed}..{args.seed + args.scenes - 1}, "
-          f"tracking margin {args.tracking_margin} m)")
+          f"tracking margin {args.tracking_margin} m, appearing obstacles p = {args.appearing})")
     print(f"  reached                 {outcomes['reached']}")
     print(f"  no_feasible_plan (end)  {outcomes['no_feasible_plan']}   "
           f"(scenes where it was reported at all: {no_plan_reported})")
