@@ -175,7 +175,8 @@ def node_commands(args, scene, scene_path: str, bag_dir: Path) -> dict[str, list
                 *([] if not args.params_file else ["--params-file", str(args.params_file)]),
                 "-p", f"scene:={scene_path}", "-p", f"mode:={'lockstep' if lockstep else 'realtime'}",
                 "-p", f"stop_at_goal_m:={float(args.goal_tolerance)!r}",
-                "-p", "expected_subscribers:=4"],  # planner, tracker, recorder, this monitor
+                "-p", "expected_subscribers:=4",  # planner, tracker, recorder, this monitor
+                "-p", "expected_obstacle_subscribers:=2"],  # planner, recorder
     }
 
 
@@ -383,6 +384,8 @@ def mission_summary(scene, bag_dir: Path, result: dict, goal_tolerance: float) -
     }
     summary["path_messages"] = len(plans)
     summary["wrench_messages"] = len(msgs.get("/cmd_wrench", []))
+    # Steps answered: distinct wrench stamps (after the end the watchdog repeats a zero wrench).
+    summary["wrench_steps"] = len({bag_io.stamp_ns(m.header.stamp) for _, m in msgs.get("/cmd_wrench", [])})
     summary["odom_messages"] = len(odom)
     if summary["wall_time_s"] > 0:
         summary["real_time_factor"] = round(summary["sim_time_s"] / summary["wall_time_s"], 2)

@@ -57,8 +57,9 @@ def test_paths_only_on_solves_and_a_wrench_every_step(fig4_runs):
     out, _proc, summary = fig4_runs[0]
     assert summary["path_messages"] == summary["planner_solves"]
     assert summary["path_messages"] * 4 < summary["steps"], "the trigger must solve far less than each step"
-    # One wrench per step the sim integrated, plus possibly the one answering the final odometry.
-    assert summary["steps"] <= summary["wrench_messages"] <= summary["steps"] + 1
+    # One wrench per step the sim integrated, plus possibly the one answering the final odometry
+    # (after the end the tracker's watchdog may repeat a zero wrench: counted by stamp).
+    assert summary["steps"] <= summary["wrench_steps"] <= summary["steps"] + 1
 
 
 @pytest.mark.ros
@@ -85,11 +86,21 @@ def test_two_lockstep_runs_publish_identical_messages(fig4_runs):
     a = bag_io.read_bag(out_a / "bag", topics=["/odom", "/cmd_wrench", "/plan"])
     b = bag_io.read_bag(out_b / "bag", topics=["/odom", "/cmd_wrench", "/plan"])
     for topic in ("/odom", "/cmd_wrench", "/plan"):
-        ma = [m for _, m in a[topic]]
-        mb = [m for _, m in b[topic]]
+        ma, mb = first_per_stamp(a[topic]), first_per_stamp(b[topic])
         n = min(len(ma), len(mb))
         assert n > 0 and abs(len(ma) - len(mb)) <= 1, topic
         assert ma[:n] == mb[:n], f"{topic} differs between two lock-step runs"
+
+
+def first_per_stamp(entries) -> list:
+    """Messages in order, one per header stamp (the end-of-run watchdog repeats the last wrench)."""
+    seen, out = set(), []
+    for _, msg in entries:
+        key = bag_io.stamp_ns(msg.header.stamp)
+        if key not in seen:
+            seen.add(key)
+            out.append(msg)
+    return out
 
 
 @pytest.mark.ros

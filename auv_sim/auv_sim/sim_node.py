@@ -46,6 +46,7 @@ class SimNodeParams:
     stale_command_s: float = 0.6  # realtime: sim s after which the last wrench is dropped (coast)
     startup_timeout_s: float = 120.0  # lockstep: wall s to wait for the first wrench (solver builds)
     expected_subscribers: int = 2  # odom subscribers to see before step 0 (0: start at once)
+    expected_obstacle_subscribers: int = 1  # obstacle subscribers (the planner) to see before step 0
     stop_at_duration: bool = True  # stop stepping at the scene's duration
     stop_at_goal_m: float = 0.0  # > 0: stop stepping once this close to the scene's target [m]
 
@@ -57,8 +58,9 @@ class SimNodeParams:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
         if not (self.stop_at_goal_m >= 0.0):
             raise ValueError(f"stop_at_goal_m must be >= 0, got {self.stop_at_goal_m!r}")
-        if self.expected_subscribers < 0:
-            raise ValueError(f"expected_subscribers must be >= 0, got {self.expected_subscribers!r}")
+        for name in ("expected_subscribers", "expected_obstacle_subscribers"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
 
 
 class SimNode(Node):
@@ -149,9 +151,15 @@ class SimNode(Node):
     def _ready(self) -> bool:
         """Start (publish step 0) once the expected odometry subscribers and a wrench publisher are
         matched: before that, messages would go nowhere and the first seconds would be unobserved."""
+        # Matched counts from the publishers themselves (DDS matching), not the graph: a reader the
+        # graph already lists may not be matched yet, and would miss step 0.
         if not self.started and (
-            self.count_subscribers(topics.ODOM) >= self.cfg.expected_subscribers
-            and self.count_publishers(topics.WRENCH) >= min(1, self.cfg.expected_subscribers)
+            self.cfg.expected_subscribers == 0
+            or (
+                self.odom_pub.get_subscription_count() >= self.cfg.expected_subscribers
+                and self.obstacle_pub.get_subscription_count() >= self.cfg.expected_obstacle_subscribers
+                and self.count_publishers(topics.WRENCH) >= 1
+            )
         ):
             self.started = True
             self._publish_state()

@@ -8,6 +8,7 @@ auv_sim:
     command_timeout_s: 10.0    # lockstep: wall s to wait for a step's wrench, then exit with an error
     stale_command_s: 0.6       # realtime: a wrench older than this (sim s) is dropped: thrusters off
     expected_subscribers: 2    # odom subscribers (and a wrench publisher) to wait for before step 0; 0: none
+    expected_obstacle_subscribers: 1  # obstacle subscribers (the planner) to wait for before step 0
     dt: 0.2                    # control step [s]
     substeps: 10               # RK4 substeps per control step
     thruster_saturation: false # pass commands through f = B+ tau clipped at +-thrust_max

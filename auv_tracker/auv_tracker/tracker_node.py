@@ -75,6 +75,7 @@ class TrackerNode(Node):
         self.acks: dict[float, str] = {}
         self.watchdog_tripped = False
         self.watchdog_trips = 0
+        self.last_step_wall = 0.0
         self.non_finite_refused = 0
 
         self.wrench_pub = self.create_publisher(WrenchStamped, topics.WRENCH, topics.CONTROL_QOS)
@@ -159,7 +160,8 @@ class TrackerNode(Node):
             self._control(t, x)
         if self.odom.received_wall is None or self.pending is not None:
             return  # nothing received yet, or the silence is ours (waiting for the planner)
-        age = time.monotonic() - self.odom.received_wall
+        # Fresh = since the last step we computed: a step held back for the planner is not stale odometry.
+        age = time.monotonic() - max(self.odom.received_wall, self.last_step_wall)
         if age > self.cfg.odom_timeout_s:
             if not self.watchdog_tripped:
                 self.watchdog_trips += 1
@@ -176,6 +178,7 @@ class TrackerNode(Node):
     # --- control --------------------------------------------------------------------------------
 
     def _control(self, t: float, x):
+        self.last_step_wall = time.monotonic()
         result = self.tracker.step(t, x)
         self._publish(result.tau, t)
         level = diag.WARN if result.fallback else diag.OK
