@@ -263,7 +263,8 @@ def test_garbage_beside_a_mission_is_rejected_and_mission_succeeds(tmp_path, ros
     out = tmp_path / "mission"
     proc = start_mission(out, ros_domain, "--quiet")
     odom_pub = graph_probe.publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
-    path_pub = graph_probe.publisher(PathMsg, topics.PLAN, topics.CONTROL_QOS)
+    # Transient-local, so it reaches the lock-step tracker's latched plan reader as well.
+    path_pub = graph_probe.publisher(PathMsg, topics.PLAN, topics.LATCHED_QOS)
     marker_pub = graph_probe.publisher(MarkerArray, topics.OBSTACLES, topics.CONTROL_QOS)
     nan_odom = cv.state_to_odometry(np.zeros(6), 0.0)
     nan_odom.pose.pose.position.x = float("nan")

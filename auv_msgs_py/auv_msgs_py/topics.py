@@ -45,6 +45,15 @@ LATCHED_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
+#: planner_step notes: a tracker whose reader matches late (start-up) still gets the recent notes,
+#: so no step of a lock-step run waits on a note lost to discovery.
+STEP_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
 #: /diagnostics as diagnostic_updater publishes it.
 DIAGNOSTICS_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,

@@ -77,7 +77,7 @@ class PlannerNode(Node):
         self.goal_refusal = ""
 
         self.path_pub = self.create_publisher(Path, topics.PLAN, topics.LATCHED_QOS)
-        self.step_pub = self.create_publisher(Header, topics.PLANNER_STEP, topics.CONTROL_QOS)
+        self.step_pub = self.create_publisher(Header, topics.PLANNER_STEP, topics.STEP_QOS)
         self.diag_pub = self.create_publisher(
             diag.DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS
         )

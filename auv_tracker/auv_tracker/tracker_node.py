@@ -86,12 +86,15 @@ class TrackerNode(Node):
             self, Odometry, topics.ODOM, cv.state_from_odometry, topics.CONTROL_QOS,
             on_value=self._on_odom,
         )
+        # Waiting for our own planner (lock-step), read its latched plan transient-local: a plan sent
+        # before the reader matched is still delivered. Otherwise volatile, matching any producer.
+        path_qos = topics.LATCHED_QOS if self.cfg.wait_for_planner else topics.CONTROL_QOS
         self.path = Inbox(
             self, Path, topics.PLAN, lambda m: (cv.stamp_key(m.header.stamp), cv.path_poses_from_msg(m)),
-            topics.CONTROL_QOS, on_value=self._on_path, stamp_of=None,
+            path_qos, on_value=self._on_path, stamp_of=None,
         )
         self.steps_in = Inbox(
-            self, Header, topics.PLANNER_STEP, cv.planner_step_from_msg, topics.CONTROL_QOS,
+            self, Header, topics.PLANNER_STEP, cv.planner_step_from_msg, topics.STEP_QOS,
             on_value=self._on_planner_step, stamp_of=lambda m: m.stamp,
         )
         self.create_timer(0.05, self._watch, clock=steady_clock())
