@@ -26,38 +26,28 @@ BODY_FRAME = "base_link"  # FLU, REP-103
 OBSTACLE_NS = "obstacles"  # CYLINDER markers, id = obstacle id
 VELOCITY_NS = "obstacle_velocities"  # ARROW markers, same id, points = [c, c + w * 1 s]
 
+def _reliable(depth: int, latched: bool) -> QoSProfile:
+    """Reliable, keep-last ``depth``; transient-local when ``latched``, else volatile."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
 #: Control-loop data: every message matters in lock-step, so reliable and a short queue.
-CONTROL_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+CONTROL_QOS = _reliable(10, latched=False)
 
 #: Latched data (the current plan, the goal) is *published* transient-local, so a late subscriber
-#: that asks for it (a recorder, RViz) still gets the last one. Our own subscriptions use
-#: CONTROL_QOS instead: a volatile reader matches both volatile and transient-local writers, so a
-#: plan or goal from any other node (Nav2, RViz's goal tool: reliable, volatile) is accepted too.
-LATCHED_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+#: that asks for it (a recorder, RViz, a lock-step tracker) still gets the last one. Subscriptions
+#: that must accept any producer use CONTROL_QOS: a volatile reader matches both volatile and
+#: transient-local writers (Nav2, RViz's goal tool: reliable, volatile).
+LATCHED_QOS = _reliable(1, latched=True)
 
 #: planner_step notes: a tracker whose reader matches late (start-up) still gets the recent notes,
 #: so no step of a lock-step run waits on a note lost to discovery.
-STEP_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+STEP_QOS = _reliable(10, latched=True)
 
 #: /diagnostics as diagnostic_updater publishes it.
-DIAGNOSTICS_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+DIAGNOSTICS_QOS = _reliable(10, latched=False)
