@@ -77,6 +77,14 @@ def _frame(field: str, frame_id: str, expected: str | None):
         raise MessageRejected(field, frame_id, f"expected frame {expected!r}")
 
 
+def _outgoing_finite(field: str, values) -> list[float]:
+    """The last line of defence: a node must never put a non-finite number on the wire."""
+    values = [float(v) for v in values]
+    if not all(math.isfinite(v) for v in values):
+        raise MessageRejected(field, values, f"refusing to publish a non-finite {field}")
+    return values
+
+
 def yaw_from_quaternion(q: Quaternion, field: str = "orientation") -> float:
     """Heading psi [rad] of a quaternion (normalised first; zero or non-finite norm rejected)."""
     comps = [_finite(f"{field}.{n}", getattr(q, n)) for n in ("x", "y", "z", "w")]
@@ -96,9 +104,7 @@ def quaternion_from_yaw(psi: float) -> Quaternion:
 
 def state_to_odometry(x, t: float, world_frame=WORLD_FRAME, body_frame=BODY_FRAME) -> Odometry:
     """Core state (x, y, psi, u, v, r) at time t [s] -> nav_msgs/Odometry (non-finite refused)."""
-    values = [float(v) for v in x]
-    if not all(math.isfinite(v) for v in values):
-        raise MessageRejected("state", values, "refusing to publish a non-finite state")
+    _outgoing_finite("state", x)
     msg = Odometry()
     msg.header.stamp = sec_to_time(t)
     msg.header.frame_id = world_frame
@@ -276,10 +282,7 @@ def obstacles_from_markers(msg: MarkerArray, world_frame: str | None = WORLD_FRA
 
 def tau_to_wrench(tau, t: float, body_frame=BODY_FRAME) -> WrenchStamped:
     """Body-frame generalised force (τ_u [N], τ_v [N], τ_r [N m]) -> WrenchStamped."""
-    values = [float(v) for v in tau]
-    if not all(math.isfinite(v) for v in values):
-        # The last line of defence: a node must never put a non-finite number on the wire.
-        raise MessageRejected("tau", values, "refusing to publish a non-finite wrench")
+    values = _outgoing_finite("tau", tau)
     msg = WrenchStamped()
     msg.header.stamp = sec_to_time(t)
     msg.header.frame_id = body_frame
