@@ -19,7 +19,8 @@ import numpy as np
 
 from auv_core.backend import NUMPY
 from auv_core.ismc import IsmcGains, input_matrix, sliding_drift, sliding_surface
-from auv_core.models import FalconParams, wrap_angle
+from auv_core.geometry import wrap_angle
+from auv_core.models import FalconParams
 from auv_core.reference import SineReference
 from auv_core.tracker import LmpcTracker, TrackerParams
 from auv_core.tracking_loop import SaturatedIsmc, run_closed_loop

@@ -23,7 +23,8 @@ import casadi as ca
 import numpy as np
 
 from .backend import NUMPY, Ops, ops_for
-from .models import FalconParams, falcon_accel, wrap_angle
+from .geometry import wrap_angle
+from .models import FalconParams, falcon_accel
 from .reference import DEFAULT_FALCON
 from .validation import require_non_negative, require_vector
 

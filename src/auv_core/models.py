@@ -69,11 +69,6 @@ class FalconParams:
         return np.array([self.M_x, self.M_y, self.M_psi])
 
 
-def wrap_angle(angle):
-    """Wrap an angle [rad] (scalar or array) to (-pi, pi]."""
-    return angle - 2.0 * np.pi * np.ceil((np.asarray(angle) - np.pi) / (2.0 * np.pi))
-
-
 def unicycle_rhs(p, u, ops: Ops | None = None):
     """Planner kinematics (SPEC §1): ṗ for p = (x, y, psi) [m, m, rad], u = (v, omega) [m/s, rad/s]."""
     ops = ops or ops_for(p)
@@ -171,5 +166,4 @@ __all__ = [
     "saturate_through_thrusters",
     "thrust_to_wrench",
     "unicycle_rhs",
-    "wrap_angle",
 ]

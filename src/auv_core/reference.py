@@ -17,7 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .models import FalconParams, wrap_angle
+from .geometry import wrap_angle
+from .models import FalconParams
 from .plan import Plan
 from .validation import require_finite, require_non_negative, require_positive
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from auv_core.models import wrap_angle
+from auv_core.geometry import wrap_angle
 from auv_core.plan import Plan
 from auv_core.reference import (
     PlanReference,

@@ -7,7 +7,8 @@ import pytest
 
 from auv_core.backend import NUMPY
 from auv_core.ismc import IsmcGains, input_matrix, ismc_wrench, sliding_drift, sliding_surface
-from auv_core.models import FalconParams, falcon_step, wrap_angle
+from auv_core.geometry import wrap_angle
+from auv_core.models import FalconParams, falcon_step
 from auv_core.reference import SineReference
 from auv_core.tracker import LmpcTracker, TrackerParams
 
