@@ -20,7 +20,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from auv_core.planner import PlannerParams  # noqa: E402
-from auv_core.planning_run import run_scene  # noqa: E402
+from auv_core.planning_run import planning_mission, run_scene  # noqa: E402
 from auv_core.scene import load_scene, obstacles_at, shipped_scenes  # noqa: E402
 
 
@@ -66,7 +66,6 @@ def main() -> None:
     ap.add_argument("--solver", default=PlannerParams().solver)
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    params = PlannerParams(solver=args.solver)
     rows = []
     header = (f"{'scene':6} {'trigger':7} {'steps':>5} {'solves':>6} {'reached':>7} {'clr_s[m]':>8} "
               f"{'clr_b[m]':>8} {'len[m]':>6} {'t_tar[s]':>8} {'med[ms]':>7} {'p95[ms]':>7}  causes")
@@ -74,7 +73,9 @@ def main() -> None:
     for name in args.scenes:
         scene = load_scene(name)
         for trig in (False, True):
-            run = run_scene(scene, params, event_triggered=trig)
+            mission = planning_mission(scene, solver=args.solver, event_triggered=trig)
+            params = mission.planner_params
+            run = run_scene(mission)
             s = run.summary()
             rows.append(s)
             on = 'on' if trig else 'off'

@@ -16,16 +16,17 @@ import sys
 import time
 from collections import Counter
 
-from auv_core.closed_loop import TRACKING_MARGIN_M, planner_params_for, run_closed_loop
+from auv_core.closed_loop import run_closed_loop
+from auv_core.mission import Mission
 from auv_core.scene import random_scene
-from auv_core.tracker import LmpcTracker, TrackerParams
+from auv_core.tracker import LmpcTracker
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenes", type=int, default=500)
     ap.add_argument("--seed", type=int, default=0, help="first seed; scene i uses seed + i")
-    ap.add_argument("--tracking-margin", type=float, default=TRACKING_MARGIN_M,
+    ap.add_argument("--tracking-margin", type=float, default=Mission.tracking_margin,
                     help="added to the vehicle radius the planner plans with [m]")
     ap.add_argument("--appearing", type=float, default=0.0, metavar="P",
                     help="also let obstacles appear mid-run with probability P each (beyond the issue's "
@@ -33,7 +34,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", help="write per-scene results here")
     args = ap.parse_args(argv)
 
-    tracker = LmpcTracker(TrackerParams())
+    tracker = None  # built for the first mission, then reused (its compiled solver)
     outcomes: Counter = Counter()
     rows = []
     worst = math.inf
@@ -41,7 +42,9 @@ def main(argv=None) -> int:
     started = time.perf_counter()
     for i in range(args.scenes):
         scene = random_scene(args.seed + i, appear_probability=args.appearing)
-        r = run_closed_loop(scene, planner_params_for(scene, args.tracking_margin), tracker)
+        mission = Mission(scene, tracking_margin=args.tracking_margin)
+        tracker = tracker or LmpcTracker(mission.tracker_params, mission.vehicle.model, mission.gains)
+        r = run_closed_loop(mission, tracker)
         outcomes[r.outcome] += 1
         if r.outcome != "appeared_on_vehicle":
             worst = min(worst, r.min_clearance)

@@ -14,25 +14,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .backend import NUMPY
+from .geometry import clearance
+from .mission import Mission
 from .models import body_to_world_rate
 from .planner import STATUS_NO_PLAN, EventTriggeredPlanner, GoalRejected
-from .planner_params import PlannerParams
 from .reference import PlanReference, extend_plan
-from .scene import Scene
-from .simulator import SimParams, Simulator, clearance
-from .tracker import LmpcTracker, TrackerParams
-
-#: The planner plans for a vehicle this much larger than it is [m]: the tracker follows the plan to
-#: within a few cm (tracking RMSE 0.015 m on the shipped scenes), and the plant must keep clear.
-#: Chosen by the 500-scene soak: 0.05 m left 2 collisions (one an obstacle starting to move into a
-#: vehicle passing close), 0.07 m leaves 1 (an obstacle appearing inside the stopping distance) for
-#: 2 more timeouts in local minima.
-TRACKING_MARGIN_M = 0.07
-
-
-def planner_params_for(scene: Scene, margin: float = TRACKING_MARGIN_M, **overrides) -> PlannerParams:
-    """PlannerParams for ``scene``: its vehicle radius plus the tracking margin."""
-    return PlannerParams(r_auv=scene.auv_radius + margin, **overrides)
+from .simulator import Simulator
+from .tracker import LmpcTracker
 
 
 @dataclass
@@ -56,29 +44,28 @@ class ClosedLoopResult:
     positions: np.ndarray = field(repr=False)
 
 
-def run_closed_loop(
-    scene: Scene,
-    planner_params: PlannerParams | None = None,
-    tracker: LmpcTracker | None = None,
-    sim_params: SimParams | None = None,
-    goal_tolerance: float = 0.1,
-    stop_on_no_plan_s: float = 5.0,
-    plan_extension_s: float = 2.0,
-) -> ClosedLoopResult:
-    """Run ``scene`` until the goal is reached (within ``goal_tolerance`` [m]), a collision, the
+def run_closed_loop(mission: Mission, tracker: LmpcTracker | None = None,
+                     stop_on_no_plan_s: float = 5.0) -> ClosedLoopResult:
+    """Run ``mission`` until the goal is reached (within its ``goal_tolerance`` [m]), a collision, the
     scene's duration, or ``stop_on_no_plan_s`` of uninterrupted ``no_feasible_plan``.
 
-    Each plan is continued ``plan_extension_s`` [s] past its end (``reference.extend_plan``), as the
-    mission configures the tracker node. A fresh planner is made per run (its OCP is built once per
-    parameter set and shared); pass a ``tracker`` to reuse its compiled solver across runs: its state
-    and counters are reset here.
+    Planner, tracker and plant take their parameters from the mission, as the nodes do; each plan is
+    continued ``mission.plan_extension_s`` past its end (``reference.extend_plan``). A fresh planner
+    is made per run (its OCP is built once per parameter set and shared); pass a ``tracker`` built for
+    ``mission.tracker_params`` to reuse its compiled solver across runs: its state and counters are
+    reset here.
     """
     started = time.perf_counter()
-    planner_params = planner_params or planner_params_for(scene)
-    planner = EventTriggeredPlanner(planner_params, fixed_point=scene.fixed_point_or_centre)
-    tracker = tracker or LmpcTracker(TrackerParams())
+    scene = mission.scene
+    planner = EventTriggeredPlanner(mission.planner_params, fixed_point=mission.fixed_point)
+    if tracker is None:
+        tracker = LmpcTracker(mission.tracker_params, model=mission.vehicle.model, gains=mission.gains)
+    elif tracker.params != mission.tracker_params:
+        raise ValueError("the tracker was built for other TrackerParams than the mission's")
     tracker.reset()
-    sim = Simulator(scene, sim_params or SimParams(dt=planner.params.T))
+    sim = Simulator(scene, mission.sim_params)
+    goal_tolerance = mission.goal_tolerance
+    plan_extension_s = mission.plan_extension_s
     outcome, reason = "timeout", f"scene duration {scene.duration} s reached"
     solves = no_plan_steps = non_finite = 0
     no_plan_since = None
@@ -93,7 +80,7 @@ def run_closed_loop(
         obstacles = sim.obstacles()
         new = [o for o in obstacles if o.id not in seen]
         seen.update(o.id for o in new)
-        on_vehicle = [o.id for o in new if clearance(sim.x[0], sim.x[1], [o], scene.auv_radius) < 0.0]
+        on_vehicle = [o.id for o in new if clearance(sim.x[:2], [o], sim.radius) < 0.0]
         if on_vehicle and sim.t > 0.0:
             outcome = "appeared_on_vehicle"
             reason = f"obstacle {on_vehicle[0]} appeared on the vehicle at t = {sim.t:.1f} s"
@@ -123,7 +110,7 @@ def run_closed_loop(
             # An obstacle that came into existence inside the vehicle between two samples was
             # never seen by the planner: that is not a collision of the method.
             unseen = [o.id for o in sim.obstacles() if o.id not in seen
-                      and clearance(sim.x[0], sim.x[1], [o], scene.auv_radius) < 0.0]
+                      and clearance(sim.x[:2], [o], sim.radius) < 0.0]
             if unseen:
                 outcome = "appeared_on_vehicle"
                 reason = f"obstacle {unseen[0]} appeared on the vehicle before t = {sim.t:.1f} s"

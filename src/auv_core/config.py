@@ -18,7 +18,7 @@ from .validation import require_int_at_least, require_positive
 class Vehicle:
     """The vehicle: its hydrodynamic model and thrusters (``model``, SPEC §5) and its hull as a circle
     of ``radius`` [m] in the horizontal plane (SPEC §3 ``r_auv``). A scene may override the radius
-    (its optional ``auv_radius`` field: :meth:`auv_core.mission.Mission.for_scene`)."""
+    (its optional ``auv_radius`` field, applied by :class:`auv_core.mission.Mission`)."""
 
     model: FalconParams = field(default_factory=FalconParams)
     radius: float = 0.1

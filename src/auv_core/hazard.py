@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 
 from .backend import CASADI, NUMPY, Ops
+from .geometry import obstacle_array, predict_centres
 from .obstacles import ObstacleState
 from .validation import require_positive
 
@@ -63,14 +64,6 @@ def collision_hazard_sym(p, v_p, ox, oy, wx, wy, active, params: HazardParams):
     return ca.sum1(active * terms)
 
 
-def obstacle_array(obstacles: Sequence[ObstacleState]) -> np.ndarray:
-    """Rows (x [m], y [m], vx [m/s], vy [m/s], radius [m]), one per obstacle: built once per planner
-    step and shared by the hazard, the trigger, the OCP parameters and the collision check."""
-    if isinstance(obstacles, np.ndarray):
-        return obstacles
-    return np.array([(*ob.center, *ob.velocity, ob.radius) for ob in obstacles], dtype=float).reshape(-1, 5)
-
-
 def collision_hazard(
     point: Sequence[float],
     point_velocity: Sequence[float],
@@ -78,7 +71,7 @@ def collision_hazard(
     params: HazardParams | None = None,
 ) -> float:
     """A_s(P, t) of eq. 4 (SPEC §2) for point P [m] moving at ``point_velocity`` [m/s]; ``obstacles``
-    as ObstacleStates or as an :func:`obstacle_array`."""
+    as ObstacleStates or as a :func:`geometry.obstacle_array`."""
     params = params or HazardParams()
     if len(obstacles) == 0:
         return 0.0
@@ -119,7 +112,7 @@ class FixedPointPredictor:
         self._snapshot: np.ndarray = np.zeros((0, 4))
 
     def measure(self, obstacles: Sequence[ObstacleState] | np.ndarray) -> float:
-        """A_s(A, t) from the measured obstacles at t (ObstacleStates or an obstacle_array)."""
+        """A_s(A, t) from the measured obstacles at t (ObstacleStates or a geometry.obstacle_array)."""
         return collision_hazard(self.point, (0.0, 0.0), obstacles, self.params)
 
     def reset(self, t: float, obstacles: Sequence[ObstacleState] | np.ndarray) -> None:
@@ -132,9 +125,9 @@ class FixedPointPredictor:
         s = self._snapshot
         if s.shape[0] == 0:
             return 0.0
-        dt = t - self._t0
-        terms = collision_hazard_terms(self.point[0], self.point[1], 0.0, 0.0, s[:, 0] + s[:, 2] * dt,
-                                       s[:, 1] + s[:, 3] * dt, s[:, 2], s[:, 3], self.params, NUMPY)
+        ox, oy = predict_centres(s[:, 0], s[:, 1], s[:, 2], s[:, 3], t - self._t0)
+        terms = collision_hazard_terms(self.point[0], self.point[1], 0.0, 0.0, ox, oy, s[:, 2], s[:, 3],
+                                       self.params, NUMPY)
         return float(np.sum(terms))
 
     def sequence(self, n_p: int, T: float) -> np.ndarray:
@@ -149,7 +142,6 @@ __all__ = [
     "collision_hazard_sym",
     "collision_hazard_terms",
     "hazard_residual",
-    "obstacle_array",
     "hazard_rate",
     "hazard_rate_threshold",
 ]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .geometry import predict_centres
 from .validation import require_finite, require_positive
 
 
@@ -36,12 +37,8 @@ class ObstacleState:
 
     def predicted(self, dt: float) -> ObstacleState:
         """The same obstacle ``dt`` seconds later under constant velocity (the planner's predictor)."""
-        return ObstacleState(
-            self.id,
-            (self.center[0] + self.velocity[0] * dt, self.center[1] + self.velocity[1] * dt),
-            self.radius,
-            self.velocity,
-        )
+        return ObstacleState(self.id, predict_centres(*self.center, *self.velocity, dt), self.radius,
+                             self.velocity)
 
     @property
     def speed(self) -> float:

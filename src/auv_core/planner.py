@@ -25,13 +25,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .backend import NUMPY
-from .hazard import collision_hazard, hazard_rate_threshold, obstacle_array
-from .models import rk4_step, unicycle_rhs
+from .geometry import gaps, obstacle_array, predicted_centres, wrap_angle
+from .hazard import collision_hazard, hazard_rate_threshold
 from .obstacles import ObstacleState
 from .plan import Plan
 from .planner_guesses import recovery_guesses, steer_towards
-from .planner_ocp import PlannerOCP, rollout
+from .planner_ocp import PlannerOCP
 from .planner_params import SOLVERS, PlannerParams
 from .trigger import CAUSE_INITIAL, CAUSE_RETRY, EventTrigger, KappaSwitch
 
@@ -73,31 +72,6 @@ def shared_ocp(params: PlannerParams) -> PlannerOCP:
     return PlannerOCP(params)
 
 
-def min_clearance(poses: np.ndarray, times: np.ndarray, obstacles: Sequence[ObstacleState],
-                  r_auv: float, t_ref: float) -> float:
-    """Smallest ‖p − o_j(t)‖ − r_j − r_auv [m] over the sampled poses at ``times``, obstacles predicted
-    at constant velocity from their state at ``t_ref``. Negative means inside an obstacle."""
-    if not obstacles:
-        return math.inf
-    o = np.array([(*ob.center, *ob.velocity, ob.radius) for ob in obstacles], dtype=float)
-    dt = (np.asarray(times) - t_ref)[:, None]
-    ox = o[None, :, 0] + o[None, :, 2] * dt
-    oy = o[None, :, 1] + o[None, :, 3] * dt
-    gap = np.hypot(poses[:, 0:1] - ox, poses[:, 1:2] - oy) - o[None, :, 4] - r_auv
-    return float(gap.min())
-
-
-def densify(p0, inputs: np.ndarray, t0: float, T: float, substeps: int) -> tuple:
-    """The vehicle's path under ``inputs`` at ``substeps`` points per interval: (times, poses)."""
-    h = T / substeps
-    poses = [np.asarray(p0, dtype=float)]
-    for u in inputs:
-        for _ in range(substeps):
-            poses.append(rk4_step(lambda x, uu: unicycle_rhs(x, uu, NUMPY), poses[-1], u, h))
-    times = t0 + h * np.arange(len(poses))
-    return times, np.array(poses)
-
-
 class EventTriggeredPlanner:
     """Algorithm 1 as an object. Build once; call ``step`` every sample T."""
 
@@ -131,8 +105,8 @@ class EventTriggeredPlanner:
             return f"goal must be (x, y, psi), got {target!r}"
         if not np.all(np.isfinite(goal)):
             return f"goal must be finite, got {tuple(goal)}"
-        for o in obstacles:
-            gap = math.dist(goal[:2], o.center) - o.radius - self.params.r_auv
+        hull_gaps = gaps(goal[None, :2], obstacles, self.params.r_auv)[0]
+        for o, gap in zip(obstacles, hull_gaps, strict=True):
             if gap < 0.0:
                 return (f"goal ({goal[0]:.3f}, {goal[1]:.3f}) is inside obstacle {o.id} (centre "
                         f"({o.center[0]:.3f}, {o.center[1]:.3f}), radius {o.radius:.3f} m + AUV radius "
@@ -148,7 +122,7 @@ class EventTriggeredPlanner:
         if problem:
             raise GoalRejected(problem)
         self.target = np.asarray(target, dtype=float).reshape(3).copy()
-        self.target[2] = float(np.arctan2(np.sin(self.target[2]), np.cos(self.target[2])))
+        self.target[2] = wrap_angle(float(self.target[2]))
         self.trigger.invalidate()
 
     def set_fixed_point(self, fixed_point: Sequence[float]) -> None:
@@ -248,7 +222,7 @@ class EventTriggeredPlanner:
                 return _Found(None, STATUS_NO_PLAN, status if not sol.success else "plan_not_clear",
                               iterations, time.perf_counter() - started)
         guesses = recovery_guesses(pose, self.target, obstacles, pr.N_p, pr.T, pr.v_max, pr.omega_max,
-                                   pr.r_auv)
+                                   pr.r_auv, pr.threat_times)
         if warm is not None:
             guesses.insert(0, ("warm", warm))
         best = None  # (cost, name, w, samples)
@@ -400,17 +374,13 @@ class _ClearanceCheck:
         if self.empty:
             return
         self.points = points
-        dt = (h * np.arange(points))[:, None]
-        self.ox = o[None, :, 0] + o[None, :, 2] * dt
-        self.oy = o[None, :, 1] + o[None, :, 3] * dt
+        self.ox, self.oy = predicted_centres(o, h * np.arange(points))
         self.reach2 = (o[:, 4] + r_auv) ** 2
         # The tail: the full path's last pose held for ``tail`` s more against the moving obstacles, so
         # a plan does not end where an obstacle is about to arrive (a gap closing behind the horizon).
         self.tail_x = self.tail_y = None
         if tail > 0.0:
-            dt_tail = (h * (points - 1) + np.linspace(tail / 4, tail, 4))[:, None]
-            self.tail_x = o[None, :, 0] + o[None, :, 2] * dt_tail
-            self.tail_y = o[None, :, 1] + o[None, :, 3] * dt_tail
+            self.tail_x, self.tail_y = predicted_centres(o, h * (points - 1) + np.linspace(tail / 4, tail, 4))
         if pose is not None:
             d0 = (pose[0] - o[:, 0]) ** 2 + (pose[1] - o[:, 1]) ** 2
             inside = d0 < self.reach2
@@ -452,8 +422,5 @@ __all__ = [
     "GoalRejected",
     "PlannerParams",
     "PlannerStep",
-    "densify",
-    "min_clearance",
-    "rollout",
     "shared_ocp",
 ]

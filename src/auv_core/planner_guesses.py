@@ -16,11 +16,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .geometry import gaps, wrap_angle
 from .obstacles import ObstacleState
-
-
-def _wrap(angle: float) -> float:
-    return math.atan2(math.sin(angle), math.cos(angle))
 
 
 def steer_towards(pose: Sequence[float], heading: float, speed: float, n: int, T: float,
@@ -33,7 +30,7 @@ def steer_towards(pose: Sequence[float], heading: float, speed: float, n: int, T
     out = np.empty((n, 2))
     for i in range(n):
         facing = psi + math.pi if backwards else psi
-        error = _wrap(heading - facing)
+        error = wrap_angle(heading - facing)
         omega = float(np.clip(error / T, -omega_max, omega_max))
         v = speed * max(0.0, math.cos(error)) if align_first else speed
         out[i] = (-v if backwards else v, omega)
@@ -41,22 +38,22 @@ def steer_towards(pose: Sequence[float], heading: float, speed: float, n: int, T
     return out
 
 
-def threat(pose: Sequence[float], obstacles: Sequence[ObstacleState], r_auv: float) -> ObstacleState | None:
-    """The obstacle that comes closest within the next 2 s at constant velocity (the vehicle at rest):
-    the one an evasive manoeuvre must get away from. None without obstacles."""
+def threat(pose: Sequence[float], obstacles: Sequence[ObstacleState], r_auv: float,
+           times) -> ObstacleState | None:
+    """The obstacle that comes closest to ``pose`` at the offsets ``times`` [s] (constant velocity, the
+    vehicle at rest): the one an evasive manoeuvre must get away from. None without obstacles."""
     if not obstacles:
         return None
-    o = np.array([(*ob.center, *ob.velocity, ob.radius) for ob in obstacles], dtype=float)
-    dt = np.linspace(0.0, 2.0, 11)[:, None]
-    gap = np.hypot(pose[0] - o[None, :, 0] - o[None, :, 2] * dt,
-                   pose[1] - o[None, :, 1] - o[None, :, 3] * dt) - o[None, :, 4] - r_auv
+    times = np.asarray(times, dtype=float)
+    gap = gaps(np.tile(np.asarray(pose[:2], dtype=float), (times.size, 1)), obstacles, r_auv, times)
     return obstacles[int(np.argmin(gap.min(axis=0)))]
 
 
 def recovery_guesses(pose: Sequence[float], target: Sequence[float], obstacles: Sequence[ObstacleState],
-                     n: int, T: float, v_max: float, omega_max: float,
-                     r_auv: float) -> list[tuple[str, np.ndarray]]:
-    """Named initial guesses (N_p, 2), distinct in the way they pass or flee the obstacles."""
+                     n: int, T: float, v_max: float, omega_max: float, r_auv: float,
+                     threat_times) -> list[tuple[str, np.ndarray]]:
+    """Named initial guesses (N_p, 2), distinct in the way they pass or flee the obstacles; the threat
+    to flee is looked for at ``threat_times`` [s] (PlannerParams.threat_times)."""
     x, y = float(pose[0]), float(pose[1])
     to_target = math.atan2(target[1] - y, target[0] - x)
     half = n // 2
@@ -70,7 +67,7 @@ def recovery_guesses(pose: Sequence[float], target: Sequence[float], obstacles: 
                                            np.tile([v_max, 0.0], (n - half, 1))])),
         ("reverse", np.tile([-v_max, 0.0], (n, 1))),
     ]
-    worst = threat(pose, obstacles, r_auv)
+    worst = threat(pose, obstacles, r_auv, threat_times)
     if worst is not None:
         # Away from the threat: along the line from its centre through the vehicle, and sideways of
         # its motion (fleeing straight ahead of a moving obstacle only buys time; stepping aside ends it).
@@ -78,7 +75,7 @@ def recovery_guesses(pose: Sequence[float], target: Sequence[float], obstacles: 
         headings = [("away", away)]
         if worst.speed > 1e-9:
             motion = math.atan2(worst.velocity[1], worst.velocity[0])
-            side = math.copysign(math.pi / 2, _wrap(away - motion) or 1.0)
+            side = math.copysign(math.pi / 2, wrap_angle(away - motion) or 1.0)
             headings += [("aside_of_motion", motion + side), ("other_side_of_motion", motion - side)]
         for name, heading in headings:
             guesses += [(f"{name}_forward", steer_towards(pose, heading, v_max, n, T, omega_max)),

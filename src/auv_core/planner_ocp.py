@@ -51,10 +51,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .backend import CASADI, NUMPY
+from .backend import CASADI
 from .casadi_runtime import BufferedCall, compiled
-from .hazard import hazard_residual, obstacle_array
-from .models import rk4_step, unicycle_rhs
+from .geometry import obstacle_array, predict_centres, unicycle_rollout, wrap_angle
+from .hazard import hazard_residual
 from .obstacles import ObstacleState
 from .planner_params import PlannerParams
 
@@ -86,15 +86,6 @@ class OcpSolution:
     cost: float
     solve_time: float
     clear: bool | None = None  # the caller's is_clear verdict on ``dense`` when the solver asked it
-
-
-def rollout(p0, inputs: np.ndarray, T: float) -> np.ndarray:
-    """Poses (N+1, 3) of the kinematic model (SPEC §1) under ``inputs`` (N, 2), RK4 over T [s]."""
-    poses = np.empty((inputs.shape[0] + 1, 3))
-    poses[0] = p0
-    for i, u in enumerate(inputs):
-        poses[i + 1] = rk4_step(lambda x, uu: unicycle_rhs(x, uu, NUMPY), poses[i], u, T)
-    return poses
 
 
 class _QpBuffers:
@@ -140,13 +131,9 @@ class PlannerOCP:
         # The plan at the samples (RK4 over T, the OCP's own model) and at check_substeps points per
         # interval (RK4 over T/substeps) for the collision check between samples, in one call.
         x0 = ca.SX.sym("x0", 3)
-        h = params.T / params.check_substeps
-        samples, dense = [x0], [x0]
-        for i in range(n):
-            u = w[2 * i: 2 * i + 2]
-            samples.append(rk4_step(lambda xx, uu: unicycle_rhs(xx, uu, CASADI), samples[-1], u, params.T))
-            for _ in range(params.check_substeps):
-                dense.append(rk4_step(lambda xx, uu: unicycle_rhs(xx, uu, CASADI), dense[-1], u, h))
+        inputs = [w[2 * i: 2 * i + 2] for i in range(n)]
+        samples = unicycle_rollout(x0, inputs, params.T, 1, CASADI)
+        dense = unicycle_rollout(x0, inputs, params.T, params.check_substeps, CASADI)
         self._paths = build(ca.Function("planner_paths", [x0, w], [ca.horzcat(*samples),
                                                                    ca.horzcat(*dense)]))
         bound = np.tile([params.v_max, params.omega_max], n)
@@ -172,7 +159,7 @@ class PlannerOCP:
         else:
             opts = {"error_on_fail": False}
             plugin = "daqp"
-        sizes = sorted({min(k, self.n_c) for k in (8, 16, 32, 64)} | {self.n_c})
+        sizes = sorted({min(k, self.n_c) for k in params.qp_sizes} | {self.n_c})
         self._qps = [_QpBuffers(ca.conic(f"planner_qp_{k}", plugin, {"h": ca.Sparsity.dense(nx, nx),
                                                                       "a": ca.Sparsity.dense(k, nx)}, opts),
                                 k, nx, params.slack_penalty) for k in sizes]
@@ -191,15 +178,16 @@ class PlannerOCP:
         sq_q = [qv**0.5 for qv in pr.Q]
         sq_r = [rv**0.5 for rv in pr.R]
         residuals, constraints = [], []
-        for i in range(n):
-            u = w[2 * i: 2 * i + 2]
-            x = rk4_step(lambda xx, uu: unicycle_rhs(xx, uu, CASADI), x, u, pr.T)
+        inputs = [w[2 * i: 2 * i + 2] for i in range(n)]
+        poses = unicycle_rollout(x, inputs, pr.T, 1, CASADI)
+        for i, u in enumerate(inputs):
+            x = poses[i + 1]
             t_i = (i + 1) * pr.T
             err = x - target
-            heading_err = ca.atan2(ca.sin(err[2]), ca.cos(err[2]))
+            heading_err = wrap_angle(err[2], CASADI)
             residuals += [sq_q[0] * err[0], sq_q[1] * err[1], sq_q[2] * heading_err,
                           sq_r[0] * u[0], sq_r[1] * u[1]]
-            oxi, oyi = ox + wx * t_i, oy + wy * t_i
+            oxi, oyi = predict_centres(ox, oy, wx, wy, t_i)
             dx, dy = x[0] - oxi, x[1] - oyi
             d = ca.sqrt(ca.fmax(dx * dx + dy * dy, hz.eps**2))
             constraints.append(d - r_con)
@@ -216,7 +204,7 @@ class PlannerOCP:
     # -- parameters ------------------------------------------------------------------------------
     def parameter_vector(self, p0, target, kappa: int, obstacles: list[ObstacleState] | np.ndarray) -> tuple:
         """(p, active mask): vectorised build (SPEC §12 pitfall); the nearest slots-many obstacles.
-        ``obstacles`` as ObstacleStates or as a hazard.obstacle_array."""
+        ``obstacles`` as ObstacleStates or as a geometry.obstacle_array."""
         pr = self.params
         m = pr.n_obstacle_slots
         table = np.zeros((m, SLOT_FIELDS))
@@ -394,4 +382,4 @@ class PlannerOCP:
             int(stats.get("iter_count", 0))
 
 
-__all__ = ["STATUS_CONVERGED", "STATUS_RTI", "OcpSolution", "PlannerOCP", "rollout"]
+__all__ = ["STATUS_CONVERGED", "STATUS_RTI", "OcpSolution", "PlannerOCP"]

@@ -9,6 +9,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
+from .config import Timing, Vehicle
 from .hazard import HazardParams
 from .validation import (
     require_finite,
@@ -27,10 +30,15 @@ SOLVERS = ("rti-daqp", "sqp-daqp", "sqp-qrqp", "ipopt")
 
 @dataclass(frozen=True)
 class PlannerParams:
-    """Planner configuration. Frozen and hashable: the OCP is built once per distinct value."""
+    """Planner configuration. Frozen and hashable: the OCP is built once per distinct value.
 
-    T: float = 0.2
-    N_p: int = 10
+    ``T``, ``N_p`` and ``r_auv`` default to the configuration spine (:class:`auv_core.config.Timing`,
+    :class:`~auv_core.config.Vehicle`); :class:`auv_core.mission.Mission` derives them (``r_auv`` =
+    vehicle radius + tracking margin) so they are never typed twice.
+    """
+
+    T: float = Timing.period
+    N_p: int = Timing.planner_horizon
     Q: tuple[float, float, float] = (1.0, 5.0, 0.1)
     R: tuple[float, float] = (0.01, 0.01)
     P: float = 1.0
@@ -42,7 +50,7 @@ class PlannerParams:
     d_min: float = 0.5
     hazard_eps: float = 1e-3
     sigma_g: float = 0.15           # ground-penalty length scale [m] (SPEC §3 Decision)
-    r_auv: float = 0.1              # vehicle radius [m]
+    r_auv: float = Vehicle.radius   # radius the planner plans for [m] (vehicle + tracking margin)
     collision_margin: float = 0.02  # extra clearance at the samples [m], covers the chord between them
     beta_ratio: float = 0.5         # β = beta_ratio · A_δ
     A_delta: float | None = None    # None: computed from the obstacles (eq. 8), again on a set change
@@ -60,9 +68,12 @@ class PlannerParams:
     sqp_trust: float = 0.5          # sqp steps boxed to this fraction of (v_max, ω_max)
     slack_penalty: float = 1e3      # linear and quadratic weight of the QP's constraint slack
     qp_row_distance: float = 0.5    # obstacle rows enter a QP when within this [m] of the linearised path
+    qp_sizes: tuple = (8, 16, 32, 64)  # row counts of the prebuilt QPs: the smallest that holds the rows
+                                    # is used (daqp's time grows with the rows it is given)
     recovery: bool = True           # on a failed/unclear solve, retry from distinct initial guesses
     recovery_iterations: int = 8    # boxed Gauss-Newton iterations per recovery guess
     tail_check: float = 1.0         # a new plan's end pose must stay clear this long after it [s]
+    threat_horizon: float = 2.0     # recovery: the threat is the obstacle coming closest within this [s]
     escape_depth: float = 0.015     # evasive plans may go this much deeper [m] into an obstacle circle
                                     # (r_j + r_auv) that already holds the vehicle, on the way out; kept
                                     # below collision_margin, so they never reach the obstacle itself
@@ -77,7 +88,7 @@ class PlannerParams:
         object.__setattr__(self, "R", require_vector("PlannerParams.R", self.R, 2, positive=True))
         for i, qv in enumerate(self.Q):
             require_non_negative(f"PlannerParams.Q[{i}]", qv)
-        for name in ("P", "S", "collision_margin", "escape_depth", "tail_check"):
+        for name in ("P", "S", "collision_margin", "escape_depth", "tail_check", "threat_horizon"):
             require_non_negative(f"PlannerParams.{name}", getattr(self, name))
         for name in ("v_max", "omega_max", "K_t", "d_min", "hazard_eps", "sigma_g", "r_auv", "sqp_tol",
                      "goal_tolerance", "sqp_trust", "slack_penalty", "qp_row_distance"):
@@ -103,6 +114,22 @@ class PlannerParams:
             raise ValueError(f"PlannerParams.warm_pad must be 'steer' or 'hold', got {self.warm_pad!r}")
         if self.solver not in SOLVERS:
             raise ValueError(f"PlannerParams.solver must be one of {SOLVERS}, got {self.solver!r}")
+        if not self.escape_depth < self.collision_margin:
+            raise ValueError(
+                f"PlannerParams.escape_depth ({self.escape_depth!r} m) must be < collision_margin "
+                f"({self.collision_margin!r} m): an evasive plan may then go escape_depth deeper into an "
+                f"inflated circle and still never reach the obstacle itself")
+        sizes = self.qp_sizes
+        if (isinstance(sizes, (str, bytes)) or not hasattr(sizes, "__iter__") or not list(sizes)
+                or any(isinstance(k, bool) or not isinstance(k, (int, float)) or not float(k).is_integer()
+                       or k < 1 for k in sizes)):
+            raise ValueError(f"PlannerParams.qp_sizes must be positive whole numbers, got {sizes!r}")
+        object.__setattr__(self, "qp_sizes", tuple(sorted({int(k) for k in sizes})))
+
+    @property
+    def threat_times(self):
+        """Offsets [s] at which the recovery looks for the threat: every T up to threat_horizon."""
+        return self.T * np.arange(int(round(self.threat_horizon / self.T)) + 1)
 
     @property
     def hazard(self) -> HazardParams:

@@ -9,14 +9,14 @@ per interval). Negative means a collision.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from .models import rk4_step, unicycle_rhs
-from .planner import STATUS_NO_PLAN, EventTriggeredPlanner, PlannerParams, PlannerStep
-from .scene import Scene, obstacles_at
+from .geometry import clearance, unicycle_rollout, wrap_angle
+from .mission import Mission
+from .planner import STATUS_NO_PLAN, EventTriggeredPlanner, PlannerStep
+from .scene import obstacles_at
 
 
 @dataclass
@@ -64,29 +64,27 @@ class PlanningRun:
         }
 
 
-def _clearance(pose_xy: np.ndarray, obstacles, r_auv: float) -> float:
-    if not obstacles:
-        return math.inf
-    return min(math.dist(pose_xy, o.center) - o.radius - r_auv for o in obstacles)
+def planning_mission(scene, **planner_overrides) -> Mission:
+    """The mission of a planner-only run: the vehicle follows the plan exactly (kinematically), so it
+    plans for the vehicle's own radius (no tracking margin)."""
+    return Mission(scene, tracking_margin=0.0, planner=planner_overrides)
 
 
-def run_scene(scene: Scene, params: PlannerParams | None = None, *, event_triggered: bool | None = None,
-              duration: float | None = None, stop_at_goal: bool = True,
+def run_scene(mission: Mission, *, duration: float | None = None, stop_at_goal: bool = True,
               stop_on_no_plan: bool = False) -> PlanningRun:
-    """Run the planner on ``scene`` from its start for ``duration`` [s] (default the scene's)."""
-    params = params or PlannerParams()
-    if event_triggered is not None and event_triggered != params.event_triggered:
-        params = replace(params, event_triggered=event_triggered)
-    if abs(scene.auv_radius - params.r_auv) > 1e-12:
-        params = replace(params, r_auv=scene.auv_radius)
-    planner = EventTriggeredPlanner(params, fixed_point=scene.fixed_point_or_centre)
+    """Run the planner of ``mission`` on its scene from the start for ``duration`` [s] (default the
+    scene's). Clearance is measured for the vehicle's radius (``mission.vehicle.radius``)."""
+    scene = mission.scene
+    params = mission.planner_params
+    r_auv = mission.vehicle.radius
+    planner = EventTriggeredPlanner(params, fixed_point=mission.fixed_point)
     planner.set_goal(scene.target, obstacles_at(scene, 0.0))
     T = params.T
     horizon = scene.duration if duration is None else duration
     n_steps = int(round(horizon / T))
     pose = np.asarray(scene.start, dtype=float)
     poses, commands, times, steps = [pose.copy()], [], [], []
-    min_sampled = _clearance(pose[:2], obstacles_at(scene, 0.0), params.r_auv)
+    min_sampled = clearance(pose[:2], obstacles_at(scene, 0.0), r_auv)
     min_between = min_sampled
     reached, no_plan, t_reach = False, False, None
     sub = params.check_substeps
@@ -110,11 +108,11 @@ def run_scene(scene: Scene, params: PlannerParams | None = None, *, event_trigge
         sub_p = planner.ocp.dense_path(pose, u[None, :])
         sub_t = t + (T / sub) * np.arange(sub_p.shape[0])
         for ts, ps in zip(sub_t[1:], sub_p[1:], strict=True):
-            min_between = min(min_between, _clearance(ps[:2], obstacles_at(scene, float(ts)), params.r_auv))
-        pose = rk4_step(lambda x, uu: unicycle_rhs(x, uu), pose, u, T)
-        pose[2] = math.atan2(math.sin(pose[2]), math.cos(pose[2]))
+            min_between = min(min_between, clearance(ps[:2], obstacles_at(scene, float(ts)), r_auv))
+        pose = unicycle_rollout(pose, u[None, :], T)[-1]
+        pose[2] = wrap_angle(pose[2])
         poses.append(pose.copy())
-        min_sampled = min(min_sampled, _clearance(pose[:2], obstacles_at(scene, t + T), params.r_auv))
+        min_sampled = min(min_sampled, clearance(pose[:2], obstacles_at(scene, t + T), r_auv))
     else:
         if planner.reached(pose):
             reached, t_reach = True, n_steps * T
@@ -125,4 +123,4 @@ def run_scene(scene: Scene, params: PlannerParams | None = None, *, event_trigge
                        min(min_between, min_sampled), length, t_reach)
 
 
-__all__ = ["PlanningRun", "run_scene"]
+__all__ = ["PlanningRun", "planning_mission", "run_scene"]

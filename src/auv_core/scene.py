@@ -9,7 +9,7 @@ start of the run; velocities [m/s]. The format::
     target: [x, y, psi]
     fixed_point: [x, y]         # optional: the point A of the trigger; default the scene centre
     duration: 60.0              # s, give up after this much sim time
-    auv_radius: 0.1             # optional (m)
+    auv_radius: 0.1             # optional (m): overrides the vehicle's radius (config.Vehicle)
     obstacles:
       - id: 1
         center: [x, y]          # position at t = 0
@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from .config import Vehicle
 from .obstacles import ObstacleState
 
 SCENE_DIR = Path(__file__).resolve().parent / "scenes"
@@ -117,7 +118,7 @@ class Scene:
     target: tuple[float, float, float]
     obstacles: tuple[ObstacleSpec, ...]
     duration: float = 60.0
-    auv_radius: float = 0.1
+    auv_radius: float | None = None  # [m] the vehicle radius for this scene; None: the vehicle's own
     fixed_point: tuple[float, float] | None = None
     source: str = "<dict>"
     notes: str = ""
@@ -187,7 +188,9 @@ def parse_scene(data, source: str = "<dict>") -> Scene:
     if fixed_point is not None:
         fixed_point = _vector(source, "fixed_point", fixed_point, 2)
     duration = _number(source, "duration", data.get("duration", 60.0), positive=True)
-    auv_radius = _number(source, "auv_radius", data.get("auv_radius", 0.1), positive=True)
+    auv_radius = data.get("auv_radius")
+    if auv_radius is not None:
+        auv_radius = _number(source, "auv_radius", auv_radius, positive=True)
     obstacles_raw = data["obstacles"]
     if obstacles_raw is None:
         obstacles_raw = []
@@ -278,7 +281,9 @@ def scene_to_dict(scene: Scene) -> dict:
             entry["changes"] = [{"at": c.at, "velocity": list(c.velocity)} for c in o.changes]
         obstacles.append(entry)
     out = {"name": scene.name, "start": list(scene.start), "target": list(scene.target),
-           "duration": scene.duration, "auv_radius": scene.auv_radius, "obstacles": obstacles}
+           "duration": scene.duration, "obstacles": obstacles}
+    if scene.auv_radius is not None:
+        out["auv_radius"] = scene.auv_radius
     if scene.fixed_point is not None:
         out["fixed_point"] = list(scene.fixed_point)
     return out
@@ -300,15 +305,17 @@ def random_scene(
     disappear_probability: float = 0.1,
     half_width: float = 3.0,
     duration: float = 40.0,
-    auv_radius: float = 0.1,
+    auv_radius: float | None = None,
 ) -> Scene:
     """A reproducible random scene: start on the west edge, target on the east edge, obstacles between.
 
     Counts, radii [m] and speeds [m/s] are drawn uniformly from the given ranges; moving obstacles start
     at a random time, some change velocity once, some appear late or disappear. Initial obstacles keep
     0.5 m of clearance from the start and target so each run begins collision-free; later motion may
-    still block the way (the planner must then say ``no_feasible_plan``).
+    still block the way (the planner must then say ``no_feasible_plan``). ``auv_radius`` [m] overrides
+    the vehicle's radius in the scene (None: the vehicle's own, also used for the keep-out).
     """
+    keep_out = (Vehicle.radius if auv_radius is None else auv_radius) + 0.5
     rng = np.random.default_rng(seed)
     w = half_width
     # Headings roughly eastward: a unicycle asked to stop sideways at its target can sit in a local
@@ -322,7 +329,7 @@ def random_scene(
         attempts += 1
         r = float(rng.uniform(*radius))
         c = (float(rng.uniform(-0.75 * w, 0.75 * w)), float(rng.uniform(-w, w)))
-        if any(math.dist(c, p[:2]) < r + auv_radius + 0.5 for p in (start, target)):
+        if any(math.dist(c, p[:2]) < r + keep_out for p in (start, target)):
             continue
         velocity, moves_at, changes = (0.0, 0.0), 0.0, ()
         if rng.random() < moving_fraction:

@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .config import Timing, Vehicle
+from .geometry import clearance
 from .models import FalconParams, falcon_rhs, rk4_step, saturate_through_thrusters
 from .obstacles import ObstacleState
 from .scene import Scene, obstacles_at
@@ -21,26 +23,24 @@ from .validation import require_int_at_least, require_positive
 class SimParams:
     """Plant settings. ``dt`` [s] is the control step; the model is integrated with ``substeps``
     RK4 steps inside it (finer than the controllers). ``thruster_saturation`` passes every command
-    through the four-thruster allocation f = B⁺τ clipped at ±thrust_max (SPEC §5)."""
+    through the four-thruster allocation f = B⁺τ clipped at ±thrust_max (SPEC §5). ``falcon`` the
+    plant's model and ``auv_radius`` [m] its hull circle for the clearance. Defaults from the
+    configuration spine; :class:`auv_core.mission.Mission` derives every one but the saturation."""
 
-    dt: float = 0.2
-    substeps: int = 10
+    dt: float = Timing.period
+    substeps: int = Timing.plant_substeps
     thruster_saturation: bool = False
     falcon: FalconParams = field(default_factory=FalconParams)
+    auv_radius: float = Vehicle.radius
 
     def __post_init__(self):
         require_positive("SimParams.dt", self.dt)
+        require_positive("SimParams.auv_radius", self.auv_radius)
         require_int_at_least("SimParams.substeps", self.substeps, 1)
         if not isinstance(self.thruster_saturation, bool):
             raise ValueError(
                 f"SimParams.thruster_saturation must be true or false, got {self.thruster_saturation!r}"
             )
-
-
-def clearance(x: float, y: float, obstacles, auv_radius: float) -> float:
-    """Smallest distance [m] between the vehicle's circle and any obstacle's circle (inf if none)."""
-    gaps = [math.hypot(x - o.center[0], y - o.center[1]) - o.radius - auv_radius for o in obstacles]
-    return min(gaps, default=math.inf)
 
 
 class Simulator:
@@ -61,8 +61,14 @@ class Simulator:
         """Obstacles present now, with positions and velocities (the one motion definition)."""
         return obstacles_at(self.scene, self.t)
 
+    @property
+    def radius(self) -> float:
+        """The vehicle's hull radius [m] the clearance is measured from."""
+        return self.params.auv_radius
+
     def clearance(self) -> float:
-        return clearance(self.x[0], self.x[1], obstacles_at(self.scene, self.t), self.scene.auv_radius)
+        """Hull-to-surface distance [m] to the nearest obstacle present now (inf if none)."""
+        return clearance(self.x[:2], obstacles_at(self.scene, self.t), self.radius)
 
     def step(self, tau) -> np.ndarray:
         """Advance one control step under the body wrench τ (N, N, N m) held constant; return x.
@@ -85,9 +91,7 @@ class Simulator:
         for i in range(self.params.substeps):
             self.x = rk4_step(rhs, self.x, tau, h)
             t_sub = self.t + (i + 1) * h
-            gap = clearance(
-                self.x[0], self.x[1], obstacles_at(self.scene, t_sub), self.scene.auv_radius
-            )
+            gap = clearance(self.x[:2], obstacles_at(self.scene, t_sub), self.radius)
             self.min_clearance = min(self.min_clearance, gap)
         self.steps += 1
         self.t = self.steps * self.params.dt  # no drift from repeated addition

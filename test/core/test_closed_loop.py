@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from auv_core.closed_loop import planner_params_for, run_closed_loop
+from auv_core.closed_loop import run_closed_loop
+from auv_core.mission import Mission
 from auv_core.scene import load_scene, random_scene
 from auv_core.tracker import LmpcTracker
 
@@ -23,7 +24,7 @@ def tracker():
 @pytest.mark.parametrize("name", ["fig4", "fig6", "fig7"])
 def test_shipped_scenes_reach_the_goal_in_closed_loop(name, tracker):
     scene = load_scene(name)
-    r = run_closed_loop(scene, planner_params_for(scene), tracker)
+    r = run_closed_loop(Mission(scene), tracker)
     assert r.outcome == "reached", r.reason
     assert r.min_clearance > 0.0 and r.non_finite_outputs == 0
     assert r.planner_solves * 4 < r.steps
@@ -33,7 +34,7 @@ def test_seeded_random_scenes_never_collide_nor_output_nan(tracker):
     outcomes = []
     for seed in range(1000, 1012):
         scene = random_scene(seed)
-        r = run_closed_loop(scene, planner_params_for(scene), tracker)
+        r = run_closed_loop(Mission(scene), tracker)
         outcomes.append(r.outcome)
         assert r.outcome != "collision", f"seed {seed}: {r.reason}"
         assert r.outcome in EXPLICIT_OUTCOMES and r.reason

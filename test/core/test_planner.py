@@ -16,7 +16,8 @@ from auv_core.planner import (
     GoalRejected,
     PlannerParams,
 )
-from auv_core.planning_run import run_scene
+from auv_core.config import Vehicle
+from auv_core.planning_run import planning_mission, run_scene
 from auv_core.scene import load_scene, obstacles_at, random_scene
 
 N_RANDOM = int(os.environ.get("AUV_MPC_RANDOM_SCENES", "300"))
@@ -54,7 +55,7 @@ def obstacle_arrived_on_vehicle(run, scene):
     for k, t in enumerate(run.times[1:], start=1):
         before = {o.id for o in obstacles_at(scene, run.times[k - 1])}
         for o in obstacles_at(scene, t):
-            if o.id not in before and math.dist(run.poses[k][:2], o.center) < o.radius + scene.auv_radius:
+            if o.id not in before and math.dist(run.poses[k][:2], o.center) < o.radius + Vehicle.radius:
                 return True
     return False
 
@@ -66,7 +67,7 @@ def contact_follows_a_velocity_change(run, scene):
     touched = False
     for k, t in enumerate(run.times[1:], start=1):
         for o in obstacles_at(scene, t):
-            if math.dist(run.poses[k][:2], o.center) - o.radius - scene.auv_radius >= 0.0:
+            if math.dist(run.poses[k][:2], o.center) - o.radius - Vehicle.radius >= 0.0:
                 continue
             touched = True
             prev = {p.id: p for p in obstacles_at(scene, run.times[k - 1])}
@@ -77,8 +78,8 @@ def contact_follows_a_velocity_change(run, scene):
 
 def test_fig4_reaches_collision_free_with_far_fewer_solves():
     scene = load_scene("fig4")
-    every = run_scene(scene, event_triggered=False)
-    event = run_scene(scene, event_triggered=True)
+    every = run_scene(planning_mission(scene, event_triggered=False))
+    event = run_scene(planning_mission(scene, event_triggered=True))
     for run in (every, event):
         assert run.reached and not run.no_feasible_plan
         assert run.min_clearance_between > 0.0
@@ -95,10 +96,10 @@ def test_random_scenes_never_plan_into_an_obstacle():
     outcomes = {"reached": 0, "no_feasible_plan": 0, "neither": 0}
     for seed in range(N_RANDOM):
         scene = random_scene(seed)
-        run = run_scene(scene)
+        run = run_scene(planning_mission(scene))
         for step in run.steps:
             if step.plan is not None:
-                depth = plan_intrusion(step.plan, obstacles_at(scene, step.t), scene.auv_radius)
+                depth = plan_intrusion(step.plan, obstacles_at(scene, step.t), Vehicle.radius)
                 assert depth <= 1e-3, f"seed {seed}: plan at t={step.t} enters an obstacle by {depth:.4f} m"
             assert step.command == (0.0, 0.0) or step.status != STATUS_NO_PLAN
         # The vehicle itself only touches an obstacle after the planner reported no_feasible_plan

@@ -5,6 +5,7 @@ import math
 import pytest
 import yaml
 
+from auv_core.config import Vehicle
 from auv_core.scene import (
     SceneError,
     load_scene,
@@ -95,4 +96,4 @@ def test_random_scene_is_seeded_and_round_trips():
     for t in (0.0, 5.0, 17.3):
         assert obstacles_at(again, t) == obstacles_at(a, t)
     for o in obstacles_at(a, 0.0):  # start and target clear at t = 0
-        assert math.dist(o.center, a.start[:2]) > o.radius + a.auv_radius
+        assert math.dist(o.center, a.start[:2]) > o.radius + Vehicle.radius

@@ -8,7 +8,6 @@ notes: "signs, start, target, radii, positions and moves_at reconstructed (paper
 start: [-2.5, -2.0, 0.0]
 target: [2.5, 2.0, 0.0]
 duration: 60.0
-auv_radius: 0.1
 obstacles:
   - id: 1
     center: [-0.6, -0.5]

@@ -8,7 +8,6 @@ notes: "signs, start, target, radii and the two motions reconstructed"
 start: [-2.5, -2.5, 0.7854]
 target: [2.5, 2.5, 0.7854]
 duration: 60.0
-auv_radius: 0.1
 obstacles:
   - {id: 1, center: [-1.0, 1.0], radius: 0.3}
   - {id: 2, center: [0.5, 0.5], radius: 0.3}

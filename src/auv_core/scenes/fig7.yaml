@@ -8,7 +8,6 @@ notes: "signs, start, target, radii and the three motions reconstructed"
 start: [-2.5, -2.5, 0.7854]
 target: [2.5, 2.5, 0.7854]
 duration: 60.0
-auv_radius: 0.1
 obstacles:
   - {id: 1, center: [-0.6, 0.4], radius: 0.25}
   - {id: 2, center: [0.7, -0.25], radius: 0.25}

@@ -1,0 +1,120 @@
+"""The mission: one scene, one vehicle, one timing — and every component's parameters derived from them.
+
+A :class:`Mission` is the single object the mission script, the ROS-free loops, the reproductions and
+the soak build; the planner's, tracker's and simulator's parameters are *derived* from it, never
+copied (the acados pattern: the plant integrator is made from the controller's own settings):
+
+=====================  =========================================================================
+derived                from
+=====================  =========================================================================
+planner ``T``, ``N_p``  ``timing.period``, ``timing.planner_horizon``
+planner ``r_auv``       ``vehicle.radius + tracking_margin``: the tracker follows a plan to within a
+                        few cm, and the plant must still keep clear
+planner / sim goal      ``goal_tolerance`` (the planner's "reached", the plant's last step, the
+                        mission's outcome)
+tracker ``horizon``,    ``timing.tracker_horizon``, ``timing.period``
+``sample_time``
+plan extension [s]      ``plan_extension`` if set, else N·T (the tracker's own horizon: a receding-horizon
+                        plan is continued over it instead of braking before every re-plan)
+sim ``dt``, substeps,   ``timing.period``, ``timing.plant_substeps``, ``vehicle.model``,
+model, radius           ``vehicle.radius``
+trigger point A         the scene's ``fixed_point`` (or its centre)
+=====================  =========================================================================
+
+The scene may override the vehicle radius in one documented way: its optional ``auv_radius`` field
+replaces ``vehicle.radius`` (:meth:`Mission.__post_init__`). Method settings beyond these (weights, solver,
+the trigger mode, …) are passed as ``planner`` / ``tracker`` / ``sim`` overrides; an override of a derived
+field is refused, naming the field and where to set it instead.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
+
+from .config import Timing, Vehicle
+from .ismc import IsmcGains
+from .planner_params import PlannerParams
+from .scene import Scene
+from .simulator import SimParams
+from .tracker import TrackerParams
+from .validation import require_non_negative, require_positive
+
+#: Fields of the component parameters that a Mission derives: overriding them is refused.
+_DERIVED = {
+    "planner": {"T": "timing.period", "N_p": "timing.planner_horizon",
+                "r_auv": "vehicle.radius + tracking_margin", "goal_tolerance": "goal_tolerance"},
+    "tracker": {"horizon": "timing.tracker_horizon", "sample_time": "timing.period"},
+    "sim": {"dt": "timing.period", "substeps": "timing.plant_substeps", "falcon": "vehicle.model",
+            "auv_radius": "vehicle.radius"},
+}
+
+
+@dataclass(frozen=True)
+class Mission:
+    """One run's configuration. ``tracking_margin`` [m] is added to the vehicle radius the planner plans
+    for (chosen by the 500-scene soak: 0.05 m left 2 collisions, 0.07 m 1 for 2 more timeouts);
+    ``goal_tolerance`` [m] planar distance at which the target counts as reached; ``plan_extension``
+    [s] or None for N·T (see the module table)."""
+
+    scene: Scene
+    vehicle: Vehicle = field(default_factory=Vehicle)
+    timing: Timing = field(default_factory=Timing)
+    tracking_margin: float = 0.07
+    goal_tolerance: float = PlannerParams.goal_tolerance
+    plan_extension: float | None = None
+    gains: IsmcGains = field(default_factory=IsmcGains)
+    planner: Mapping = field(default_factory=dict)
+    tracker: Mapping = field(default_factory=dict)
+    sim: Mapping = field(default_factory=dict)
+    #: The derived component parameters (built at construction, so a bad combination is refused there).
+    planner_params: PlannerParams = field(init=False, repr=False, compare=False)
+    tracker_params: TrackerParams = field(init=False, repr=False, compare=False)
+    sim_params: SimParams = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        if self.scene.auv_radius is not None:
+            set_(self, "vehicle", replace(self.vehicle, radius=self.scene.auv_radius))
+        set_(self, "tracking_margin", require_non_negative("Mission.tracking_margin", self.tracking_margin))
+        set_(self, "goal_tolerance", require_positive("Mission.goal_tolerance", self.goal_tolerance))
+        if self.plan_extension is not None:
+            set_(self, "plan_extension", require_non_negative("Mission.plan_extension", self.plan_extension))
+        for part, cls in (("planner", PlannerParams), ("tracker", TrackerParams), ("sim", SimParams)):
+            overrides = dict(getattr(self, part))
+            names = {f.name for f in dataclasses.fields(cls)}
+            for key in overrides:
+                if key in _DERIVED[part]:
+                    raise ValueError(f"Mission.{part}[{key!r}] is derived from {_DERIVED[part][key]}: "
+                                     f"set it there, not as an override")
+                if key not in names:
+                    raise ValueError(f"Mission.{part}: {cls.__name__} has no field {key!r}")
+            set_(self, part, MappingProxyType(overrides))
+        set_(self, "planner_params", PlannerParams(
+            T=self.timing.period, N_p=self.timing.planner_horizon,
+            r_auv=self.vehicle.radius + self.tracking_margin, goal_tolerance=self.goal_tolerance,
+            **self.planner))
+        set_(self, "tracker_params", TrackerParams(
+            horizon=self.timing.tracker_horizon, sample_time=self.timing.period, **self.tracker))
+        set_(self, "sim_params", SimParams(
+            dt=self.timing.period, substeps=self.timing.plant_substeps, falcon=self.vehicle.model,
+            auv_radius=self.vehicle.radius, **self.sim))
+
+    @property
+    def plan_extension_s(self) -> float:
+        """How far [s] each plan is continued past its end for the tracker."""
+        return self.timing.tracker_horizon_s if self.plan_extension is None else self.plan_extension
+
+    @property
+    def fixed_point(self) -> tuple[float, float]:
+        """The trigger's point A [m] (SPEC §4)."""
+        return self.scene.fixed_point_or_centre
+
+    def with_planner(self, **overrides) -> Mission:
+        """The same mission with more planner overrides (e.g. ``event_triggered=False``)."""
+        return replace(self, planner={**self.planner, **overrides})
+
+
+__all__ = ["Mission"]
