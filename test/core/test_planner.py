@@ -9,7 +9,9 @@ import pytest
 
 from auv_core.models import rk4_step, unicycle_rhs
 from auv_core.obstacles import ObstacleState as Obs
+from auv_core.plan import Plan
 from auv_core.planner import (
+    STATUS_FALLBACK,
     STATUS_NO_PLAN,
     STATUS_SOLVED,
     EventTriggeredPlanner,
@@ -158,16 +160,25 @@ def test_stopped_vehicle_evades_an_approaching_obstacle():
 
 
 def test_failed_solve_keeps_last_clear_sequence():
-    params = PlannerParams(sqp_max_iter=1, sqp_max_iter_cold=15)
+    # A real failure: the real-time iteration boxed to a vanishing trust region cannot move its warm
+    # start (the stored sequence padded by one step towards the target) off an obstacle that appears
+    # just beyond the stored plan's end, and without the recovery nothing else is tried. The stored
+    # remainder itself stays 5 cm clear of it, so the planner keeps following it.
+    params = PlannerParams(recovery=False, rti_trust=True, sqp_trust=1e-9)
     planner = EventTriggeredPlanner(params, target=(3.0, 0.0, 0.0))
     first = planner.step(0.0, (0.0, 0.0, 0.0), [])
     assert first.status == STATUS_SOLVED
-    # a new obstacle far off the stored path, with the goal now inside it: the OCP cannot be met
-    # at the goal but the remaining stored sequence is still clear, so it is kept.
-    far = Obs(5, (0.0, 3.0), 0.2)
-    nxt = planner.step(0.2, first.plan.poses[1], [far])
+    end = first.plan.poses[-1]
+    beyond = Obs(5, (end[0] + 0.35, end[1]), 0.2)  # 0.05 m from the stored plan's end (hull 0.1 m)
+    nxt = planner.step(0.2, first.plan.poses[1], [beyond])
     assert nxt.solved and nxt.cause == "obstacle_set_changed"
-    assert nxt.status in (STATUS_SOLVED, "fallback_last_plan")
+    assert nxt.status == STATUS_FALLBACK and nxt.plan is None
+    assert nxt.solver_status.endswith("not_clear")  # the solver's own verdict, not a shortcut
+    assert nxt.command == tuple(first.plan.inputs[1])  # the stored sequence goes on
+    assert planner.plan is first.plan
+    remaining = independent_gaps(Plan(first.plan.times[1:], first.plan.poses[1:], first.plan.inputs[1:]),
+                                 [beyond], params.r_auv)
+    assert remaining.min() > 0.0
 
 
 def test_goal_inside_obstacle_is_refused_with_reason():
