@@ -29,12 +29,13 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from auv_core.backend import CASADI, NUMPY
-from auv_core.ismc import IsmcController, IsmcGains, input_matrix, sliding_drift
+from auv_core.backend import CASADI
+from auv_core.config import Timing
+from auv_core.ismc import IsmcController, IsmcGains
 from auv_core.models import FalconParams, falcon_rhs, rk4_step
 from auv_core.reference import SineReference
 from auv_core.tracker import LmpcTracker, TrackerParams
-from auv_core.tracking_loop import run_closed_loop
+from auv_core.tracking_loop import run_tracking_loop
 
 X0 = (0.0, 0.0, np.pi / 3, 0.0, 0.0, 0.0)
 
@@ -99,12 +100,10 @@ class DoMpcTracker:
         x = np.asarray(x, dtype=float)
         sample = self.reference.sample(t + self._offsets)
         terms = sample.terms[0]
-        self._ismc.advance(t, x, terms)
+        law = self._ismc.step(t, x, terms)  # the same numpy law and integral state as the tracker's
         z = self._ismc.integral
-        s = self._ismc.surface(x, terms)
-        a = np.array(sliding_drift(x, terms, z, self.gains, self.model))
-        g = np.array(input_matrix(x[2], self.model, NUMPY), dtype=float)
-        tau_h = np.clip(self._ismc.wrench(x, terms), -self._tau_max, self._tau_max)
+        s, a, g = np.array(law.s), np.array(law.a), np.array(law.G, dtype=float)
+        tau_h = np.clip(law.tau_h, -self._tau_max, self._tau_max)
         vdot_h = s @ (a + g @ tau_h)
         bound = max(self.params.rho * vdot_h, vdot_h)
         xref = sample.state.copy()
@@ -154,7 +153,7 @@ def main(argv=None):
 
     def closed_loop(controller):
         timed = TimedTracker(controller)
-        run = run_closed_loop(timed, reference, X0, args.steps, 0.2, 10, model)
+        run = run_tracking_loop(timed, reference, X0, args.steps, Timing.period, Timing.plant_substeps, model)
         return run, np.array(timed.times) * 1e3
 
     rows = {}

@@ -17,13 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
-from auv_core.backend import NUMPY
-from auv_core.ismc import IsmcGains, input_matrix, sliding_drift, sliding_surface
+from auv_core.config import Timing
 from auv_core.geometry import wrap_angle
+from auv_core.ismc import IsmcGains, evaluate
 from auv_core.models import FalconParams
 from auv_core.reference import SineReference
 from auv_core.tracker import LmpcTracker, TrackerParams
-from auv_core.tracking_loop import SaturatedIsmc, run_closed_loop
+from auv_core.tracking_loop import SaturatedIsmc, run_tracking_loop
 
 X0 = (0.0, 0.0, np.pi / 3, 0.0, 0.0, 0.0)
 
@@ -42,10 +42,8 @@ def lyapunov_trace(run, controller, reference, gains, model, integrals):
     """V = ½‖s‖² and V̇ = sᵀ(a + Gτ) at each control step, recomputed with the numpy law."""
     v_vals, vdots = [], []
     for k, t in enumerate(run.times):
-        x, terms, z = run.states[k], reference.sample([t]).terms[0], integrals[k]
-        s = np.array(sliding_surface(x, terms, z, gains))
-        a = np.array(sliding_drift(x, terms, z, gains, model))
-        g = np.array(input_matrix(x[2], model, NUMPY), dtype=float)
+        law = evaluate(run.states[k], reference.sample([t]).terms[0], integrals[k], gains, model)
+        s, a, g = np.array(law.s), np.array(law.a), np.array(law.G, dtype=float)
         v_vals.append(0.5 * s @ s)
         vdots.append(s @ (a + g @ run.taus[k]))
     return np.array(v_vals), np.array(vdots)
@@ -66,8 +64,8 @@ class _IntegralRecorder:
 
 def run_row(name, controller, reference, args, gains, model):
     rec = _IntegralRecorder(controller)
-    run = run_closed_loop(rec, reference, x0=X0, steps=args.steps, sample_time=args.T, substeps=args.substeps,
-                          model=model)
+    run = run_tracking_loop(rec, reference, x0=X0, steps=args.steps, sample_time=args.T,
+                            substeps=args.substeps, model=model)
     times, states, refs = run.times, run.states[:-1], run.references[:-1]
     dist = np.hypot(states[:, 0] - refs[:, 0], states[:, 1] - refs[:, 1])
     after = times >= 2.0 - 1e-9
@@ -169,8 +167,9 @@ def main(argv=None):
     parser.add_argument("--out", type=Path, default=Path("out/tracking"), help="directory for the PNG plots")
     parser.add_argument("--no-plots", action="store_true")
     parser.add_argument("--steps", type=int, default=120)
-    parser.add_argument("--T", type=float, default=0.2, help="control period [s]")
-    parser.add_argument("--substeps", type=int, default=10, help="plant RK4 substeps per period")
+    parser.add_argument("--T", type=float, default=Timing.period, help="control period [s]")
+    parser.add_argument("--substeps", type=int, default=Timing.plant_substeps,
+                        help="plant RK4 substeps per period")
     parser.add_argument("--small-rho", type=float, default=0.1, help="ρ of the relaxed-contraction row")
     parser.add_argument("--boundary-layer", type=float, default=0.05, help="φ of the tanh τ_h row")
     parser.add_argument("--tau-max", type=float, nargs=3, default=(1000.0, 1000.0, 500.0))

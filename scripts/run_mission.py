@@ -31,7 +31,7 @@ from rclpy.signals import SignalHandlerOptions
 
 import bag_io
 from auv_core.closed_loop import TRACKING_MARGIN_M
-from auv_core.metrics import path_length, rmse, summary_stats, tracking_errors
+from auv_core.metrics import distance_to_plan_in_force, path_length, rmse, summary_stats
 from auv_core.plan import Plan
 from auv_core.scene import SceneError, load_scene
 from auv_msgs_py import conversions as cv
@@ -361,7 +361,7 @@ def mission_summary(scene, bag_dir: Path, result: dict, goal_tolerance: float) -
         summary["final_distance_m"] = math.hypot(final[0] - scene.target[0], final[1] - scene.target[1])
         summary["reached"] = summary["final_distance_m"] <= goal_tolerance
         summary["path_length_m"] = path_length([x[:2] for x in xs])
-        errors = tracking_errors(times, [x[:2] for x in xs], plans)
+        errors = distance_to_plan_in_force(times, [x[:2] for x in xs], plans)
         summary["tracking_rmse_m"] = rmse(errors)
     if sim_d:
         summary["steps"] = int(sim_d[-1]["steps"])

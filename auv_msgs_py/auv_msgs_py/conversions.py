@@ -194,8 +194,11 @@ def path_poses_from_msg(msg: Path, world_frame: str | None = WORLD_FRAME):
     return stamps, poses
 
 
-def plan_from_path(msg: Path, world_frame: str | None = WORLD_FRAME) -> Plan:
-    """nav_msgs/Path with strictly increasing stamps -> core Plan (inputs derived downstream)."""
+def plan_from_path_msg(msg: Path, world_frame: str | None = WORLD_FRAME) -> Plan:
+    """nav_msgs/Path message with strictly increasing stamps -> core Plan (inputs derived downstream).
+
+    Refuses a path with all stamps zero; the tracker instead re-times one from its stamps and poses
+    (:func:`auv_core.reference.plan_from_stamped_poses`)."""
     stamps, poses = path_poses_from_msg(msg, world_frame)
     if np.all(stamps == 0.0) and len(stamps) > 1:
         raise MessageRejected("poses[*].header.stamp", 0.0, "all stamps zero: path carries no timing")

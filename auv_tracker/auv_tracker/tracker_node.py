@@ -27,7 +27,7 @@ from std_msgs.msg import Header
 
 from auv_core.ismc import IsmcGains
 from auv_core.models import FalconParams
-from auv_core.reference import PlanReference, extend_plan, plan_from_path
+from auv_core.reference import PlanReference, extend_plan, plan_from_stamped_poses
 from auv_core.tracker import LmpcTracker, TrackerParams
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
@@ -108,7 +108,7 @@ class TrackerNode(Node):
     def _on_path(self, value):
         key, (stamps, poses) = value
         start = self.odom.stamp if self.odom.stamp is not None else 0.0
-        plan = plan_from_path(
+        plan = plan_from_stamped_poses(
             stamps, poses, start_time=start,
             nominal_speed=self.cfg.nominal_speed, nominal_yaw_rate=self.cfg.nominal_yaw_rate,
         )

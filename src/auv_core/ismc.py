@@ -5,27 +5,37 @@ s_i = c_i e_i + ė_i + λ_i z_i with z = ∫₀ᵗ e (the integral state). Diffe
 substituting the Falcon dynamics (one definition, :mod:`auv_core.models`) gives an expression affine in
 the body wrench τ = (τ_u [N], τ_v [N], τ_r [N m]):
 
-    ṡ = a(x, ref, z) + G(ψ) τ,      G = [[c/M_x, −s/M_y, 0], [s/M_x, c/M_y, 0], [0, 0, 1/M_ψ]]
+    ṡ = a(x, ref, z) + G(ψ) τ,      G(ψ) = blockdiag(R(ψ), 1)·M⁻¹   (models.input_matrix)
 
-τ_h solves G τ_h = −k s − W sgn(s) − a, so the closed loop obeys ṡ = −k s − W sgn(s), and with
-V = ½‖s‖², V̇ = −Σ (k_i s_i² + W_i |s_i|) ≤ 0. Writing it through (a, G) instead of the paper's
-expanded A, B is the same algebra (SPEC §7 block) with the model factored out.
+τ_h solves G τ_h = −k s − W sgn(s) − a (models.solve_input_matrix: τ_h = M·blockdiag(R(ψ)ᵀ, 1)·(…)), so
+the closed loop obeys ṡ = −k s − W sgn(s), and with V = ½‖s‖², V̇ = −Σ (k_i s_i² + W_i |s_i|) ≤ 0.
+Writing it through (a, G) instead of the paper's expanded A, B is the same algebra (SPEC §7 block) with
+the model factored out: this module holds no model coefficient.
 
-Functions take ``ops`` (numpy or CasADi) like the model, so the tracker's OCP and the numeric law are
-one formula. Reference terms come in the order of :data:`auv_core.reference.REFERENCE_TERMS`.
+:func:`evaluate` is the one pass through the law — e and ė once, then s, a, G and τ_h — consumed alike by
+the tracker's CasADi contraction row, its numeric τ_h rollout, :class:`IsmcController` and the
+saturated-τ_h controller of :mod:`auv_core.tracking_loop`. Functions take ``ops`` (numpy or CasADi) like
+the model. Reference terms come in the order of :data:`auv_core.reference.REFERENCE_TERMS`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
 
 from .backend import NUMPY, Ops, ops_for
 from .geometry import wrap_angle
-from .models import FalconParams, falcon_accel
-from .reference import DEFAULT_FALCON
+from .models import (
+    DEFAULT_FALCON,
+    FalconParams,
+    body_to_world_rate,
+    falcon_accel,
+    input_matrix,
+    solve_input_matrix,
+)
 from .validation import require_non_negative, require_vector
 
 
@@ -54,11 +64,21 @@ class IsmcGains:
         )
 
 
-def _wrap(angle, ops: Ops):
-    """Heading difference wrapped to (−π, π]; atan2 form for CasADi (its derivative is exactly 1)."""
-    if ops is NUMPY:
-        return wrap_angle(angle)
-    return ca.atan2(ca.sin(angle), ca.cos(angle))
+class IsmcTerms(NamedTuple):
+    """One evaluation of the law at a state (SPEC §7, §8): every entry a list of three (G: 3 x 3), numbers
+    or CasADi expressions like the state.
+
+    ``e`` pose error [m, m, rad] and ``edot`` its rate [m/s, m/s, rad/s], world frame ENU, heading
+    wrapped; ``s`` the surfaces [m/s, m/s, rad/s]; ``a`` the τ-free part of ṡ and ``G`` = ∂ṡ/∂τ, so
+    ṡ = a + G τ [m/s², m/s², rad/s²]; ``tau_h`` the unsaturated law [N, N, N m], body frame FLU.
+    """
+
+    e: list
+    edot: list
+    s: list
+    a: list
+    G: list
+    tau_h: list
 
 
 def switching(s_i, boundary_layer: float, ops: Ops):
@@ -69,84 +89,54 @@ def switching(s_i, boundary_layer: float, ops: Ops):
 
 
 def tracking_errors(x, terms, ops: Ops):
-    """(e, ė) as lists of three: world-frame pose error and its rate (SPEC §7).
+    """(e, ė) as lists of three: world-frame pose error [m, m, rad] and its rate (SPEC §7).
 
-    ė_x = u c − v s − ẋ_D, ė_y = u s + v c − ẏ_D, ė_ψ = r − r_D (taking ψ̇_D = r_D).
+    ė = R(ψ)ν − (ẋ_D, ẏ_D, r_D), i.e. ė_x = u c − v s − ẋ_D, ė_y = u s + v c − ẏ_D, ė_ψ = r − r_D
+    (taking ψ̇_D = r_D). The heading error is wrapped (atan2 form under CasADi, derivative exactly 1).
     """
-    psi, u, v, r = x[2], x[3], x[4], x[5]
-    c, s = ops.cos(psi), ops.sin(psi)
-    e = [x[0] - terms[0], x[1] - terms[1], _wrap(psi - terms[2], ops)]
-    edot = [u * c - v * s - terms[3], u * s + v * c - terms[4], r - terms[7]]
+    rate = body_to_world_rate(x[2], [x[3], x[4], x[5]], ops)
+    e = [x[0] - terms[0], x[1] - terms[1], wrap_angle(x[2] - terms[2], ops)]
+    edot = [rate[0] - terms[3], rate[1] - terms[4], rate[2] - terms[7]]
     return e, edot
 
 
-def sliding_surface(x, terms, integral, gains: IsmcGains, ops: Ops | None = None):
-    """s = c e + ė + λ ∫e as a list of three [m/s, m/s, rad/s] (SPEC §7)."""
-    ops = ops or ops_for(x)
-    e, edot = tracking_errors(x, terms, ops)
-    return [gains.c[i] * e[i] + edot[i] + gains.lam[i] * integral[i] for i in range(3)]
+def evaluate(x, terms, integral, gains: IsmcGains, params: FalconParams, ops: Ops | None = None, *,
+             errors=None) -> IsmcTerms:
+    """The law at state x (6) [world ENU pose, body FLU velocities], reference ``terms`` (9) and integral
+    state z = ``integral`` (3) [m s, m s, rad s], in the order of SPEC §7 (see :class:`IsmcTerms`).
 
-
-def input_matrix(psi, params: FalconParams, ops: Ops):
-    """G(ψ) (3 x 3 nested lists): ∂ṡ/∂τ (SPEC §8)."""
-    c, s = ops.cos(psi), ops.sin(psi)
-    return [
-        [c / params.M_x, -s / params.M_y, 0.0 * psi],
-        [s / params.M_x, c / params.M_y, 0.0 * psi],
-        [0.0 * psi, 0.0 * psi, 1.0 / params.M_psi + 0.0 * psi],
-    ]
-
-
-def sliding_drift(x, terms, integral, gains: IsmcGains, params: FalconParams, ops: Ops | None = None):
-    """a, the τ-free part of ṡ (list of three), so ṡ = a + G(ψ) τ (SPEC §8, §11).
-
-    ṡ = c ė + ë + λ e; ë_x = u̇ c − u r s − v̇ s − v r c − ẍ_D and ë_y = u̇ s + u r c + v̇ c − v r s − ÿ_D,
-    ë_ψ = ṙ − ṙ_D, with (u̇, v̇, ṙ) the model's acceleration at τ = 0 (the τ part is G τ).
+    ``errors``: (e, ė) from :func:`tracking_errors` at the same (x, terms), when the caller needed e
+    already (the integral is advanced with this step's e before s is formed); otherwise computed here.
     """
     ops = ops or ops_for(x)
+    e, edot = errors if errors is not None else tracking_errors(x, terms, ops)
     psi, u, v, r = x[2], x[3], x[4], x[5]
-    c, s = ops.cos(psi), ops.sin(psi)
-    e, edot = tracking_errors(x, terms, ops)
+    s = [gains.c[i] * e[i] + edot[i] + gains.lam[i] * integral[i] for i in range(3)]
+    # a = c ė + ë|_{τ=0} + λ e, with ë = Ṙ(ψ)ν + R(ψ)ν̇ − η̈_D and ν̇ the model's acceleration at τ = 0
+    # (the τ part of ë is G τ): ë_x = u̇ c − u r s − v̇ s − v r c − ẍ_D, ë_y = u̇ s + u r c + v̇ c − v r s − ÿ_D,
+    # ë_ψ = ṙ − ṙ_D. Written in components, in this order, so the numbers match the paper's expansion.
+    c, sn = ops.cos(psi), ops.sin(psi)
     du0, dv0, dr0 = falcon_accel([u, v, r], [0.0, 0.0, 0.0], params, ops)
     eddot = [
-        du0 * c - u * r * s - dv0 * s - v * r * c - terms[5],
-        du0 * s + u * r * c + dv0 * c - v * r * s - terms[6],
+        du0 * c - u * r * sn - dv0 * sn - v * r * c - terms[5],
+        du0 * sn + u * r * c + dv0 * c - v * r * sn - terms[6],
         dr0 - terms[8],
     ]
-    return [gains.c[i] * edot[i] + eddot[i] + gains.lam[i] * e[i] for i in range(3)]
-
-
-def ismc_wrench(x, terms, integral, gains: IsmcGains, params: FalconParams, ops: Ops | None = None):
-    """τ_h (list of three) [N, N, N m]: G τ_h = −k s − W sgn(s) − a (SPEC §7).
-
-    G⁻¹ = diag(M) · blockdiag(R(ψ)ᵀ, 1), so τ_uh = M_x (c A + s B), τ_vh = M_y (−s A + c B) with
-    A, B the x, y rows of the right-hand side — the SPEC §7 expressions.
-    """
-    ops = ops or ops_for(x)
-    s_val = sliding_surface(x, terms, integral, gains, ops)
-    a = sliding_drift(x, terms, integral, gains, params, ops)
-    rhs = [
-        -gains.k[i] * s_val[i] - gains.W[i] * switching(s_val[i], gains.boundary_layer, ops) - a[i]
-        for i in range(3)
+    a = [gains.c[i] * edot[i] + eddot[i] + gains.lam[i] * e[i] for i in range(3)]
+    # τ_h: G τ_h = −k s − W sgn(s) − a, the imposed sliding dynamics minus the drift.
+    imposed = [
+        -gains.k[i] * s[i] - gains.W[i] * switching(s[i], gains.boundary_layer, ops) - a[i] for i in range(3)
     ]
-    c, s = ops.cos(x[2]), ops.sin(x[2])
-    return [
-        params.M_x * (c * rhs[0] + s * rhs[1]),
-        params.M_y * (-s * rhs[0] + c * rhs[1]),
-        params.M_psi * rhs[2],
-    ]
-
-
-def lyapunov(s_val) -> float:
-    """V = ½ ‖s‖² (SPEC §7)."""
-    return 0.5 * sum(si * si for si in s_val)
+    return IsmcTerms(e=e, edot=edot, s=s, a=a, G=input_matrix(psi, params, ops),
+                     tau_h=solve_input_matrix(psi, imposed, params, ops))
 
 
 class IsmcController:
-    """τ_h with its integral state z = ∫e (SPEC §7), for numeric use (plant loop, tracker fallback).
+    """τ_h with its integral state z = ∫e (SPEC §7), for numeric use (plant loop, tracker).
 
-    Call :meth:`advance` once per control step with the step's time t [s] and measured state; the
-    integral is accumulated by the trapezoidal rule between successive calls (z = 0 at the first call).
+    Call :meth:`step` (or, when the law is evaluated elsewhere, :meth:`advance`) once per control step
+    with the step's time t [s] and measured state; the integral is accumulated by the trapezoidal rule
+    between successive calls (z = 0 at the first call).
     """
 
     def __init__(self, gains: IsmcGains | None = None, params: FalconParams = DEFAULT_FALCON):
@@ -161,34 +151,35 @@ class IsmcController:
         self._last_error: np.ndarray | None = None
 
     def advance(self, t: float, x, terms) -> np.ndarray:
-        """Update z to time t [s] with the error at (x, terms); return the error e (3,)."""
+        """Update z to time t [s] with the error at (x, terms); return the error e (3,).
+
+        For a caller that evaluates the law elsewhere (the tracker's compiled OCP data)."""
         e = np.array(tracking_errors(np.asarray(x, dtype=float), terms, NUMPY)[0], dtype=float)
+        self._accumulate(t, e)
+        return e
+
+    def step(self, t: float, x, terms) -> IsmcTerms:
+        """Advance z to time t [s] with the error at state x (6,), then evaluate the law there with the
+        new z: e and ė computed once. ``tau_h`` is unsaturated."""
+        x = np.asarray(x, dtype=float)
+        errors = tracking_errors(x, terms, NUMPY)
+        self._accumulate(t, np.array(errors[0], dtype=float))
+        return evaluate(x, terms, self.integral, self.gains, self.params, NUMPY, errors=errors)
+
+    def _accumulate(self, t: float, e: np.ndarray) -> None:
+        """Trapezoidal z += ½ dt (e + e_last) since the previous call (none at the first call)."""
         if self._last_time is not None:
             dt = t - self._last_time
             if dt > 0.0:
                 self.integral = self.integral + 0.5 * dt * (e + self._last_error)
         self._last_time, self._last_error = float(t), e
-        return e
-
-    def wrench(self, x, terms) -> np.ndarray:
-        """τ_h (3,) at state x with the current integral (no saturation)."""
-        return np.array(ismc_wrench(np.asarray(x, dtype=float), terms, self.integral, self.gains, self.params,
-                                    NUMPY), dtype=float)
-
-    def surface(self, x, terms) -> np.ndarray:
-        """s (3,) at state x with the current integral."""
-        return np.array(sliding_surface(np.asarray(x, dtype=float), terms, self.integral, self.gains, NUMPY),
-                        dtype=float)
 
 
 __all__ = [
     "IsmcController",
     "IsmcGains",
-    "input_matrix",
-    "ismc_wrench",
-    "lyapunov",
-    "sliding_drift",
-    "sliding_surface",
+    "IsmcTerms",
+    "evaluate",
     "switching",
     "tracking_errors",
 ]

@@ -28,8 +28,9 @@ def path_length(positions) -> float:
     return float(np.sum(np.hypot(*np.diff(p, axis=0).T))) if len(p) > 1 else 0.0
 
 
-def tracking_errors(times, positions, plans: list[tuple[float, Plan]]) -> np.ndarray:
-    """Distance [m] from each position (K, 2) at ``times`` (K,) to the reference then in force.
+def distance_to_plan_in_force(times, positions, plans: list[tuple[float, Plan]]) -> np.ndarray:
+    """Distance [m] from each position (K, 2) at ``times`` (K,) [s] to the reference then in force (not
+    :func:`auv_core.ismc.tracking_errors`, the sliding-mode law's pose error and its rate).
 
     ``plans`` are (time it took effect [s], Plan) in order; at time t the reference is the last
     plan that took effect at or before t, sampled at t (holding its end pose past its end, SPEC §6).

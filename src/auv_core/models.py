@@ -4,6 +4,13 @@ This is the only definition of the models in the project. The planner, the track
 and the tests all call these functions; each takes ``ops`` (``backend.NUMPY`` or
 ``backend.CASADI``) so one formula yields both the numeric plant and the symbolic OCP model.
 
+The Falcon dynamics M ν̇ + n(ν) = τ are written once, as the inertia M (:attr:`FalconParams.inertia`) and
+the τ-free forces n(ν) = C(ν)ν + D(ν)ν (:func:`hydrodynamic_forces`). Everything else is derived from
+those two: the forward dynamics :func:`falcon_accel` ν̇ = M⁻¹(τ − n(ν)), the inverse dynamics
+:func:`falcon_wrench` τ = M ν̇ + n(ν) (the reference feed-forward, SPEC §6), and the world-frame input
+matrix :func:`input_matrix` G(ψ) = blockdiag(R(ψ), 1)·M⁻¹ = ∂η̈/∂τ with its inverse
+:func:`solve_input_matrix` (the sliding-mode law, SPEC §7, §8). No other module types a coefficient.
+
 Frames (REP-103): world ENU, heading ``psi`` counter-clockwise from +x (east); body FLU, so
 surge ``u`` forward, sway ``v`` to port (left), yaw rate ``r`` counter-clockwise.
 """
@@ -65,8 +72,17 @@ class FalconParams:
 
     @property
     def inertia(self) -> np.ndarray:
-        """diag(M) as a vector (M_x, M_y, M_psi)."""
-        return np.array([self.M_x, self.M_y, self.M_psi])
+        """diag(M) as a vector (M_x [kg], M_y [kg], M_psi [kg m²]), added mass included."""
+        return np.array(self._inertia)
+
+    @property
+    def _inertia(self) -> tuple:
+        # Python floats, not a numpy array: a numpy scalar times a CasADi SX does not give an SX.
+        return (self.M_x, self.M_y, self.M_psi)
+
+
+#: The Falcon of SPEC §5: the one default model object of every component.
+DEFAULT_FALCON = FalconParams()
 
 
 def unicycle_rhs(p, u, ops: Ops | None = None):
@@ -84,17 +100,80 @@ def body_to_world_rate(psi, nu, ops: Ops):
     return [u * c - v * s, u * s + v * c, r + 0 * psi]
 
 
-def falcon_accel(nu, tau, params: FalconParams, ops: Ops):
-    """ν̇ = M⁻¹ (τ − C(ν)ν − D(ν)ν) for ν = (u, v, r), τ = (τ_u, τ_v, τ_r), as a list of three."""
+def world_to_body_rate(psi, w, ops: Ops):
+    """R(psi)ᵀ w: a world-frame [ENU] rate (or acceleration) triple expressed in the body frame [FLU]."""
+    c, s = ops.cos(psi), ops.sin(psi)
+    return [c * w[0] + s * w[1], -s * w[0] + c * w[1], w[2]]
+
+
+def _force_terms(nu, params: FalconParams, ops: Ops):
+    """Per axis (surge [N], sway [N], yaw [N m]): the three τ-free terms of SPEC §5 that make up n(ν),
+    (Coriolis-centripetal C(ν)ν incl. added mass, linear damping, quadratic damping).
+
+    Kept as separate terms, summed left to right by both directions of the dynamics, so the inverse
+    dynamics of a reference rounds exactly like the closed-form SPEC §6 expressions."""
     p = params
     u, v, r = nu[0], nu[1], nu[2]
-    du = (p.M_y * v * r - p.X_u * u - p.D_u * u * ops.abs(u) + tau[0]) / p.M_x
-    dv = (-p.M_x * u * r - p.Y_v * v - p.D_v * v * ops.abs(v) + tau[1]) / p.M_y
-    dr = ((p.M_x - p.M_y) * u * v - p.N_r * r - p.D_r * r * ops.abs(r) + tau[2]) / p.M_psi
-    return [du, dv, dr]
+    return (
+        (-p.M_y * v * r, p.X_u * u, p.D_u * u * ops.abs(u)),
+        (p.M_x * u * r, p.Y_v * v, p.D_v * v * ops.abs(v)),
+        ((p.M_y - p.M_x) * u * v, p.N_r * r, p.D_r * r * ops.abs(r)),
+    )
 
 
-def falcon_rhs(x, tau, params: FalconParams = FalconParams(), ops: Ops | None = None):
+def hydrodynamic_forces(nu, params: FalconParams, ops: Ops):
+    """n(ν) = C(ν)ν + D(ν)ν (SPEC §5), list of three [N, N, N m] for ν = (u, v, r) [FLU, m/s, rad/s].
+
+    C(ν) = [[0, 0, −M_y v], [0, 0, M_x u], [M_y v, −M_x u, 0]], D(ν) = diag(X_u + D_u|u|, Y_v + D_v|v|,
+    N_r + D_r|r|): the forces the water exerts, with the sign they take on the left of M ν̇ + n(ν) = τ.
+    """
+    return [coriolis + linear + quadratic for coriolis, linear, quadratic in _force_terms(nu, params, ops)]
+
+
+def falcon_accel(nu, tau, params: FalconParams, ops: Ops):
+    """Forward dynamics ν̇ = M⁻¹ (τ − n(ν)) [m/s², m/s², rad/s²] for ν = (u, v, r), τ = (τ_u, τ_v, τ_r)
+    [N, N, N m], body frame FLU, as a list of three."""
+    n = hydrodynamic_forces(nu, params, ops)
+    return [(tau[i] - n[i]) / m_i for i, m_i in enumerate(params._inertia)]
+
+
+def falcon_wrench(nu, nudot, params: FalconParams, ops: Ops):
+    """Inverse dynamics τ = M ν̇ + n(ν) [N, N, N m]: the body wrench that gives acceleration ``nudot``
+    (u̇, v̇, ṙ) [m/s², m/s², rad/s²] at velocity ``nu`` (u, v, r), body frame FLU, as a list of three.
+
+    The inverse of :func:`falcon_accel`; at ν_D = (u_D, 0, r_D), ν̇_D = (u̇_D, 0, ṙ_D) it is the reference
+    feed-forward τ_D of SPEC §6.
+    """
+    return [
+        m_i * nudot[i] + coriolis + linear + quadratic
+        for i, (m_i, (coriolis, linear, quadratic)) in enumerate(
+            zip(params._inertia, _force_terms(nu, params, ops), strict=True)
+        )
+    ]
+
+
+def input_matrix(psi, params: FalconParams, ops: Ops):
+    """G(ψ) = blockdiag(R(ψ), 1)·M⁻¹ (3 x 3 nested lists): ∂η̈/∂τ, the world-frame acceleration
+    (ẍ, ẏ, ψ̈) [m/s², m/s², rad/s²] per unit body wrench [N, N, N m] (SPEC §8). The τ-free rest of η̈
+    is Ṙ(ψ)ν + R(ψ)·falcon_accel(ν, 0)."""
+    c, s = ops.cos(psi), ops.sin(psi)
+    m_x, m_y, m_psi = params._inertia
+    zero = 0.0 * psi  # shaped like psi (numpy batches) and a true zero for CasADi
+    return [
+        [c / m_x, -s / m_y, zero],
+        [s / m_x, c / m_y, zero],
+        [zero, zero, 1.0 / m_psi + zero],
+    ]
+
+
+def solve_input_matrix(psi, w, params: FalconParams, ops: Ops):
+    """τ = G(ψ)⁻¹ w = M·blockdiag(R(ψ)ᵀ, 1)·w [N, N, N m]: the body wrench that adds the world-frame
+    acceleration ``w`` (3) [m/s², m/s², rad/s²] (inverse of :func:`input_matrix`), as a list of three."""
+    body = world_to_body_rate(psi, w, ops)
+    return [m_i * body[i] for i, m_i in enumerate(params._inertia)]
+
+
+def falcon_rhs(x, tau, params: FalconParams = DEFAULT_FALCON, ops: Ops | None = None):
     """Falcon dynamics (SPEC §5): ẋ for x = (x, y, psi, u, v, r), τ body-frame [N, N, N m]."""
     ops = ops or ops_for(x)
     nu = [x[3], x[4], x[5]]
@@ -118,7 +197,7 @@ def rk4_integrate(f: Callable, x, u, dt: float, substeps: int = 1):
     return x
 
 
-def falcon_step(x, tau, dt: float, params: FalconParams = FalconParams(), substeps: int = 1):
+def falcon_step(x, tau, dt: float, params: FalconParams = DEFAULT_FALCON, substeps: int = 1):
     """Numeric plant step: state after dt [s] under constant τ, RK4 with ``substeps`` steps."""
     return rk4_integrate(
         lambda xx, tt: falcon_rhs(xx, tt, params, NUMPY),
@@ -129,30 +208,31 @@ def falcon_step(x, tau, dt: float, params: FalconParams = FalconParams(), subste
     )
 
 
-def allocate_thrust(tau, params: FalconParams = FalconParams()) -> np.ndarray:
+def allocate_thrust(tau, params: FalconParams = DEFAULT_FALCON) -> np.ndarray:
     """Thruster forces f = B⁺ τ [N], each clipped to ±thrust_max (SPEC §5, §11)."""
     b = np.asarray(params.thrust_matrix, dtype=float)
     f = np.linalg.pinv(b) @ np.asarray(tau, dtype=float)
     return np.clip(f, -params.thrust_max, params.thrust_max)
 
 
-def thrust_to_wrench(f, params: FalconParams = FalconParams()) -> np.ndarray:
+def thrust_to_wrench(f, params: FalconParams = DEFAULT_FALCON) -> np.ndarray:
     """Body wrench τ = B f [N, N, N m] delivered by thruster forces f [N]."""
     return np.asarray(params.thrust_matrix, dtype=float) @ np.asarray(f, dtype=float)
 
 
-def saturate_through_thrusters(tau, params: FalconParams = FalconParams()) -> np.ndarray:
+def saturate_through_thrusters(tau, params: FalconParams = DEFAULT_FALCON) -> np.ndarray:
     """The wrench the four thrusters can really deliver when asked for τ."""
     return thrust_to_wrench(allocate_thrust(tau, params), params)
 
 
-def kinetic_energy(x, params: FalconParams = FalconParams()) -> float:
+def kinetic_energy(x, params: FalconParams = DEFAULT_FALCON) -> float:
     """½ νᵀ M ν [J]: without thrust, damping must make this non-increasing (C is skew)."""
     nu = np.asarray(x, dtype=float)[3:6]
     return 0.5 * float(nu @ (params.inertia * nu))
 
 
 __all__ = [
+    "DEFAULT_FALCON",
     "FALCON_THRUST_MATRIX",
     "FalconParams",
     "allocate_thrust",
@@ -160,10 +240,15 @@ __all__ = [
     "falcon_accel",
     "falcon_rhs",
     "falcon_step",
+    "falcon_wrench",
+    "hydrodynamic_forces",
+    "input_matrix",
     "kinetic_energy",
     "rk4_integrate",
     "rk4_step",
     "saturate_through_thrusters",
+    "solve_input_matrix",
     "thrust_to_wrench",
     "unicycle_rhs",
+    "world_to_body_rate",
 ]

@@ -17,15 +17,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .backend import NUMPY
 from .geometry import wrap_angle
-from .models import FalconParams
+from .models import DEFAULT_FALCON, FalconParams, falcon_wrench
 from .plan import Plan
 from .validation import require_finite, require_non_negative, require_positive
 
 #: Column order of :attr:`ReferenceSample.terms`, the inputs of τ_h (SPEC §7) at each query time.
-#: The Falcon parameters of SPEC §5, the default model of every reference.
-DEFAULT_FALCON = FalconParams()
-
 REFERENCE_TERMS = ("x_D", "y_D", "psi_D", "xdot_D", "ydot_D", "xddot_D", "yddot_D", "r_D", "rdot_D")
 
 
@@ -49,15 +47,14 @@ class ReferenceSample:
 
 
 def feedforward_wrench(u_d, udot_d, r_d, rdot_d, params: FalconParams) -> np.ndarray:
-    """τ_D (K, 3) from the body reference ν_D = (u_D, 0, r_D) and its rate (SPEC §6).
+    """τ_D (K, 3) [N, N, N m] from the body reference ν_D = (u_D, 0, r_D) [m/s, m/s, rad/s] and its rate
+    (u̇_D, 0, ṙ_D), each (K,) (SPEC §6): the model's inverse dynamics τ_D = M ν̇_D + n(ν_D).
 
-    τ_uD = M_x u̇_D + X_u u_D + D_u u_D|u_D|,  τ_vD = M_x u_D r_D,  τ_rD = M_ψ ṙ_D + N_r r_D + D_r r_D|r_D|.
+    With v_D = 0 this is τ_uD = M_x u̇_D + X_u u_D + D_u u_D|u_D|, τ_vD = M_x u_D r_D,
+    τ_rD = M_ψ ṙ_D + N_r r_D + D_r r_D|r_D| (the Coriolis term M_x u r is all that sway needs).
     """
-    p = params
-    tau_u = p.M_x * udot_d + p.X_u * u_d + p.D_u * u_d * np.abs(u_d)
-    tau_v = p.M_x * u_d * r_d
-    tau_r = p.M_psi * rdot_d + p.N_r * r_d + p.D_r * r_d * np.abs(r_d)
-    return np.stack([tau_u, tau_v, tau_r], axis=1)
+    tau = falcon_wrench([u_d, 0.0, r_d], [udot_d, 0.0, rdot_d], params, NUMPY)
+    return np.stack(np.broadcast_arrays(*tau), axis=1)
 
 
 def _assemble(times, x, y, psi, speed, speed_rate, xdot, ydot, xddot, yddot, r, rdot, params):
@@ -187,7 +184,7 @@ def time_parameterise(
     return Plan(times=times, poses=poses)
 
 
-def plan_from_path(
+def plan_from_stamped_poses(
     stamps,
     poses,
     *,
@@ -195,7 +192,8 @@ def plan_from_path(
     nominal_speed: float = 0.3,
     nominal_yaw_rate: float = 0.5,
 ) -> Plan:
-    """A :class:`Plan` from a nav_msgs/Path-like input: stamps (K,) [s] and poses (K, 3).
+    """A :class:`Plan` from the contents of a nav_msgs/Path: stamps (K,) [s] and poses (K, 3) rows
+    (x [m], y [m], ψ [rad]), world frame ENU.
 
     Strictly increasing stamps are used as they are; otherwise (all zero, or not increasing — another
     planner that does not time its path) the path is re-timed at the nominal speed from ``start_time``.
@@ -285,7 +283,7 @@ __all__ = [
     "SineReference",
     "feedforward_wrench",
     "inputs_from_poses",
-    "plan_from_path",
+    "plan_from_stamped_poses",
     "station_reference",
     "time_parameterise",
 ]

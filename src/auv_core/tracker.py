@@ -24,7 +24,6 @@ numpy) and calls them. All SX; the per-step QP data is compiled to C once and ca
 
 from __future__ import annotations
 
-import math
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -34,9 +33,11 @@ import numpy as np
 
 from .backend import CASADI, NUMPY
 from .casadi_runtime import BufferedCall, compiled
-from .ismc import IsmcController, IsmcGains, input_matrix, ismc_wrench, sliding_drift, sliding_surface
-from .models import FalconParams, falcon_rhs, falcon_step, rk4_step
-from .reference import DEFAULT_FALCON, station_reference
+from .config import Timing
+from .geometry import wrap_angle
+from .ismc import IsmcController, IsmcGains, evaluate
+from .models import DEFAULT_FALCON, FalconParams, falcon_rhs, falcon_step, rk4_step
+from .reference import station_reference
 from .validation import (
     require_int_at_least,
     require_non_negative,
@@ -61,8 +62,8 @@ class TrackerParams:
     the QP-data function to C once, cached in ``cache_dir`` ("": ``<repo>/.cache/auv_core``).
     """
 
-    horizon: int = 10
-    sample_time: float = 0.2
+    horizon: int = Timing.tracker_horizon  # the spine's defaults: N and T are declared once, in config
+    sample_time: float = Timing.period
     state_weights: tuple = (1e4, 1e4, 1e3, 10.0, 10.0, 10.0)
     input_weights: tuple = (1e-8, 1e-8, 1e-8)
     tau_max: tuple = (1000.0, 1000.0, 500.0)
@@ -197,7 +198,7 @@ class LmpcTracker:
             xi = rk4_step(rhs, xi, taus[i], T)
             err = xi - xref[:, i + 1]
             # heading error wrapped inside the model (derivative 1): ψ_D needs no unwrapping per step
-            err = ca.vertcat(err[:2], ca.atan2(ca.sin(err[2]), ca.cos(err[2])), err[3:])
+            err = ca.vertcat(err[:2], wrap_angle(err[2], CASADI), err[3:])
             residuals.append(sq_q * err)
         residuals += [sq_r * (taus[i] - tauref[:, i]) for i in range(n)]
         res = ca.vertcat(*residuals)
@@ -207,10 +208,9 @@ class LmpcTracker:
         hess_sparsity = ca.Sparsity.dense(nu, nu)
 
         # Contraction row (SPEC §8, §11): x₀ is a parameter, so everything but τ₀ is a number.
-        s = ca.vertcat(*sliding_surface(x0, terms0, z, self.gains, CASADI))
-        a = ca.vertcat(*sliding_drift(x0, terms0, z, self.gains, self.model, CASADI))
-        g_mat = ca.vertcat(*[ca.horzcat(*row) for row in input_matrix(x0[2], self.model, CASADI)])
-        tau_h = ca.vertcat(*ismc_wrench(x0, terms0, z, self.gains, self.model, CASADI))
+        law = evaluate(x0, terms0, z, self.gains, self.model, CASADI)
+        s, a, tau_h = ca.vertcat(*law.s), ca.vertcat(*law.a), ca.vertcat(*law.tau_h)
+        g_mat = ca.vertcat(*[ca.horzcat(*row) for row in law.G])
         tau_h_sat = ca.fmin(ca.fmax(tau_h, -tau_max), tau_max)
         s_g = s.T @ g_mat
         s_a = s.T @ a
@@ -400,12 +400,10 @@ class LmpcTracker:
         p, z = self.params, self._ismc.integral.copy()
         xi, out = x.copy(), []
         for i in range(p.horizon):
-            terms = sample.terms[i]
-            tau_h = ismc_wrench(xi, terms, z, self.gains, self.model, NUMPY)
-            tau = np.clip(tau_h, -self._tau_max, self._tau_max)
+            law = evaluate(xi, sample.terms[i], z, self.gains, self.model, NUMPY)
+            tau = np.clip(law.tau_h, -self._tau_max, self._tau_max)
             out.append(tau)
-            e = np.array([xi[0] - terms[0], xi[1] - terms[1], math.remainder(xi[2] - terms[2], 2 * math.pi)])
-            z = z + p.sample_time * e
+            z = z + p.sample_time * np.array(law.e)  # forward Euler (the controller is trapezoidal): a guess
             xi = falcon_step(xi, tau, p.sample_time, self.model)
         return np.concatenate(out)
 

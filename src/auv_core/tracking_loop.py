@@ -12,8 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .ismc import IsmcController
-from .models import FalconParams, falcon_step
-from .reference import DEFAULT_FALCON
+from .models import DEFAULT_FALCON, FalconParams, falcon_step
 
 
 @dataclass(frozen=True)
@@ -42,14 +41,17 @@ class SaturatedIsmc:
         return self._ctrl.integral.copy()
 
     def step(self, t: float, x):
-        terms = self._reference.sample([t]).terms[0]
-        self._ctrl.advance(t, x, terms)
-        return np.clip(self._ctrl.wrench(x, terms), -self._tau_max, self._tau_max)
+        """sat(τ_h) (3,) [N, N, N m] at time t [s] and measured state x (6,)."""
+        law = self._ctrl.step(t, x, self._reference.sample([t]).terms[0])
+        return np.clip(law.tau_h, -self._tau_max, self._tau_max)
 
 
-def run_closed_loop(controller, reference, x0, steps: int, sample_time: float, substeps: int = 10,
-                    model: FalconParams = DEFAULT_FALCON) -> TrackingRun:
-    """Run ``steps`` control periods of ``controller.step(t, x)`` (an LmpcTracker or SaturatedIsmc).
+def run_tracking_loop(controller, reference, x0, steps: int, sample_time: float, substeps: int = 10,
+                      model: FalconParams = DEFAULT_FALCON) -> TrackingRun:
+    """Run ``steps`` control periods of T = ``sample_time`` [s] of ``controller.step(t, x)`` (an
+    LmpcTracker or SaturatedIsmc) against the plant, from x0 (6,) at t = 0; ``reference`` only labels
+    the run (its x_D at the state times). The tracker alone, on a given reference; for the loop through
+    the planner as well see :func:`auv_core.closed_loop.run_closed_loop`.
 
     Time is accumulated by repeated addition like the reference data (SPEC §8, ref_sine.csv).
     """
@@ -76,4 +78,4 @@ def run_closed_loop(controller, reference, x0, steps: int, sample_time: float, s
     )
 
 
-__all__ = ["SaturatedIsmc", "TrackingRun", "run_closed_loop"]
+__all__ = ["SaturatedIsmc", "TrackingRun", "run_tracking_loop"]

@@ -7,13 +7,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from auv_core.backend import NUMPY
 from auv_core.geometry import wrap_angle
+from auv_core.models import FalconParams, falcon_accel
 from auv_core.plan import Plan
 from auv_core.reference import (
     PlanReference,
     SineReference,
+    feedforward_wrench,
     inputs_from_poses,
-    plan_from_path,
+    plan_from_stamped_poses,
     station_reference,
 )
 
@@ -27,6 +30,30 @@ def test_sine_matches_original_reference_generator():
         np.testing.assert_allclose(s.state[:, i], d[name], rtol=1e-12, atol=1e-12, err_msg=name)
     for i, name in enumerate(("tau_uD", "tau_vD", "tau_rD")):
         np.testing.assert_allclose(s.wrench[:, i], d[name], rtol=1e-12, atol=1e-12, err_msg=name)
+
+
+MODIFIED = FalconParams(M_x=350.0, M_psi=35.0, X_u=40.0, N_r=6.0, D_u=300.0, D_r=60.0)
+
+
+@pytest.mark.parametrize("params", [FalconParams(), MODIFIED], ids=["falcon", "modified"])
+def test_feedforward_is_the_models_inverse_dynamics_and_spec_6(params):
+    """τ_D is the SPEC §6 closed form, and applied to the same model it gives ν̇ = ν̇_D exactly (v̇ = 0)."""
+    ref, h = SineReference(params=params), 1e-5
+    t = np.linspace(0.0, 25.0, 40)
+    mid, plus, minus = ref.sample(t), ref.sample(t + h), ref.sample(t - h)
+    u_d, r_d = mid.state[:, 3], mid.state[:, 5]
+    udot_d = (plus.state[:, 3] - minus.state[:, 3]) / (2 * h)
+    rdot_d = mid.terms[:, 8]
+    p = params
+    spec = np.stack([p.M_x * udot_d + p.X_u * u_d + p.D_u * u_d * np.abs(u_d),
+                     p.M_x * u_d * r_d,
+                     p.M_psi * rdot_d + p.N_r * r_d + p.D_r * r_d * np.abs(r_d)], axis=1)
+    np.testing.assert_allclose(mid.wrench, spec, rtol=1e-8, atol=1e-6)  # u̇_D by central differences here
+    np.testing.assert_allclose(feedforward_wrench(u_d, udot_d, r_d, rdot_d, params), spec, rtol=1e-15, atol=0)
+    nudot = np.array(falcon_accel([u_d, np.zeros_like(t), r_d], mid.wrench.T, params, NUMPY))
+    np.testing.assert_allclose(nudot[1], 0.0, atol=1e-15)
+    np.testing.assert_allclose(nudot[0], udot_d, atol=1e-8)
+    np.testing.assert_allclose(nudot[2], rdot_d, atol=1e-12)
 
 
 def test_sine_derivatives_are_consistent():
@@ -90,13 +117,14 @@ def test_hold_last_pose_at_rest_past_the_end():
 
 def test_zero_stamps_are_retimed_at_nominal_speed():
     poses = np.array([[0, 0, 0], [1, 0, 0], [1, 0, 0], [1, 2, np.pi / 2]], dtype=float)
-    plan = plan_from_path(np.zeros(4), poses, start_time=5.0, nominal_speed=0.5, nominal_yaw_rate=1.0)
+    plan = plan_from_stamped_poses(np.zeros(4), poses, start_time=5.0, nominal_speed=0.5,
+                                   nominal_yaw_rate=1.0)
     assert len(plan) == 3  # the duplicate pose is dropped
     np.testing.assert_allclose(plan.times, [5.0, 7.0, 5.0 + 2.0 + np.hypot(0, 2) / 0.5])
     ref = PlanReference(plan)
     assert ref.sample([6.0]).state[0, 3] == pytest.approx(0.5)
     # stamped paths are taken as they are
-    stamped = plan_from_path([1.0, 2.0], poses[:2], start_time=0.0)
+    stamped = plan_from_stamped_poses([1.0, 2.0], poses[:2], start_time=0.0)
     np.testing.assert_allclose(stamped.times, [1.0, 2.0])
 
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from auv_core.backend import NUMPY
-from auv_core.ismc import IsmcGains, input_matrix, ismc_wrench, sliding_drift, sliding_surface
+from auv_core.config import Timing
 from auv_core.geometry import wrap_angle
+from auv_core.ismc import IsmcGains, evaluate
 from auv_core.models import FalconParams, falcon_step
 from auv_core.reference import SineReference
 from auv_core.tracker import LmpcTracker, TrackerParams
@@ -42,10 +42,9 @@ def test_contraction_holds_on_every_step(rho):
     def check(t, x, result):
         terms = reference.sample([t]).terms[0]
         z = tracker.integral
-        s = np.array(sliding_surface(x, terms, z, GAINS))
-        a = np.array(sliding_drift(x, terms, z, GAINS, MODEL))
-        g = np.array(input_matrix(x[2], MODEL, NUMPY), dtype=float)
-        tau_h = np.clip(ismc_wrench(x, terms, z, GAINS, MODEL), -tau_max, tau_max)
+        law = evaluate(x, terms, z, GAINS, MODEL)
+        s, a, g = np.array(law.s), np.array(law.a), np.array(law.G, dtype=float)
+        tau_h = np.clip(law.tau_h, -tau_max, tau_max)
         vdot_h = s @ (a + g @ tau_h)
         bound = max(rho * vdot_h, vdot_h)
         vdot = s @ (a + g @ result.tau)
@@ -83,7 +82,7 @@ def test_iteration_budget_zero_falls_back_to_clipped_tau_h():
 
     def check(t, x, result):
         terms = reference.sample([t]).terms[0]
-        expected = np.clip(ismc_wrench(x, terms, tracker.integral, GAINS, MODEL), -tau_max, tau_max)
+        expected = np.clip(evaluate(x, terms, tracker.integral, GAINS, MODEL).tau_h, -tau_max, tau_max)
         assert result.fallback and result.reason.startswith("solver failed")
         np.testing.assert_allclose(result.tau, expected, rtol=1e-9, atol=1e-9)
         assert np.all(np.isfinite(result.tau))
@@ -141,6 +140,31 @@ def test_ipopt_agrees_with_rti():
 def test_validation_names_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         TrackerParams(**{field: value})
+
+
+def test_horizon_and_period_default_to_the_timing_spine():
+    params, timing = TrackerParams(), Timing()
+    assert (params.horizon, params.sample_time) == (timing.tracker_horizon, timing.period)
+
+
+def test_compiled_contraction_data_follows_a_modified_model():
+    """The OCP's τ_h and sᵀṡ come from the model the tracker is given (no coefficient baked in)."""
+    model = FalconParams(M_x=350.0, M_y=520.0, M_psi=35.0, X_u=40.0, D_u=300.0, D_v=450.0, N_r=6.0)
+    tracker = LmpcTracker(TrackerParams(compile=False), model=model)
+    reference = SineReference(params=model)
+    tau_max = np.array(tracker.params.tau_max)
+    tracker.set_reference(reference)
+    x, t = X0.copy(), 0.0
+    for _ in range(4):
+        result = tracker.step(t, x)
+        law = evaluate(x, reference.sample([t]).terms[0], tracker.integral, GAINS, model)
+        np.testing.assert_allclose(result.tau_h, np.clip(law.tau_h, -tau_max, tau_max), rtol=1e-10, atol=1e-9)
+        s = np.array(law.s)
+        vdot = s @ (np.array(law.a) + np.array(law.G, dtype=float) @ result.tau)
+        assert result.vdot == pytest.approx(vdot, rel=1e-8, abs=1e-10)
+        assert result.contraction_ok and not result.fallback
+        x = falcon_step(x, result.tau, tracker.params.sample_time, model, substeps=10)
+        t += tracker.params.sample_time
 
 
 def test_non_finite_state_is_rejected():

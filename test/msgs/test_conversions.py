@@ -48,7 +48,7 @@ def test_path_round_trip_keeps_planned_times():
     times = 4.0 + 0.2 * np.arange(11)
     poses = np.column_stack([np.linspace(0, 1, 11), np.sin(np.arange(11)), np.linspace(-3, 3, 11)])
     path = cv.plan_to_path(Plan(times, poses))
-    plan = cv.plan_from_path(path)
+    plan = cv.plan_from_path_msg(path)
     np.testing.assert_allclose(plan.times, times, atol=1e-9)
     np.testing.assert_allclose(plan.poses[:, :2], poses[:, :2], atol=1e-12)
     np.testing.assert_allclose(np.cos(plan.poses[:, 2] - poses[:, 2]), 1.0, atol=1e-12)
