@@ -49,8 +49,19 @@ build: $(BUILD_STAMP)
 mission: $(BUILD_STAMP)
 	$(RUN) $(PY) scripts/run_mission.py $(MISSION_ARGS)
 
+# mypy (config: mypy.ini) on explicit paths from the repo root. The core is checked strictly by
+# typecheck-core; once that passes, add $(MYPY_CORE) to the mypy line of lint.
+MYPY := $(VENV)/bin/mypy --config-file mypy.ini
+MYPY_PATHS := auv_msgs_py/auv_msgs_py auv_sim/auv_sim auv_planner/auv_planner auv_tracker/auv_tracker scripts
+MYPY_CORE := src/auv_core
+
 lint: $(VENV_STAMP)
 	$(VENV)/bin/ruff check .
+	$(MYPY) $(MYPY_PATHS)
+
+.PHONY: typecheck-core
+typecheck-core: $(VENV_STAMP)
+	$(MYPY) $(MYPY_CORE)
 
 pytest: $(BUILD_STAMP)
 	$(RUN) $(PY) -m pytest $(PYTEST_ARGS)

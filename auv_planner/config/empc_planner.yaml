@@ -1,5 +1,6 @@
 # empc_planner parameters (defaults shown, SPEC §3-§4). ros2 run auv_planner empc_planner --ros-args --params-file this.yaml
 # Every field of PlannerNodeParams (auv_planner/planner_node.py) and PlannerParams (auv_core) is a parameter.
+# test/test_shipped_params.py checks that every value here is the declared default and every name is declared.
 empc_planner:
   ros__parameters:
     # goal: [2.5, 2.0, 0.0]   # x, y, psi [m, m, rad]; unset: wait for a goal on goal_pose

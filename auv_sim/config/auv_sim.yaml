@@ -1,16 +1,17 @@
 # auv_sim parameters (defaults shown). ros2 run auv_sim auv_sim_node --ros-args --params-file this.yaml
 # Every field of SimNodeParams (auv_sim/sim_node.py) and SimParams / FalconParams (auv_core) is a parameter.
+# test/test_shipped_params.py checks that every value here is the declared default and every name is declared.
 auv_sim:
   ros__parameters:
     scene: fig4                # shipped scene name or path to a scene YAML
     mode: lockstep             # lockstep | realtime
     real_time_factor: 1.0      # realtime: sim s per wall s
-    command_timeout_s: 10.0    # lockstep: wall s to wait for a step's wrench, then exit with an error
+    command_timeout_s: 10.0    # lockstep: wall s to wait for a step's wrench (step 0: startup_timeout_s), then exit with an error
     stale_command_s: 0.6       # realtime: a wrench older than this (sim s) is dropped: thrusters off
-    expected_subscribers: 2    # odom subscribers (and a wrench publisher) to wait for before step 0; 0: none
+    expected_subscribers: 2    # odom subscribers (and a wrench publisher) to wait for before step 0; 0: start at once
     expected_obstacle_subscribers: 1  # obstacle subscribers (the planner) to wait for before step 0
     dt: 0.2                    # control step [s]
     substeps: 10               # RK4 substeps per control step
-    thruster_saturation: false # pass commands through f = B+ tau clipped at +-thrust_max
+    thruster_saturation: false # true: pass commands through f = B+ tau clipped at +-thrust_max
     falcon:
       thrust_max: 500.0        # N per thruster

@@ -1,5 +1,6 @@
 # lmpc_tracker parameters (defaults shown, SPEC §7-§8, §11). ros2 run auv_tracker lmpc_tracker --ros-args --params-file this.yaml
 # Every field of TrackerNodeParams (auv_tracker/tracker_node.py), TrackerParams, IsmcGains and FalconParams is a parameter.
+# test/test_shipped_params.py checks that every value here is the declared default and every name is declared.
 lmpc_tracker:
   ros__parameters:
     wait_for_planner: false    # lock-step: wait for the planner's step note
