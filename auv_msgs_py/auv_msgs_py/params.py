@@ -94,3 +94,72 @@ def declare_dataclass(node, cls, prefix: str = "", overrides: dict | None = None
         return cls(**kwargs)
     except (TypeError, ValueError) as err:
         raise ParameterError(f"invalid parameters ({prefix or cls.__name__}): {err}") from None
+
+
+def parameter_values(obj, prefix: str = "") -> dict:
+    """The ROS parameters ``declare_dataclass`` declares for the dataclass instance ``obj``, with its
+    values: {name: value} (nested dataclasses as ``prefix.field``, tuples and matrices as flat lists)."""
+    out = {}
+    for f in dataclasses.fields(obj):
+        if not f.init:
+            continue
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            out.update(parameter_values(value, prefix=f"{prefix}{f.name}."))
+        else:
+            out[f"{prefix}{f.name}"] = _flatten_default(value)[0]
+    return out
+
+
+#: Node name -> the parameters of that node which a Mission derives (auv_core.mission). A params file
+#: handed to the mission must not set them: the mission's own value would silently win.
+DERIVED_PARAMETERS = {
+    "empc_planner": ("T", "N_p", "r_auv", "goal_tolerance", "fixed_point", "goal"),
+    "lmpc_tracker": ("horizon", "sample_time", "plan_extension_s"),
+    "auv_sim": ("dt", "substeps", "auv_radius", "scene"),
+}
+
+
+def mission_parameters(mission) -> dict[str, dict]:
+    """What each node needs of ``mission`` (an auv_core.mission.Mission) as ROS parameters: the derived
+    values and the method overrides the mission carries. The vehicle model (``falcon.*``) and the
+    gains (``ismc.*``) are not among them: they are the nodes' own parameters, set for all of them by
+    one params file."""
+    planner = mission.planner_params
+    tracker = mission.tracker_params
+    sim = mission.sim_params
+
+    def overrides(part):
+        return {k: _flatten_default(v)[0] for k, v in part.items()}
+
+    return {
+        "empc_planner": {
+            "T": planner.T, "N_p": planner.N_p, "r_auv": planner.r_auv,
+            "goal_tolerance": planner.goal_tolerance,
+            "goal": [float(v) for v in mission.scene.target],
+            "fixed_point": [float(v) for v in mission.fixed_point],
+            **overrides(mission.planner),
+        },
+        "lmpc_tracker": {
+            "horizon": tracker.horizon, "sample_time": tracker.sample_time,
+            "plan_extension_s": float(mission.plan_extension_s), **overrides(mission.tracker),
+        },
+        "auv_sim": {
+            "dt": sim.dt, "substeps": sim.substeps, "auv_radius": sim.auv_radius, **overrides(mission.sim),
+        },
+    }
+
+
+def params_file_text(parameters: dict) -> str:
+    """A ROS 2 parameters YAML that applies ``parameters`` ({name: value}, dotted names nested) to any
+    node under any namespace (the ``/**`` wildcard)."""
+    import yaml
+
+    nested: dict = {}
+    for name, value in parameters.items():
+        *parents, leaf = name.split(".")
+        node = nested
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[leaf] = value
+    return yaml.safe_dump({"/**": {"ros__parameters": nested}}, sort_keys=True)

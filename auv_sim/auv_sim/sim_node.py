@@ -25,6 +25,8 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import MarkerArray
 
+from auv_core.config import Timing, Vehicle
+from auv_core.mission import Mission
 from auv_core.scene import load_scene
 from auv_core.simulator import SimParams, Simulator
 from auv_msgs_py import conversions as cv
@@ -69,8 +71,13 @@ class SimNode(Node):
             "auv_sim", parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, False)]
         )
         self.cfg = declare_dataclass(self, SimNodeParams)
-        self.plant_params = declare_dataclass(self, SimParams)
+        declared = declare_dataclass(self, SimParams)
         self.scene = load_scene(self.cfg.scene)
+        # Through the Mission, so a scene's auv_radius overrides the vehicle's exactly as everywhere else.
+        mission = Mission(self.scene, vehicle=Vehicle(declared.falcon, declared.auv_radius),
+                          timing=Timing(period=declared.dt, plant_substeps=declared.substeps),
+                          sim={"thruster_saturation": declared.thruster_saturation})
+        self.plant_params = mission.sim_params
         self.sim = Simulator(self.scene, self.plant_params)
 
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, 10)

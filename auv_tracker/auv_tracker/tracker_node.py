@@ -25,6 +25,7 @@ from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from std_msgs.msg import Header
 
+from auv_core.config import check_period
 from auv_core.ismc import IsmcGains
 from auv_core.models import FalconParams
 from auv_core.reference import PlanReference, extend_plan, plan_from_stamped_poses
@@ -33,7 +34,7 @@ from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
 from auv_msgs_py.inbox import Inbox
-from auv_msgs_py.node_runtime import main_for, steady_clock
+from auv_msgs_py.node_runtime import FatalNodeError, main_for, steady_clock
 from auv_msgs_py.params import declare_dataclass
 
 
@@ -46,18 +47,27 @@ class TrackerNodeParams:
     odom_timeout_s: float = 1.0  # wall s without odometry before thrust is cut (watchdog)
     nominal_speed: float = 0.3  # m/s, for paths without timing (all stamps zero)
     nominal_yaw_rate: float = 0.5  # rad/s, likewise
-    # Continue each plan this long past its end at its last (v, ω): for a receding-horizon planner
-    # whose plans are replaced before they end (ours: set it to the tracker horizon N·T). 0 = SPEC §6:
-    # hold the last pose at rest (right for a complete path to a goal).
-    plan_extension_s: float = 0.0
+    # Continue each timed plan this long [s] past its end at its last (v, ω), so the tracker does not
+    # brake before every re-plan of a receding-horizon planner. None: the tracker's own horizon N·T
+    # (the mission's rule, auv_core.mission). 0 = SPEC §6: hold the last pose at rest. Paths without
+    # timing (re-timed at the nominal speed) are complete paths and are never continued.
+    plan_extension_s: float | None = None
 
     def __post_init__(self):
         for name in ("planner_wait_timeout_s", "odom_timeout_s", "nominal_speed", "nominal_yaw_rate"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0 and np.isfinite(value)):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-        if not (self.plan_extension_s >= 0.0 and np.isfinite(self.plan_extension_s)):
-            raise ValueError(f"plan_extension_s must be a finite number >= 0, got {self.plan_extension_s!r}")
+        ext = self.plan_extension_s
+        if ext is not None and not (isinstance(ext, (int, float)) and not isinstance(ext, bool)
+                                    and np.isfinite(ext) and ext >= 0.0):
+            raise ValueError(f"plan_extension_s must be a finite number >= 0 (or unset), got {ext!r}")
+
+    def extension_for(self, params: TrackerParams) -> float:
+        """The plan extension [s] in force: as set, else N·T of ``params``."""
+        if self.plan_extension_s is None:
+            return params.horizon * params.sample_time
+        return float(self.plan_extension_s)
 
 
 class TrackerNode(Node):
@@ -67,6 +77,9 @@ class TrackerNode(Node):
         self.model = declare_dataclass(self, FalconParams, prefix="falcon.")
         gains = declare_dataclass(self, IsmcGains, prefix="ismc.")
         self.tracker = LmpcTracker(declare_dataclass(self, TrackerParams), model=self.model, gains=gains)
+        self.plan_extension_s = self.cfg.extension_for(self.tracker.params)
+        self.last_odom_t: float | None = None
+        self.period_checked = not self.cfg.wait_for_planner  # only lock-step couples the periods
         self.reference_kind = "none"
         self.plan_key = ""  # header stamp key of the plan being tracked
         self.pending: tuple[float, np.ndarray] | None = None  # odometry waiting for the planner
@@ -112,7 +125,7 @@ class TrackerNode(Node):
             stamps, poses, start_time=start,
             nominal_speed=self.cfg.nominal_speed, nominal_yaw_rate=self.cfg.nominal_yaw_rate,
         )
-        self.tracker.set_reference(PlanReference(extend_plan(plan, self.cfg.plan_extension_s), self.model))
+        self.tracker.set_reference(PlanReference(extend_plan(plan, self.plan_extension_s), self.model))
         self.reference_kind = "plan"
         self.plan_key = key
         self._try_pending()
@@ -125,6 +138,15 @@ class TrackerNode(Node):
 
     def _on_odom(self, x):
         t = self.odom.stamp
+        if not self.period_checked and self.last_odom_t is not None:
+            # Lock-step: one tracker step per simulator step, so both must use one period.
+            try:
+                check_period(f"{self.get_name()} (parameter sample_time)", self.tracker.params.sample_time,
+                             "the simulator (odometry step)", t - self.last_odom_t, tol=1e-6)
+            except ValueError as err:
+                raise FatalNodeError(str(err)) from None
+            self.period_checked = True
+        self.last_odom_t = t
         if self.watchdog_tripped:
             self.get_logger().info("odometry is back: tracking resumes")
             self.watchdog_tripped = False

@@ -24,7 +24,8 @@ def test_one_period_reaches_planner_tracker_and_plant():
 
 def test_defaults_are_declared_once_in_the_spine():
     assert PlannerParams().T == TrackerParams().sample_time == SimParams().dt == Timing().period
-    assert PlannerParams().N_p == Timing().planner_horizon and TrackerParams().horizon == Timing().tracker_horizon
+    assert PlannerParams().N_p == Timing().planner_horizon
+    assert TrackerParams().horizon == Timing().tracker_horizon
     assert SimParams().substeps == Timing().plant_substeps
     assert SimParams().auv_radius == PlannerParams().r_auv == Vehicle().radius
 

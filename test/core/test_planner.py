@@ -7,6 +7,7 @@ import os
 import numpy as np
 import pytest
 
+from auv_core.config import Vehicle
 from auv_core.models import rk4_step, unicycle_rhs
 from auv_core.obstacles import ObstacleState as Obs
 from auv_core.plan import Plan
@@ -18,7 +19,6 @@ from auv_core.planner import (
     GoalRejected,
     PlannerParams,
 )
-from auv_core.config import Vehicle
 from auv_core.planning_run import planning_mission, run_scene
 from auv_core.scene import load_scene, obstacles_at, random_scene
 
