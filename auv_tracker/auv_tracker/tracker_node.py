@@ -28,7 +28,7 @@ from std_msgs.msg import Header
 from auv_core.config import check_period
 from auv_core.ismc import IsmcGains
 from auv_core.models import FalconParams
-from auv_core.reference import PlanReference, extend_plan, plan_from_stamped_poses
+from auv_core.reference import PlanReference, extend_plan, has_own_timing, plan_from_stamped_poses
 from auv_core.tracker import LmpcTracker, TrackerParams
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
@@ -125,7 +125,9 @@ class TrackerNode(Node):
             stamps, poses, start_time=start,
             nominal_speed=self.cfg.nominal_speed, nominal_yaw_rate=self.cfg.nominal_yaw_rate,
         )
-        self.tracker.set_reference(PlanReference(extend_plan(plan, self.plan_extension_s), self.model))
+        # A re-timed path (no timing of its own) is a complete path: held at its end, never continued.
+        extension = self.plan_extension_s if has_own_timing(stamps) else 0.0
+        self.tracker.set_reference(PlanReference(extend_plan(plan, extension), self.model))
         self.reference_kind = "plan"
         self.plan_key = key
         self._try_pending()

@@ -199,11 +199,18 @@ def plan_from_stamped_poses(
     planner that does not time its path) the path is re-timed at the nominal speed from ``start_time``.
     """
     stamps = np.asarray(stamps, dtype=float).reshape(-1)
-    if stamps.size > 1 and np.all(np.diff(stamps) > 0.0):
-        return Plan(times=stamps, poses=poses)
-    if stamps.size == 1 and stamps[0] > 0.0:
+    if has_own_timing(stamps):
         return Plan(times=stamps, poses=poses)
     return time_parameterise(poses, start_time, nominal_speed, nominal_yaw_rate)
+
+
+def has_own_timing(stamps) -> bool:
+    """Whether a path's stamps (K,) [s] time it (strictly increasing, or one positive stamp): such a
+    path is used as timed; any other is re-timed at a nominal speed (:func:`plan_from_stamped_poses`)."""
+    stamps = np.asarray(stamps, dtype=float).reshape(-1)
+    if stamps.size > 1:
+        return bool(np.all(np.diff(stamps) > 0.0))
+    return stamps.size == 1 and stamps[0] > 0.0
 
 
 class PlanReference:
@@ -283,6 +290,7 @@ __all__ = [
     "SineReference",
     "feedforward_wrench",
     "inputs_from_poses",
+    "has_own_timing",
     "plan_from_stamped_poses",
     "station_reference",
     "time_parameterise",
