@@ -3,12 +3,14 @@
 <package format="3">
   <name>auv_msgs_py</name>
   <version>0.1.0</version>
-  <description>Conversions between auv_core types and standard ROS 2 messages; topic names, QoS profiles, frame ids and input validation of auv-mpc.</description>
+  <description>Conversions between auv_core types and standard ROS 2 messages; topic names, QoS profiles, frame ids and input validation of auv-mpc; node processes and graph probing; rosbag2 reading.</description>
   <maintainer email="maintainers@auv-mpc.dev">auv-mpc maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>auv_core</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <!-- processes.resolve_executable: executables found as `ros2 run` finds them -->
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -18,6 +20,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- bag_io also needs the pip package rosbags (requirements/requirements.txt, like casadi for auv_core) -->
 
   <test_depend>python3-pytest</test_depend>
 

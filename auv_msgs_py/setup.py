@@ -15,7 +15,7 @@ setup(
     zip_safe=False,
     maintainer="auv-mpc maintainers",
     maintainer_email="maintainers@auv-mpc.dev",
-    description="Conversions between auv_core types and standard ROS 2 messages; topic names, QoS profiles, frame ids and input validation of auv-mpc.",
+    description="Conversions between auv_core types and standard ROS 2 messages; topic names, QoS profiles, frame ids and input validation of auv-mpc; node processes and graph probing; rosbag2 reading.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

@@ -54,7 +54,7 @@ from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 
-import bag_io
+from auv_msgs_py import bag_io
 
 BAG_VERSION = 9  # the rosbag2 metadata version Jazzy writes
 STORAGE = {"mcap": (McapWriter, ".mcap"), "sqlite3": (Sqlite3Writer, ".db3")}

@@ -18,7 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-import bag_io  # noqa: E402
+from auv_msgs_py import bag_io  # noqa: E402
 from auv_msgs_py import conversions as cv  # noqa: E402
 
 

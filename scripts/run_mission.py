@@ -17,30 +17,24 @@ import math
 import os
 import shutil
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.signals import SignalHandlerOptions
 
-import bag_io
 from auv_core.closed_loop import TRACKING_MARGIN_M
 from auv_core.metrics import distance_to_plan_in_force, path_length, rmse, summary_stats
 from auv_core.plan import Plan
 from auv_core.scene import SceneError, load_scene
+from auv_msgs_py import bag_io, topics
 from auv_msgs_py import conversions as cv
-from auv_msgs_py import topics
-from auv_msgs_py.node_runtime import resolve_executable
+from auv_msgs_py.processes import NODES, GraphProbe, NodeProcess, shm_clean
 
 REPO = Path(__file__).resolve().parents[1]
-NODES = {"sim": ("auv_sim", "auv_sim_node"), "planner": ("auv_planner", "empc_planner"),
-         "tracker": ("auv_tracker", "lmpc_tracker")}
+RECORDER_NODE = "bag_recorder"  # scripts/bag_recorder.py's default --node-name
 # Our planner re-plans before its plans end: the tracker continues each one over its own horizon
 # (N·T = 2 s) instead of braking towards the end of every plan (docs/TRACKING.md).
 PLAN_EXTENSION_S = 2.0
@@ -64,16 +58,11 @@ def parse_args(argv=None):
     return ap.parse_args(argv)
 
 
-class Monitor:
+class Monitor(GraphProbe):
     """The mission's own view of the run: odometry, diagnostics and plan count, from DDS."""
 
     def __init__(self, domain_id: int):
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("mission_monitor", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        super().__init__(domain_id, "mission_monitor")
         self.state = None
         self.t = 0.0
         self.paths = 0
@@ -99,52 +88,8 @@ class Monitor:
             values["_message"] = status.message
             self.diag[status.name.lstrip("/")] = values
 
-    def spin_for(self, seconds: float):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=max(0.0, min(0.05, end - time.monotonic())))
-
-    def on_graph(self) -> set[str]:
-        return {n for n, _ in self.node.get_node_names_and_namespaces()}
-
     def value(self, node: str, key: str, default=None):
         return self.diag.get(node, {}).get(key, default)
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
-
-
-class Child:
-    """A child process in its own session, its output in OUT/logs/<name>.log."""
-
-    def __init__(self, name: str, argv: list, env: dict, log_dir: Path):
-        self.name = name
-        self.log_path = log_dir / f"{name}.log"
-        self._log = open(self.log_path, "wb")  # noqa: SIM115 - closed in stop()
-        self.proc = subprocess.Popen([str(a) for a in argv], env=env, stdout=self._log,
-                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                     start_new_session=True)
-
-    def alive(self) -> bool:
-        return self.proc.poll() is None
-
-    def stop(self, timeout: float = 15.0) -> int:
-        if self.alive():
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-                self.proc.wait(timeout=5)
-        self._log.close()
-        return self.proc.returncode
-
-    def tail(self, lines: int = 15) -> str:
-        text = self.log_path.read_text(errors="replace").strip().splitlines()
-        return "\n".join(f"    {line}" for line in text[-lines:])
-
 
 def _float_list(values) -> str:
     return "[" + ", ".join(repr(float(v)) for v in values) + "]"
@@ -159,7 +104,7 @@ def node_commands(args, scene, scene_path: str, bag_dir: Path) -> dict[str, list
     return {
         "recorder": [sys.executable, REPO / "scripts" / "bag_recorder.py", "-o", bag_dir, "--all",
                      "--storage", args.storage],
-        "planner": [resolve_executable(*NODES["planner"]), "--ros-args", *common,
+        "planner": [NODES["planner"].path(), "--ros-args", *common,
                     "-p", f"goal:={_float_list(scene.target)}",
                     "-p", f"fixed_point:={_float_list(fixed_point)}",
                     "-p", f"r_auv:={float(scene.auv_radius) + args.tracking_margin!r}",
@@ -167,11 +112,11 @@ def node_commands(args, scene, scene_path: str, bag_dir: Path) -> dict[str, list
                     "-p", f"event_triggered:={'false' if args.no_trigger else 'true'}"],
         # In real time the tracker still waits for the planner's step note, briefly: at the steps
         # where a plan runs out, the new one is then used at once instead of one step late.
-        "tracker": [resolve_executable(*NODES["tracker"]), "--ros-args", *common,
+        "tracker": [NODES["tracker"].path(), "--ros-args", *common,
                     "-p", "wait_for_planner:=true",
                     "-p", f"plan_extension_s:={PLAN_EXTENSION_S!r}",
                     "-p", f"planner_wait_timeout_s:={3.0 if lockstep else 0.08!r}"],
-        "sim": [resolve_executable(*NODES["sim"]), "--ros-args",
+        "sim": [NODES["sim"].path(), "--ros-args",
                 *([] if not args.params_file else ["--params-file", str(args.params_file)]),
                 "-p", f"scene:={scene_path}", "-p", f"mode:={'lockstep' if lockstep else 'realtime'}",
                 "-p", f"stop_at_goal_m:={float(args.goal_tolerance)!r}",
@@ -209,20 +154,21 @@ def run(args) -> int:
 
     with (_fixed_domain(args.domain_id) if args.domain_id is not None else domain_id()) as did:
         env = dict(os.environ, ROS_DOMAIN_ID=str(did), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-        _shm_clean()
+        shm_clean()
         commands = node_commands(args, scene, scene_path, bag_dir)
         monitor = Monitor(did)
-        children: dict[str, Child] = {}
+        children: dict[str, NodeProcess] = {}
         result = {"reason": "", "startup_s": 0.0, "wall_time_s": 0.0}
         started = time.monotonic()
         try:
             for name in ("recorder", "planner", "tracker"):
-                children[name] = Child(name, commands[name], env, log_dir)
-            if not _wait_for_nodes(monitor, children, {"bag_recorder", "empc_planner", "lmpc_tracker"},
+                children[name] = NodeProcess(commands[name], env, name, log_dir / f"{name}.log")
+            if not _wait_for_nodes(monitor, children,
+                                   {RECORDER_NODE, NODES["planner"].node_name, NODES["tracker"].node_name},
                                    timeout=120.0, stop_reason=stop_reason):
                 result["reason"] = stop_reason["signal"] or "start-up failed"
                 return _finish(args, scene, out, bag_dir, monitor, children, result, did, failed_start=True)
-            children["sim"] = Child("sim", commands["sim"], env, log_dir)
+            children["sim"] = NodeProcess(commands["sim"], env, "sim", log_dir / "sim.log")
             result["reason"] = _supervise(args, scene, monitor, children, stop_reason, started, result)
         finally:
             for name in ("sim", "planner", "tracker"):
@@ -231,7 +177,7 @@ def run(args) -> int:
             if "recorder" in children:
                 children["recorder"].stop(timeout=30.0)
             monitor.close()
-            _shm_clean()
+            shm_clean()
         return _finish(args, scene, out, bag_dir, monitor, children, result, did)
 
 
@@ -247,9 +193,8 @@ class _fixed_domain:
 
 
 def _wait_for_nodes(monitor, children, names, timeout, stop_reason) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end and not stop_reason["signal"]:
-        missing = names - monitor.on_graph()
+    missing = monitor.wait_for_nodes(names, timeout, children.values(), stop=lambda: stop_reason["signal"])
+    if not stop_reason["signal"]:
         if not missing:
             return True
         for child in children.values():
@@ -257,8 +202,7 @@ def _wait_for_nodes(monitor, children, names, timeout, stop_reason) -> bool:
                 print(f"run_mission: {child.name} exited with {child.proc.returncode} during start-up:\n"
                       f"{child.tail()}", file=sys.stderr)
                 return False
-        monitor.spin_for(0.1)
-    print(f"run_mission: nodes not on the graph after {timeout:.0f} s: {sorted(names - monitor.on_graph())}",
+    print(f"run_mission: nodes not on the graph after {timeout:.0f} s: {sorted(missing)}",
           file=sys.stderr)
     return False
 
@@ -406,12 +350,6 @@ def _accepted(entries, convert) -> list:
         except (cv.MessageRejected, ValueError):
             continue
     return out
-
-
-def _shm_clean():
-    fastdds = shutil.which("fastdds")
-    if fastdds:
-        subprocess.run([fastdds, "shm", "clean"], capture_output=True, timeout=30, check=False)
 
 
 def main(argv=None) -> int:

@@ -4,26 +4,17 @@ and node processes whose output is shown when a test fails."""
 from __future__ import annotations
 
 import os
-import shutil
-import subprocess
 
 import pytest
 
-from ros_harness import GraphProbe, NodeProcess
-
-
-def _shm_clean():
-    # Killed DDS participants leave shared-memory segments that slow or confuse later ones.
-    fastdds = shutil.which("fastdds")
-    if fastdds:
-        subprocess.run([fastdds, "shm", "clean"], capture_output=True, timeout=30, check=False)
+from auv_msgs_py.processes import GraphProbe, NodeProcess, shm_clean
 
 
 @pytest.fixture(scope="session", autouse=True)
 def clean_shared_memory():
-    _shm_clean()
+    shm_clean()
     yield
-    _shm_clean()
+    shm_clean()
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -60,10 +51,9 @@ def ros_env(ros_domain):
 
 @pytest.fixture
 def graph_probe(ros_domain):
-
-    probe = GraphProbe(ros_domain)
-    yield probe
-    probe.close()
+    """A GraphProbe (auv_msgs_py.processes) on the test's private domain."""
+    with GraphProbe(ros_domain, "test_probe") as probe:
+        yield probe
 
 
 @pytest.hookimpl(hookwrapper=True, tryfirst=True)
@@ -74,14 +64,16 @@ def pytest_runtest_makereport(item, call):
 
 
 @pytest.fixture
-def launch(request, ros_env):
-    """Start node processes; all are stopped at teardown, and their output printed on failure."""
-    from ros_harness import NodeProcess
-
+def launch(request, ros_env, tmp_path):
+    """Start processes (auv_msgs_py.processes.NodeProcess, output in the test's tmp_path); all are
+    stopped at teardown (SIGINT, then SIGKILL of the group), and their output printed on failure."""
     started: list[NodeProcess] = []
 
     def _launch(argv, label, env=None):
-        proc = NodeProcess(argv, env or ros_env, label)
+        log = tmp_path / f"{label}.log"
+        if log.exists():
+            log = tmp_path / f"{label}-{len(started)}.log"
+        proc = NodeProcess(argv, env or ros_env, label, log)
         started.append(proc)
         return proc
 
@@ -95,4 +87,4 @@ def launch(request, ros_env):
     )
     if failed:
         for proc in started:
-            print(f"\n----- output of {proc.label} (exit {proc.returncode}) -----\n{proc.output()}")
+            print(f"\n----- output of {proc.name} (exit {proc.returncode}) -----\n{proc.output()}")

@@ -1,112 +1,65 @@
 """The rosbag2 recorder over real DDS: SIGINT/SIGTERM close the bag whole, SIGKILL loses at most ~1 s.
 
 Run with `scripts/ros_env.sh .venv/bin/python -m pytest test/test_bag_recorder.py`.  The recorder runs as a
-subprocess on its own ROS_DOMAIN_ID; the publishers live in this process (own rclpy context, same domain).
+process on the test's own ROS_DOMAIN_ID (conftest's `launch`); the publishers live in this process, on the
+test's GraphProbe node (own rclpy context, same domain).
 """
 
 from __future__ import annotations
 
-import os
+import re
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from domain_coordinator import domain_id
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
-from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from visualization_msgs.msg import Marker, MarkerArray
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "scripts"))
-import bag_io  # noqa: E402
+from auv_msgs_py import bag_io
+from auv_msgs_py.processes import GraphProbe, NodeProcess, shm_clean
 
+ROOT = Path(__file__).resolve().parents[1]
 TIMEOUT_S = 30.0  # generous: discovery on a loaded 2-core machine can take seconds
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 N = 30  # messages per streamed topic
 
 
-def _shm_clean() -> None:
-    """Remove shared-memory segments of dead DDS processes (it leaves live ones alone)."""
-    subprocess.run([str(ROOT / ".venv/bin/fastdds"), "shm", "clean"], capture_output=True, timeout=60)
-
-
 @pytest.fixture
-def ros():
-    """(domain id, node) in a private rclpy context on a domain no parallel test uses."""
-    _shm_clean()
-    with domain_id() as dom:
-        ctx = Context()
-        rclpy.init(context=ctx, domain_id=dom)
-        node = Node("bag_test_publisher", context=ctx)
-        try:
-            yield dom, node
-        finally:
-            node.destroy_node()
-            rclpy.shutdown(context=ctx)
-    _shm_clean()
+def ros(graph_probe, launch, tmp_path):
+    """(probe, start): the test's GraphProbe (its node publishes) and a function starting the recorder.
+
+    The recorder's shared memory is cleaned up after the test (one of them is SIGKILLed)."""
+
+    def start(*args: str) -> NodeProcess:
+        return launch([sys.executable, ROOT / "scripts" / "bag_recorder.py", "-o", tmp_path / "bag", *args],
+                      "recorder")
+
+    yield graph_probe, start
+    shm_clean()
 
 
-class Recorder:
-    """scripts/bag_recorder.py in a subprocess, its output in files (a full pipe would block it)."""
-
-    def __init__(self, dom: int, bag: Path, *args: str):
-        self.bag = bag
-        self.out, self.err = bag.with_suffix(".stdout"), bag.with_suffix(".stderr")
-        env = dict(os.environ, ROS_DOMAIN_ID=str(dom))
-        cmd = [str(ROOT / "scripts/ros_env.sh"), sys.executable, str(ROOT / "scripts/bag_recorder.py"),
-               "-o", str(bag), *args]
-        with self.out.open("w") as out, self.err.open("w") as err:
-            self.proc = subprocess.Popen(cmd, env=env, stdout=out, stderr=err, cwd=ROOT)  # ros_env.sh execs
-
-    def log(self) -> str:
-        return f"--- recorder stdout:\n{self.out.read_text()}\n--- recorder stderr:\n{self.err.read_text()}"
-
-    def stop(self, sig: int) -> int:
-        self.proc.send_signal(sig)
-        try:
-            rc = self.proc.wait(TIMEOUT_S)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
-            raise AssertionError(f"recorder ignored signal {sig}\n{self.log()}") from None
-        print(self.log())  # shown by pytest only when the test fails
-        return rc
-
-    def kill_if_running(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.wait()
+def wait_for(probe: GraphProbe, cond, rec: NodeProcess, what: str, timeout: float = TIMEOUT_S) -> None:
+    """Spin until cond() is true; fail naming `what` with the recorder's output if it dies or times out."""
+    if not probe.wait_until(cond, timeout, [rec]):
+        state = f"recorder exited ({rec.returncode})" if rec.returncode is not None else "timed out"
+        raise AssertionError(f"{state} waiting for {what}\n{rec.output()}")
 
 
-@pytest.fixture
-def recorders():
-    started: list[Recorder] = []
-    yield started
-    for rec in started:
-        rec.kill_if_running()
-
-
-def wait_for(cond, rec: Recorder, what: str, timeout: float = TIMEOUT_S) -> None:
-    """Poll cond() until true; fail naming `what` with the recorder's output if it dies or times out."""
-    deadline = time.monotonic() + timeout
-    while not cond():
-        if rec.proc.poll() is not None:
-            raise AssertionError(f"recorder exited ({rec.proc.returncode}) waiting for {what}\n{rec.log()}")
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}\n{rec.log()}")
-        time.sleep(0.05)
+def stop(rec: NodeProcess, sig: int) -> int:
+    """``sig`` to the recorder and its exit status (-9: it ignored the signal and was killed)."""
+    rc = rec.stop(sig, timeout=TIMEOUT_S)
+    print(rec.output())  # shown by pytest only when the test fails
+    return rc
 
 
 def bag_counts(bag: Path) -> dict[str, int]:
@@ -156,9 +109,10 @@ def check_anyreader(bag: Path, expected: dict[str, int]) -> None:
     assert seen == {t: n for t, n in expected.items() if n}
 
 
-def record_five_types(ros, tmp_path, recorders, storage: str, sig: int, extra: tuple[str, ...] = ()):
+def record_five_types(ros, tmp_path, storage: str, sig: int, extra: tuple[str, ...] = ()):
     """Latched Path/MarkerArray before the recorder starts, then N Odometry / Wrench / Diagnostics."""
-    dom, node = ros
+    probe, start = ros
+    node = probe.node
     latched_path = node.create_publisher(PathMsg, "/planner/path", LATCHED)
     latched_markers = node.create_publisher(MarkerArray, "/obstacles", LATCHED)
     latched_path.publish(path_msg(0))
@@ -173,20 +127,23 @@ def record_five_types(ros, tmp_path, recorders, storage: str, sig: int, extra: t
         "--topic", "/odom", "nav_msgs/msg/Odometry", "--topic", "/wrench", "geometry_msgs/msg/WrenchStamped",
         "--topic", "/diagnostics", "--topic", "/planner/path", "nav_msgs/msg/Path", "--topic", "/obstacles",
     )
-    rec = Recorder(dom, bag, "--storage", storage, *topic_args)
-    recorders.append(rec)
+    rec = start("--storage", storage, *topic_args)
     everyone = [latched_path, latched_markers] + [p for p, _ in pubs.values()]
-    wait_for(lambda: all(p.get_subscription_count() >= 1 for p in everyone), rec, "recorder subscriptions")
+    wait_for(probe, lambda: all(p.get_subscription_count() >= 1 for p in everyone), rec,
+             "recorder subscriptions")
     for i in range(N):
         for pub, make in pubs.values():
             pub.publish(make(i))
-        time.sleep(0.005)
+        time.sleep(0.005)  # pacing: a 200 Hz stream, not a burst (nothing waits on this)
     latched_path.publish(path_msg(1))  # a re-plan after the latched one
     expected = {"/odom": N, "/wrench": N, "/diagnostics": N, "/planner/path": 2, "/obstacles": 1}
     # The live metadata.yaml (rewritten after every split) must catch up without stopping the recorder.
-    wait_for(lambda: all(bag_counts(bag).get(t, 0) >= n for t, n in expected.items()), rec, "all messages")
-    assert rec.stop(sig) == 0
-    assert "bag_recorder:" in rec.out.read_text() and str(bag) in rec.out.read_text()
+    wait_for(probe, lambda: all(bag_counts(bag).get(t, 0) >= n for t, n in expected.items()), rec,
+             "all messages")
+    assert stop(rec, sig) == 0
+    total = bag_io.bag_summary(bag)["message_count"]
+    assert re.search(rf"^bag_recorder: {total} messages in \d+ {storage} files -> {re.escape(str(bag))} ",
+                     rec.output(), re.MULTILINE), rec.output()
     return node, bag, expected
 
 
@@ -215,47 +172,50 @@ def check_bag(node: Node, bag: Path, expected: dict[str, int], storage: str) -> 
 
 
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
-def test_sigint_records_every_message(ros, tmp_path, recorders, storage):
-    node, bag, expected = record_five_types(ros, tmp_path, recorders, storage, signal.SIGINT)
+def test_sigint_records_every_message(ros, tmp_path, storage):
+    node, bag, expected = record_five_types(ros, tmp_path, storage, signal.SIGINT)
     check_bag(node, bag, expected, storage)
     suffix = {"mcap": ".mcap", "sqlite3": ".db3"}[storage]
     files = bag_io.bag_summary(bag)["files"]
     assert sorted(p.suffix for p in bag.iterdir()) == sorted([".yaml"] + [suffix] * files)
 
 
-def test_sigterm_with_all_discovers_late_topics(ros, tmp_path, recorders):
+def test_sigterm_with_all_discovers_late_topics(ros, tmp_path):
     node, bag, expected = record_five_types(
-        ros, tmp_path, recorders, "mcap", signal.SIGTERM, extra=("--all", "--exclude", "^/rosout$"),
+        ros, tmp_path, "mcap", signal.SIGTERM, extra=("--all", "--exclude", "^/rosout$"),
     )
     check_bag(node, bag, expected, "mcap")
     assert "/rosout" not in bag_io.bag_summary(bag)["topics"]
 
 
-def test_all_picks_up_topic_created_after_start(ros, tmp_path, recorders):
-    dom, node = ros
+def test_all_picks_up_topic_created_after_start(ros, tmp_path):
+    probe, start = ros
+    node = probe.node
     bag = tmp_path / "bag"
-    rec = Recorder(dom, bag, "--all")
-    recorders.append(rec)
-    wait_for(lambda: (bag / "metadata.yaml").exists(), rec, "bag creation")
-    time.sleep(0.5)  # the recorder is up and polling before the topic exists
+    rec = start("--all")
+    wait_for(probe, lambda: (bag / "metadata.yaml").exists(), rec, "bag creation")
+    # The recorder is up and polling the graph before the topic exists: it has found and subscribed to
+    # a topic that was there already (our node's /parameter_events).
+    wait_for(probe, lambda: "recording /parameter_events" in rec.output(), rec,
+             "discovery of an existing topic")
+    assert "/late/odom" not in rec.output()
     late = node.create_publisher(Odometry, "/late/odom", 10)
-    wait_for(lambda: late.get_subscription_count() >= 1, rec, "subscription to /late/odom")
+    wait_for(probe, lambda: late.get_subscription_count() >= 1, rec, "subscription to /late/odom")
     for i in range(5):
         late.publish(odom(i))
-    wait_for(lambda: bag_counts(bag).get("/late/odom", 0) >= 5, rec, "/late/odom messages")
-    assert rec.stop(signal.SIGINT) == 0
+    wait_for(probe, lambda: bag_counts(bag).get("/late/odom", 0) >= 5, rec, "/late/odom messages")
+    assert stop(rec, signal.SIGINT) == 0
     assert [m.pose.pose.position.x for _, m in bag_io.read_bag(bag, ["/late/odom"])["/late/odom"]] == [
         0.0, 1.0, 2.0, 3.0, 4.0,
     ]
 
 
-def test_sigkill_loses_at_most_the_last_second(ros, tmp_path, recorders):
-    dom, node = ros
-    pub = node.create_publisher(Odometry, "/odom", 10)
+def test_sigkill_loses_at_most_the_last_second(ros, tmp_path):
+    probe, start = ros
+    pub = probe.node.create_publisher(Odometry, "/odom", 10)
     bag = tmp_path / "bag"
-    rec = Recorder(dom, bag, "--topic", "/odom", "nav_msgs/msg/Odometry")
-    recorders.append(rec)
-    wait_for(lambda: pub.get_subscription_count() >= 1, rec, "recorder subscription")
+    rec = start("--topic", "/odom", "nav_msgs/msg/Odometry")
+    wait_for(probe, lambda: pub.get_subscription_count() >= 1, rec, "recorder subscription")
     sent: list[float] = []  # wall time each message i was published, s
     period, kill_after = 0.01, 2.5
     t_kill = None
@@ -263,11 +223,10 @@ def test_sigkill_loses_at_most_the_last_second(ros, tmp_path, recorders):
         pub.publish(odom(len(sent)))
         sent.append(time.monotonic())
         if t_kill is None and sent[-1] - sent[0] >= kill_after:
-            rec.proc.kill()
+            rec.kill()  # SIGKILL, and reaped
             t_kill = time.monotonic()
-        time.sleep(period)
-    rec.proc.wait(TIMEOUT_S)
-    print(rec.log())
+        time.sleep(period)  # pacing: a 100 Hz stream, the time base of the loss window measured below
+    print(rec.output())
     msgs = bag_io.read_bag(bag)["/odom"]
     got = [int(m.pose.pose.position.x) for _, m in msgs]
     assert got == list(range(len(got))), "the kept messages are a gap-free prefix"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -22,21 +23,15 @@ from visualization_msgs.msg import MarkerArray
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
-from ros_harness import resolve_executable
+from auv_msgs_py.processes import NODES
+from auv_msgs_py.processes import node_argv as argv
 
 pytestmark = pytest.mark.ros
 
 REPO = Path(__file__).resolve().parents[1]
-EXE = {"sim": ("auv_sim", "auv_sim_node"), "planner": ("auv_planner", "empc_planner"),
-       "tracker": ("auv_tracker", "lmpc_tracker")}
 FIG4_GOAL = "goal:=[2.5, 2.0, 0.0]"
-
-
-def argv(role: str, *params: str) -> list:
-    out = [resolve_executable(*EXE[role]), "--ros-args"]
-    for p in params:
-        out += ["-p", p]
-    return out
+#: What each node logs once its parameters are validated and it is built (the last line of its __init__).
+UP_LINE = {"sim": "mode lockstep", "planner": "EMPC planner up", "tracker": "LMPC tracker up"}
 
 
 def statuses(diags: list, node: str) -> list:
@@ -49,6 +44,28 @@ def values(status) -> dict:
 
 def odom_t(msgs) -> float:
     return cv.time_to_sec(msgs[-1].header.stamp) if msgs else -1.0
+
+
+def timeout_errors(diags: list) -> list:
+    return [s for s in statuses(diags, "lmpc_tracker")
+            if s.level == diag.ERROR and "odometry timeout" in s.message]
+
+
+def stamped(msgs: list, t: float) -> list:
+    """The messages whose header stamp is ``t`` [s] (a node's answer to the input stamped ``t``)."""
+    return [m for m in msgs if abs(cv.time_to_sec(m.header.stamp) - t) < 1e-6]
+
+
+def stamped_status(diags: list, t: float) -> list:
+    """The tracker's diagnostics of its control step at ``t`` [s]."""
+    return [s for s in statuses(diags, "lmpc_tracker")
+            if "t" in values(s) and abs(float(values(s)["t"]) - t) < 1e-6]
+
+
+def matched(*endpoints) -> bool:
+    """Every one of our publishers and subscriptions (GraphProbe.listen lists) matched a peer."""
+    return all(e.subscription.get_publisher_count() > 0 if hasattr(e, "subscription")
+               else e.get_subscription_count() > 0 for e in endpoints)
 
 
 def start_lockstep_mission(launch, *, tracker_params=(), sim_params=()):
@@ -93,9 +110,7 @@ def test_tracker_killed_in_lockstep_sim_times_out_clearly(launch, graph_probe):
     _planner, tracker, sim = start_lockstep_mission(launch, sim_params=["command_timeout_s:=2.0"])
     assert graph_probe.wait_until(lambda: odom_t(odom) >= 1.0, 90, [sim]), "mission did not start"
     tracker.kill()
-    end = time.monotonic() + 30
-    while sim.returncode is None and time.monotonic() < end:
-        graph_probe.spin_for(0.1)
+    sim.wait(timeout=30)
     assert sim.returncode == 3, f"sim did not give up (status {sim.returncode})"
     assert "no /cmd_wrench stamped" in sim.output() and "tracker" in sim.output()
 
@@ -123,29 +138,34 @@ def test_tracker_watchdog_cuts_thrust_until_odometry_returns(launch, graph_probe
     diags = graph_probe.listen(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
     odom_pub = graph_probe.publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
     tracker = launch(argv("tracker", "odom_timeout_s:=0.5"), "tracker")
-    assert graph_probe.wait_until(lambda: odom_pub.get_subscription_count() > 0, 90, [tracker])
+    assert graph_probe.wait_until(lambda: matched(odom_pub, wrenches, diags), 90, [tracker])
     x = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
 
-    def feed(t0, n):
+    def feed(t0, n) -> float:
+        """n odometry messages 50 ms apart (a 20 Hz feed); the wall time just before the last one."""
         for k in range(n):
+            sent = time.monotonic()
             odom_pub.publish(cv.state_to_odometry(x, t0 + 0.2 * k))
             graph_probe.spin_for(0.05)
+        return sent
 
-    feed(1.0, 5)
+    last_sent = feed(1.0, 5)
     # Holding station at the first pose while nothing is planned: wrenches, no error.
     assert graph_probe.wait_until(lambda: len(wrenches) >= 3, 10, [tracker])
-    graph_probe.spin_for(1.5)  # odometry silent for longer than the watchdog allows
-    errors = [s for s in statuses(diags, "lmpc_tracker")
-              if s.level == diag.ERROR and "odometry timeout" in s.message]
-    assert errors, "no ERROR diagnostic for stale odometry"
-    zero = cv.tau_from_wrench(wrenches[-1])
-    assert np.all(zero == 0.0)
-    count = len(wrenches)
+
+    def thrust_cut():  # odometry silent for longer than the watchdog allows
+        return timeout_errors(diags) and np.all(cv.tau_from_wrench(wrenches[-1]) == 0.0)
+
+    assert graph_probe.wait_until(thrust_cut, 10, [tracker]), "no ERROR diagnostic and zero thrust"
+    assert time.monotonic() - last_sent >= 0.5, "the watchdog cut thrust before odom_timeout_s"
     x[0] = 0.5  # back with a pose away from the station: the tracker must push again
     feed(3.0, 5)
-    assert graph_probe.wait_until(lambda: len(wrenches) > count + 2, 10, [tracker])
-    assert np.any(cv.tau_from_wrench(wrenches[-1]) != 0.0)
-    assert statuses(diags, "lmpc_tracker")[-1].level != diag.ERROR
+    last = 3.0 + 0.2 * 4
+    # The answer to the last odometry (stamped with it) pushes, and its diagnostic is no error.
+    assert graph_probe.wait_until(lambda: stamped(wrenches, last) and stamped_status(diags, last), 10,
+                                  [tracker]), tracker.output()
+    assert np.any(cv.tau_from_wrench(stamped(wrenches, last)[-1]) != 0.0)
+    assert stamped_status(diags, last)[-1].level != diag.ERROR
 
 
 def test_bad_input_is_rejected_counted_and_named(launch, graph_probe):
@@ -153,7 +173,7 @@ def test_bad_input_is_rejected_counted_and_named(launch, graph_probe):
     odom_pub = graph_probe.publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
     path_pub = graph_probe.publisher(PathMsg, topics.PLAN, topics.CONTROL_QOS)
     tracker = launch(argv("tracker"), "tracker")
-    assert graph_probe.wait_until(lambda: odom_pub.get_subscription_count() > 0, 90, [tracker])
+    assert graph_probe.wait_until(lambda: matched(odom_pub, path_pub), 90, [tracker])
     good = cv.state_to_odometry(np.zeros(6), 2.0)
     odom_pub.publish(good)
     bad = cv.state_to_odometry(np.zeros(6), 2.2)
@@ -238,14 +258,19 @@ def test_signal_to_mission_stops_every_child_and_closes_the_bag(sig, tmp_path, r
     out = tmp_path / "mission"
     proc = start_mission(out, ros_domain, "--realtime")
     deadline = time.monotonic() + 120
-    for line in proc.stdout:
-        if "t = " in line and float(line.split("t = ")[1].split()[0]) >= 1.0:
+    seen = []
+    for line in proc.stdout:  # its progress lines: "  t =    1.0 s  distance to goal ..."
+        seen.append(line)
+        progress = re.match(r"\s+t =\s+(\d+\.\d+) s ", line)
+        if progress and float(progress.group(1)) >= 1.0:
             break
         assert time.monotonic() < deadline, "mission never started"
+    else:
+        raise AssertionError(f"mission ended before 1 s of sim time: {proc.wait()}\n{''.join(seen)}")
     proc.send_signal(sig)
     rest, _ = proc.communicate(timeout=60)
     assert proc.returncode == 1, rest
-    time.sleep(0.5)
+    # The mission waits for each child before it exits: none may be left the moment it is gone.
     assert _children_in_domain(ros_domain) == [], "orphan processes left behind"
     summary = json.loads((out / "summary.json").read_text())
     assert summary["reason"] == f"stopped by {signal.Signals(sig).name}"
@@ -298,17 +323,22 @@ def test_garbage_beside_a_mission_is_rejected_and_mission_succeeds(tmp_path, ros
     ("sim", "auv_sim", "auv_sim.yaml"), ("planner", "auv_planner", "empc_planner.yaml"),
     ("tracker", "auv_tracker", "lmpc_tracker.yaml"),
 ])
-def test_shipped_params_file_loads_and_a_bad_one_is_refused(role, package, config, ros_env, tmp_path):
+def test_shipped_params_file_loads_and_a_bad_one_is_refused(role, package, config, ros_env, tmp_path,
+                                                           launch, graph_probe):
     from ament_index_python.packages import get_package_share_directory
 
     shipped = Path(get_package_share_directory(package)) / "config" / config
-    proc = subprocess.Popen([str(a) for a in argv(role)] + ["--params-file", str(shipped)], env=ros_env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    time.sleep(8.0)
-    assert proc.poll() is None, f"node exited with the shipped {config}: {proc.communicate()[0]}"
-    proc.send_signal(signal.SIGINT)
-    assert proc.wait(timeout=30) == 0
-    node = {"sim": "auv_sim", "planner": "empc_planner", "tracker": "lmpc_tracker"}[role]
+    proc = launch(argv(role) + ["--params-file", shipped], role)
+    node = NODES[role].node_name
+
+    def up():
+        return node in graph_probe.node_names() and UP_LINE[role] in proc.output()
+
+    # Built (every parameter validated) and on the graph, still running: then Ctrl-C ends it cleanly.
+    assert graph_probe.wait_until(up, 90, [proc]), f"node did not come up with the shipped {config}"
+    assert proc.returncode is None, f"node exited with the shipped {config}"
+    assert "[fatal]" not in proc.output()
+    assert proc.stop(signal.SIGINT) == 0
     bad = tmp_path / "bad.yaml"
     bad.write_text(f"{node}:\n  ros__parameters:\n    dt: -0.2\n    T: -0.2\n    sample_time: -0.2\n")
     proc = subprocess.run([str(a) for a in argv(role)] + ["--params-file", str(bad)], env=ros_env,
@@ -324,9 +354,17 @@ def test_tracker_follows_a_path_without_timing_from_another_planner(launch, grap
     odom_pub = graph_probe.publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
     path_pub = graph_probe.publisher(PathMsg, topics.PLAN, 10)  # default QoS, as Nav2 publishes
     tracker = launch(argv("tracker"), "tracker")
-    assert graph_probe.wait_until(lambda: path_pub.get_subscription_count() > 0, 90, [tracker])
-    odom_pub.publish(cv.state_to_odometry(np.zeros(6), 1.0))
-    graph_probe.spin_for(0.3)
+    assert graph_probe.wait_until(lambda: matched(path_pub, odom_pub, wrenches, diags), 90, [tracker])
+
+    def step(t: float) -> dict:
+        """Odometry at ``t``; the tracker's diagnostic of that step, once its wrench is here too."""
+        odom_pub.publish(cv.state_to_odometry(np.zeros(6), t))
+        answered = graph_probe.wait_until(lambda: stamped_status(diags, t) and stamped(wrenches, t), 15,
+                                          [tracker])
+        assert answered, f"no answer to odometry at t = {t}\n{tracker.output()}"
+        return values(stamped_status(diags, t)[-1])
+
+    assert step(1.0)["reference"] != "plan"  # holding station at the first odometry: nothing planned
     from auv_core.plan import Plan
 
     path = cv.plan_to_path(Plan([1.0, 2.0, 3.0], [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]))
@@ -334,17 +372,13 @@ def test_tracker_follows_a_path_without_timing_from_another_planner(launch, grap
         pose.header.stamp = cv.sec_to_time(0.0)
     path.header.stamp = cv.sec_to_time(0.0)
     path_pub.publish(path)
-    graph_probe.spin_for(0.3)
-    for k in range(1, 6):
-        odom_pub.publish(cv.state_to_odometry(np.zeros(6), 1.0 + 0.2 * k))
-        graph_probe.spin_for(0.1)
-
-    def tracking_the_path():
-        last = [values(s) for s in statuses(diags, "lmpc_tracker") if "reference" in values(s)]
-        return last and last[-1]["reference"] == "plan"
-
-    assert graph_probe.wait_until(tracking_the_path, 15, [tracker]), tracker.output()
-    assert cv.tau_from_wrench(wrenches[-1])[0] > 0.0, "not pushing forward along the path"
+    # Odometry and the path come from different writers, unordered: step until the path is in force.
+    t, reference, deadline = 1.0, "", time.monotonic() + 15
+    while reference != "plan" and time.monotonic() < deadline:
+        t = round(t + 0.2, 6)
+        reference = step(t)["reference"]
+    assert reference == "plan", f"the path was not taken up\n{tracker.output()}"
+    assert cv.tau_from_wrench(stamped(wrenches, t)[-1])[0] > 0.0, "not pushing forward along the path"
     assert "empty path" not in tracker.output() and "rejected message on /plan" not in tracker.output()
 
 
@@ -358,7 +392,7 @@ def test_planner_takes_its_goal_from_the_goal_topic(launch, graph_probe):
     marker_pub = graph_probe.publisher(MarkerArray, topics.OBSTACLES, topics.CONTROL_QOS)
     goal_pub = graph_probe.publisher(PoseStamped, topics.GOAL, 10)
     planner = launch(argv("planner"), "planner")
-    assert graph_probe.wait_until(lambda: goal_pub.get_subscription_count() > 0, 90, [planner])
+    assert graph_probe.wait_until(lambda: matched(goal_pub, marker_pub, odom_pub), 90, [planner])
     goal = PoseStamped()
     goal.header.frame_id = "map"
     goal.pose.position.x, goal.pose.position.y = 3.0, 1.0

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import bag_io
+from auv_msgs_py import bag_io
 from auv_msgs_py import conversions as cv
 
 REPO = Path(__file__).resolve().parents[1]

@@ -5,25 +5,25 @@ import signal
 
 import pytest
 
-from ros_harness import NODE_PACKAGES, resolve_executable
-
-EXECUTABLES = [(pkg, exe) for pkg, exes in NODE_PACKAGES.items() for exe in exes]
-NODE_NAME = {exe: name for exes in NODE_PACKAGES.values() for exe, name in exes.items()}
+from auv_msgs_py.processes import NODES, resolve_executable
 
 
-@pytest.mark.parametrize(("package", "executable"), EXECUTABLES)
-def test_executable_resolves_like_ros2_run(package, executable):
-    path = resolve_executable(package, executable)
-    assert path.parent.name == package and path.parent.parent.name == "lib"
+@pytest.mark.parametrize("role", sorted(NODES))
+def test_executable_resolves_like_ros2_run(role):
+    spec = NODES[role]
+    path = resolve_executable(spec.package, spec.executable)
+    assert path == spec.path()
+    assert path.parent.name == spec.package and path.parent.parent.name == "lib"
     assert os.access(path, os.X_OK)
     assert path.read_text().startswith("#!"), "console script without a shebang"
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize(("package", "executable"), EXECUTABLES)
-def test_executable_joins_graph_and_stops_on_sigint(package, executable, launch, graph_probe):
-    proc = launch([resolve_executable(package, executable)], executable)
-    assert graph_probe.wait_for_node(NODE_NAME[executable], timeout=30, process=proc), (
-        f"{executable} (node {NODE_NAME[executable]}) never appeared on the ROS graph"
+@pytest.mark.parametrize("role", sorted(NODES))
+def test_executable_joins_graph_and_stops_on_sigint(role, launch, graph_probe):
+    spec = NODES[role]
+    proc = launch([spec.path()], spec.executable)
+    assert graph_probe.wait_for_node(spec.node_name, timeout=30, process=proc), (
+        f"{spec.executable} (node {spec.node_name}) never appeared on the ROS graph"
     )
     assert proc.stop(signal.SIGINT) == 0

@@ -27,7 +27,3 @@ def diagnostic_array(node, level: int, message: str, values: dict, stamp=None) -
     array.header.stamp = stamp if stamp is not None else node.get_clock().now().to_msg()
     return array
 
-
-def values_of(array: DiagnosticArray) -> dict[str, str]:
-    """The key/values of the first status (for tests and the mission monitor)."""
-    return {kv.key: kv.value for kv in array.status[0].values} if array.status else {}

@@ -12,7 +12,6 @@ import sys
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
 
 EXIT_OK, EXIT_BAD_CONFIG, EXIT_FATAL = 0, 2, 3
 
@@ -88,23 +87,3 @@ def steady_clock():
 
     return Clock(clock_type=ClockType.STEADY_TIME)
 
-
-def resolve_executable(package: str, executable: str):
-    """The file ``ros2 run package executable`` starts: ament index -> package prefix ->
-    ``<prefix>/lib/<package>/<executable>``, which must be an executable file."""
-    import os
-    from pathlib import Path
-
-    from ament_index_python.packages import get_package_prefix
-
-    path = Path(get_package_prefix(package)) / "lib" / package / executable
-    if not path.is_file():
-        raise FileNotFoundError(f"no executable {executable!r} in {path.parent} (run `make build`)")
-    if not os.access(path, os.X_OK):
-        raise PermissionError(f"{path} is not executable")
-    return path
-
-
-def spin_until_shutdown(name: str, args=None) -> int:
-    """Spin a bare node called ``name``."""
-    return run_node(lambda: Node(name), args)

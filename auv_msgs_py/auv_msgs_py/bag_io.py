@@ -1,7 +1,7 @@
-"""Reading rosbag2 bags of `bag_recorder.py` (or `ros2 bag record`), and the type metadata both need.
+"""Reading rosbag2 bags of `scripts/bag_recorder.py` (or `ros2 bag record`), and the type metadata both need.
 
-Import with `scripts/` on sys.path: `import bag_io`.  Works for mcap and sqlite3 storage and for bags split
-into several files.  Timestamps are the bag's log time (receive time) in integer nanoseconds.
+``from auv_msgs_py import bag_io``.  Works for mcap and sqlite3 storage and for bags split into several
+files.  Timestamps are the bag's log time (receive time) in integer nanoseconds.
 """
 
 from __future__ import annotations
@@ -22,7 +22,6 @@ __all__ = [
     "message_definition",
     "read_bag",
     "stamp_ns",
-    "stamp_s",
 ]
 
 
@@ -152,8 +151,3 @@ def bag_summary(path: str | os.PathLike) -> dict:
 def stamp_ns(stamp) -> int:
     """A builtin_interfaces/Time (e.g. ``msg.header.stamp``) in integer nanoseconds."""
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def stamp_s(stamp) -> float:
-    """A builtin_interfaces/Time in seconds (float, for plotting)."""
-    return stamp_ns(stamp) / 1e9

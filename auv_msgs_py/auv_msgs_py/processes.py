@@ -1,0 +1,240 @@
+"""Node processes and the graph they join: the one place the mission and the tests start and watch nodes.
+
+``NODES`` is the registry of the suite's node executables (package, executable, default node name);
+``resolve_executable`` finds an executable as ``ros2 run`` does; ``NodeProcess`` runs one (or any other
+command) in its own session and process group with its output in a log file, and stops it with SIGINT,
+then SIGKILL of the whole group; ``GraphProbe`` is a small rclpy node on its own Context and domain that
+spins, lists the nodes on the graph, waits for a node or a condition and listens to topics;
+``shm_clean`` removes the shared memory killed DDS processes leave behind.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import tempfile
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
+
+__all__ = [
+    "NODES",
+    "GraphProbe",
+    "NodeProcess",
+    "NodeSpec",
+    "Received",
+    "node_argv",
+    "resolve_executable",
+    "shm_clean",
+]
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node executable of the suite: what ``ros2 run package executable`` starts, and the name
+    its node has on the graph unless remapped (``--ros-args -r __node:=...``)."""
+
+    package: str
+    executable: str
+    node_name: str
+
+    def path(self) -> Path:
+        return resolve_executable(self.package, self.executable)
+
+
+#: role -> node executable; the one table of them (test_ros2_run checks it against the install).
+NODES: dict[str, NodeSpec] = {
+    "sim": NodeSpec("auv_sim", "auv_sim_node", "auv_sim"),
+    "planner": NodeSpec("auv_planner", "empc_planner", "empc_planner"),
+    "tracker": NodeSpec("auv_tracker", "lmpc_tracker", "lmpc_tracker"),
+}
+
+
+def resolve_executable(package: str, executable: str) -> Path:
+    """The file ``ros2 run package executable`` starts: ament index -> package prefix ->
+    ``<prefix>/lib/<package>/<executable>``, which must be an executable file."""
+    from ament_index_python.packages import get_package_prefix
+
+    path = Path(get_package_prefix(package)) / "lib" / package / executable
+    if not path.is_file():
+        raise FileNotFoundError(f"no executable {executable!r} in {path.parent} (run `make build`)")
+    if not os.access(path, os.X_OK):
+        raise PermissionError(f"{path} is not executable")
+    return path
+
+
+def node_argv(role: str, *params: str) -> list:
+    """argv of the ``role`` node (a key of NODES) with ``-p name:=value`` for each of ``params``."""
+    argv: list = [NODES[role].path(), "--ros-args"]
+    for param in params:
+        argv += ["-p", param]
+    return argv
+
+
+def shm_clean() -> None:
+    """``fastdds shm clean``: remove the shared-memory segments killed DDS participants left behind
+    (they slow down or confuse later participants; live ones are left alone). No-op without fastdds."""
+    fastdds = shutil.which("fastdds")
+    if fastdds:
+        subprocess.run([fastdds, "shm", "clean"], capture_output=True, timeout=30, check=False)
+
+
+class NodeProcess:
+    """A command started as ``ros2 run`` starts a node: own session and process group, stdin closed,
+    stdout and stderr together in a log file (``log_path``, or a new temporary file)."""
+
+    def __init__(self, argv: Iterable, env: dict[str, str] | None = None, name: str = "node",
+                 log_path: Path | None = None):
+        self.name = name
+        self.argv = [str(a) for a in argv]
+        if log_path is None:
+            fd, tmp = tempfile.mkstemp(prefix=f"{name}-", suffix=".log")
+            os.close(fd)
+            log_path = Path(tmp)
+        self.log_path = Path(log_path)
+        with open(self.log_path, "wb") as log:  # the child keeps its own copy of the descriptor
+            self.proc = subprocess.Popen(
+                self.argv, env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                start_new_session=True,  # a Ctrl-C meant for us never reaches it, and its group can be killed
+            )
+
+    @property
+    def returncode(self) -> int | None:
+        """The exit status, None while it runs."""
+        return self.proc.poll()
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def wait(self, timeout: float | None = None) -> int | None:
+        """Wait until it exits; its exit status, or None if it still runs after ``timeout`` s."""
+        try:
+            return self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def output(self) -> str:
+        """Everything it has written so far."""
+        return self.log_path.read_text(errors="replace")
+
+    def tail(self, lines: int = 15) -> str:
+        """Its last ``lines`` lines of output, indented for an error report."""
+        text = self.output().strip().splitlines()
+        return "\n".join(f"    {line}" for line in text[-lines:])
+
+    def send_signal(self, sig: int) -> None:
+        """``sig`` to its process group (nothing if it has exited)."""
+        if self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 15.0) -> int:
+        """Send ``sig`` (Ctrl-C by default) to its group; SIGKILL the group if it is still there after
+        ``timeout`` s. Returns the exit status (negative: killed by that signal)."""
+        if self.proc.poll() is None:
+            self.send_signal(sig)
+            if self.wait(timeout) is None:
+                self.kill()
+        return self.proc.returncode
+
+    def kill(self) -> int:
+        """SIGKILL its process group at once (a crash, as far as the others can tell)."""
+        if self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            self.proc.wait(timeout=5)
+        return self.proc.returncode
+
+
+class Received(list):
+    """The messages a GraphProbe subscription received, in arrival order; ``subscription`` is the
+    rclpy Subscription (``received.subscription.get_publisher_count()``: publishers matched)."""
+
+    subscription: Subscription | None = None
+
+
+class GraphProbe:
+    """An rclpy node on a private Context and ``domain_id``, for watching the graph and its topics.
+
+    It installs no signal handlers: Ctrl-C stays with the program (or pytest) that made it.
+    """
+
+    def __init__(self, domain_id: int, name: str = "graph_probe"):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            self.node = rclpy.create_node(name, context=self.context)
+        except Exception:
+            rclpy.shutdown(context=self.context)
+            raise
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def __enter__(self) -> GraphProbe:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def spin_for(self, seconds: float) -> None:
+        """Run callbacks for ``seconds`` of wall time."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
+
+    def node_names(self) -> set[str]:
+        """Names of the nodes on the graph (this one included)."""
+        return {name for name, _ns in self.node.get_node_names_and_namespaces()}
+
+    def wait_until(self, predicate: Callable[[], object], timeout: float,
+                   processes: Iterable[NodeProcess] = ()) -> bool:
+        """Spin until ``predicate()`` is true; False on timeout or as soon as one of ``processes`` exits."""
+        processes = list(processes)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            if any(p.returncode is not None for p in processes):
+                return bool(predicate())
+            self.spin_for(0.05)
+        return bool(predicate())
+
+    def wait_for_node(self, name: str, timeout: float, process: NodeProcess | None = None) -> bool:
+        """True once a node called ``name`` is on the graph; False on timeout or if ``process`` exits."""
+        return self.wait_until(lambda: name in self.node_names(), timeout,
+                               [process] if process is not None else [])
+
+    def wait_for_nodes(self, names: Iterable[str], timeout: float,
+                       processes: Iterable[NodeProcess] = (),
+                       stop: Callable[[], object] = lambda: False) -> set[str]:
+        """Spin until every node of ``names`` is on the graph, one of ``processes`` exits, ``stop()`` is
+        true or ``timeout`` s pass; the names still missing (empty: all there)."""
+        names = set(names)
+        self.wait_until(lambda: stop() or names <= self.node_names(), timeout, processes)
+        return names - self.node_names()
+
+    def listen(self, msg_type, topic: str, qos=10) -> Received:
+        """Keep every message on ``topic`` in the returned list (appended as they arrive while spinning)."""
+        received = Received()
+        received.subscription = self.node.create_subscription(msg_type, topic, received.append, qos)
+        return received
+
+    def publisher(self, msg_type, topic: str, qos=10):
+        return self.node.create_publisher(msg_type, topic, qos)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
