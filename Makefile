@@ -49,15 +49,15 @@ build: $(BUILD_STAMP)
 mission: $(BUILD_STAMP)
 	$(RUN) $(PY) scripts/run_mission.py $(MISSION_ARGS)
 
-# mypy (config: mypy.ini) on explicit paths from the repo root. The core is checked strictly by
-# typecheck-core; once that passes, add $(MYPY_CORE) to the mypy line of lint.
+# mypy (config: mypy.ini) on explicit paths from the repo root: lint checks the core (strictly) and the
+# rest; typecheck-core checks the core alone.
 MYPY := $(VENV)/bin/mypy --config-file mypy.ini
 MYPY_PATHS := auv_msgs_py/auv_msgs_py auv_sim/auv_sim auv_planner/auv_planner auv_tracker/auv_tracker scripts
 MYPY_CORE := src/auv_core
 
 lint: $(VENV_STAMP)
 	$(VENV)/bin/ruff check .
-	$(MYPY) $(MYPY_PATHS)
+	$(MYPY) $(MYPY_CORE) $(MYPY_PATHS)
 
 .PHONY: typecheck-core
 typecheck-core: $(VENV_STAMP)

@@ -3,12 +3,19 @@
 Every model function in the core takes an ``ops`` argument so the same lines of maths build a
 numeric value or a symbolic expression. Vectors are indexed along their first axis, so numpy
 callers may pass a (n,) vector or an (n, K) batch of K column vectors.
+
+Static types: a function generic over ``ops`` takes and returns ``typing.Any`` for its values, which
+stand for "a float, a numpy array or a ``casadi.SX``" (the type checker cannot follow one formula into
+both backends). Plain ``Any``, not an alias such as ``Num = Any``: mypy resolves CasADi's overloaded
+functions (``ca.vertcat`` ...) to their first overload, ``Sparsity``, for an argument typed by an alias
+of Any, whereas a plain Any gives Any.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -19,13 +26,13 @@ class Ops:
     """The handful of primitives the model needs, bound to one backend."""
 
     name: str
-    sin: Callable
-    cos: Callable
-    abs: Callable
-    sqrt: Callable
-    exp: Callable
-    fmax: Callable
-    stack: Callable  # list of scalars (or rows) -> column vector (or matrix)
+    sin: Callable[[Any], Any]
+    cos: Callable[[Any], Any]
+    abs: Callable[[Any], Any]
+    sqrt: Callable[[Any], Any]
+    exp: Callable[[Any], Any]
+    fmax: Callable[[Any, Any], Any]
+    stack: Callable[[list[Any]], Any]  # list of scalars (or rows) -> column vector (or matrix)
 
 
 NUMPY = Ops(
@@ -51,7 +58,7 @@ CASADI = Ops(
 )
 
 
-def ops_for(value) -> Ops:
+def ops_for(value: object) -> Ops:
     """The backend matching ``value``: CasADi for symbolic or DM input, numpy otherwise."""
     if isinstance(value, (ca.SX, ca.MX, ca.DM)):
         return CASADI

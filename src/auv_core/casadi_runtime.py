@@ -15,6 +15,7 @@ import subprocess
 import tempfile
 import warnings
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -28,14 +29,16 @@ def default_cache_dir() -> Path:
     return Path.home() / ".cache" / "auv_core"
 
 
-def compiled(function: ca.Function, cache_dir: str | os.PathLike | None = None) -> ca.Function:
+def compiled(function: ca.Function, cache_dir: str | os.PathLike[str] | None = None) -> ca.Function:
     """``function`` as native code loaded from the cache (compiled with the system C compiler on a miss).
 
     Falls back to the uncompiled function, with a warning, when no compiler is available or it fails,
     so a missing toolchain costs speed, never correctness.
     """
     directory = Path(cache_dir) if cache_dir else default_cache_dir()
-    key = hashlib.sha1((ca.__version__ + function.serialize()).encode()).hexdigest()[:16]
+    # casadi's stubs omit __version__ (set at import time in casadi/__init__.py).
+    version: str = ca.__version__  # type: ignore[attr-defined]
+    key = hashlib.sha1((version + function.serialize()).encode()).hexdigest()[:16]
     name = function.name()
     library = directory / f"{name}_{key}.so"
     if not library.exists():
@@ -73,21 +76,23 @@ class BufferedCall:
     (column-major); write the inputs in place, call, read the outputs.
     """
 
-    def __init__(self, function: ca.Function):
+    def __init__(self, function: ca.Function) -> None:
         self.function = function
         self.inputs = [np.zeros(function.nnz_in(i)) for i in range(function.n_in())]
         self.outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
         self._buffer, self._evaluate = function.buffer()
+        # Two stub gaps: casadi's stubs declare the byte size as required (the SWIG wrapper takes it
+        # from the buffer), and numpy's give ndarray __buffer__ only for Python >= 3.12.
         for i, array in enumerate(self.inputs):
-            self._buffer.set_arg(i, memoryview(array))
+            self._buffer.set_arg(i, memoryview(array))  # type: ignore[call-arg, arg-type]
         for i, array in enumerate(self.outputs):
-            self._buffer.set_res(i, memoryview(array))
+            self._buffer.set_res(i, memoryview(array))  # type: ignore[call-arg, arg-type]
 
     def __call__(self) -> list[np.ndarray]:
         self._evaluate()
         return self.outputs
 
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, Any]:
         """Solver statistics of the last call (the buffer's own memory object, not the function's)."""
         return self._buffer.stats()
 

@@ -19,6 +19,7 @@ from .mission import Mission
 from .models import body_to_world_rate
 from .planner import STATUS_NO_PLAN, EventTriggeredPlanner, GoalRejected
 from .reference import PlanReference, extend_plan
+from .scene import Scene
 from .simulator import Simulator
 from .tracker import LmpcTracker
 
@@ -124,7 +125,9 @@ def run_closed_loop(mission: Mission, tracker: LmpcTracker | None = None,
                    positions)
 
 
-def _result(scene, outcome, reason, sim, solves, no_plan_steps, tracker, non_finite, started, positions):
+def _result(scene: Scene, outcome: str, reason: str, sim: Simulator, solves: int, no_plan_steps: int,
+            tracker: LmpcTracker, non_finite: int, started: float,
+            positions: list[np.ndarray]) -> ClosedLoopResult:
     return ClosedLoopResult(
         scene=scene.name,
         outcome=outcome,

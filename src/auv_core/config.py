@@ -23,7 +23,7 @@ class Vehicle:
     model: FalconParams = field(default_factory=FalconParams)
     radius: float = 0.1
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not isinstance(self.model, FalconParams):
             raise ValueError(f"Vehicle.model must be FalconParams, got {type(self.model).__name__}")
         object.__setattr__(self, "radius", require_positive("Vehicle.radius", self.radius))
@@ -41,7 +41,7 @@ class Timing:
     tracker_horizon: int = 10
     plant_substeps: int = 10
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         set_ = object.__setattr__
         set_(self, "period", require_positive("Timing.period", self.period))
         set_(self, "planner_horizon", require_int_at_least("Timing.planner_horizon", self.planner_horizon, 1))

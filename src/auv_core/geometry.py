@@ -18,18 +18,23 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
+import numpy.typing as npt
 
 from .backend import CASADI, Ops, ops_for
 from .models import rk4_step, unicycle_rhs
+
+if TYPE_CHECKING:  # obstacles imports this module
+    from .obstacles import ObstacleState
 
 #: Columns of an obstacle array.
 OBSTACLE_COLUMNS = ("x", "y", "vx", "vy", "radius")
 
 
-def wrap_angle(angle, ops: Ops | None = None):
+def wrap_angle(angle: Any, ops: Ops | None = None) -> Any:
     """``angle`` [rad] (scalar, array or CasADi expression) wrapped to (−π, π].
 
     numpy: exact modular arithmetic. CasADi: atan2(sin, cos), whose derivative is exactly 1, so an OCP
@@ -42,7 +47,7 @@ def wrap_angle(angle, ops: Ops | None = None):
     return float(wrapped) if isinstance(angle, (int, float)) else wrapped
 
 
-def obstacle_array(obstacles) -> np.ndarray:
+def obstacle_array(obstacles: Sequence[ObstacleState] | np.ndarray) -> np.ndarray:
     """Rows (x, y, vx, vy, radius) [m, m, m/s, m/s, m], one per obstacle (``ObstacleState``s or an array
     already, returned as it is)."""
     if isinstance(obstacles, np.ndarray):
@@ -50,19 +55,20 @@ def obstacle_array(obstacles) -> np.ndarray:
     return np.array([(*ob.center, *ob.velocity, ob.radius) for ob in obstacles], dtype=float).reshape(-1, 5)
 
 
-def predict_centres(x, y, vx, vy, dt):
+def predict_centres(x: Any, y: Any, vx: Any, vy: Any, dt: Any) -> tuple[Any, Any]:
     """Centres (x + vx·dt, y + vy·dt) [m] after ``dt`` [s] at constant velocity (the planner's predictor,
     SPEC §3). Broadcasts like its arguments: numpy arrays or CasADi expressions."""
     return x + vx * dt, y + vy * dt
 
 
-def predicted_centres(o: np.ndarray, dt) -> tuple[np.ndarray, np.ndarray]:
+def predicted_centres(o: np.ndarray, dt: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Centres of the obstacle array ``o`` (M rows) at offsets ``dt`` (K,) [s]: two (K, M) arrays."""
-    dt = np.asarray(dt, dtype=float).reshape(-1, 1)
-    return predict_centres(o[None, :, 0], o[None, :, 1], o[None, :, 2], o[None, :, 3], dt)
+    offsets = np.asarray(dt, dtype=float).reshape(-1, 1)
+    return predict_centres(o[None, :, 0], o[None, :, 1], o[None, :, 2], o[None, :, 3], offsets)
 
 
-def gaps(points, obstacles, r_auv: float, dt=None) -> np.ndarray:
+def gaps(points: npt.ArrayLike, obstacles: Sequence[ObstacleState] | np.ndarray, r_auv: float,
+         dt: npt.ArrayLike | None = None) -> np.ndarray:
     """Hull-to-surface distance ‖p_k − c_j(t_k)‖ − r_j − r_auv [m], shape (K, M), negative inside.
 
     ``points`` (K, ≥2) positions; ``obstacles`` ObstacleStates or an obstacle array at time 0;
@@ -75,10 +81,12 @@ def gaps(points, obstacles, r_auv: float, dt=None) -> np.ndarray:
         ox, oy = o[None, :, 0], o[None, :, 1]
     else:
         ox, oy = predicted_centres(o, dt)
-    return np.hypot(p[:, 0:1] - ox, p[:, 1:2] - oy) - o[None, :, 4] - r_auv
+    distance: np.ndarray = np.hypot(p[:, 0:1] - ox, p[:, 1:2] - oy) - o[None, :, 4] - r_auv
+    return distance
 
 
-def clearance(points, obstacles, r_auv: float, dt=None) -> float:
+def clearance(points: npt.ArrayLike, obstacles: Sequence[ObstacleState] | np.ndarray, r_auv: float,
+              dt: npt.ArrayLike | None = None) -> float:
     """The smallest of :func:`gaps` [m]: +inf without obstacles. ``points`` may be one (x, y, ...)."""
     o = obstacle_array(obstacles)
     if o.shape[0] == 0:
@@ -86,7 +94,8 @@ def clearance(points, obstacles, r_auv: float, dt=None) -> float:
     return float(gaps(np.atleast_2d(np.asarray(points, dtype=float)), o, r_auv, dt).min())
 
 
-def unicycle_rollout(p0, inputs: Sequence, T: float, substeps: int = 1, ops: Ops | None = None):
+def unicycle_rollout(p0: Any, inputs: Sequence[Any] | np.ndarray, T: float, substeps: int = 1,
+                     ops: Ops | None = None) -> list[Any] | np.ndarray:
     """Poses of the planner model (SPEC §1) from ``p0`` (x, y, ψ) under ``inputs`` (v [m/s], ω [rad/s])
     each held over T [s], integrated by RK4 with ``substeps`` equal steps per interval.
 
@@ -96,20 +105,20 @@ def unicycle_rollout(p0, inputs: Sequence, T: float, substeps: int = 1, ops: Ops
     ops = ops or ops_for(p0)
     h = T / substeps
 
-    def rhs(x, u):
+    def rhs(x: Any, u: Any) -> Any:
         return unicycle_rhs(x, u, ops)
 
     if ops is CASADI:
-        poses = [p0]
+        expressions = [p0]
         for u in inputs:
             for _ in range(substeps):
-                poses.append(rk4_step(rhs, poses[-1], u, h))
-        return poses
-    inputs = np.asarray(inputs, dtype=float).reshape(-1, 2)
-    poses = np.empty((inputs.shape[0] * substeps + 1, 3))
+                expressions.append(rk4_step(rhs, expressions[-1], u, h))
+        return expressions
+    rows = np.asarray(inputs, dtype=float).reshape(-1, 2)
+    poses = np.empty((rows.shape[0] * substeps + 1, 3))
     poses[0] = p0
     k = 0
-    for u in inputs:
+    for u in rows:
         for _ in range(substeps):
             poses[k + 1] = rk4_step(rhs, poses[k], u, h)
             k += 1

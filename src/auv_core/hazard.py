@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -30,14 +31,15 @@ class HazardParams:
     d_min: float = 0.5
     eps: float = 1e-3
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("K_t", "d_min", "eps"):
             require_positive(f"HazardParams.{name}", getattr(self, name))
         if not float(self.q) >= 1.0:
             raise ValueError(f"HazardParams.q must be >= 1 (paper: q ≥ 1), got {self.q!r}")
 
 
-def hazard_residual(px, py, pvx, pvy, ox, oy, wx, wy, params: HazardParams, ops: Ops):
+def hazard_residual(px: Any, py: Any, pvx: Any, pvy: Any, ox: Any, oy: Any, wx: Any, wy: Any,
+                    params: HazardParams, ops: Ops) -> tuple[Any, Any]:
     """The 2-vector whose squared norm is one term of eq. 4 (SPEC §2):
     ``sqrt(K_t) (d_min/d_j)^(q/2) (v_P − w_j)``.
 
@@ -52,21 +54,24 @@ def hazard_residual(px, py, pvx, pvy, ox, oy, wx, wy, params: HazardParams, ops:
     return scale * (pvx - wx), scale * (pvy - wy)
 
 
-def collision_hazard_terms(px, py, pvx, pvy, ox, oy, wx, wy, params: HazardParams, ops: Ops):
+def collision_hazard_terms(px: Any, py: Any, pvx: Any, pvy: Any, ox: Any, oy: Any, wx: Any, wy: Any,
+                           params: HazardParams, ops: Ops) -> Any:
     """Per-obstacle terms K_t (d_min/d_j)^q ‖v_P − w_j‖² of eq. 4 (SPEC §2), see :func:`hazard_residual`."""
     rx, ry = hazard_residual(px, py, pvx, pvy, ox, oy, wx, wy, params, ops)
     return rx * rx + ry * ry
 
 
-def collision_hazard_sym(p, v_p, ox, oy, wx, wy, active, params: HazardParams):
+def collision_hazard_sym(p: ca.SX, v_p: ca.SX, ox: ca.SX, oy: ca.SX, wx: ca.SX, wy: ca.SX, active: ca.SX,
+                        params: HazardParams) -> ca.SX:
     """A_s as a CasADi SX expression: obstacle slot j counts with weight ``active[j]`` (0 or 1)."""
     terms = collision_hazard_terms(p[0], p[1], v_p[0], v_p[1], ox, oy, wx, wy, params, CASADI)
-    return ca.sum1(active * terms)
+    hazard: ca.SX = ca.sum1(active * terms)
+    return hazard
 
 
 def collision_hazard(
-    point: Sequence[float],
-    point_velocity: Sequence[float],
+    point: Sequence[float] | np.ndarray,
+    point_velocity: Sequence[float] | np.ndarray,
     obstacles: Sequence[ObstacleState] | np.ndarray,
     params: HazardParams | None = None,
 ) -> float:
@@ -105,7 +110,7 @@ class FixedPointPredictor:
     obstacle is invisible to it (which is why the trigger also compares the obstacle set).
     """
 
-    def __init__(self, fixed_point: Sequence[float], params: HazardParams | None = None):
+    def __init__(self, fixed_point: Sequence[float], params: HazardParams | None = None) -> None:
         self.point = (float(fixed_point[0]), float(fixed_point[1]))
         self.params = params or HazardParams()
         self._t0 = 0.0

@@ -20,8 +20,9 @@ the model. Reference terms come in the order of :data:`auv_core.reference.REFERE
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -48,13 +49,13 @@ class IsmcGains:
     function; φ > 0 replaces sgn(s) by tanh(s/φ) (less chattering, s converges to a band of width ~φ).
     """
 
-    c: tuple = (6.0, 6.0, 6.0)
-    k: tuple = (3.0, 2.0, 2.0)
-    W: tuple = (0.1, 0.1, 0.1)
-    lam: tuple = (1.0, 3.0, 0.4)
+    c: tuple[float, float, float] = (6.0, 6.0, 6.0)
+    k: tuple[float, float, float] = (3.0, 2.0, 2.0)
+    W: tuple[float, float, float] = (0.1, 0.1, 0.1)
+    lam: tuple[float, float, float] = (1.0, 3.0, 0.4)
     boundary_layer: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("c", "k", "W", "lam"):
             object.__setattr__(
                 self, name, require_vector(f"IsmcGains.{name}", getattr(self, name), 3, positive=True)
@@ -73,22 +74,22 @@ class IsmcTerms(NamedTuple):
     ṡ = a + G τ [m/s², m/s², rad/s²]; ``tau_h`` the unsaturated law [N, N, N m], body frame FLU.
     """
 
-    e: list
-    edot: list
-    s: list
-    a: list
-    G: list
-    tau_h: list
+    e: list[Any]
+    edot: list[Any]
+    s: list[Any]
+    a: list[Any]
+    G: list[list[Any]]
+    tau_h: list[Any]
 
 
-def switching(s_i, boundary_layer: float, ops: Ops):
+def switching(s_i: Any, boundary_layer: float, ops: Ops) -> Any:
     """sgn(s_i), or tanh(s_i/φ) inside a boundary layer φ > 0 (SPEC §7)."""
     if boundary_layer > 0.0:
         return np.tanh(s_i / boundary_layer) if ops is NUMPY else ca.tanh(s_i / boundary_layer)
     return np.sign(s_i) if ops is NUMPY else ca.sign(s_i)
 
 
-def tracking_errors(x, terms, ops: Ops):
+def tracking_errors(x: Any, terms: Any, ops: Ops) -> tuple[list[Any], list[Any]]:
     """(e, ė) as lists of three: world-frame pose error [m, m, rad] and its rate (SPEC §7).
 
     ė = R(ψ)ν − (ẋ_D, ẏ_D, r_D), i.e. ė_x = u c − v s − ẋ_D, ė_y = u s + v c − ẏ_D, ė_ψ = r − r_D
@@ -100,8 +101,8 @@ def tracking_errors(x, terms, ops: Ops):
     return e, edot
 
 
-def evaluate(x, terms, integral, gains: IsmcGains, params: FalconParams, ops: Ops | None = None, *,
-             errors=None) -> IsmcTerms:
+def evaluate(x: Any, terms: Any, integral: Any, gains: IsmcGains, params: FalconParams,
+             ops: Ops | None = None, *, errors: tuple[list[Any], list[Any]] | None = None) -> IsmcTerms:
     """The law at state x (6) [world ENU pose, body FLU velocities], reference ``terms`` (9) and integral
     state z = ``integral`` (3) [m s, m s, rad s], in the order of SPEC §7 (see :class:`IsmcTerms`).
 
@@ -139,7 +140,7 @@ class IsmcController:
     between successive calls (z = 0 at the first call).
     """
 
-    def __init__(self, gains: IsmcGains | None = None, params: FalconParams = DEFAULT_FALCON):
+    def __init__(self, gains: IsmcGains | None = None, params: FalconParams = DEFAULT_FALCON) -> None:
         self.gains = gains or IsmcGains()
         self.params = params
         self.reset()
@@ -150,7 +151,8 @@ class IsmcController:
         self._last_time: float | None = None
         self._last_error: np.ndarray | None = None
 
-    def advance(self, t: float, x, terms) -> np.ndarray:
+    def advance(self, t: float, x: Sequence[float] | np.ndarray,
+                terms: Sequence[float] | np.ndarray) -> np.ndarray:
         """Update z to time t [s] with the error at (x, terms); return the error e (3,).
 
         For a caller that evaluates the law elsewhere (the tracker's compiled OCP data)."""
@@ -158,7 +160,8 @@ class IsmcController:
         self._accumulate(t, e)
         return e
 
-    def step(self, t: float, x, terms) -> IsmcTerms:
+    def step(self, t: float, x: Sequence[float] | np.ndarray,
+             terms: Sequence[float] | np.ndarray) -> IsmcTerms:
         """Advance z to time t [s] with the error at state x (6,), then evaluate the law there with the
         new z: e and ė computed once. ``tau_h`` is unsaturated."""
         x = np.asarray(x, dtype=float)

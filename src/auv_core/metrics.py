@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 
 import numpy as np
+import numpy.typing as npt
 
 from .plan import Plan
 from .reference import PlanReference
 
 
-def summary_stats(values) -> dict:
+def summary_stats(values: Iterable[float | None]) -> dict[str, float]:
     """{median, p95, max} of ``values`` (NaN for none), rounded for JSON."""
     arr = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
     if arr.size == 0:
@@ -22,13 +24,14 @@ def summary_stats(values) -> dict:
     }
 
 
-def path_length(positions) -> float:
+def path_length(positions: npt.ArrayLike) -> float:
     """Length [m] of the polyline through ``positions`` (K, 2)."""
     p = np.asarray(positions, dtype=float).reshape(-1, 2)
     return float(np.sum(np.hypot(*np.diff(p, axis=0).T))) if len(p) > 1 else 0.0
 
 
-def distance_to_plan_in_force(times, positions, plans: list[tuple[float, Plan]]) -> np.ndarray:
+def distance_to_plan_in_force(times: npt.ArrayLike, positions: npt.ArrayLike,
+                              plans: list[tuple[float, Plan]]) -> np.ndarray:
     """Distance [m] from each position (K, 2) at ``times`` (K,) [s] to the reference then in force (not
     :func:`auv_core.ismc.tracking_errors`, the sliding-mode law's pose error and its rate).
 
@@ -50,7 +53,7 @@ def distance_to_plan_in_force(times, positions, plans: list[tuple[float, Plan]])
     return errors
 
 
-def rmse(errors) -> float:
+def rmse(errors: npt.ArrayLike) -> float:
     """Root mean square of the finite entries of ``errors`` (NaN if none)."""
     e = np.asarray(errors, dtype=float)
     e = e[np.isfinite(e)]

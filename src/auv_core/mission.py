@@ -33,6 +33,7 @@ import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
+from typing import Any
 
 from .config import Timing, Vehicle
 from .ismc import IsmcGains
@@ -66,15 +67,15 @@ class Mission:
     goal_tolerance: float = PlannerParams.goal_tolerance
     plan_extension: float | None = None
     gains: IsmcGains = field(default_factory=IsmcGains)
-    planner: Mapping = field(default_factory=dict)
-    tracker: Mapping = field(default_factory=dict)
-    sim: Mapping = field(default_factory=dict)
+    planner: Mapping[str, Any] = field(default_factory=dict)
+    tracker: Mapping[str, Any] = field(default_factory=dict)
+    sim: Mapping[str, Any] = field(default_factory=dict)
     #: The derived component parameters (built at construction, so a bad combination is refused there).
     planner_params: PlannerParams = field(init=False, repr=False, compare=False)
     tracker_params: TrackerParams = field(init=False, repr=False, compare=False)
     sim_params: SimParams = field(init=False, repr=False, compare=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         set_ = object.__setattr__
         if self.scene.auv_radius is not None:
             set_(self, "vehicle", replace(self.vehicle, radius=self.scene.auv_radius))
@@ -112,7 +113,7 @@ class Mission:
         """The trigger's point A [m] (SPEC §4)."""
         return self.scene.fixed_point_or_centre
 
-    def with_planner(self, **overrides) -> Mission:
+    def with_planner(self, **overrides: Any) -> Mission:
         """The same mission with more planner overrides (e.g. ``event_triggered=False``)."""
         return replace(self, planner={**self.planner, **overrides})
 

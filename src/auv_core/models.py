@@ -17,10 +17,12 @@ surge ``u`` forward, sway ``v`` to port (left), yaw rate ``r`` counter-clockwise
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from .backend import NUMPY, Ops, ops_for
 from .validation import require_finite, require_positive
@@ -51,10 +53,10 @@ class FalconParams:
     D_u: float = 241.3
     D_v: float = 503.8
     D_r: float = 76.9
-    thrust_matrix: tuple = field(default=FALCON_THRUST_MATRIX)
+    thrust_matrix: tuple[tuple[float, ...], ...] = field(default=FALCON_THRUST_MATRIX)
     thrust_max: float = 500.0  # N, per thruster
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("M_x", "M_y", "M_psi", "thrust_max"):
             require_positive(f"FalconParams.{name}", getattr(self, name))
         for name in ("X_u", "Y_v", "N_r", "D_u", "D_v", "D_r"):
@@ -76,7 +78,7 @@ class FalconParams:
         return np.array(self._inertia)
 
     @property
-    def _inertia(self) -> tuple:
+    def _inertia(self) -> tuple[float, float, float]:
         # Python floats, not a numpy array: a numpy scalar times a CasADi SX does not give an SX.
         return (self.M_x, self.M_y, self.M_psi)
 
@@ -85,7 +87,7 @@ class FalconParams:
 DEFAULT_FALCON = FalconParams()
 
 
-def unicycle_rhs(p, u, ops: Ops | None = None):
+def unicycle_rhs(p: Any, u: Any, ops: Ops | None = None) -> Any:
     """Planner kinematics (SPEC §1): ṗ for p = (x, y, psi) [m, m, rad], u = (v, omega) [m/s, rad/s]."""
     ops = ops or ops_for(p)
     psi = p[2]
@@ -93,20 +95,20 @@ def unicycle_rhs(p, u, ops: Ops | None = None):
     return ops.stack([v * ops.cos(psi), v * ops.sin(psi), omega + 0 * psi])
 
 
-def body_to_world_rate(psi, nu, ops: Ops):
+def body_to_world_rate(psi: Any, nu: Any, ops: Ops) -> list[Any]:
     """η̇ = R(psi) ν: body velocities (u, v, r) [FLU] -> world rates (ẋ, ẏ, ψ̇) [ENU]."""
     c, s = ops.cos(psi), ops.sin(psi)
     u, v, r = nu[0], nu[1], nu[2]
     return [u * c - v * s, u * s + v * c, r + 0 * psi]
 
 
-def world_to_body_rate(psi, w, ops: Ops):
+def world_to_body_rate(psi: Any, w: Any, ops: Ops) -> list[Any]:
     """R(psi)ᵀ w: a world-frame [ENU] rate (or acceleration) triple expressed in the body frame [FLU]."""
     c, s = ops.cos(psi), ops.sin(psi)
     return [c * w[0] + s * w[1], -s * w[0] + c * w[1], w[2]]
 
 
-def _force_terms(nu, params: FalconParams, ops: Ops):
+def _force_terms(nu: Any, params: FalconParams, ops: Ops) -> tuple[tuple[Any, Any, Any], ...]:
     """Per axis (surge [N], sway [N], yaw [N m]): the three τ-free terms of SPEC §5 that make up n(ν),
     (Coriolis-centripetal C(ν)ν incl. added mass, linear damping, quadratic damping).
 
@@ -121,7 +123,7 @@ def _force_terms(nu, params: FalconParams, ops: Ops):
     )
 
 
-def hydrodynamic_forces(nu, params: FalconParams, ops: Ops):
+def hydrodynamic_forces(nu: Any, params: FalconParams, ops: Ops) -> list[Any]:
     """n(ν) = C(ν)ν + D(ν)ν (SPEC §5), list of three [N, N, N m] for ν = (u, v, r) [FLU, m/s, rad/s].
 
     C(ν) = [[0, 0, −M_y v], [0, 0, M_x u], [M_y v, −M_x u, 0]], D(ν) = diag(X_u + D_u|u|, Y_v + D_v|v|,
@@ -130,14 +132,14 @@ def hydrodynamic_forces(nu, params: FalconParams, ops: Ops):
     return [coriolis + linear + quadratic for coriolis, linear, quadratic in _force_terms(nu, params, ops)]
 
 
-def falcon_accel(nu, tau, params: FalconParams, ops: Ops):
+def falcon_accel(nu: Any, tau: Any, params: FalconParams, ops: Ops) -> list[Any]:
     """Forward dynamics ν̇ = M⁻¹ (τ − n(ν)) [m/s², m/s², rad/s²] for ν = (u, v, r), τ = (τ_u, τ_v, τ_r)
     [N, N, N m], body frame FLU, as a list of three."""
     n = hydrodynamic_forces(nu, params, ops)
     return [(tau[i] - n[i]) / m_i for i, m_i in enumerate(params._inertia)]
 
 
-def falcon_wrench(nu, nudot, params: FalconParams, ops: Ops):
+def falcon_wrench(nu: Any, nudot: Any, params: FalconParams, ops: Ops) -> list[Any]:
     """Inverse dynamics τ = M ν̇ + n(ν) [N, N, N m]: the body wrench that gives acceleration ``nudot``
     (u̇, v̇, ṙ) [m/s², m/s², rad/s²] at velocity ``nu`` (u, v, r), body frame FLU, as a list of three.
 
@@ -152,7 +154,7 @@ def falcon_wrench(nu, nudot, params: FalconParams, ops: Ops):
     ]
 
 
-def input_matrix(psi, params: FalconParams, ops: Ops):
+def input_matrix(psi: Any, params: FalconParams, ops: Ops) -> list[list[Any]]:
     """G(ψ) = blockdiag(R(ψ), 1)·M⁻¹ (3 x 3 nested lists): ∂η̈/∂τ, the world-frame acceleration
     (ẍ, ẏ, ψ̈) [m/s², m/s², rad/s²] per unit body wrench [N, N, N m] (SPEC §8). The τ-free rest of η̈
     is Ṙ(ψ)ν + R(ψ)·falcon_accel(ν, 0)."""
@@ -166,21 +168,21 @@ def input_matrix(psi, params: FalconParams, ops: Ops):
     ]
 
 
-def solve_input_matrix(psi, w, params: FalconParams, ops: Ops):
+def solve_input_matrix(psi: Any, w: Any, params: FalconParams, ops: Ops) -> list[Any]:
     """τ = G(ψ)⁻¹ w = M·blockdiag(R(ψ)ᵀ, 1)·w [N, N, N m]: the body wrench that adds the world-frame
     acceleration ``w`` (3) [m/s², m/s², rad/s²] (inverse of :func:`input_matrix`), as a list of three."""
     body = world_to_body_rate(psi, w, ops)
     return [m_i * body[i] for i, m_i in enumerate(params._inertia)]
 
 
-def falcon_rhs(x, tau, params: FalconParams = DEFAULT_FALCON, ops: Ops | None = None):
+def falcon_rhs(x: Any, tau: Any, params: FalconParams = DEFAULT_FALCON, ops: Ops | None = None) -> Any:
     """Falcon dynamics (SPEC §5): ẋ for x = (x, y, psi, u, v, r), τ body-frame [N, N, N m]."""
     ops = ops or ops_for(x)
     nu = [x[3], x[4], x[5]]
     return ops.stack(body_to_world_rate(x[2], nu, ops) + falcon_accel(nu, tau, params, ops))
 
 
-def rk4_step(f: Callable, x, u, dt: float):
+def rk4_step(f: Callable[[Any, Any], Any], x: Any, u: Any, dt: float) -> Any:
     """One classical Runge-Kutta step of ẋ = f(x, u) with u held over dt [s]."""
     k1 = f(x, u)
     k2 = f(x + 0.5 * dt * k1, u)
@@ -189,7 +191,7 @@ def rk4_step(f: Callable, x, u, dt: float):
     return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def rk4_integrate(f: Callable, x, u, dt: float, substeps: int = 1):
+def rk4_integrate(f: Callable[[Any, Any], Any], x: Any, u: Any, dt: float, substeps: int = 1) -> Any:
     """Integrate over dt [s] in ``substeps`` equal RK4 steps (the plant runs finer than control)."""
     h = dt / substeps
     for _ in range(substeps):
@@ -197,35 +199,39 @@ def rk4_integrate(f: Callable, x, u, dt: float, substeps: int = 1):
     return x
 
 
-def falcon_step(x, tau, dt: float, params: FalconParams = DEFAULT_FALCON, substeps: int = 1):
+def falcon_step(x: Sequence[float] | np.ndarray, tau: Sequence[float] | np.ndarray, dt: float,
+                params: FalconParams = DEFAULT_FALCON, substeps: int = 1) -> np.ndarray:
     """Numeric plant step: state after dt [s] under constant τ, RK4 with ``substeps`` steps."""
-    return rk4_integrate(
+    x_next: np.ndarray = rk4_integrate(
         lambda xx, tt: falcon_rhs(xx, tt, params, NUMPY),
         np.asarray(x, dtype=float),
         np.asarray(tau, dtype=float),
         dt,
         substeps,
     )
+    return x_next
 
 
-def allocate_thrust(tau, params: FalconParams = DEFAULT_FALCON) -> np.ndarray:
+def allocate_thrust(tau: Sequence[float] | np.ndarray, params: FalconParams = DEFAULT_FALCON) -> np.ndarray:
     """Thruster forces f = B⁺ τ [N], each clipped to ±thrust_max (SPEC §5, §11)."""
     b = np.asarray(params.thrust_matrix, dtype=float)
-    f = np.linalg.pinv(b) @ np.asarray(tau, dtype=float)
+    f: npt.NDArray[np.float64] = np.linalg.pinv(b) @ np.asarray(tau, dtype=float)
     return np.clip(f, -params.thrust_max, params.thrust_max)
 
 
-def thrust_to_wrench(f, params: FalconParams = DEFAULT_FALCON) -> np.ndarray:
+def thrust_to_wrench(f: Sequence[float] | np.ndarray, params: FalconParams = DEFAULT_FALCON) -> np.ndarray:
     """Body wrench τ = B f [N, N, N m] delivered by thruster forces f [N]."""
-    return np.asarray(params.thrust_matrix, dtype=float) @ np.asarray(f, dtype=float)
+    tau: np.ndarray = np.asarray(params.thrust_matrix, dtype=float) @ np.asarray(f, dtype=float)
+    return tau
 
 
-def saturate_through_thrusters(tau, params: FalconParams = DEFAULT_FALCON) -> np.ndarray:
+def saturate_through_thrusters(tau: Sequence[float] | np.ndarray,
+                               params: FalconParams = DEFAULT_FALCON) -> np.ndarray:
     """The wrench the four thrusters can really deliver when asked for τ."""
     return thrust_to_wrench(allocate_thrust(tau, params), params)
 
 
-def kinetic_energy(x, params: FalconParams = DEFAULT_FALCON) -> float:
+def kinetic_energy(x: Sequence[float] | np.ndarray, params: FalconParams = DEFAULT_FALCON) -> float:
     """½ νᵀ M ν [J]: without thrust, damping must make this non-increasing (C is skew)."""
     nu = np.asarray(x, dtype=float)[3:6]
     return 0.5 * float(nu @ (params.inertia * nu))

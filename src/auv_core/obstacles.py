@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from .geometry import predict_centres
 from .validation import require_finite, require_positive
@@ -22,7 +23,7 @@ class ObstacleState:
     radius: float
     velocity: tuple[float, float] = (0.0, 0.0)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if isinstance(self.id, bool) or not isinstance(self.id, int):
             raise ValueError(f"obstacle id must be an integer, got {self.id!r}")
         object.__setattr__(
@@ -46,7 +47,7 @@ class ObstacleState:
         return math.hypot(*self.velocity)
 
 
-def _pair(name: str, value) -> tuple[float, float]:
+def _pair(name: str, value: Any) -> tuple[float, float]:
     try:
         x, y = value
     except (TypeError, ValueError):

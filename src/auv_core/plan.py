@@ -21,7 +21,7 @@ class Plan:
     poses: np.ndarray
     inputs: np.ndarray | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         times = np.asarray(self.times, dtype=float).reshape(-1)
         poses = np.asarray(self.poses, dtype=float).reshape(-1, 3)
         if times.size == 0:

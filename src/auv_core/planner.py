@@ -22,6 +22,7 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -76,7 +77,7 @@ class EventTriggeredPlanner:
     """Algorithm 1 as an object. Build once; call ``step`` every sample T."""
 
     def __init__(self, params: PlannerParams | None = None, target: Sequence[float] | None = None,
-                 fixed_point: Sequence[float] = (0.0, 0.0), ocp: PlannerOCP | None = None):
+                 fixed_point: Sequence[float] = (0.0, 0.0), ocp: PlannerOCP | None = None) -> None:
         params = params or PlannerParams()
         self.params = params
         self.ocp = ocp if ocp is not None else shared_ocp(params)
@@ -129,7 +130,7 @@ class EventTriggeredPlanner:
         """Move the trigger's fixed point A [m]; the next step solves."""
         self.trigger.set_fixed_point(fixed_point)
 
-    def reached(self, pose: Sequence[float]) -> bool:
+    def reached(self, pose: Sequence[float] | np.ndarray) -> bool:
         """‖(x, y) − target‖ ≤ goal_tolerance [m] (heading is not required)."""
         return self.target is not None and math.dist(pose[:2], self.target[:2]) <= self.params.goal_tolerance
 
@@ -139,7 +140,7 @@ class EventTriggeredPlanner:
         return self._plan
 
     # -- one step of Algorithm 1 ------------------------------------------------------------------
-    def step(self, t: float, pose: Sequence[float], obstacles: Sequence[ObstacleState],
+    def step(self, t: float, pose: Sequence[float] | np.ndarray, obstacles: Sequence[ObstacleState],
              velocity: Sequence[float] | None = None) -> PlannerStep:
         """Decide the input for [t, t + T). ``velocity`` (ẋ, ẏ) [m/s] of the vehicle for A_s; default
         from the last command and the measured heading."""
@@ -165,9 +166,9 @@ class EventTriggeredPlanner:
         cause = self.trigger.cause(t, obstacles, switched_on, measured=fixed_hazard)
         if cause is None and self._retry:
             cause = CAUSE_RETRY
-        common = dict(t=t, kappa=kappa, hazard=hazard, hazard_rate=rate,
-                      a_delta=self.kappa_switch.a_delta, fixed_point_hazard=fixed_hazard,
-                      reached=self.reached(pose))
+        common: dict[str, Any] = dict(t=t, kappa=kappa, hazard=hazard, hazard_rate=rate,
+                                      a_delta=self.kappa_switch.a_delta, fixed_point_hazard=fixed_hazard,
+                                      reached=self.reached(pose))
         if cause is None:
             command = self._stored_input(t)
             if command is not None:
@@ -179,7 +180,8 @@ class EventTriggeredPlanner:
             self._plan = found.plan
             self._retry = False
             self.trigger.record_solve(t, obstacles, arr)
-            command = (float(found.plan.inputs[0, 0]), float(found.plan.inputs[0, 1]))
+            inputs = _inputs(found.plan)
+            command = (float(inputs[0, 0]), float(inputs[0, 1]))
             return self._emit(command, True, cause, found.plan, found.status, found.solve_time,
                               found.solver_status, found.iterations, common)
         # Nothing new is clear: keep the last feasible sequence while its remainder is still clear.
@@ -204,6 +206,7 @@ class EventTriggeredPlanner:
         3. If no optimised sequence is clear: the clear raw guess closest to the target, if any — an
            evasive manoeuvre, e.g. stepping aside of an approaching obstacle (status ``evasive_plan``).
         """
+        assert self.target is not None, "step() refuses to run without a goal"
         pr = self.params
         started = time.perf_counter()
         check = _ClearanceCheck(arr, pr.r_auv, pr.T / pr.check_substeps, self.ocp.dense_points, pose,
@@ -272,7 +275,9 @@ class EventTriggeredPlanner:
         return Plan(t + self.params.T * np.arange(self.params.N_p + 1), poses, inputs)
 
     # -- helpers -----------------------------------------------------------------------------------
-    def _emit(self, command, solved, cause, plan, status, solve_time, solver_status, iterations, common):
+    def _emit(self, command: tuple[float, float], solved: bool, cause: str | None, plan: Plan | None,
+              status: str, solve_time: float, solver_status: str, iterations: int,
+              common: dict[str, Any]) -> PlannerStep:
         self._last_command = command
         return PlannerStep(command=command, solved=solved, cause=cause, plan=plan, status=status,
                            solve_time=solve_time, solver_status=solver_status, iterations=iterations,
@@ -305,12 +310,12 @@ class EventTriggeredPlanner:
         i = self._index(t)
         if i is None:
             return None
-        u = self._plan.inputs[i]
+        u = _inputs(self._plan)[i]
         return (float(u[0]), float(u[1]))
 
     def _remaining_inputs(self, t: float) -> np.ndarray | None:
         i = self._index(t)
-        return None if i is None else self._plan.inputs[i:]
+        return None if i is None else _inputs(self._plan)[i:]
 
     def _warm_start(self, t: float, pose: np.ndarray) -> np.ndarray | None:
         """The stored inputs shifted to t (SPEC §3 warm start), padded by ``warm_pad``: "hold" repeats
@@ -322,12 +327,13 @@ class EventTriggeredPlanner:
             return None
         pr = self.params
         i = self._index(t)
-        remaining = self._plan.inputs[i:] if i is not None else self._plan.inputs[:0]
+        stored = _inputs(self._plan)
+        remaining = stored[i:] if i is not None else stored[:0]
         n_pad = pr.N_p - remaining.shape[0]
         if n_pad == 0:
             return remaining
         if pr.warm_pad == "hold" or self.target is None:
-            last = remaining[-1:] if remaining.shape[0] else self._plan.inputs[-1:]
+            last = remaining[-1:] if remaining.shape[0] else stored[-1:]
             return np.vstack([remaining, np.repeat(last, n_pad, axis=0)])
         start = self._plan.poses[-1] if remaining.shape[0] else pose
         distance = math.dist(start[:2], self.target[:2])
@@ -336,12 +342,20 @@ class EventTriggeredPlanner:
         pad = steer_towards(start, heading, speed, n_pad, pr.T, pr.omega_max)
         return np.vstack([remaining, pad])
 
-    def _plan_is_clear(self, pose, inputs: np.ndarray, t: float, obstacles: Sequence[ObstacleState]) -> bool:
+    def _plan_is_clear(self, pose: Sequence[float] | np.ndarray, inputs: np.ndarray, t: float,
+                       obstacles: Sequence[ObstacleState]) -> bool:
         """The path under ``inputs`` from ``pose`` avoids every predicted obstacle, between samples too."""
         pr = self.params
         dense = self.ocp.dense_path(pose, inputs[: pr.N_p])
         return _ClearanceCheck(obstacle_array(obstacles), pr.r_auv, pr.T / pr.check_substeps,
                                dense.shape[0], np.asarray(pose, dtype=float))(dense)
+
+
+def _inputs(plan: Plan | None) -> np.ndarray:
+    """The inputs of a plan this planner made (never None: its plans always carry them), for callers
+    that found a plan stored (``_index`` is not None only then)."""
+    assert plan is not None and plan.inputs is not None, "the planner's own plans carry their inputs"
+    return plan.inputs
 
 
 @dataclass(frozen=True)

@@ -15,12 +15,13 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+import numpy.typing as npt
 
 from .geometry import gaps, wrap_angle
 from .obstacles import ObstacleState
 
 
-def steer_towards(pose: Sequence[float], heading: float, speed: float, n: int, T: float,
+def steer_towards(pose: Sequence[float] | np.ndarray, heading: float, speed: float, n: int, T: float,
                   omega_max: float, backwards: bool = False, align_first: bool = False) -> np.ndarray:
     """Turn at most ω_max towards ``heading`` [rad] while driving at ``speed`` [m/s] (backwards: the
     vehicle's tail points along ``heading`` and v = −speed). ``align_first``: speed scaled by
@@ -38,8 +39,8 @@ def steer_towards(pose: Sequence[float], heading: float, speed: float, n: int, T
     return out
 
 
-def threat(pose: Sequence[float], obstacles: Sequence[ObstacleState], r_auv: float,
-           times) -> ObstacleState | None:
+def threat(pose: Sequence[float] | np.ndarray, obstacles: Sequence[ObstacleState], r_auv: float,
+           times: npt.ArrayLike) -> ObstacleState | None:
     """The obstacle that comes closest to ``pose`` at the offsets ``times`` [s] (constant velocity, the
     vehicle at rest): the one an evasive manoeuvre must get away from. None without obstacles."""
     if not obstacles:
@@ -49,9 +50,9 @@ def threat(pose: Sequence[float], obstacles: Sequence[ObstacleState], r_auv: flo
     return obstacles[int(np.argmin(gap.min(axis=0)))]
 
 
-def recovery_guesses(pose: Sequence[float], target: Sequence[float], obstacles: Sequence[ObstacleState],
-                     n: int, T: float, v_max: float, omega_max: float, r_auv: float,
-                     threat_times) -> list[tuple[str, np.ndarray]]:
+def recovery_guesses(pose: Sequence[float] | np.ndarray, target: Sequence[float] | np.ndarray,
+                     obstacles: Sequence[ObstacleState], n: int, T: float, v_max: float, omega_max: float,
+                     r_auv: float, threat_times: npt.ArrayLike) -> list[tuple[str, np.ndarray]]:
     """Named initial guesses (N_p, 2), distinct in the way they pass or flee the obstacles; the threat
     to flee is looked for at ``threat_times`` [s] (PlannerParams.threat_times)."""
     x, y = float(pose[0]), float(pose[1])

@@ -45,7 +45,7 @@ constraints, their Jacobian); one compiled function returns the plan's poses at 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import casadi as ca
@@ -92,7 +92,7 @@ class _QpBuffers:
     """A daqp (or qrqp) QP with ``rows`` constraint rows and its input buffers as numpy views: H, g, A
     (column-major: row k of ``a`` is column k of A), lba, lbx, ubx. The last variable is the slack."""
 
-    def __init__(self, conic: ca.Function, rows: int, nx: int, slack_penalty: float):
+    def __init__(self, conic: ca.Function, rows: int, nx: int, slack_penalty: float) -> None:
         self.call = BufferedCall(conic)
         self.rows = rows
         q = self.call.inputs  # h, g, a, lba, uba, lbx, ubx, x0, lam_x0, lam_a0, ...
@@ -110,7 +110,7 @@ class _QpBuffers:
 class PlannerOCP:
     """Problem 1 (SPEC §3), built once for a :class:`PlannerParams`; ``solve`` is called per event."""
 
-    def __init__(self, params: PlannerParams):
+    def __init__(self, params: PlannerParams) -> None:
         self.params = params
         n, m = params.N_p, params.n_obstacle_slots
         self.n_u = 2 * n
@@ -165,7 +165,7 @@ class PlannerOCP:
                                 k, nx, params.slack_penalty) for k in sizes]
 
     # -- symbolic problem ------------------------------------------------------------------------
-    def _expressions(self, w, p):
+    def _expressions(self, w: ca.SX, p: ca.SX) -> tuple[ca.SX, ca.SX]:
         pr = self.params
         n, m = pr.N_p, pr.n_obstacle_slots
         hz = pr.hazard
@@ -202,7 +202,9 @@ class PlannerOCP:
         return ca.vertcat(*residuals), ca.vertcat(*constraints)
 
     # -- parameters ------------------------------------------------------------------------------
-    def parameter_vector(self, p0, target, kappa: int, obstacles: list[ObstacleState] | np.ndarray) -> tuple:
+    def parameter_vector(self, p0: Sequence[float] | np.ndarray, target: Sequence[float] | np.ndarray,
+                         kappa: int, obstacles: list[ObstacleState] | np.ndarray,
+                         ) -> tuple[np.ndarray, np.ndarray]:
         """(p, active mask): vectorised build (SPEC §12 pitfall); the nearest slots-many obstacles.
         ``obstacles`` as ObstacleStates or as a geometry.obstacle_array."""
         pr = self.params
@@ -224,7 +226,7 @@ class PlannerOCP:
         return p, table[:, 6] > 0.5
 
     # -- evaluation ------------------------------------------------------------------------------
-    def paths(self, p0, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def paths(self, p0: Sequence[float] | np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(poses at the samples (N_p+1, 3), dense path (N_p·substeps+1, 3)) under the flat inputs w."""
         call = self._paths
         call.inputs[0][:] = p0
@@ -232,7 +234,7 @@ class PlannerOCP:
         samples, dense = call()
         return samples.reshape(-1, 3).copy(), dense.reshape(-1, 3).copy()
 
-    def dense_path(self, p0, inputs: np.ndarray) -> np.ndarray:
+    def dense_path(self, p0: Sequence[float] | np.ndarray, inputs: np.ndarray) -> np.ndarray:
         """Poses (k·substeps + 1, 3) under the first k ≤ N_p ``inputs`` (k, 2), RK4 at T/substeps."""
         k = inputs.shape[0]
         w = np.zeros(self.n_u)
@@ -249,9 +251,10 @@ class PlannerOCP:
         return float(j[0]), float(c.min()) if c.size else np.inf
 
     # -- solve -----------------------------------------------------------------------------------
-    def solve(self, p0, target, kappa: int, obstacles: list[ObstacleState], warm: np.ndarray | None,
-              max_iter: int | None = None, is_clear: Callable[[np.ndarray], bool] | None = None,
-              param: tuple | None = None) -> OcpSolution:
+    def solve(self, p0: Sequence[float] | np.ndarray, target: Sequence[float] | np.ndarray, kappa: int,
+              obstacles: list[ObstacleState], warm: np.ndarray | None, max_iter: int | None = None,
+              is_clear: Callable[[np.ndarray], bool] | None = None,
+              param: tuple[np.ndarray, np.ndarray] | None = None) -> OcpSolution:
         """Solve from pose p0 [m, m, rad] toward ``target``; ``warm`` (N_p, 2) initial inputs or None.
 
         ``max_iter`` overrides the solver's iteration count (Gauss-Newton QPs for rti/sqp).
@@ -260,7 +263,7 @@ class PlannerOCP:
         ``param``: a prebuilt ``parameter_vector`` result (the planner's recovery reuses it)."""
         pr = self.params
         p0 = np.asarray(p0, dtype=float)
-        param, active = param if param is not None else self.parameter_vector(p0, target, kappa, obstacles)
+        p_vec, active = param if param is not None else self.parameter_vector(p0, target, kappa, obstacles)
         w = np.zeros(self.n_u) if warm is None else np.clip(np.asarray(warm, float).reshape(-1),
                                                             self.lbw, self.ubw)
         t0 = time.perf_counter()
@@ -268,16 +271,16 @@ class PlannerOCP:
         paths = None
         clear = None
         if self._nlp is not None:
-            success, status, w, iters = self._solve_ipopt(w, param, active)
+            success, status, w, iters = self._solve_ipopt(w, p_vec, active)
         elif pr.solver == "rti-daqp":
             iters = pr.rti_iterations if max_iter is None else max_iter
-            success, status, w, iters, paths = self._solve_rti(p0, w, param, active, iters, is_clear)
+            success, status, w, iters, paths = self._solve_rti(p0, w, p_vec, active, iters, is_clear)
             if success and is_clear is not None:
                 clear = not status.endswith("not_clear")
         else:
             if max_iter is None:
                 max_iter = pr.sqp_max_iter if warm is not None else pr.sqp_max_iter_cold
-            success, status, w, iters, cost = self.solve_sqp(w, param, active, max_iter)
+            success, status, w, iters, cost = self.solve_sqp(w, p_vec, active, max_iter)
         samples, dense = paths if paths is not None else self.paths(p0, w)
         return OcpSolution(success, status, w.reshape(pr.N_p, 2), samples, dense, iters, cost,
                            time.perf_counter() - t0, clear)
@@ -320,12 +323,14 @@ class PlannerOCP:
             return None, float(r @ r), c.copy()
         return x[:nu].copy(), float(r @ r), c.copy()
 
-    def _solve_rti(self, p0, w, param, active, iterations, is_clear):
+    def _solve_rti(self, p0: np.ndarray, w: np.ndarray, param: np.ndarray, active: np.ndarray,
+                   iterations: int, is_clear: Callable[[np.ndarray], bool] | None,
+                   ) -> tuple[bool, str, np.ndarray, int, tuple[np.ndarray, np.ndarray] | None]:
         """Real-time iteration: ``iterations`` full Gauss-Newton steps; when the caller's check rejects
         the result, the same last step halved (then a quarter) before giving up.
         Returns (success, status, w, iterations, (samples, dense) at w)."""
         row_active = np.tile(active, self.params.N_p)
-        step = None
+        step: np.ndarray | None = None
         for it in range(iterations):
             step, _, _ = self.gauss_newton_step(w, param if it == 0 else None, row_active, self._rti_box)
             if step is None:
@@ -334,6 +339,7 @@ class PlannerOCP:
         paths = self.paths(p0, w)
         if is_clear is None or is_clear(paths[1]):
             return True, STATUS_RTI, w, iterations, paths
+        assert step is not None, "iterations >= 1 (PlannerParams.rti_iterations)"
         for alpha in (0.5, 0.25):
             trial = np.clip(w - (1.0 - alpha) * step, self.lbw, self.ubw)
             trial_paths = self.paths(p0, trial)
@@ -341,12 +347,14 @@ class PlannerOCP:
                 return True, f"{STATUS_RTI}:step_{alpha}", trial, iterations, trial_paths
         return True, f"{STATUS_RTI}:not_clear", w, iterations, paths
 
-    def solve_sqp(self, w, param, active, max_iter):
+    def solve_sqp(self, w: np.ndarray, param: np.ndarray, active: np.ndarray,
+                  max_iter: int) -> tuple[bool, str, np.ndarray, int, float]:
         """Gauss-Newton SQP: (success, status, w, iterations, cost). Steps are boxed to the trust region
         (full GN steps can cycle between active sets); the best iterate that meets the nonlinear
         constraints at the samples is kept, so an unconverged solve still returns one when it met one."""
         row_active = np.tile(active, self.params.N_p)
-        best, best_cost = None, np.inf
+        best: np.ndarray | None = None
+        best_cost = np.inf
         status = "max_iter"
         for it in range(1, max_iter + 1):
             step, cost, c = self.gauss_newton_step(w, param if it == 1 else None, row_active, self._trust)
@@ -372,11 +380,14 @@ class PlannerOCP:
             return True, status + ":best_feasible_iterate", best, it, best_cost
         return False, status, w, it, float("nan")
 
-    def _solve_ipopt(self, w, param, active):
+    def _solve_ipopt(self, w: np.ndarray, param: np.ndarray,
+                     active: np.ndarray) -> tuple[bool, str, np.ndarray, int]:
+        nlp = self._nlp
+        assert nlp is not None, "called only when the solver is ipopt"
         row_active = np.tile(active, self.params.N_p)
         lbg = np.where(row_active, 0.0, -np.inf)
-        sol = self._nlp(x0=w, p=param, lbx=self.lbw, ubx=self.ubw, lbg=lbg, ubg=np.inf)
-        stats = self._nlp.stats()
+        sol = nlp(x0=w, p=param, lbx=self.lbw, ubx=self.ubw, lbg=lbg, ubg=np.inf)
+        stats = nlp.stats()
         ok = bool(stats.get("success", False))
         return ok, str(stats.get("return_status", "?")), np.asarray(sol["x"]).reshape(-1), \
             int(stats.get("iter_count", 0))

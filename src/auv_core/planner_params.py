@@ -68,8 +68,8 @@ class PlannerParams:
     sqp_trust: float = 0.5          # sqp steps boxed to this fraction of (v_max, ω_max)
     slack_penalty: float = 1e3      # linear and quadratic weight of the QP's constraint slack
     qp_row_distance: float = 0.5    # obstacle rows enter a QP when within this [m] of the linearised path
-    qp_sizes: tuple = (8, 16, 32, 64)  # row counts of the prebuilt QPs: the smallest that holds the rows
-                                    # is used (daqp's time grows with the rows it is given)
+    qp_sizes: tuple[int, ...] = (8, 16, 32, 64)  # row counts of the prebuilt QPs: the smallest that
+                                    # holds the rows is used (daqp's time grows with the rows it is given)
     recovery: bool = True           # on a failed/unclear solve, retry from distinct initial guesses
     recovery_iterations: int = 8    # boxed Gauss-Newton iterations per recovery guess
     tail_check: float = 1.0         # a new plan's end pose must stay clear this long after it [s]
@@ -81,7 +81,7 @@ class PlannerParams:
     goal_tolerance: float = 0.1     # reached when ‖(x, y) − target‖ ≤ this [m]
     jit: bool = True                # compile the QP-data function to C, cached under .cache/
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         require_positive("PlannerParams.T", self.T)
         require_int_at_least("PlannerParams.N_p", self.N_p, 1)
         object.__setattr__(self, "Q", require_vector("PlannerParams.Q", self.Q, 3))
@@ -127,7 +127,7 @@ class PlannerParams:
         object.__setattr__(self, "qp_sizes", tuple(sorted({int(k) for k in sizes})))
 
     @property
-    def threat_times(self):
+    def threat_times(self) -> np.ndarray:
         """Offsets [s] at which the recovery looks for the threat: every T up to threat_horizon."""
         return self.T * np.arange(int(round(self.threat_horizon / self.T)) + 1)
 

@@ -10,13 +10,14 @@ per interval). Negative means a collision.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from .geometry import clearance, unicycle_rollout, wrap_angle
 from .mission import Mission
 from .planner import STATUS_NO_PLAN, EventTriggeredPlanner, PlannerStep
-from .scene import obstacles_at
+from .scene import Scene, obstacles_at
 
 
 @dataclass
@@ -44,13 +45,14 @@ class PlanningRun:
         out: dict[str, int] = {}
         for s in self.steps:
             if s.solved:
+                assert s.cause is not None, "a solve always has a cause"
                 out[s.cause] = out.get(s.cause, 0) + 1
         return out
 
     def solve_times(self) -> np.ndarray:
         return np.array([s.solve_time for s in self.steps if s.solved])
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         st = self.solve_times()
         return {
             "scene": self.scene, "trigger": self.event_triggered, "steps": len(self.steps),
@@ -64,7 +66,7 @@ class PlanningRun:
         }
 
 
-def planning_mission(scene, **planner_overrides) -> Mission:
+def planning_mission(scene: Scene, **planner_overrides: Any) -> Mission:
     """The mission of a planner-only run: the vehicle follows the plan exactly (kinematically), so it
     plans for the vehicle's own radius (no tracking margin)."""
     return Mission(scene, tracking_margin=0.0, planner=planner_overrides)

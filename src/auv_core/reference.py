@@ -13,9 +13,12 @@ and :class:`SineReference` (the analytic sine of Section 5.2: x_D = 0.5 t, y_D =
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
+import numpy.typing as npt
 
 from .backend import NUMPY
 from .geometry import wrap_angle
@@ -46,7 +49,14 @@ class ReferenceSample:
         return self.state[:, :3]
 
 
-def feedforward_wrench(u_d, udot_d, r_d, rdot_d, params: FalconParams) -> np.ndarray:
+class Reference(Protocol):
+    """What the tracker and the loops need of a reference (static typing only): ``sample(times)``."""
+
+    def sample(self, times: npt.ArrayLike) -> ReferenceSample: ...
+
+
+def feedforward_wrench(u_d: float | np.ndarray, udot_d: float | np.ndarray, r_d: float | np.ndarray,
+                       rdot_d: float | np.ndarray, params: FalconParams) -> np.ndarray:
     """τ_D (K, 3) [N, N, N m] from the body reference ν_D = (u_D, 0, r_D) [m/s, m/s, rad/s] and its rate
     (u̇_D, 0, ṙ_D), each (K,) (SPEC §6): the model's inverse dynamics τ_D = M ν̇_D + n(ν_D).
 
@@ -57,7 +67,9 @@ def feedforward_wrench(u_d, udot_d, r_d, rdot_d, params: FalconParams) -> np.nda
     return np.stack(np.broadcast_arrays(*tau), axis=1)
 
 
-def _assemble(times, x, y, psi, speed, speed_rate, xdot, ydot, xddot, yddot, r, rdot, params):
+def _assemble(times: np.ndarray, x: np.ndarray, y: np.ndarray, psi: np.ndarray, speed: np.ndarray,
+              speed_rate: np.ndarray, xdot: np.ndarray, ydot: np.ndarray, xddot: np.ndarray,
+              yddot: np.ndarray, r: np.ndarray, rdot: np.ndarray, params: FalconParams) -> ReferenceSample:
     """Pack the per-time columns into a :class:`ReferenceSample` (v_D = 0 by construction).
 
     One preallocated block, written column by column (the tracker samples every step: SPEC §12).
@@ -85,14 +97,14 @@ class SineReference:
         amplitude: float = 1.0,
         frequency: float = 0.5,
         params: FalconParams = DEFAULT_FALCON,
-    ):
+    ) -> None:
         self.x_speed = require_positive("SineReference.x_speed", x_speed)
         self.amplitude = require_finite("SineReference.amplitude", amplitude)
         self.frequency = require_finite("SineReference.frequency", frequency)
         self.params = params
         self.end_time = np.inf
 
-    def sample(self, times) -> ReferenceSample:
+    def sample(self, times: npt.ArrayLike) -> ReferenceSample:
         """The reference at ``times`` (K,) [s]."""
         t = np.atleast_1d(np.asarray(times, dtype=float))
         a, amp, w = self.x_speed, self.amplitude, self.frequency
@@ -112,7 +124,7 @@ class SineReference:
         return _assemble(t, x, y, psi, speed, speed_rate, xd, yd, xdd, ydd, r, rdot, self.params)
 
 
-def inputs_from_poses(times, poses) -> np.ndarray:
+def inputs_from_poses(times: npt.ArrayLike, poses: npt.ArrayLike) -> np.ndarray:
     """(v, ω) per segment (K-1, 2) from consecutive poses and stamps (SPEC §6, a bare nav_msgs/Path).
 
     Each segment is taken as a constant-(v, ω) arc: ω = wrap(Δψ)/Δt, and v from the chord projected on
@@ -129,7 +141,7 @@ def inputs_from_poses(times, poses) -> np.ndarray:
     return np.stack([along / (dt * arc_factor), dpsi / dt], axis=1)
 
 
-def arc_end(pose, v: float, omega: float, duration: float) -> np.ndarray:
+def arc_end(pose: Sequence[float] | np.ndarray, v: float, omega: float, duration: float) -> np.ndarray:
     """Pose (x, y, ψ) after ``duration`` [s] on the unicycle arc of constant (v, ω) from ``pose``."""
     turn = omega * duration
     heading = pose[2] + 0.5 * turn
@@ -157,7 +169,7 @@ def extend_plan(plan: Plan, seconds: float) -> Plan:
 
 
 def time_parameterise(
-    poses,
+    poses: npt.ArrayLike,
     start_time: float,
     nominal_speed: float = 0.3,
     nominal_yaw_rate: float = 0.5,
@@ -172,21 +184,21 @@ def time_parameterise(
     nominal_speed = require_positive("nominal_speed", nominal_speed)
     nominal_yaw_rate = require_positive("nominal_yaw_rate", nominal_yaw_rate)
     min_segment_time = require_positive("min_segment_time", min_segment_time)
-    poses = np.asarray(poses, dtype=float).reshape(-1, 3)
-    if poses.shape[0] == 0:
+    path = np.asarray(poses, dtype=float).reshape(-1, 3)
+    if path.shape[0] == 0:
         raise ValueError("path has no poses")
-    chord = np.hypot(np.diff(poses[:, 0]), np.diff(poses[:, 1]))
-    turn = np.abs(wrap_angle(np.diff(poses[:, 2])))
+    chord = np.hypot(np.diff(path[:, 0]), np.diff(path[:, 1]))
+    turn = np.abs(wrap_angle(np.diff(path[:, 2])))
     keep = np.concatenate([[True], (chord > 1e-9) | (turn > 1e-9)])
-    poses, chord, turn = poses[keep], chord[keep[1:]], turn[keep[1:]]
+    path, chord, turn = path[keep], chord[keep[1:]], turn[keep[1:]]
     dt = np.maximum(np.maximum(chord / nominal_speed, turn / nominal_yaw_rate), min_segment_time)
     times = require_finite("start_time", start_time) + np.concatenate([[0.0], np.cumsum(dt)])
-    return Plan(times=times, poses=poses)
+    return Plan(times=times, poses=path)
 
 
 def plan_from_stamped_poses(
-    stamps,
-    poses,
+    stamps: npt.ArrayLike,
+    poses: np.ndarray,
     *,
     start_time: float,
     nominal_speed: float = 0.3,
@@ -204,13 +216,13 @@ def plan_from_stamped_poses(
     return time_parameterise(poses, start_time, nominal_speed, nominal_yaw_rate)
 
 
-def has_own_timing(stamps) -> bool:
+def has_own_timing(stamps: npt.ArrayLike) -> bool:
     """Whether a path's stamps (K,) [s] time it (strictly increasing, or one positive stamp): such a
     path is used as timed; any other is re-timed at a nominal speed (:func:`plan_from_stamped_poses`)."""
     stamps = np.asarray(stamps, dtype=float).reshape(-1)
     if stamps.size > 1:
         return bool(np.all(np.diff(stamps) > 0.0))
-    return stamps.size == 1 and stamps[0] > 0.0
+    return stamps.size == 1 and bool(stamps[0] > 0.0)
 
 
 class PlanReference:
@@ -223,7 +235,7 @@ class PlanReference:
     and after the last stamp the last pose are held at rest (ν_D = 0, τ_D = 0).
     """
 
-    def __init__(self, plan: Plan, params: FalconParams = DEFAULT_FALCON):
+    def __init__(self, plan: Plan, params: FalconParams = DEFAULT_FALCON) -> None:
         self.plan = plan
         self.params = params
         self.end_time = plan.end_time
@@ -245,7 +257,7 @@ class PlanReference:
         else:
             self._vdot = self._wdot = np.zeros(0)
 
-    def sample(self, times) -> ReferenceSample:
+    def sample(self, times: npt.ArrayLike) -> ReferenceSample:
         """The reference at ``times`` (K,) [s], vectorised (one searchsorted, no Python loop)."""
         t = np.atleast_1d(np.asarray(times, dtype=float))
         nseg = self._v.size
@@ -277,7 +289,7 @@ class PlanReference:
         return _assemble(t, x, y, wrap_angle(psi), v, vdot, xd, yd, xdd, ydd, w, wdot, self.params)
 
 
-def station_reference(pose, params: FalconParams = DEFAULT_FALCON) -> PlanReference:
+def station_reference(pose: npt.ArrayLike, params: FalconParams = DEFAULT_FALCON) -> PlanReference:
     """Hold station at ``pose`` (x [m], y [m], ψ [rad]) at rest, for all time."""
     single = Plan(times=np.array([0.0]), poses=np.asarray(pose, dtype=float).reshape(1, 3))
     return PlanReference(single, params)

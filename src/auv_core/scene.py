@@ -38,6 +38,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Literal, overload
 
 import numpy as np
 import yaml
@@ -169,7 +170,7 @@ def shipped_scenes() -> list[str]:
     return sorted(p.stem for p in SCENE_DIR.glob("*.yaml"))
 
 
-def parse_scene(data, source: str = "<dict>") -> Scene:
+def parse_scene(data: Any, source: str = "<dict>") -> Scene:
     """Validate a scene mapping (as read from YAML) and build a :class:`Scene`."""
     if not isinstance(data, dict):
         raise SceneError(f"{source}: a scene must be a mapping, got {data!r}")
@@ -207,7 +208,8 @@ def parse_scene(data, source: str = "<dict>") -> Scene:
     return Scene(name, start, target, obstacles, duration, auv_radius, fixed_point, source, notes)
 
 
-def _number(source: str, fld: str, value, *, positive: bool = False, non_negative: bool = False) -> float:
+def _number(source: str, fld: str, value: Any, *, positive: bool = False,
+            non_negative: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise SceneError(f"{source}: field {fld!r} must be a number, got {value!r}")
     number = float(value)
@@ -220,13 +222,17 @@ def _number(source: str, fld: str, value, *, positive: bool = False, non_negativ
     return number
 
 
-def _vector(source: str, fld: str, value, length: int) -> tuple:
+@overload
+def _vector(source: str, fld: str, value: Any, length: Literal[2]) -> tuple[float, float]: ...
+@overload
+def _vector(source: str, fld: str, value: Any, length: Literal[3]) -> tuple[float, float, float]: ...
+def _vector(source: str, fld: str, value: Any, length: int) -> tuple[float, ...]:
     if not isinstance(value, (list, tuple)) or len(value) != length:
         raise SceneError(f"{source}: field {fld!r} must be a list of {length} numbers, got {value!r}")
     return tuple(_number(source, f"{fld}[{i}]", v) for i, v in enumerate(value))
 
 
-def _obstacle(source: str, where: str, raw) -> ObstacleSpec:
+def _obstacle(source: str, where: str, raw: Any) -> ObstacleSpec:
     if not isinstance(raw, dict):
         raise SceneError(f"{source}: field {where!r} must be a mapping, got {raw!r}")
     unknown = set(raw) - _OBSTACLE_KEYS
@@ -271,7 +277,7 @@ def _obstacle(source: str, where: str, raw) -> ObstacleSpec:
     return ObstacleSpec(oid, center, radius, velocity, moves_at, tuple(changes), appears_at, disappears_at)
 
 
-def scene_to_dict(scene: Scene) -> dict:
+def scene_to_dict(scene: Scene) -> dict[str, Any]:
     """The YAML mapping of a scene (inverse of :func:`parse_scene`), e.g. to save a random scene."""
     obstacles = []
     for o in scene.obstacles:
@@ -331,7 +337,8 @@ def random_scene(
         c = (float(rng.uniform(-0.75 * w, 0.75 * w)), float(rng.uniform(-w, w)))
         if any(math.dist(c, p[:2]) < r + keep_out for p in (start, target)):
             continue
-        velocity, moves_at, changes = (0.0, 0.0), 0.0, ()
+        velocity, moves_at = (0.0, 0.0), 0.0
+        changes: tuple[VelocityChange, ...] = ()
         if rng.random() < moving_fraction:
             velocity = _random_velocity(rng, speed)
             moves_at = float(rng.uniform(0.0, 0.3 * duration))

@@ -7,7 +7,9 @@ state, advanced only by ``step``: nothing here reads a clock.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -33,7 +35,7 @@ class SimParams:
     falcon: FalconParams = field(default_factory=FalconParams)
     auv_radius: float = Vehicle.radius
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         require_positive("SimParams.dt", self.dt)
         require_positive("SimParams.auv_radius", self.auv_radius)
         require_int_at_least("SimParams.substeps", self.substeps, 1)
@@ -46,7 +48,8 @@ class SimParams:
 class Simulator:
     """State x = (x, y, psi, u, v, r) (ENU pose, FLU body velocities) at time ``t`` [s]."""
 
-    def __init__(self, scene: Scene, params: SimParams | None = None, x0=None):
+    def __init__(self, scene: Scene, params: SimParams | None = None,
+                 x0: Sequence[float] | np.ndarray | None = None) -> None:
         self.scene = scene
         self.params = params or SimParams()
         at_rest = np.concatenate([np.asarray(scene.start, dtype=float), np.zeros(3)])
@@ -70,7 +73,7 @@ class Simulator:
         """Hull-to-surface distance [m] to the nearest obstacle present now (inf if none)."""
         return clearance(self.x[:2], obstacles_at(self.scene, self.t), self.radius)
 
-    def step(self, tau) -> np.ndarray:
+    def step(self, tau: Sequence[float] | np.ndarray) -> np.ndarray:
         """Advance one control step under the body wrench τ (N, N, N m) held constant; return x.
 
         A non-finite τ is refused (the plant must not be poisoned). Clearance is checked at every
@@ -85,7 +88,7 @@ class Simulator:
         h = self.params.dt / self.params.substeps
         falcon = self.params.falcon
 
-        def rhs(x, u):
+        def rhs(x: Any, u: Any) -> Any:
             return falcon_rhs(x, u, falcon)
 
         for i in range(self.params.substeps):
@@ -98,6 +101,6 @@ class Simulator:
         self.collided = self.collided or self.min_clearance < 0.0
         return self.x
 
-    def distance_to(self, target) -> float:
+    def distance_to(self, target: Sequence[float] | np.ndarray) -> float:
         """Planar distance [m] from the vehicle to ``target`` (x, y, ...)."""
         return math.hypot(self.x[0] - target[0], self.x[1] - target[1])

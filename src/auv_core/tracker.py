@@ -26,7 +26,9 @@ from __future__ import annotations
 
 import time
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -37,7 +39,7 @@ from .config import Timing
 from .geometry import wrap_angle
 from .ismc import IsmcController, IsmcGains, evaluate
 from .models import DEFAULT_FALCON, FalconParams, falcon_rhs, falcon_step, rk4_step
-from .reference import station_reference
+from .reference import Reference, ReferenceSample, station_reference
 from .validation import (
     require_int_at_least,
     require_non_negative,
@@ -64,9 +66,9 @@ class TrackerParams:
 
     horizon: int = Timing.tracker_horizon  # the spine's defaults: N and T are declared once, in config
     sample_time: float = Timing.period
-    state_weights: tuple = (1e4, 1e4, 1e3, 10.0, 10.0, 10.0)
-    input_weights: tuple = (1e-8, 1e-8, 1e-8)
-    tau_max: tuple = (1000.0, 1000.0, 500.0)
+    state_weights: tuple[float, ...] = (1e4, 1e4, 1e3, 10.0, 10.0, 10.0)
+    input_weights: tuple[float, float, float] = (1e-8, 1e-8, 1e-8)
+    tau_max: tuple[float, float, float] = (1000.0, 1000.0, 500.0)
     rho: float = 1.0
     use_contraction: bool = True
     solver: str = "rti-daqp"
@@ -80,7 +82,7 @@ class TrackerParams:
     compile: bool = True
     cache_dir: str = ""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         set_ = object.__setattr__
         set_(self, "horizon", require_int_at_least("TrackerParams.horizon", self.horizon, 2))
         set_(self, "sample_time", require_positive("TrackerParams.sample_time", self.sample_time))
@@ -153,7 +155,7 @@ class LmpcTracker:
         params: TrackerParams | None = None,
         model: FalconParams = DEFAULT_FALCON,
         gains: IsmcGains | None = None,
-    ):
+    ) -> None:
         self.params = params or TrackerParams()
         self.model = model
         self.gains = gains or IsmcGains()
@@ -163,11 +165,11 @@ class LmpcTracker:
         self._tau_scale_seq = np.tile(self._tau_max, n)
         self._build_problem()
         self._ismc = IsmcController(self.gains, self.model)
-        self._reference = None
+        self._reference: Reference | None = None
         self._warm: np.ndarray | None = None
         self.step_count = 0
         self.fallback_count = 0
-        self.fallback_reasons: Counter = Counter()
+        self.fallback_reasons: Counter[str] = Counter()
 
     # ---------------------------------------------------------------- construction
     def _build_problem(self) -> None:
@@ -187,7 +189,7 @@ class LmpcTracker:
         tau_max = ca.DM(self._tau_max)
         taus = [u[3 * i: 3 * i + 3] * tau_max for i in range(n)]
 
-        def rhs(xx, tt):
+        def rhs(xx: Any, tt: Any) -> Any:
             return falcon_rhs(xx, tt, self.model, CASADI)
 
         sq_q = ca.DM(np.sqrt(p.state_weights))
@@ -227,6 +229,7 @@ class LmpcTracker:
         self._n_res = res.numel()
         nc = 1 if p.use_contraction else 0
         a_sp = row.sparsity() if nc else ca.Sparsity(0, nu)
+        opts: dict[str, Any]
         if p.solver == "rti-daqp":
             opts = {"daqp": {"iter_limit": p.max_qp_iterations}, "error_on_fail": False}
             self._qp = BufferedCall(ca.conic("lmpc_qp", "daqp", {"h": hess_sparsity, "a": a_sp}, opts))
@@ -251,7 +254,7 @@ class LmpcTracker:
             self._nlp = ca.nlpsol("lmpc_nlp", "ipopt", nlp, opts)
 
     # ---------------------------------------------------------------- reference and state
-    def set_reference(self, reference, *, reset_integral: bool = True) -> None:
+    def set_reference(self, reference: Reference, *, reset_integral: bool = True) -> None:
         """Track ``reference`` (anything with ``sample(times)``, e.g. PlanReference) from now on.
 
         A new plan restarts the integral state z = ∫e (default) and the warm start (the next step
@@ -264,7 +267,7 @@ class LmpcTracker:
             self._ismc.reset()
         self._warm = None
 
-    def hold_station(self, pose) -> None:
+    def hold_station(self, pose: Sequence[float] | np.ndarray) -> None:
         """Track the pose (x [m], y [m], ψ [rad]) at rest from now on."""
         self.set_reference(station_reference(pose, self.model))
 
@@ -282,7 +285,8 @@ class LmpcTracker:
         return self._ismc.integral.copy()
 
     # ---------------------------------------------------------------- one control step
-    def step(self, t: float, x, reference=None) -> TrackerStep:
+    def step(self, t: float, x: Sequence[float] | np.ndarray,
+             reference: Reference | None = None) -> TrackerStep:
         """One control step at time t [s] from the measured state x (6,): the wrench to apply."""
         started = time.perf_counter()
         if reference is not None and reference is not self._reference:
@@ -348,25 +352,26 @@ class LmpcTracker:
             tau_sequence=seq.reshape(-1, 3),
         )
 
-    def _parameter_vector(self, x, terms0, sample) -> np.ndarray:
+    def _parameter_vector(self, x: np.ndarray, terms0: np.ndarray, sample: ReferenceSample) -> np.ndarray:
         """[x₀, z, terms₀, vec x_D, vec τ_D, ρ] (vectorised; ψ_D as sampled, the OCP wraps the error)."""
         return np.concatenate(
             [x, self._ismc.integral, terms0, sample.state.ravel(), sample.wrench.ravel(), [self.params.rho]]
         )
 
-    def _evaluate_step_data(self, u, par) -> list[np.ndarray]:
+    def _evaluate_step_data(self, u: np.ndarray, par: np.ndarray) -> list[np.ndarray]:
         """The compiled step data at linearisation point u: [res, vec J, row, upper, sat τ_h, V, sᵀG, sᵀa,
         V̇_h, bound] as flat arrays (buffers reused by the next call: copy what must survive)."""
         self._step_data.inputs[0][:] = u
         self._step_data.inputs[1][:] = par
         return self._step_data()
 
-    def _solve(self, par, data):
+    def _solve(self, par: np.ndarray, data: list[np.ndarray]) -> tuple[np.ndarray, int, str | None]:
         """Run the configured solver from the warm start: (u, iterations, failure message or None).
 
         ``data`` is the step-data evaluated at the warm start (the first RTI linearisation)."""
         p = self.params
         u = self._warm
+        assert u is not None, "step() sets the warm start before solving"
         if p.solver == "ipopt":
             sol = self._nlp(x0=u, p=par, lbx=-1.0, ubx=1.0, lbg=-np.inf, ubg=0.0)
             stats = self._nlp.stats()
@@ -395,7 +400,7 @@ class LmpcTracker:
                 return u, iterations, f"solver failed ({stats.get('return_status', 'unknown')})"
         return u, iterations, None
 
-    def _tau_h_rollout(self, x, sample) -> np.ndarray:
+    def _tau_h_rollout(self, x: np.ndarray, sample: ReferenceSample) -> np.ndarray:
         """sat(τ_h) along the predicted horizon (the first warm start, SPEC §8), stacked (3N,)."""
         p, z = self.params, self._ismc.integral.copy()
         xi, out = x.copy(), []

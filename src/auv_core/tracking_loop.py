@@ -7,12 +7,18 @@ over each period (zero-order hold). States: world ENU pose, body FLU velocities.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from .ismc import IsmcController
+from .ismc import IsmcController, IsmcGains
 from .models import DEFAULT_FALCON, FalconParams, falcon_step
+
+if TYPE_CHECKING:  # types only: this module does not import these at run time
+    from .reference import Reference
+    from .tracker import TrackerStep
 
 
 @dataclass(frozen=True)
@@ -24,13 +30,21 @@ class TrackingRun:
     states: np.ndarray
     taus: np.ndarray
     references: np.ndarray
-    steps: list
+    steps: list[TrackerStep]
+
+
+class Controller(Protocol):
+    """What :func:`run_tracking_loop` steps (static typing only): an LmpcTracker (a TrackerStep, whose
+    ``tau`` is applied) or a controller that returns the wrench (3,) itself, e.g. SaturatedIsmc."""
+
+    def step(self, t: float, x: np.ndarray) -> TrackerStep | np.ndarray: ...
 
 
 class SaturatedIsmc:
     """τ_h alone (SPEC §7) as a controller with the tracker's ``step(t, x)`` shape, clipped to τ_max."""
 
-    def __init__(self, reference, tau_max, gains=None, model: FalconParams = DEFAULT_FALCON):
+    def __init__(self, reference: Reference, tau_max: Sequence[float] | np.ndarray,
+                 gains: IsmcGains | None = None, model: FalconParams = DEFAULT_FALCON) -> None:
         self._ctrl = IsmcController(gains, model)
         self._reference = reference
         self._tau_max = np.asarray(tau_max, dtype=float)
@@ -40,13 +54,15 @@ class SaturatedIsmc:
         """z = ∫e (3,) of the sliding surface."""
         return self._ctrl.integral.copy()
 
-    def step(self, t: float, x):
+    def step(self, t: float, x: Sequence[float] | np.ndarray) -> np.ndarray:
         """sat(τ_h) (3,) [N, N, N m] at time t [s] and measured state x (6,)."""
         law = self._ctrl.step(t, x, self._reference.sample([t]).terms[0])
-        return np.clip(law.tau_h, -self._tau_max, self._tau_max)
+        tau: np.ndarray = np.clip(law.tau_h, -self._tau_max, self._tau_max)
+        return tau
 
 
-def run_tracking_loop(controller, reference, x0, steps: int, sample_time: float, substeps: int = 10,
+def run_tracking_loop(controller: Controller, reference: Reference, x0: Sequence[float] | np.ndarray,
+                      steps: int, sample_time: float, substeps: int = 10,
                       model: FalconParams = DEFAULT_FALCON) -> TrackingRun:
     """Run ``steps`` control periods of T = ``sample_time`` [s] of ``controller.step(t, x)`` (an
     LmpcTracker or SaturatedIsmc) against the plant, from x0 (6,) at t = 0; ``reference`` only labels
@@ -59,7 +75,7 @@ def run_tracking_loop(controller, reference, x0, steps: int, sample_time: float,
     times, states, taus, results = [], [x.copy()], [], []
     t = 0.0
     for _ in range(steps):
-        out = controller.step(t, x)
+        out: Any = controller.step(t, x)  # duck-typed: a result with .tau, or the wrench itself
         tau = getattr(out, "tau", out)
         if hasattr(out, "tau"):
             results.append(out)

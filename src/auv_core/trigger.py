@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
+
 from .hazard import FixedPointPredictor, HazardParams
 from .obstacles import ObstacleState
 from .validation import require_positive
@@ -26,7 +28,7 @@ CAUSES = (CAUSE_INITIAL, CAUSE_HAZARD, CAUSE_OBSTACLE_SET, CAUSE_KAPPA, CAUSE_EX
 class KappaSwitch:
     """κ of eq. 3 with hysteresis (SPEC §3): on when ΔA_s ≥ A_δ; stays on while ΔA_s ≥ β; else off."""
 
-    def __init__(self, a_delta: float, beta_ratio: float = 0.5):
+    def __init__(self, a_delta: float, beta_ratio: float = 0.5) -> None:
         if not 0.0 < beta_ratio < 1.0:
             raise ValueError(f"beta_ratio must be in (0, 1) so that β < A_δ, got {beta_ratio!r}")
         self.beta_ratio = float(beta_ratio)
@@ -73,7 +75,7 @@ class EventTrigger:
         rel_tol: float = 1e-6,
         abs_tol: float = 1e-9,
         time_triggered: bool = False,
-    ):
+    ) -> None:
         self.predictor = FixedPointPredictor(fixed_point, hazard_params or HazardParams())
         self.n_p = int(n_p)
         self.T = require_positive("T", T)
@@ -129,7 +131,8 @@ class EventTrigger:
             return CAUSE_EXHAUSTED
         return None
 
-    def record_solve(self, t: float, obstacles: Sequence[ObstacleState], array=None) -> None:
+    def record_solve(self, t: float, obstacles: Sequence[ObstacleState],
+                     array: np.ndarray | None = None) -> None:
         """A new sequence was stored at t_k = t, planned against ``obstacles`` (``array``: their
         hazard.obstacle_array, if the caller has it)."""
         self.t_k = float(t)

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from typing import Any
 
 
-def require_finite(name: str, value) -> float:
+def require_finite(name: str, value: Any) -> float:
     """Return ``value`` as a float, or raise naming ``name`` if it is not a finite number."""
     try:
         number = float(value)
@@ -17,7 +18,7 @@ def require_finite(name: str, value) -> float:
     return number
 
 
-def require_positive(name: str, value) -> float:
+def require_positive(name: str, value: Any) -> float:
     """Return ``value`` as a float, or raise naming ``name`` unless it is finite and > 0."""
     number = require_finite(name, value)
     if number <= 0.0:
@@ -25,7 +26,7 @@ def require_positive(name: str, value) -> float:
     return number
 
 
-def require_non_negative(name: str, value) -> float:
+def require_non_negative(name: str, value: Any) -> float:
     """Return ``value`` as a float, or raise naming ``name`` unless it is finite and >= 0."""
     number = require_finite(name, value)
     if number < 0.0:
@@ -33,7 +34,7 @@ def require_non_negative(name: str, value) -> float:
     return number
 
 
-def require_vector(name: str, value, length: int, *, positive: bool = False) -> tuple:
+def require_vector(name: str, value: Any, length: int, *, positive: bool = False) -> tuple[float, ...]:
     """Return ``value`` as a tuple of ``length`` finite floats (each > 0 if ``positive``)."""
     if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
         raise ValueError(f"{name} must be a list of {length} numbers, got {value!r}")
@@ -44,7 +45,7 @@ def require_vector(name: str, value, length: int, *, positive: bool = False) -> 
     return tuple(check(f"{name}[{i}]", item) for i, item in enumerate(items))
 
 
-def require_int_at_least(name: str, value, minimum: int) -> int:
+def require_int_at_least(name: str, value: Any, minimum: int) -> int:
     """Return ``value`` as an int, or raise naming ``name`` unless it is an integer >= minimum."""
     if isinstance(value, bool) or not isinstance(value, (int,)) and not (
         isinstance(value, float) and value.is_integer()
