@@ -21,23 +21,23 @@ import sys
 import time
 from pathlib import Path
 
+import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
 
-from auv_core.closed_loop import TRACKING_MARGIN_M
+from auv_core.config import Timing
 from auv_core.metrics import distance_to_plan_in_force, path_length, rmse, summary_stats
+from auv_core.mission import Mission
 from auv_core.plan import Plan
 from auv_core.scene import SceneError, load_scene
 from auv_msgs_py import bag_io, topics
 from auv_msgs_py import conversions as cv
+from auv_msgs_py.params import DERIVED_PARAMETERS, mission_parameters, params_file_text
 from auv_msgs_py.processes import NODES, GraphProbe, NodeProcess, shm_clean
 
 REPO = Path(__file__).resolve().parents[1]
 RECORDER_NODE = "bag_recorder"  # scripts/bag_recorder.py's default --node-name
-# Our planner re-plans before its plans end: the tracker continues each one over its own horizon
-# (N·T = 2 s) instead of braking towards the end of every plan (docs/TRACKING.md).
-PLAN_EXTENSION_S = 2.0
 
 
 def parse_args(argv=None):
@@ -47,9 +47,14 @@ def parse_args(argv=None):
     ap.add_argument("--realtime", action="store_true", help="wall-clock plant instead of lock-step")
     ap.add_argument("--no-trigger", action="store_true", help="planner solves every step (time-triggered)")
     ap.add_argument("--storage", choices=["mcap", "sqlite3"], default="mcap", help="bag storage")
-    ap.add_argument("--params-file", type=Path, help="ROS parameter YAML passed to every node")
-    ap.add_argument("--goal-tolerance", type=float, default=0.1, help="reached within this [m]")
-    ap.add_argument("--tracking-margin", type=float, default=TRACKING_MARGIN_M,
+    ap.add_argument("--params-file", type=Path,
+                    help="ROS parameter YAML passed to every node (method settings, falcon.*, ismc.*; not "
+                         "what the mission derives: period, horizons, radius, goal, tolerances)")
+    ap.add_argument("--period", type=float, default=Timing.period,
+                    help="control period T of planner, tracker and plant [s]")
+    ap.add_argument("--goal-tolerance", type=float, default=Mission.goal_tolerance,
+                    help="reached within this [m] (planner, plant and summary)")
+    ap.add_argument("--tracking-margin", type=float, default=Mission.tracking_margin,
                     help="the planner plans for the vehicle radius plus this [m]")
     ap.add_argument("--wall-timeout", type=float, default=600.0, help="give up after this many wall s")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
@@ -91,38 +96,61 @@ class Monitor(GraphProbe):
     def value(self, node: str, key: str, default=None):
         return self.diag.get(node, {}).get(key, default)
 
-def _float_list(values) -> str:
-    return "[" + ", ".join(repr(float(v)) for v in values) + "]"
+def build_mission(args, scene) -> Mission:
+    """The run's Mission from the command line: every node's shared values are derived from it."""
+    return Mission(scene, timing=Timing(period=args.period), tracking_margin=args.tracking_margin,
+                   goal_tolerance=args.goal_tolerance,
+                   planner={"event_triggered": False} if args.no_trigger else {})
 
 
-def node_commands(args, scene, scene_path: str, bag_dir: Path) -> dict[str, list]:
+def derived_in_params_file(path: Path) -> list[str]:
+    """Parameters the user's params file sets that the mission derives (it would silently override
+    them): ``node: name`` for each."""
+    data = yaml.safe_load(path.read_text()) or {}
+    found = []
+    for key, section in (data.items() if isinstance(data, dict) else ()):
+        params = (section or {}).get("ros__parameters", {}) if isinstance(section, dict) else {}
+        node = str(key).strip("/")
+        for name in params:
+            for owner, derived in DERIVED_PARAMETERS.items():
+                if name in derived and node in (owner, "**"):
+                    found.append(f"{owner}: {name}")
+    return found
+
+
+def node_parameters(args, mission: Mission, scene_path: str) -> dict[str, dict]:
+    """Each node's parameters for this run: the mission's derived values plus how the run is wired."""
     lockstep = not args.realtime
-    common = ["-p", "use_sim_time:=true"]
-    if args.params_file:
-        common += ["--params-file", str(args.params_file)]
-    fixed_point = scene.fixed_point_or_centre
-    return {
+    params = mission_parameters(mission)
+    params["empc_planner"]["obstacle_sync"] = "exact" if lockstep else "latest"
+    # In real time the tracker still waits for the planner's step note, briefly: at the steps where a
+    # plan runs out, the new one is then used at once instead of one step late.
+    params["lmpc_tracker"].update(wait_for_planner=True, planner_wait_timeout_s=3.0 if lockstep else 0.08)
+    params["auv_sim"].update(
+        scene=scene_path, mode="lockstep" if lockstep else "realtime",
+        stop_at_goal_m=float(mission.goal_tolerance),
+        expected_subscribers=4,  # planner, tracker, recorder, this monitor
+        expected_obstacle_subscribers=2)  # planner, recorder
+    return params
+
+
+def node_commands(args, mission: Mission, scene_path: str, bag_dir: Path,
+                  params_dir: Path) -> dict[str, list]:
+    """argv of every child. Each node gets the user's params file (if any), then its own generated
+    one (``OUT/params/<node>.yaml``, readable: what the run really used)."""
+    params_dir.mkdir(parents=True, exist_ok=True)
+    commands: dict[str, list] = {
         "recorder": [sys.executable, REPO / "scripts" / "bag_recorder.py", "-o", bag_dir, "--all",
                      "--storage", args.storage],
-        "planner": [NODES["planner"].path(), "--ros-args", *common,
-                    "-p", f"goal:={_float_list(scene.target)}",
-                    "-p", f"fixed_point:={_float_list(fixed_point)}",
-                    "-p", f"r_auv:={float(scene.auv_radius) + args.tracking_margin!r}",
-                    "-p", f"obstacle_sync:={'exact' if lockstep else 'latest'}",
-                    "-p", f"event_triggered:={'false' if args.no_trigger else 'true'}"],
-        # In real time the tracker still waits for the planner's step note, briefly: at the steps
-        # where a plan runs out, the new one is then used at once instead of one step late.
-        "tracker": [NODES["tracker"].path(), "--ros-args", *common,
-                    "-p", "wait_for_planner:=true",
-                    "-p", f"plan_extension_s:={PLAN_EXTENSION_S!r}",
-                    "-p", f"planner_wait_timeout_s:={3.0 if lockstep else 0.08!r}"],
-        "sim": [NODES["sim"].path(), "--ros-args",
-                *([] if not args.params_file else ["--params-file", str(args.params_file)]),
-                "-p", f"scene:={scene_path}", "-p", f"mode:={'lockstep' if lockstep else 'realtime'}",
-                "-p", f"stop_at_goal_m:={float(args.goal_tolerance)!r}",
-                "-p", "expected_subscribers:=4",  # planner, tracker, recorder, this monitor
-                "-p", "expected_obstacle_subscribers:=2"],  # planner, recorder
     }
+    for key, node in (("planner", "empc_planner"), ("tracker", "lmpc_tracker"), ("sim", "auv_sim")):
+        generated = params_dir / f"{node}.yaml"
+        generated.write_text(params_file_text(node_parameters(args, mission, scene_path)[node]))
+        user = ["--params-file", str(args.params_file)] if args.params_file else []
+        # The simulator is the clock; the controllers run on it.
+        sim_time = [] if key == "sim" else ["-p", "use_sim_time:=true"]
+        commands[key] = [NODES[key].path(), "--ros-args", *user, "--params-file", str(generated), *sim_time]
+    return commands
 
 
 def run(args) -> int:
@@ -133,6 +161,17 @@ def run(args) -> int:
         return 2
     if args.params_file and not args.params_file.is_file():
         print(f"run_mission: --params-file {args.params_file}: no such file", file=sys.stderr)
+        return 2
+    try:
+        mission = build_mission(args, scene)
+        derived = derived_in_params_file(args.params_file) if args.params_file else []
+    except (ValueError, OSError, yaml.YAMLError) as err:
+        print(f"run_mission: {err}", file=sys.stderr)
+        return 2
+    if derived:
+        print(f"run_mission: --params-file {args.params_file} sets what the mission derives: "
+              f"{', '.join(derived)} (use --period, --goal-tolerance, --tracking-margin, --scene)",
+              file=sys.stderr)
         return 2
     scene_path = scene.source if Path(scene.source).is_file() else args.scene
     out = args.out.resolve()
@@ -155,7 +194,7 @@ def run(args) -> int:
     with (_fixed_domain(args.domain_id) if args.domain_id is not None else domain_id()) as did:
         env = dict(os.environ, ROS_DOMAIN_ID=str(did), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         shm_clean()
-        commands = node_commands(args, scene, scene_path, bag_dir)
+        commands = node_commands(args, mission, scene_path, bag_dir, out / "params")
         monitor = Monitor(did)
         children: dict[str, NodeProcess] = {}
         result = {"reason": "", "startup_s": 0.0, "wall_time_s": 0.0}
