@@ -406,3 +406,18 @@ def test_planner_takes_its_goal_from_the_goal_topic(launch, graph_probe):
     assert graph_probe.wait_until(lambda: len(paths) > 0, 15, [planner]), planner.output()
     stamps, poses = cv.path_poses_from_msg(paths[0])
     assert len(poses) == 11 and poses[-1][0] > poses[0][0], "plan does not head for the goal"
+
+
+def test_a_planner_started_with_another_period_is_refused_naming_both(launch, graph_probe):
+    # Started by hand with T = 0.1 s beside a lock-step simulator stepping 0.2 s: one planner step per
+    # simulator step would count the stored sequence at half the real rate. It must refuse, not drift.
+    planner = launch(argv("planner", "use_sim_time:=true", FIG4_GOAL, "obstacle_sync:=exact", "T:=0.1"),
+                     "planner")
+    tracker = launch(argv("tracker", "use_sim_time:=true", "wait_for_planner:=true"), "tracker")
+    sim = launch(argv("sim", "mode:=lockstep", "expected_subscribers:=2"), "sim")
+    assert graph_probe.wait_until(lambda: planner.returncode is not None, timeout=90.0), planner.output()
+    assert planner.returncode == 3
+    assert ("control period mismatch: empc_planner (parameter T) has 0.1 s but the simulator "
+            "(odometry step) has 0.2") in planner.output()
+    for proc in (tracker, sim):
+        proc.stop()
