@@ -27,3 +27,10 @@ def diagnostic_array(node, level: int, message: str, values: dict, stamp=None) -
     array.header.stamp = stamp if stamp is not None else node.get_clock().now().to_msg()
     return array
 
+
+
+def publisher(node):
+    """The node's /diagnostics publisher (the topic and QoS diagnostic_updater uses)."""
+    from . import topics
+
+    return node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)

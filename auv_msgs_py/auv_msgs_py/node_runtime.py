@@ -87,3 +87,27 @@ def steady_clock():
 
     return Clock(clock_type=ClockType.STEADY_TIME)
 
+
+
+class LockstepPeriodGuard:
+    """In lock-step every node steps once per simulator step, so its own control period must equal the
+    simulator's: ``observe(t)`` on each accepted odometry stamp [s] checks the first interval and raises
+    FatalNodeError naming both values when they differ (a node started by hand with another period)."""
+
+    def __init__(self, node_name: str, parameter: str, period: float, enabled: bool = True):
+        self._label = f"{node_name} (parameter {parameter})"
+        self._period = period
+        self._done = not enabled
+        self._last: float | None = None
+
+    def observe(self, t: float) -> None:
+        if not self._done and self._last is not None:
+            from auv_core.config import check_period
+
+            try:
+                check_period(self._label, self._period, "the simulator (odometry step)", t - self._last,
+                             tol=1e-6)
+            except ValueError as err:
+                raise FatalNodeError(str(err)) from None
+            self._done = True
+        self._last = t

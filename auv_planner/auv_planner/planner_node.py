@@ -25,7 +25,6 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
-from auv_core.config import check_period
 from auv_core.planner import (
     STATUS_EVASIVE,
     STATUS_FALLBACK,
@@ -38,7 +37,7 @@ from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
 from auv_msgs_py.inbox import Inbox
-from auv_msgs_py.node_runtime import FatalNodeError, main_for, steady_clock
+from auv_msgs_py.node_runtime import LockstepPeriodGuard, main_for, steady_clock
 from auv_msgs_py.params import declare_dataclass
 
 
@@ -76,13 +75,12 @@ class PlannerNode(Node):
         self.last_done: float | None = None
         self.stopped_for_no_plan = False
         self.goal_refusal = ""
-        self.period_checked = False
+        self.period_guard = LockstepPeriodGuard(self.get_name(), "T", self.planner.params.T,
+                                                enabled=self.cfg.obstacle_sync == "exact")
 
         self.path_pub = self.create_publisher(Path, topics.PLAN, topics.LATCHED_QOS)
         self.step_pub = self.create_publisher(Header, topics.PLANNER_STEP, topics.STEP_QOS)
-        self.diag_pub = self.create_publisher(
-            diag.DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS
-        )
+        self.diag_pub = diag.publisher(self)
         self.odom = Inbox(
             self, Odometry, topics.ODOM, cv.state_from_odometry, topics.CONTROL_QOS,
             on_value=lambda _x: self._try_step(),
@@ -142,14 +140,7 @@ class PlannerNode(Node):
         if self.cfg.obstacle_sync == "exact":
             if self.obstacles.stamp is None or abs(self.obstacles.stamp - t) > 1e-6:
                 return  # wait for this step's obstacles
-            if self.last_done is not None and not self.period_checked:
-                # Lock-step: one planner step per simulator step, so both must use one period.
-                try:
-                    check_period(f"{self.get_name()} (parameter T)", self.planner.params.T,
-                                 "the simulator (odometry step)", t - self.last_done, tol=1e-6)
-                except ValueError as err:
-                    raise FatalNodeError(str(err)) from None
-                self.period_checked = True
+            self.period_guard.observe(t)
         elif self.obstacles.stamp is not None:
             obstacles = [ob.predicted(t - self.obstacles.stamp) for ob in obstacles]
         self.last_done = t

@@ -83,9 +83,7 @@ class SimNode(Node):
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, 10)
         self.odom_pub = self.create_publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
         self.obstacle_pub = self.create_publisher(MarkerArray, topics.OBSTACLES, topics.CONTROL_QOS)
-        self.diag_pub = self.create_publisher(
-            diag.DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS
-        )
+        self.diag_pub = diag.publisher(self)
         self.wrench = Inbox(
             self, WrenchStamped, topics.WRENCH, cv.tau_from_wrench, topics.CONTROL_QOS,
             on_value=self._on_wrench,

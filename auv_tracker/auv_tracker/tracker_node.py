@@ -25,7 +25,6 @@ from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from std_msgs.msg import Header
 
-from auv_core.config import check_period
 from auv_core.ismc import IsmcGains
 from auv_core.models import FalconParams
 from auv_core.reference import PlanReference, extend_plan, has_own_timing, plan_from_stamped_poses
@@ -34,7 +33,7 @@ from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
 from auv_msgs_py.inbox import Inbox
-from auv_msgs_py.node_runtime import FatalNodeError, main_for, steady_clock
+from auv_msgs_py.node_runtime import LockstepPeriodGuard, main_for, steady_clock
 from auv_msgs_py.params import declare_dataclass
 
 
@@ -78,8 +77,10 @@ class TrackerNode(Node):
         gains = declare_dataclass(self, IsmcGains, prefix="ismc.")
         self.tracker = LmpcTracker(declare_dataclass(self, TrackerParams), model=self.model, gains=gains)
         self.plan_extension_s = self.cfg.extension_for(self.tracker.params)
-        self.last_odom_t: float | None = None
-        self.period_checked = not self.cfg.wait_for_planner  # only lock-step couples the periods
+        # Only lock-step (waiting for the planner's note each step) couples the periods.
+        self.period_guard = LockstepPeriodGuard(
+            self.get_name(), "sample_time", self.tracker.params.sample_time,
+            enabled=self.cfg.wait_for_planner)
         self.reference_kind = "none"
         self.plan_key = ""  # header stamp key of the plan being tracked
         self.pending: tuple[float, np.ndarray] | None = None  # odometry waiting for the planner
@@ -92,9 +93,7 @@ class TrackerNode(Node):
         self.non_finite_refused = 0
 
         self.wrench_pub = self.create_publisher(WrenchStamped, topics.WRENCH, topics.CONTROL_QOS)
-        self.diag_pub = self.create_publisher(
-            diag.DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS
-        )
+        self.diag_pub = diag.publisher(self)
         self.odom = Inbox(
             self, Odometry, topics.ODOM, cv.state_from_odometry, topics.CONTROL_QOS,
             on_value=self._on_odom,
@@ -140,15 +139,7 @@ class TrackerNode(Node):
 
     def _on_odom(self, x):
         t = self.odom.stamp
-        if not self.period_checked and self.last_odom_t is not None:
-            # Lock-step: one tracker step per simulator step, so both must use one period.
-            try:
-                check_period(f"{self.get_name()} (parameter sample_time)", self.tracker.params.sample_time,
-                             "the simulator (odometry step)", t - self.last_odom_t, tol=1e-6)
-            except ValueError as err:
-                raise FatalNodeError(str(err)) from None
-            self.period_checked = True
-        self.last_odom_t = t
+        self.period_guard.observe(t)
         if self.watchdog_tripped:
             self.get_logger().info("odometry is back: tracking resumes")
             self.watchdog_tripped = False

@@ -35,27 +35,11 @@ class Ops:
     stack: Callable[[list[Any]], Any]  # list of scalars (or rows) -> column vector (or matrix)
 
 
-NUMPY = Ops(
-    name="numpy",
-    sin=np.sin,
-    cos=np.cos,
-    abs=np.abs,
-    sqrt=np.sqrt,
-    exp=np.exp,
-    fmax=np.maximum,
-    stack=lambda items: np.stack(np.broadcast_arrays(*items)),
-)
+NUMPY = Ops(name="numpy", sin=np.sin, cos=np.cos, abs=np.abs, sqrt=np.sqrt, exp=np.exp, fmax=np.maximum,
+            stack=lambda items: np.stack(np.broadcast_arrays(*items)))
 
-CASADI = Ops(
-    name="casadi",
-    sin=ca.sin,
-    cos=ca.cos,
-    abs=ca.fabs,
-    sqrt=ca.sqrt,
-    exp=ca.exp,
-    fmax=ca.fmax,
-    stack=lambda items: ca.vertcat(*items),
-)
+CASADI = Ops(name="casadi", sin=ca.sin, cos=ca.cos, abs=ca.fabs, sqrt=ca.sqrt, exp=ca.exp, fmax=ca.fmax,
+             stack=lambda items: ca.vertcat(*items))
 
 
 def ops_for(value: object) -> Ops:
