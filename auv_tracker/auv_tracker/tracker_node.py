@@ -47,26 +47,19 @@ class TrackerNodeParams:
     nominal_speed: float = 0.3  # m/s, for paths without timing (all stamps zero)
     nominal_yaw_rate: float = 0.5  # rad/s, likewise
     # Continue each timed plan this long [s] past its end at its last (v, ω), so the tracker does not
-    # brake before every re-plan of a receding-horizon planner. None: the tracker's own horizon N·T
-    # (the mission's rule, auv_core.mission). 0 = SPEC §6: hold the last pose at rest. Paths without
-    # timing (re-timed at the nominal speed) are complete paths and are never continued.
-    plan_extension_s: float | None = None
+    # brake before every re-plan of a receding-horizon planner; the mission sets N·T for ours
+    # (auv_core.mission.Mission.plan_extension_s). The default 0 is SPEC §6, hold the last pose at rest:
+    # with an unknown planner, or none left alive, the vehicle must not run on past the last plan.
+    # Paths without timing (re-timed at the nominal speed) are complete paths, never continued.
+    plan_extension_s: float = 0.0
 
     def __post_init__(self):
         for name in ("planner_wait_timeout_s", "odom_timeout_s", "nominal_speed", "nominal_yaw_rate"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0 and np.isfinite(value)):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-        ext = self.plan_extension_s
-        if ext is not None and not (isinstance(ext, (int, float)) and not isinstance(ext, bool)
-                                    and np.isfinite(ext) and ext >= 0.0):
-            raise ValueError(f"plan_extension_s must be a finite number >= 0 (or unset), got {ext!r}")
-
-    def extension_for(self, params: TrackerParams) -> float:
-        """The plan extension [s] in force: as set, else N·T of ``params``."""
-        if self.plan_extension_s is None:
-            return params.horizon * params.sample_time
-        return float(self.plan_extension_s)
+        if not (self.plan_extension_s >= 0.0 and np.isfinite(self.plan_extension_s)):
+            raise ValueError(f"plan_extension_s must be a finite number >= 0, got {self.plan_extension_s!r}")
 
 
 class TrackerNode(Node):
@@ -76,7 +69,6 @@ class TrackerNode(Node):
         self.model = declare_dataclass(self, FalconParams, prefix="falcon.")
         gains = declare_dataclass(self, IsmcGains, prefix="ismc.")
         self.tracker = LmpcTracker(declare_dataclass(self, TrackerParams), model=self.model, gains=gains)
-        self.plan_extension_s = self.cfg.extension_for(self.tracker.params)
         # Only lock-step (waiting for the planner's note each step) couples the periods.
         self.period_guard = LockstepPeriodGuard(
             self.get_name(), "sample_time", self.tracker.params.sample_time,
@@ -125,7 +117,7 @@ class TrackerNode(Node):
             nominal_speed=self.cfg.nominal_speed, nominal_yaw_rate=self.cfg.nominal_yaw_rate,
         )
         # A re-timed path (no timing of its own) is a complete path: held at its end, never continued.
-        extension = self.plan_extension_s if has_own_timing(stamps) else 0.0
+        extension = self.cfg.plan_extension_s if has_own_timing(stamps) else 0.0
         self.tracker.set_reference(PlanReference(extend_plan(plan, extension), self.model))
         self.reference_kind = "plan"
         self.plan_key = key
