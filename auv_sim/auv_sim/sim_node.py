@@ -51,6 +51,7 @@ class SimNodeParams:
     expected_obstacle_subscribers: int = 1  # obstacle subscribers (the planner) to see before step 0
     stop_at_duration: bool = True  # stop stepping at the scene's duration
     stop_at_goal_m: float = 0.0  # > 0: stop stepping once this close to the scene's target [m]
+    outcome_file: str = ""  # non-empty: after each published step, the sim's own state and outcome (JSON)
 
     def __post_init__(self):
         if self.mode not in ("lockstep", "realtime"):
@@ -133,6 +134,7 @@ class SimNode(Node):
             )
         )
         self.wait_since = time.monotonic()
+        self._write_outcome_file()
 
     def _advance(self, tau):
         if self.finished:
@@ -150,6 +152,51 @@ class SimNode(Node):
             self.finished = True
             self.get_logger().info(f"within {tol} m of the target at t = {self.sim.t:.1f} s; plant stopped")
         self._publish_state()
+
+    def _write_outcome_file(self):
+        """The simulator's own truth for whoever started it (parameter ``outcome_file``; "" = none).
+
+        After every published step the file is rewritten atomically (temp + rename) with the state just
+        published and the outcome so far, as JSON: ``t`` [s] and ``stamp_ns`` (the published stamp),
+        ``steps``, ``state`` [x, y, psi, u, v, r], ``target``, ``distance_to_target_m``, ``clearance_m``,
+        ``min_clearance_m``, ``collided`` (also between samples), ``collisions`` (entries into collision
+        at published steps, >= 1 when collided), ``finished`` and ``finish_reason`` ("goal", "duration"
+        or ""), ``mode``, ``pid``. A mission reads its result here, never from what is on the wire; the
+        file survives a killed simulator with its last published step.
+        """
+        if not self.cfg.outcome_file:
+            return
+        import json
+        import os
+
+        track = self.__dict__.setdefault("_outcome_track", {"inside": False, "entries": 0})
+        clearance = float(self.sim.clearance())
+        if clearance < 0.0 and not track["inside"]:
+            track["entries"] += 1
+        track["inside"] = clearance < 0.0
+        distance = float(self.sim.distance_to(self.scene.target))
+        reason = ""
+        if self.finished:
+            tol = self.cfg.stop_at_goal_m
+            reason = "goal" if tol > 0.0 and distance <= tol else "duration"
+        stamp = cv.sec_to_time(self.sim.t)
+        record = {
+            "t": float(self.sim.t), "stamp_ns": stamp.sec * 1_000_000_000 + stamp.nanosec,
+            "steps": int(self.sim.steps), "state": [float(v) for v in self.sim.x],
+            "target": [float(v) for v in self.scene.target], "distance_to_target_m": distance,
+            "clearance_m": clearance, "min_clearance_m": float(self.sim.min_clearance),
+            "collided": bool(self.sim.collided),
+            "collisions": max(track["entries"], 1 if self.sim.collided else 0),
+            "finished": bool(self.finished), "finish_reason": reason, "mode": self.cfg.mode,
+            "pid": os.getpid(),
+        }
+        tmp = f"{self.cfg.outcome_file}.tmp"
+        try:
+            with open(tmp, "w") as f:
+                f.write(json.dumps(record))
+            os.replace(tmp, self.cfg.outcome_file)
+        except OSError as err:
+            raise FatalNodeError(f"cannot write outcome_file {self.cfg.outcome_file!r}: {err}") from None
 
     # --- lock-step ------------------------------------------------------------------------------
 
