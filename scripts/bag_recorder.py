@@ -10,6 +10,16 @@ metadata.yaml is rewritten atomically (temp file + rename) to list only closed s
 therefore leaves a complete, readable bag of everything except the open split: at most one split period of
 data (plus the time it takes to close a split).  SIGINT/SIGTERM/SIGHUP close the open split and exit 0.
 
+Constant cost per split, however long the run: the metadata each split file embeds describes that split
+alone (its size depends on the number of topics only), and metadata.yaml is assembled from text cached per
+closed split (no re-serialisation of the earlier splits at each rotation).
+
+``--status-file PATH``: what has been handed to the bag so far, rewritten atomically (at most every
+0.05 s, and once more after the bag is closed) as JSON: ``{"pid", "messages", "splits", "closed",
+"topics": {topic: {"count", "stamps": {stamp_ns: count}}}}`` with the header stamps of the last
+``STAMPS_KEPT`` distinct stamps per topic (types with a leading Header or Time).  A supervisor waits on it
+until the recorder holds a given message (e.g. the simulator's final odometry) before it stops it.
+
 Subscriptions are raw (no deserialisation) and adapt to the publishers' offered QoS as rosbag2 does:
 reliable only if every publisher is reliable, transient-local only if every publisher is, so best-effort
 and latched publishers are all recorded.  Log time = receive time from the node clock: wall time by
@@ -19,6 +29,7 @@ default (the rosbag2 default), /clock time with --use-sim-time.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import re
 import shutil
@@ -27,6 +38,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from struct import error as struct_error
 
 import rclpy
 import yaml
@@ -59,6 +71,7 @@ from auv_msgs_py import bag_io
 BAG_VERSION = 9  # the rosbag2 metadata version Jazzy writes
 STORAGE = {"mcap": (McapWriter, ".mcap"), "sqlite3": (Sqlite3Writer, ".db3")}
 NS_PER_S = 1_000_000_000
+STAMPS_KEPT = 32  # distinct header stamps per topic kept in the status file
 
 
 @dataclass
@@ -112,6 +125,11 @@ class SplitBagWriter:
         self.files: list[SplitFile] = []
         self.split: OpenSplit | None = None
         self.dirty = False  # topics declared since metadata.yaml was last written
+        # Running totals over the closed splits and their metadata.yaml text, cached per split: a
+        # rotation costs the same at split 5 as at split 5000.
+        self.start_ns, self.end_ns, self.count = 2**63 - 1, 0, 0
+        self._path_text: list[str] = []
+        self._file_text: list[str] = []
         self._write_metadata()  # a valid (empty) bag from the very start
 
     def add_topic(self, record: TopicRecord) -> None:
@@ -135,11 +153,18 @@ class SplitBagWriter:
         split, self.split = self.split, None
         if split is not None:
             name = f"{self.path.name}_{len(self.files)}{self.suffix}"
-            self.files.append(SplitFile(name, split.start_ns, split.end_ns, split.count))
+            closed = SplitFile(name, split.start_ns, split.end_ns, split.count)
+            self.files.append(closed)
+            self._path_text.append(_indent(_dump_yaml([name])))
+            self._file_text.append(_indent(_dump_yaml([_file_entry(closed)])))
+            self.start_ns = min(self.start_ns, closed.start_ns)
+            self.end_ns = max(self.end_ns, closed.end_ns)
+            self.count += closed.count
             for topic, count in split.counts.items():
                 self.topics[topic].count += count
-            # Each storage file embeds the bag's metadata as of its close, as rosbag2 does.
-            split.storage.close(BAG_VERSION, _dump_yaml(self._info()))
+            # Each storage file embeds metadata describing itself alone (constant size; rosbag2 embeds
+            # the whole bag's, which grows with every split): enough to reindex the file on its own.
+            split.storage.close(BAG_VERSION, _dump_yaml(self._split_info(closed, split.counts)))
             # Same file system: the rename is atomic, so the bag dir never holds a half-written split.
             os.replace(split.staged_file, self.path / name)
             shutil.rmtree(split.staged_file.parent, ignore_errors=True)
@@ -179,14 +204,31 @@ class SplitBagWriter:
         No fsync: the goal is surviving a killed process, whose written pages the kernel keeps anyway.
         """
         tmp = self.path / "metadata.yaml.tmp"
-        tmp.write_text(_dump_yaml({"rosbag2_bagfile_information": self._info()}))
+        tmp.write_text(self._metadata_text())
         os.replace(tmp, self.path / "metadata.yaml")
         self.dirty = False
 
-    def _info(self) -> dict:
-        """rosbag2_bagfile_information (version 9) describing the closed splits."""
-        start = min((f.start_ns for f in self.files), default=0)
-        end = max((f.end_ns for f in self.files), default=0)
+    def _metadata_text(self) -> str:
+        """metadata.yaml: the bag-level part dumped now (its size depends on the topics only), the two
+        per-file lists joined from the text cached when each split closed."""
+        start = self.start_ns if self.files else 0
+        head = self._info({t.name: t.count for t in self.topics.values()}, start, self.end_ns, self.count)
+        text = _dump_yaml({"rosbag2_bagfile_information": head})
+        paths = "".join(self._path_text)
+        files = "".join(self._file_text)
+        return (text + ("  relative_file_paths:\n" + paths if paths else "  relative_file_paths: []\n")
+                + ("  files:\n" + files if files else "  files: []\n"))
+
+    def _split_info(self, split: SplitFile, counts: dict[str, int]) -> dict:
+        """rosbag2_bagfile_information (version 9) of one split file alone."""
+        info = self._info({t: counts.get(t, 0) for t in self.topics}, split.start_ns, split.end_ns,
+                          split.count)
+        info["relative_file_paths"] = [split.name]
+        info["files"] = [_file_entry(split)]
+        return info
+
+    def _info(self, counts: dict[str, int], start: int, end: int, count: int) -> dict:
+        """rosbag2_bagfile_information (version 9) without its file lists, for ``counts`` per topic."""
         topics = [
             {
                 "topic_metadata": {
@@ -196,33 +238,37 @@ class SplitBagWriter:
                     "offered_qos_profiles": dump_qos_v9(t.offered_qos),
                     "type_description_hash": t.rihs01,
                 },
-                "message_count": t.count,
+                "message_count": counts.get(t.name, 0),
             }
             for t in self.topics.values()
         ]
-        info = {
+        return {
             "version": BAG_VERSION,
             "storage_identifier": self.storage,
             "duration": {"nanoseconds": max(0, end - start)},
             "starting_time": {"nanoseconds_since_epoch": start},
-            "message_count": sum(f.count for f in self.files),
+            "message_count": count,
             "topics_with_message_count": topics,
             "compression_format": "",
             "compression_mode": "",
-            "relative_file_paths": [f.name for f in self.files],
-            "files": [
-                {
-                    "path": f.name,
-                    "starting_time": {"nanoseconds_since_epoch": f.start_ns},
-                    "duration": {"nanoseconds": f.end_ns - f.start_ns},
-                    "message_count": f.count,
-                }
-                for f in self.files
-            ],
             "custom_data": None,
             "ros_distro": os.environ.get("ROS_DISTRO", "jazzy"),
         }
-        return info
+
+
+def _file_entry(f: SplitFile) -> dict:
+    """One entry of metadata.yaml's ``files``."""
+    return {
+        "path": f.name,
+        "starting_time": {"nanoseconds_since_epoch": f.start_ns},
+        "duration": {"nanoseconds": f.end_ns - f.start_ns},
+        "message_count": f.count,
+    }
+
+
+def _indent(text: str) -> str:
+    """A YAML block moved under ``rosbag2_bagfile_information`` (two spaces)."""
+    return "".join(f"  {line}\n" for line in text.splitlines())
 
 
 def _dump_yaml(data) -> str:
@@ -289,10 +335,13 @@ class Recorder(Node):
         self.subs: dict = {}
         self.skipped: set[str] = set()  # topics refused once (with a warning), not retried
         self.warned_qos: set[str] = set()
+        self.status = RecorderStatus(args.status_file)
         # Rotation and discovery run on the steady clock: with sim time the ROS clock can stall or race.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(args.split_period, bag.rotate, clock=steady)
         self.create_timer(args.discovery_period, self.discover, clock=steady)
+        if args.status_file:
+            self.create_timer(0.05, lambda: self.status.write(bag), clock=steady)
         self.discover()
 
     def _foreign_publishers(self, topic: str) -> list:
@@ -350,6 +399,7 @@ class Recorder(Node):
         qos = adapted_qos(publishers, self.args.qos_depth)
         offered = [offered_qos(p.qos_profile) for p in publishers]
         self.bag.add_topic(TopicRecord(topic, msgtype, msgdef, rihs01, offered))
+        self.status.add_topic(topic, bag_io.header_stamp_reader(msgtype))
         self.subs[topic] = (qos, self.create_subscription(
             cls, topic, lambda data, topic=topic: self.on_message(topic, data), qos, raw=True,
         ))
@@ -371,6 +421,51 @@ class Recorder(Node):
 
     def on_message(self, topic: str, data: bytes) -> None:
         self.bag.write(topic, self.get_clock().now().nanoseconds, data)
+        self.status.note(topic, data)
+
+
+class RecorderStatus:
+    """What has been handed to the bag, per topic: a count and the last STAMPS_KEPT distinct header
+    stamps; written to ``path`` (JSON, temp + rename) when it changed. No path: counts only."""
+
+    def __init__(self, path: Path | None):
+        self.path = path
+        self.topics: dict[str, dict] = {}
+        self.stamp_of: dict = {}
+        self.messages = 0
+        self.changed = path is not None
+
+    def add_topic(self, topic: str, stamp_of) -> None:
+        self.topics[topic] = {"count": 0, "stamps": {}}
+        self.stamp_of[topic] = stamp_of
+        self.changed = True
+
+    def note(self, topic: str, data: bytes) -> None:
+        entry = self.topics[topic]
+        entry["count"] += 1
+        self.messages += 1
+        self.changed = True
+        stamp_of = self.stamp_of[topic]
+        if stamp_of is None:
+            return
+        try:
+            key = str(stamp_of(data))
+        except (IndexError, struct_error):
+            return  # too short to hold a stamp: recorded all the same
+        stamps = entry["stamps"]
+        stamps[key] = stamps.pop(key, 0) + 1  # re-inserted: the dict is oldest first
+        if len(stamps) > STAMPS_KEPT:
+            del stamps[next(iter(stamps))]
+
+    def write(self, bag: SplitBagWriter, closed: bool = False) -> None:
+        if self.path is None or not (self.changed or closed):
+            return
+        record = {"pid": os.getpid(), "messages": self.messages, "splits": len(bag.files), "closed": closed,
+                  "topics": self.topics}
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        tmp.write_text(json.dumps(record))
+        os.replace(tmp, self.path)
+        self.changed = False
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -393,6 +488,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         help="subscription history depth: a burst this long is buffered while Python catches up",
     )
     parser.add_argument("--use-sim-time", action="store_true", help="log time = /clock time, not wall")
+    parser.add_argument("--status-file", type=Path,
+                        help="keep what has been recorded (counts, last header stamps per topic) in this "
+                             "JSON file")
     parser.add_argument("--node-name", default="bag_recorder")
     args = parser.parse_args(argv)
     if not args.all and not args.topic:
@@ -429,6 +527,7 @@ def main(argv: list[str] | None = None) -> int:
             executor.spin_once(timeout_sec=0.1)  # the signal handler runs when this returns
     finally:
         bag.close()
+        node.status.write(bag, closed=True)
         executor.remove_node(node)
         node.destroy_node()
         rclpy.try_shutdown()

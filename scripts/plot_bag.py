@@ -22,42 +22,61 @@ from auv_msgs_py import bag_io  # noqa: E402
 from auv_msgs_py import conversions as cv  # noqa: E402
 
 
-def _series(msgs, topic, convert):
-    out = []
-    for _, m in msgs.get(topic, []):
+class _Series:
+    """What the plots need, collected in one streaming pass over the bag (no message is kept: only
+    floats, and for obstacles their first and last circle and their centre track)."""
+
+    def __init__(self):
+        self.odom_xy: list[tuple[float, float]] = []
+        self.paths: list[np.ndarray] = []
+        self.wrench_t: list[float] = []
+        self.wrench: list[tuple[float, float, float]] = []
+        self.first: dict[int, tuple] = {}
+        self.last: dict[int, tuple] = {}
+        self.track: dict[int, list] = {}
+
+    def add(self, topic: str, msg) -> None:
         try:
-            out.append(convert(m))
+            if topic == "/odom":
+                x = cv.state_from_odometry(msg)
+                self.odom_xy.append((float(x[0]), float(x[1])))
+            elif topic == "/plan":
+                self.paths.append(np.asarray(cv.path_poses_from_msg(msg)[1])[:, :2])
+            elif topic == "/cmd_wrench":
+                tau = cv.tau_from_wrench(msg)
+                self.wrench_t.append(cv.time_to_sec(msg.header.stamp))
+                self.wrench.append((float(tau[0]), float(tau[1]), float(tau[2])))
+            elif topic == "/obstacles":
+                for ob in cv.obstacles_from_markers(msg):
+                    entry = (tuple(ob.center), ob.radius)
+                    self.first.setdefault(ob.id, entry)
+                    self.last[ob.id] = entry
+                    self.track.setdefault(ob.id, []).append(entry[0])
         except cv.MessageRejected:
-            continue  # a rejected message in the bag is not part of the run
-    return out
+            pass  # a rejected message in the bag is not part of the run
 
 
 def plot_mission(bag: Path, out_dir: Path, scene=None) -> list[Path]:
-    """Write path.png and inputs.png for ``bag`` into ``out_dir``; return their paths."""
-    msgs = bag_io.read_bag(bag)
+    """Write path.png and inputs.png for ``bag`` into ``out_dir``; return their paths. The bag is read
+    once, one message at a time."""
+    series = _Series()
+    for topic, _t, msg in bag_io.iter_messages(bag, ["/odom", "/plan", "/cmd_wrench", "/obstacles"]):
+        series.add(topic, msg)
     out_dir.mkdir(parents=True, exist_ok=True)
-    odom = _series(msgs, "/odom", lambda m: (cv.time_to_sec(m.header.stamp), cv.state_from_odometry(m)))
-    obstacles = _series(msgs, "/obstacles", lambda m: cv.obstacles_from_markers(m))
-    paths = _series(msgs, "/plan", lambda m: cv.path_poses_from_msg(m))
-    wrench = _series(msgs, "/cmd_wrench", lambda m: (cv.time_to_sec(m.header.stamp), cv.tau_from_wrench(m)))
 
     fig, ax = plt.subplots(figsize=(7, 6))
-    traces: dict[int, list] = {}
-    for snapshot in obstacles:
-        for ob in snapshot:
-            traces.setdefault(ob.id, []).append((ob.center, ob.radius))
-    for oid, trace in traces.items():
-        centers = np.array([c for c, _ in trace])
-        (c0, r0), (c1, r1) = trace[0], trace[-1]
+    for oid, (c0, r0) in series.first.items():
+        c1, r1 = series.last[oid]
+        centers = np.array(series.track[oid])
         ax.add_patch(plt.Circle(c0, r0, fill=False, color="k", ls=":", lw=1))
         ax.add_patch(plt.Circle(c1, r1, color="tab:green", alpha=0.5))
         ax.plot(centers[:, 0], centers[:, 1], color="tab:green", lw=1)
         ax.annotate(str(oid), c1, ha="center", va="center", fontsize=8)
-    for i, (_, poses) in enumerate(paths):
+    for i, poses in enumerate(series.paths):
         label = "planned (each solve)" if i == 0 else None
         ax.plot(poses[:, 0], poses[:, 1], "r--", lw=1.0, zorder=3, label=label)
-    if odom:
-        xy = np.array([x[:2] for _, x in odom])
+    if series.odom_xy:
+        xy = np.array(series.odom_xy)
         ax.plot(xy[:, 0], xy[:, 1], "b-", lw=1.6, label="vehicle")
         ax.plot(*xy[0], "r^", ms=9, label="start")
     if scene is not None:
@@ -65,7 +84,7 @@ def plot_mission(bag: Path, out_dir: Path, scene=None) -> list[Path]:
     ax.set_aspect("equal")
     ax.set_xlabel("x east [m]")
     ax.set_ylabel("y north [m]")
-    ax.set_title(f"{scene.name if scene else bag.name}: {len(paths)} planned segments")
+    ax.set_title(f"{scene.name if scene else bag.name}: {len(series.paths)} planned segments")
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     path_png = out_dir / "path.png"
@@ -73,9 +92,9 @@ def plot_mission(bag: Path, out_dir: Path, scene=None) -> list[Path]:
     plt.close(fig)
 
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
-    if wrench:
-        t = np.array([w[0] for w in wrench])
-        tau = np.array([w[1] for w in wrench])
+    if series.wrench:
+        t = np.array(series.wrench_t)
+        tau = np.array(series.wrench)
         for k, (ax, label) in enumerate(zip(axes, ["τ_u [N]", "τ_v [N]", "τ_r [N m]"], strict=True)):
             ax.step(t, tau[:, k], where="post", lw=1)
             ax.set_ylabel(label)

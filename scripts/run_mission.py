@@ -5,8 +5,30 @@
 
 Starts the three node executables as ``ros2 run`` would (ament index -> lib/<pkg>/<exe>) plus the
 bag recorder, all on a private ROS_DOMAIN_ID; shows progress; stops everything at goal, collision,
-timeout or Ctrl-C; writes ``OUT/bag`` (rosbag2), ``OUT/summary.json`` and plots. Exit status 0 only
-when the goal was reached without collision (2: bad configuration, 1: anything else).
+an early outcome, timeout or Ctrl-C; writes ``OUT/bag`` (rosbag2), ``OUT/summary.json`` and plots.
+
+Trust: the mission's outcome (reached, collisions, clearance, final distance, steps, sim time) is the
+simulator's own state, which it writes to ``OUT/sim_state.json`` after every published step
+(parameter ``outcome_file``), never what is on the wire: a forged odometry message cannot make a mission
+report reached. Publishers on the suite's topics from nodes that are not the mission's are listed in
+the summary (``foreign_publishers``).
+
+Processes: every child dies with the mission, even when the mission is SIGKILLed (parent-death
+signal: SIGKILL for the nodes, SIGTERM for the recorder, which then closes the bag). The stop is
+ordered: the simulator first, then the recorder is drained (it holds the simulator's final odometry
+and diagnostics, and the planner's and tracker's answers to them; ``--drain-timeout``), then planner
+and tracker, then the recorder closes the bag; summary.json is computed from the bag streaming.
+
+Outcomes (``outcome`` in summary.json) and exit status:
+    reached            0  within --goal-tolerance, no collision
+    collision          1  (the summary then has collisions >= 1)
+    duration           1  the scene's duration ran out first
+    goal_refused       1  the planner refused the goal (e.g. inside an obstacle), at once
+    no_feasible_plan   1  the planner reported no_feasible_plan for --no-plan-timeout s of sim time
+    stalled            1  the distance to the goal did not shrink by --stall-progress m in --stall-timeout s
+    node_failed        1  a node exited (a dead planner is first restarted, --planner-respawns times)
+    startup_failed, wall_timeout, stopped (a signal)     1
+    config_error       2  a bad scene, params file or option, or a node exiting 2 (bad configuration)
 """
 
 from __future__ import annotations
@@ -15,29 +37,43 @@ import argparse
 import json
 import math
 import os
+import random
 import shutil
 import signal
 import sys
 import time
+from array import array
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+import numpy as np
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
-from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
 
 from auv_core.config import Timing
-from auv_core.metrics import distance_to_plan_in_force, path_length, rmse, summary_stats
+from auv_core.metrics import distance_to_plan_in_force, summary_stats
 from auv_core.mission import Mission
 from auv_core.plan import Plan
-from auv_core.scene import SceneError, load_scene
+from auv_core.scene import SceneError, load_scene, scene_to_dict
 from auv_msgs_py import bag_io, topics
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.params import DERIVED_PARAMETERS, mission_parameters, params_file_text
-from auv_msgs_py.processes import NODES, GraphProbe, NodeProcess, shm_clean
+from auv_msgs_py.processes import NODES, GraphProbe, NodeProcess, read_json, shm_clean
 
 REPO = Path(__file__).resolve().parents[1]
 RECORDER_NODE = "bag_recorder"  # scripts/bag_recorder.py's default --node-name
+MONITOR_NODE = "mission_monitor"
+OUR_NODES = {spec.node_name for spec in NODES.values()} | {RECORDER_NODE, MONITOR_NODE}
+#: Topics whose publishers are checked against OUR_NODES (absolute names: the mission runs un-namespaced).
+WATCHED_TOPICS = ("/odom", "/plan", "/obstacles", "/cmd_wrench", "/planner_step", "/goal_pose",
+                  "/diagnostics", "/clock")
+
+EXIT_OK, EXIT_FAILED, EXIT_CONFIG = 0, 1, 2
+REACHED, COLLISION, DURATION = "reached", "collision", "duration"
+GOAL_REFUSED, NO_FEASIBLE_PLAN, STALLED = "goal_refused", "no_feasible_plan", "stalled"
+NODE_FAILED, STARTUP_FAILED, WALL_TIMEOUT, STOPPED, CONFIG_ERROR = (
+    "node_failed", "startup_failed", "wall_timeout", "stopped", "config_error")
 
 
 def parse_args(argv=None):
@@ -56,6 +92,23 @@ def parse_args(argv=None):
                     help="reached within this [m] (planner, plant and summary)")
     ap.add_argument("--tracking-margin", type=float, default=Mission.tracking_margin,
                     help="the planner plans for the vehicle radius plus this [m]")
+    ap.add_argument("--duration", type=float,
+                    help="run this many s of sim time instead of the scene's duration (the scene is "
+                         "re-validated with it: moving obstacles must stay in the work area)")
+    ap.add_argument("--no-stop-at-goal", action="store_true",
+                    help="keep stepping after the goal is reached, to the end of the duration (long runs)")
+    ap.add_argument("--stall-timeout", type=float, default=30.0,
+                    help="outcome stalled when the distance to the goal has not shrunk by --stall-progress "
+                         "for this many s of sim time (0: never)")
+    ap.add_argument("--stall-progress", type=float, default=0.05, help="progress that counts [m]")
+    ap.add_argument("--no-plan-timeout", type=float, default=10.0,
+                    help="outcome no_feasible_plan when the planner reports it for this many s of sim "
+                         "time in a row (0: never)")
+    ap.add_argument("--planner-respawns", type=int, default=3,
+                    help="restart a planner that died this many times per mission (0: a dead planner "
+                         "ends the mission)")
+    ap.add_argument("--drain-timeout", type=float, default=10.0,
+                    help="wall s to wait at the end for the recorder to hold the final step")
     ap.add_argument("--wall-timeout", type=float, default=600.0, help="give up after this many wall s")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -63,38 +116,110 @@ def parse_args(argv=None):
     return ap.parse_args(argv)
 
 
+def check_options(args) -> str:
+    """The first bad option value, named ("" when all are fine)."""
+    checks = [
+        ("--period", args.period, args.period > 0),
+        ("--goal-tolerance", args.goal_tolerance, args.goal_tolerance > 0),
+        ("--stall-timeout", args.stall_timeout, args.stall_timeout >= 0),
+        ("--stall-progress", args.stall_progress, args.stall_progress > 0),
+        ("--no-plan-timeout", args.no_plan_timeout, args.no_plan_timeout >= 0),
+        ("--planner-respawns", args.planner_respawns, args.planner_respawns >= 0),
+        ("--drain-timeout", args.drain_timeout, args.drain_timeout > 0),
+        ("--wall-timeout", args.wall_timeout, args.wall_timeout > 0),
+        ("--duration", args.duration, args.duration is None or args.duration > 0),
+    ]
+    for name, value, ok in checks:
+        if value is not None and not (math.isfinite(value) and ok):
+            return f"{name} {value}: out of range"
+    return ""
+
+
 class Monitor(GraphProbe):
-    """The mission's own view of the run: odometry, diagnostics and plan count, from DDS."""
+    """What the mission reads from DDS: the planner's diagnostics (no_feasible_plan streaks, counters
+    for the progress line), the plan count and publishers that are not the mission's. Never the
+    vehicle's state: that comes from the simulator's own file."""
 
     def __init__(self, domain_id: int):
-        super().__init__(domain_id, "mission_monitor")
-        self.state = None
-        self.t = 0.0
+        super().__init__(domain_id, MONITOR_NODE)
         self.paths = 0
         self.diag: dict[str, dict[str, str]] = {}
-        self.node.create_subscription(Odometry, topics.ODOM, self._on_odom, topics.CONTROL_QOS)
+        self.no_plan_since: float | None = None  # sim t of the first no_feasible_plan of the streak
+        self.no_plan_last: float | None = None
+        self.foreign: dict[str, set[str]] = {}
+        self._last_scan = 0.0
         self.node.create_subscription(PathMsg, topics.PLAN, self._on_path, topics.CONTROL_QOS)
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diag,
                                       topics.DIAGNOSTICS_QOS)
-
-    def _on_odom(self, msg):
-        try:
-            self.state = cv.state_from_odometry(msg)
-            self.t = cv.time_to_sec(msg.header.stamp)
-        except cv.MessageRejected:
-            pass
 
     def _on_path(self, _msg):
         self.paths += 1
 
     def _on_diag(self, msg):
         for status in msg.status:
+            name = status.name.lstrip("/")
             values = {kv.key: kv.value for kv in status.values}
             values["_message"] = status.message
-            self.diag[status.name.lstrip("/")] = values
+            self.diag[name] = values
+            if name == NODES["planner"].node_name and "t" in values:
+                try:
+                    t = float(values["t"])
+                except ValueError:
+                    continue
+                if status.message == NO_FEASIBLE_PLAN:
+                    self.no_plan_since = t if self.no_plan_since is None else self.no_plan_since
+                    self.no_plan_last = t
+                else:
+                    self.no_plan_since = self.no_plan_last = None
 
     def value(self, node: str, key: str, default=None):
         return self.diag.get(node, {}).get(key, default)
+
+    def no_plan_for(self) -> float:
+        """Sim s the planner has reported no_feasible_plan at every step (0: not now)."""
+        if self.no_plan_since is None or self.no_plan_last is None:
+            return 0.0
+        return self.no_plan_last - self.no_plan_since
+
+    def scan_publishers(self, every: float = 1.0) -> None:
+        """Note publishers on the suite's topics from nodes that are not the mission's (at most once
+        every ``every`` wall s). A node can claim any name, so this finds mistakes and careless
+        attackers only; SROS2 is what keeps others off the graph."""
+        now = time.monotonic()
+        if now - self._last_scan < every:
+            return
+        self._last_scan = now
+        for topic in WATCHED_TOPICS:
+            for info in self.node.get_publishers_info_by_topic(topic):
+                if info.node_name not in OUR_NODES:
+                    who = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+                    if who not in self.foreign.setdefault(topic, set()):
+                        self.foreign[topic].add(who)
+                        print(f"run_mission: WARNING: {who} publishes {topic} beside the mission "
+                              "(not trusted: the outcome is the simulator's own)", file=sys.stderr)
+
+
+class LogWatch:
+    """New lines of a child's log file, read incrementally (the child's own words, not the wire)."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.offset = 0
+        self.partial = ""
+
+    def lines(self) -> list[str]:
+        try:
+            with open(self.path, "rb") as f:
+                f.seek(self.offset)
+                data = f.read()
+        except OSError:
+            return []
+        self.offset += len(data)
+        text = self.partial + data.decode(errors="replace")
+        lines = text.split("\n")
+        self.partial = lines.pop()
+        return lines
+
 
 def build_mission(args, scene) -> Mission:
     """The run's Mission from the command line: every node's shared values are derived from it."""
@@ -118,7 +243,7 @@ def derived_in_params_file(path: Path) -> list[str]:
     return found
 
 
-def node_parameters(args, mission: Mission, scene_path: str) -> dict[str, dict]:
+def node_parameters(args, mission: Mission, scene_path: str, sim_state: Path) -> dict[str, dict]:
     """Each node's parameters for this run: the mission's derived values plus how the run is wired."""
     lockstep = not args.realtime
     params = mission_parameters(mission)
@@ -128,24 +253,26 @@ def node_parameters(args, mission: Mission, scene_path: str) -> dict[str, dict]:
     params["lmpc_tracker"].update(wait_for_planner=True, planner_wait_timeout_s=3.0 if lockstep else 0.08)
     params["auv_sim"].update(
         scene=scene_path, mode="lockstep" if lockstep else "realtime",
-        stop_at_goal_m=float(mission.goal_tolerance),
-        expected_subscribers=4,  # planner, tracker, recorder, this monitor
+        stop_at_goal_m=0.0 if args.no_stop_at_goal else float(mission.goal_tolerance),
+        outcome_file=str(sim_state),
+        expected_subscribers=3,  # planner, tracker, recorder
         expected_obstacle_subscribers=2)  # planner, recorder
     return params
 
 
-def node_commands(args, mission: Mission, scene_path: str, bag_dir: Path,
-                  params_dir: Path) -> dict[str, list]:
+def node_commands(args, mission: Mission, scene_path: str, bag_dir: Path, params_dir: Path,
+                  sim_state: Path, recorder_status: Path) -> dict[str, list]:
     """argv of every child. Each node gets the user's params file (if any), then its own generated
     one (``OUT/params/<node>.yaml``, readable: what the run really used)."""
     params_dir.mkdir(parents=True, exist_ok=True)
     commands: dict[str, list] = {
         "recorder": [sys.executable, REPO / "scripts" / "bag_recorder.py", "-o", bag_dir, "--all",
-                     "--storage", args.storage],
+                     "--storage", args.storage, "--status-file", recorder_status],
     }
+    params = node_parameters(args, mission, scene_path, sim_state)
     for key, node in (("planner", "empc_planner"), ("tracker", "lmpc_tracker"), ("sim", "auv_sim")):
         generated = params_dir / f"{node}.yaml"
-        generated.write_text(params_file_text(node_parameters(args, mission, scene_path)[node]))
+        generated.write_text(params_file_text(params[node]))
         user = ["--params-file", str(args.params_file)] if args.params_file else []
         # The simulator is the clock; the controllers run on it.
         sim_time = [] if key == "sim" else ["-p", "use_sim_time:=true"]
@@ -153,33 +280,80 @@ def node_commands(args, mission: Mission, scene_path: str, bag_dir: Path,
     return commands
 
 
+def load_run_scene(args, out: Path):
+    """The scene of this run and the path the simulator reads it from; with --duration a copy with
+    that duration (OUT/scene.yaml), validated like any scene file. Raises SceneError."""
+    scene = load_scene(args.scene)
+    if args.duration is None:
+        return scene, (scene.source if Path(scene.source).is_file() else args.scene)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "scene.yaml"
+    path.write_text(yaml.safe_dump(scene_to_dict(replace(scene, duration=float(args.duration))),
+                                   sort_keys=False))
+    return load_scene(path), str(path)
+
+
+@dataclass
+class Run:
+    """Everything one run knows while it runs, and at its end."""
+
+    args: argparse.Namespace
+    scene: object
+    out: Path
+    commands: dict[str, list]
+    env: dict[str, str]
+    sim_state_path: Path
+    recorder_status_path: Path
+    children: dict[str, NodeProcess] = field(default_factory=dict)
+    outcome: str = ""
+    reason: str = ""
+    startup_s: float = 0.0
+    wall_time_s: float = 0.0
+    planner_respawns: int = 0
+    drain: dict = field(default_factory=dict)
+    sim_final: dict | None = None
+
+    def start(self, name: str, log_name: str | None = None) -> NodeProcess:
+        # The recorder gets SIGTERM if we die (it closes the bag); the nodes SIGKILL.
+        die = signal.SIGTERM if name == "recorder" else signal.SIGKILL
+        log = self.out / "logs" / f"{log_name or name}.log"
+        self.children[name] = NodeProcess(self.commands[name], self.env, name, log, die_signal=die)
+        return self.children[name]
+
+
 def run(args) -> int:
+    bad = check_options(args)
+    if bad:
+        print(f"run_mission: {bad}", file=sys.stderr)
+        return EXIT_CONFIG
+    out = args.out.resolve()
     try:
-        scene = load_scene(args.scene)
+        scene, scene_path = load_run_scene(args, out)
     except SceneError as err:
         print(f"run_mission: {err}", file=sys.stderr)
-        return 2
+        return EXIT_CONFIG
     if args.params_file and not args.params_file.is_file():
         print(f"run_mission: --params-file {args.params_file}: no such file", file=sys.stderr)
-        return 2
+        return EXIT_CONFIG
     try:
         mission = build_mission(args, scene)
         derived = derived_in_params_file(args.params_file) if args.params_file else []
     except (ValueError, OSError, yaml.YAMLError) as err:
         print(f"run_mission: {err}", file=sys.stderr)
-        return 2
+        return EXIT_CONFIG
     if derived:
         print(f"run_mission: --params-file {args.params_file} sets what the mission derives: "
               f"{', '.join(derived)} (use --period, --goal-tolerance, --tracking-margin, --scene)",
               file=sys.stderr)
-        return 2
-    scene_path = scene.source if Path(scene.source).is_file() else args.scene
-    out = args.out.resolve()
+        return EXIT_CONFIG
     bag_dir = out / "bag"
-    log_dir = out / "logs"
     if bag_dir.exists():
         shutil.rmtree(bag_dir)
-    log_dir.mkdir(parents=True, exist_ok=True)
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    sim_state = out / "sim_state.json"
+    recorder_status = out / "recorder_status.json"
+    for stale in (sim_state, recorder_status, out / "summary.json"):
+        stale.unlink(missing_ok=True)
 
     from domain_coordinator import domain_id
 
@@ -188,36 +362,33 @@ def run(args) -> int:
     def on_signal(signum, _frame):
         stop_reason["signal"] = signal.Signals(signum).name
 
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, on_signal)
 
     with (_fixed_domain(args.domain_id) if args.domain_id is not None else domain_id()) as did:
         env = dict(os.environ, ROS_DOMAIN_ID=str(did), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         shm_clean()
-        commands = node_commands(args, mission, scene_path, bag_dir, out / "params")
+        commands = node_commands(args, mission, scene_path, bag_dir, out / "params", sim_state,
+                                 recorder_status)
         monitor = Monitor(did)
-        children: dict[str, NodeProcess] = {}
-        result = {"reason": "", "startup_s": 0.0, "wall_time_s": 0.0}
+        r = Run(args, scene, out, commands, env, sim_state, recorder_status)
         started = time.monotonic()
         try:
             for name in ("recorder", "planner", "tracker"):
-                children[name] = NodeProcess(commands[name], env, name, log_dir / f"{name}.log")
-            if not _wait_for_nodes(monitor, children,
-                                   {RECORDER_NODE, NODES["planner"].node_name, NODES["tracker"].node_name},
-                                   timeout=120.0, stop_reason=stop_reason):
-                result["reason"] = stop_reason["signal"] or "start-up failed"
-                return _finish(args, scene, out, bag_dir, monitor, children, result, did, failed_start=True)
-            children["sim"] = NodeProcess(commands["sim"], env, "sim", log_dir / "sim.log")
-            result["reason"] = _supervise(args, scene, monitor, children, stop_reason, started, result)
+                r.start(name)
+            if _wait_for_nodes(r, monitor, {RECORDER_NODE, NODES["planner"].node_name,
+                                            NODES["tracker"].node_name}, 120.0, stop_reason):
+                r.start("sim")
+                _supervise(r, monitor, stop_reason, started)
         finally:
-            for name in ("sim", "planner", "tracker"):
-                if name in children:
-                    children[name].stop()
-            if "recorder" in children:
-                children["recorder"].stop(timeout=30.0)
-            monitor.close()
-            shm_clean()
-        return _finish(args, scene, out, bag_dir, monitor, children, result, did)
+            try:
+                _stop_in_order(r, monitor)
+            finally:
+                for child in r.children.values():  # whatever is still there (an exception above)
+                    child.stop(timeout=5.0)
+                monitor.close()
+                shm_clean()
+        return _finish(r, monitor, bag_dir, did)
 
 
 class _fixed_domain:
@@ -231,164 +402,383 @@ class _fixed_domain:
         return None
 
 
-def _wait_for_nodes(monitor, children, names, timeout, stop_reason) -> bool:
-    missing = monitor.wait_for_nodes(names, timeout, children.values(), stop=lambda: stop_reason["signal"])
-    if not stop_reason["signal"]:
-        if not missing:
-            return True
-        for child in children.values():
-            if not child.alive():
-                print(f"run_mission: {child.name} exited with {child.proc.returncode} during start-up:\n"
-                      f"{child.tail()}", file=sys.stderr)
-                return False
-    print(f"run_mission: nodes not on the graph after {timeout:.0f} s: {sorted(missing)}",
-          file=sys.stderr)
+def _exit_outcome(child: NodeProcess) -> tuple[str, str]:
+    """(outcome, reason) for a child that exited on its own."""
+    code = child.proc.returncode
+    outcome = CONFIG_ERROR if code == 2 else NODE_FAILED
+    return outcome, f"{child.name} exited with status {code}"
+
+
+def _wait_for_nodes(r: Run, monitor, names, timeout, stop_reason) -> bool:
+    missing = monitor.wait_for_nodes(names, timeout, r.children.values(), stop=lambda: stop_reason["signal"])
+    if stop_reason["signal"]:
+        r.outcome, r.reason = STOPPED, f"stopped by {stop_reason['signal']}"
+        return False
+    if not missing:
+        return True
+    for child in r.children.values():
+        if not child.alive():
+            r.outcome, r.reason = _exit_outcome(child)
+            r.reason += " during start-up"
+            if r.outcome != CONFIG_ERROR:
+                r.outcome = STARTUP_FAILED
+            return False
+    print(f"run_mission: nodes not on the graph after {timeout:.0f} s: {sorted(missing)}", file=sys.stderr)
+    r.outcome, r.reason = STARTUP_FAILED, f"nodes not on the graph after {timeout:.0f} s: {sorted(missing)}"
     return False
 
 
-def _supervise(args, scene, monitor, children, stop_reason, started, result) -> str:
-    target = scene.target
+class _Progress:
+    """The stall rule: the best distance to the goal so far and the sim time it last improved."""
+
+    def __init__(self, progress_m: float):
+        self.progress_m = progress_m
+        self.best = math.inf
+        self.since = 0.0
+
+    def update(self, t: float, distance: float) -> float:
+        """Sim s without progress."""
+        if distance <= self.best - self.progress_m or self.best == math.inf:
+            self.best, self.since = distance, t
+        return t - self.since
+
+
+def _supervise(r: Run, monitor: Monitor, stop_reason, started: float) -> None:
+    args, tol = r.args, r.args.goal_tolerance
+    planner_log = LogWatch(r.children["planner"].log_path)
+    progress = _Progress(args.stall_progress)
     first_step_wall = None
     last_print = 0.0
     while True:
         monitor.spin_for(0.05)
+        monitor.scan_publishers()
         now = time.monotonic()
         if stop_reason["signal"]:
-            return f"stopped by {stop_reason['signal']}"
-        if monitor.state is not None and first_step_wall is None:
+            r.outcome, r.reason = STOPPED, f"stopped by {stop_reason['signal']}"
+            return
+        state = read_json(r.sim_state_path)
+        if state is not None and first_step_wall is None:
             first_step_wall = now
-            result["startup_s"] = now - started
+            r.startup_s = now - started
         if first_step_wall is not None:
-            result["wall_time_s"] = now - first_step_wall
-        for child in children.values():
-            if not child.alive():
-                return f"{child.name} exited with status {child.proc.returncode}"
-        if monitor.state is not None:
-            dist = math.hypot(monitor.state[0] - target[0], monitor.state[1] - target[1])
-            if monitor.value("auv_sim", "collided") == "True":
-                return "collision"
-            if dist <= args.goal_tolerance:
-                return "reached"
-            if monitor.t >= scene.duration - 1e-9:
-                return "scene duration reached"
-            if not args.quiet and now - last_print >= 1.0:
-                last_print = now
-                wall = result["wall_time_s"]
-                speed = f"{monitor.t / wall:4.1f}x real time" if wall > 0.5 else "starting"
-                print(f"  t = {monitor.t:6.1f} s  distance to goal {dist:5.2f} m  "
-                      f"solves {monitor.value('empc_planner', 'solves', '0'):>3}  paths {monitor.paths:>3}  "
-                      f"fallbacks {monitor.value('lmpc_tracker', 'fallbacks', '0'):>3}  "
-                      f"clearance {float(monitor.value('auv_sim', 'clearance_m', 'nan')):5.2f} m  "
-                      f"({speed})", flush=True)
+            r.wall_time_s = now - first_step_wall
+        if state is not None:
+            dist = float(state["distance_to_target_m"])
+            if state["collided"]:
+                r.outcome, r.reason = COLLISION, "collision"
+                return
+            if state["finished"]:
+                if dist <= tol:
+                    r.outcome, r.reason = REACHED, "reached"
+                else:
+                    r.outcome, r.reason = DURATION, "scene duration reached"
+                return
+            still = progress.update(float(state["t"]), dist)
+            if args.stall_timeout > 0 and dist > tol and still >= args.stall_timeout:
+                r.outcome = STALLED
+                r.reason = (f"no progress for {still:.1f} s of sim time (distance to goal {dist:.2f} m, "
+                            f"best {progress.best:.2f} m)")
+                return
+        for line in planner_log.lines():
+            if "goal refused:" in line:
+                r.outcome, r.reason = GOAL_REFUSED, line[line.index("goal refused:"):].strip()
+                return
+        if args.no_plan_timeout > 0 and monitor.no_plan_for() >= args.no_plan_timeout:
+            r.outcome, r.reason = NO_FEASIBLE_PLAN, (f"no_feasible_plan for {monitor.no_plan_for():.1f} s of "
+                                                     f"sim time (since t = {monitor.no_plan_since:.1f} s)")
+            return
+        for name, child in list(r.children.items()):
+            if child.alive():
+                continue
+            code = child.proc.returncode
+            if name == "planner" and code != 2 and r.planner_respawns < args.planner_respawns:
+                r.planner_respawns += 1
+                print(f"run_mission: planner exited with status {code}; starting a new one "
+                      f"({r.planner_respawns} of at most {args.planner_respawns})", file=sys.stderr,
+                      flush=True)
+                planner_log = LogWatch(r.start("planner", f"planner-{r.planner_respawns}").log_path)
+                continue
+            r.outcome, r.reason = _exit_outcome(child)
+            return
+        if state is not None and not args.quiet and now - last_print >= 1.0:
+            last_print = now
+            wall = r.wall_time_s
+            speed = f"{state['t'] / wall:4.1f}x real time" if wall > 0.5 else "starting"
+            print(f"  t = {state['t']:6.1f} s  distance to goal {dist:5.2f} m  "
+                  f"solves {monitor.value('empc_planner', 'solves', '0'):>3}  paths {monitor.paths:>3}  "
+                  f"fallbacks {monitor.value('lmpc_tracker', 'fallbacks', '0'):>3}  "
+                  f"clearance {float(state['clearance_m']):5.2f} m  ({speed})", flush=True)
         if now - started > args.wall_timeout:
-            return f"wall timeout {args.wall_timeout:.0f} s"
+            r.outcome, r.reason = WALL_TIMEOUT, f"wall timeout {args.wall_timeout:.0f} s"
+            return
 
 
-def _finish(args, scene, out, bag_dir, monitor, children, result, did, failed_start=False) -> int:
-    for name, child in children.items():
+def _drain_targets(r: Run, final: dict) -> list[tuple[str, int, int]]:
+    """(topic, stamp_ns, messages) the recorder must hold before it is stopped: the simulator's final
+    odometry and diagnostics, and the answers of a live planner and tracker to them (in lock-step they
+    answer every step; in real time the last odometry as well)."""
+    stamp = int(final["stamp_ns"])
+    planner = r.children.get("planner")
+    tracker = r.children.get("tracker")
+    planner_up = planner is not None and planner.alive() and r.outcome != GOAL_REFUSED
+    tracker_up = tracker is not None and tracker.alive()
+    targets = [("/odom", stamp, 1), ("/diagnostics", stamp, 1 + planner_up + tracker_up)]
+    if planner_up:
+        targets.append(("/planner_step", stamp, 1))
+    if tracker_up:
+        targets.append(("/cmd_wrench", stamp, 1))
+    return targets
+
+
+def _missing(status: dict | None, targets) -> list[str]:
+    held = (status or {}).get("topics", {})
+    return [f"{topic}@{stamp / 1e9:.3f}s" for topic, stamp, n in targets
+            if held.get(topic, {}).get("stamps", {}).get(str(stamp), 0) < n]
+
+
+def _stop_in_order(r: Run, monitor: Monitor) -> None:
+    """Simulator first (nothing new after its final step), then wait until the recorder holds the
+    final step and its answers, then planner and tracker, then the recorder (it closes the bag)."""
+    sim = r.children.get("sim")
+    if sim is not None:
+        sim.stop()
+    r.sim_final = read_json(r.sim_state_path)
+    recorder = r.children.get("recorder")
+    if r.sim_final is not None and recorder is not None and recorder.alive():
+        targets = _drain_targets(r, r.sim_final)
+        missing = _missing(None, targets)
+        end = time.monotonic() + r.args.drain_timeout
+        while time.monotonic() < end and recorder.alive():
+            missing = _missing(read_json(r.recorder_status_path), targets)
+            if not missing:
+                break
+            monitor.spin_for(0.02)
+        r.drain = {"drained": not missing, "missing": missing}
+        if missing:
+            print(f"run_mission: the recorder did not get {missing} within {r.args.drain_timeout:.0f} s",
+                  file=sys.stderr)
+    for name in ("planner", "tracker"):
+        if name in r.children:
+            r.children[name].stop()
+    if recorder is not None:
+        recorder.stop(timeout=30.0)
+
+
+def _finish(r: Run, monitor: Monitor, bag_dir: Path, did: int) -> int:
+    args = r.args
+    for name, child in r.children.items():
         if child.proc.returncode not in (0, None):
             print(f"run_mission: {name} exited with {child.proc.returncode}:\n{child.tail()}",
                   file=sys.stderr)
-    summary = mission_summary(scene, bag_dir, result, args.goal_tolerance)
+    summary = mission_summary(r.scene, bag_dir, r, args.goal_tolerance)
     summary["domain_id"] = did
     summary["mode"] = "realtime" if args.realtime else "lockstep"
     summary["trigger"] = not args.no_trigger
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    summary["foreign_publishers"] = {t: sorted(w) for t, w in sorted(monitor.foreign.items())}
+    (r.out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
     if not args.no_plots and summary.get("bag_messages", 0) > 0:
         import plot_bag
 
-        plot_bag.plot_mission(bag_dir, out, scene=scene)
-    print(f"mission {scene.name}: {result['reason']}; reached={summary['reached']} "
+        plot_bag.plot_mission(bag_dir, r.out, scene=r.scene)
+    print(f"mission {r.scene.name}: {r.reason}; outcome={summary['outcome']} reached={summary['reached']} "
           f"collisions={summary['collisions']} min clearance {summary['min_clearance_m']:.3f} m, "
           f"sim {summary['sim_time_s']:.1f} s in {summary['wall_time_s']:.1f} s wall, "
           f"{summary['planner_solves']} solves / {summary['steps']} steps, "
-          f"tracking RMSE {summary['tracking_rmse_m']:.4f} m -> {out}")
-    if failed_start:
-        return 1
-    return 0 if summary["reached"] and summary["collisions"] == 0 else 1
+          f"tracking RMSE {summary['tracking_rmse_m']:.4f} m -> {r.out}")
+    return exit_status(summary)
 
 
-def mission_summary(scene, bag_dir: Path, result: dict, goal_tolerance: float) -> dict:
-    """summary.json, computed from what the bag holds (what a user could check themselves)."""
+def exit_status(summary: dict) -> int:
+    if summary["outcome"] == CONFIG_ERROR:
+        return EXIT_CONFIG
+    return EXIT_OK if summary["outcome"] == REACHED and summary["reached"] and summary["collisions"] == 0 \
+        else EXIT_FAILED
+
+
+class Samples:
+    """Values for {median, p95, max}: all of them up to ``cap`` (exact), then a uniform reservoir of
+    ``cap`` (bounded memory on any run length; the max stays exact)."""
+
+    def __init__(self, cap: int = 100_000):
+        self.cap = cap
+        self.values = array("d")
+        self.seen = 0
+        self.max = -math.inf
+        self._rng = random.Random(0)
+
+    def add(self, value: float) -> None:
+        if not math.isfinite(value):
+            return
+        self.seen += 1
+        self.max = max(self.max, value)
+        if len(self.values) < self.cap:
+            self.values.append(value)
+        else:
+            k = self._rng.randrange(self.seen)
+            if k < self.cap:
+                self.values[k] = value
+
+    def stats(self) -> dict[str, float]:
+        stats = summary_stats(self.values)
+        if self.seen:
+            stats["max"] = self.max
+        return stats
+
+
+class _Tracking:
+    """Distance to the plan in force, streamed: odometry samples wait until no later plan can still
+    take effect before them (a plan for step k is logged after step k's odometry), at most ``lag``
+    samples; only the newest plan is kept."""
+
+    def __init__(self, lag: int = 500):
+        self.lag = lag
+        self.plan: tuple[float, Plan] | None = None
+        self.times: list[float] = []
+        self.xy: list[tuple[float, float]] = []
+        self.sq_sum = 0.0
+        self.n = 0
+
+    def odom(self, t: float, xy) -> None:
+        self.times.append(t)
+        self.xy.append((float(xy[0]), float(xy[1])))
+        if len(self.times) > self.lag:
+            self._flush(len(self.times) - self.lag)
+
+    def plan_starts(self, start: float, plan: Plan) -> None:
+        self._flush(sum(1 for t in self.times if t < start))
+        self.plan = (start, plan)
+
+    def _flush(self, k: int) -> None:
+        if k <= 0:
+            return
+        times, xy = self.times[:k], self.xy[:k]
+        del self.times[:k], self.xy[:k]
+        if self.plan is None:
+            return
+        errors = distance_to_plan_in_force(times, xy, [self.plan])
+        errors = errors[np.isfinite(errors)]
+        self.sq_sum += float(np.sum(errors**2))
+        self.n += int(errors.size)
+
+    def rmse(self) -> float:
+        self._flush(len(self.times))
+        return math.sqrt(self.sq_sum / self.n) if self.n else math.nan
+
+
+def mission_summary(scene, bag_dir: Path, r: Run, goal_tolerance: float) -> dict:
+    """summary.json: the outcome from the simulator's own final state (``r.sim_final``), the rest
+    computed from what the bag holds (what a user could check themselves), one message at a time."""
     empty = {"median": math.nan, "p95": math.nan, "max": math.nan}
-    summary = {
-        "scene": scene.name, "reason": result["reason"], "reached": False, "collisions": 0,
-        "min_clearance_m": math.nan, "final_distance_m": math.nan, "sim_time_s": 0.0,
-        "wall_time_s": round(result["wall_time_s"], 3), "startup_s": round(result["startup_s"], 3),
+    final = r.sim_final
+    summary: dict = {
+        "scene": scene.name, "outcome": r.outcome or STOPPED, "reason": r.reason, "reached": False,
+        "collisions": 0, "min_clearance_m": math.nan, "final_distance_m": math.nan, "sim_time_s": 0.0,
+        "wall_time_s": round(r.wall_time_s, 3), "startup_s": round(r.startup_s, 3),
         "steps": 0, "planner_solves": 0, "path_messages": 0, "tracker_fallbacks": 0,
         "tracker_solve_ms": empty, "planner_solve_ms": empty, "tracking_rmse_m": math.nan,
         "path_length_m": math.nan, "bag": str(bag_dir), "bag_messages": 0, "goal_tolerance_m": goal_tolerance,
+        "planner_respawns": r.planner_respawns, "sim_state": "missing", "bag_drained": r.drain.get("drained"),
     }
-    if not (bag_dir / "metadata.yaml").exists():
-        return summary
-    msgs = bag_io.read_bag(bag_dir)
-    summary["bag_messages"] = sum(len(v) for v in msgs.values())
-    # The bag holds everything that was on the wire, garbage included: read it back through the same
-    # validation the nodes use, and count only what a node would have accepted.
-    odom = _accepted(msgs.get("/odom", []),
-                     lambda m: (cv.time_to_sec(m.header.stamp), cv.state_from_odometry(m)))
-    plans = _accepted(msgs.get("/plan", []), _timed_plan)
-    diag_by_node: dict[str, list[dict]] = {}
-    for _, m in msgs.get("/diagnostics", []):
-        for status in m.status:
-            values = {kv.key: kv.value for kv in status.values}
-            diag_by_node.setdefault(status.name.lstrip("/"), []).append(values)
-    sim_d = diag_by_node.get("auv_sim", [])
-    planner_d = [d for d in diag_by_node.get("empc_planner", []) if "solved" in d]
-    tracker_d = [d for d in diag_by_node.get("lmpc_tracker", []) if "solve_ms" in d]
-    if odom:
-        times = [t for t, _ in odom]
-        xs = [x for _, x in odom]
-        final = xs[-1]
-        summary["sim_time_s"] = times[-1]
-        summary["final_distance_m"] = math.hypot(final[0] - scene.target[0], final[1] - scene.target[1])
-        summary["reached"] = summary["final_distance_m"] <= goal_tolerance
-        summary["path_length_m"] = path_length([x[:2] for x in xs])
-        errors = distance_to_plan_in_force(times, [x[:2] for x in xs], plans)
-        summary["tracking_rmse_m"] = rmse(errors)
-    if sim_d:
-        summary["steps"] = int(sim_d[-1]["steps"])
-        summary["min_clearance_m"] = float(sim_d[-1]["min_clearance_m"])
-        inside = [float(d["clearance_m"]) < 0.0 for d in sim_d]
-        edges = sum(1 for i, v in enumerate(inside) if v and (i == 0 or not inside[i - 1]))
-        summary["collisions"] = max(edges, 1 if sim_d[-1]["collided"] == "True" else 0)
-    if planner_d:
-        summary["planner_solves"] = int(planner_d[-1]["solves"])
-        summary["planner_solves_by_cause"] = planner_d[-1]["solves_by_cause"]
-        summary["planner_solve_ms"] = summary_stats(
-            float(d["solve_ms"]) for d in planner_d if d["solved"] == "True")
-    if tracker_d:
-        summary["tracker_fallbacks"] = int(tracker_d[-1]["fallbacks"])
-        summary["tracker_solve_ms"] = summary_stats(float(d["solve_ms"]) for d in tracker_d)
-    summary["rejected_inputs"] = {
-        node: {k: int(v) for k, v in entries[-1].items() if k.endswith("_rejected")}
-        for node, entries in diag_by_node.items()
-        if entries
-    }
-    summary["path_messages"] = len(plans)
-    summary["wrench_messages"] = len(msgs.get("/cmd_wrench", []))
-    # Steps answered: distinct wrench stamps (after the end the watchdog repeats a zero wrench).
-    summary["wrench_steps"] = len({bag_io.stamp_ns(m.header.stamp) for _, m in msgs.get("/cmd_wrench", [])})
-    summary["odom_messages"] = len(odom)
+    if r.drain.get("missing"):
+        summary["bag_missing"] = r.drain["missing"]
+    if final is not None:
+        # The simulator's word, not the wire's.
+        summary.update(
+            sim_state="simulator", sim_time_s=float(final["t"]), steps=int(final["steps"]),
+            final_state=[float(v) for v in final["state"]],
+            final_distance_m=float(final["distance_to_target_m"]),
+            min_clearance_m=float(final["min_clearance_m"]),
+            collisions=max(int(final["collisions"]), 1 if final["collided"] else 0),
+        )
+        summary["reached"] = (summary["final_distance_m"] <= goal_tolerance and summary["collisions"] == 0
+                              and summary["outcome"] == REACHED)
+    if summary["collisions"] > 0 and summary["outcome"] not in (CONFIG_ERROR,):
+        summary["outcome"], summary["reason"] = COLLISION, "collision"
+    if (bag_dir / "metadata.yaml").exists():
+        summary.update(_bag_statistics(bag_dir, final))
     if summary["wall_time_s"] > 0:
         summary["real_time_factor"] = round(summary["sim_time_s"] / summary["wall_time_s"], 2)
-    summary["reached"] = bool(summary["reached"] and result["reason"] == "reached")
     return summary
+
+
+def _bag_statistics(bag_dir: Path, final: dict | None) -> dict:
+    """One streaming pass over the bag (bounded memory). The bag holds everything that was on the wire,
+    garbage included: messages go through the nodes' validation, odometry must move forward in time and
+    not pass the simulator's final stamp, as a node would require."""
+    t_end = float(final["t"]) + 1e-9 if final is not None else math.inf
+    count = 0
+    odom_n, last_t, prev_xy, length = 0, -math.inf, None, 0.0
+    tracking = _Tracking()
+    paths = 0
+    wrench_n, wrench_steps, wrench_max = 0, 0, -1
+    last_diag: dict[str, dict] = {}
+    planner_ms, tracker_ms = Samples(), Samples()
+    for topic, _t_ns, msg in bag_io.iter_messages(bag_dir):
+        count += 1
+        if topic == "/odom":
+            try:
+                t, x = cv.time_to_sec(msg.header.stamp), cv.state_from_odometry(msg)
+            except (cv.MessageRejected, ValueError):
+                continue
+            if t <= last_t or t > t_end:
+                continue
+            last_t = t
+            odom_n += 1
+            if prev_xy is not None:
+                length += math.hypot(x[0] - prev_xy[0], x[1] - prev_xy[1])
+            prev_xy = (x[0], x[1])
+            tracking.odom(t, x[:2])
+        elif topic == "/plan":
+            try:
+                start, plan = _timed_plan(msg)
+            except (cv.MessageRejected, ValueError):
+                continue
+            paths += 1
+            tracking.plan_starts(start, plan)
+        elif topic == "/cmd_wrench":
+            wrench_n += 1
+            # Steps answered: distinct wrench stamps (after the end the watchdog repeats a zero wrench).
+            stamp = bag_io.stamp_ns(msg.header.stamp)
+            if stamp > wrench_max:
+                wrench_max, wrench_steps = stamp, wrench_steps + 1
+        elif topic == "/diagnostics":
+            for status in msg.status:
+                values = {kv.key: kv.value for kv in status.values}
+                node = status.name.lstrip("/")
+                last_diag.setdefault(node, {}).update(values)
+                try:
+                    if node == NODES["planner"].node_name and values.get("solved") == "True":
+                        planner_ms.add(float(values["solve_ms"]))
+                    elif node == NODES["tracker"].node_name and "solve_ms" in values:
+                        tracker_ms.add(float(values["solve_ms"]))
+                except ValueError:
+                    continue
+    stats: dict = {
+        "bag_messages": count, "odom_messages": odom_n, "path_messages": paths,
+        "wrench_messages": wrench_n, "wrench_steps": wrench_steps,
+        "path_length_m": length if odom_n else math.nan, "tracking_rmse_m": tracking.rmse(),
+        "planner_solve_ms": planner_ms.stats(), "tracker_solve_ms": tracker_ms.stats(),
+    }
+    planner = last_diag.get(NODES["planner"].node_name, {})
+    tracker = last_diag.get(NODES["tracker"].node_name, {})
+    if "solves" in planner:
+        stats["planner_solves"] = int(planner["solves"])
+    if "solves_by_cause" in planner:
+        stats["planner_solves_by_cause"] = planner["solves_by_cause"]
+    if "fallbacks" in tracker:
+        stats["tracker_fallbacks"] = int(tracker["fallbacks"])
+    if "watchdog_trips" in tracker:
+        stats["tracker_watchdog_trips"] = int(tracker["watchdog_trips"])
+    stats["rejected_inputs"] = {
+        node: {k: int(v) for k, v in values.items() if k.endswith("_rejected")}
+        for node, values in last_diag.items() if any(k.endswith("_rejected") for k in values)
+    }
+    return stats
 
 
 def _timed_plan(msg) -> tuple[float, Plan]:
     stamps, poses = cv.path_poses_from_msg(msg)
     return float(stamps[0]), Plan(stamps, poses)
-
-
-def _accepted(entries, convert) -> list:
-    out = []
-    for _, msg in entries:
-        try:
-            out.append(convert(msg))
-        except (cv.MessageRejected, ValueError):
-            continue
-    return out
 
 
 def main(argv=None) -> int:

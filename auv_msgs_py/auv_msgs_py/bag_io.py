@@ -1,13 +1,17 @@
 """Reading rosbag2 bags of `scripts/bag_recorder.py` (or `ros2 bag record`), and the type metadata both need.
 
 ``from auv_msgs_py import bag_io``.  Works for mcap and sqlite3 storage and for bags split into several
-files.  Timestamps are the bag's log time (receive time) in integer nanoseconds.
+files.  Timestamps are the bag's log time (receive time) in integer nanoseconds.  ``iter_messages`` streams
+a bag one message at a time (bounded memory, whatever the bag's length); ``read_bag`` loads it whole.
 """
 
 from __future__ import annotations
 
 import importlib
 import os
+import sqlite3
+import struct
+from collections.abc import Callable, Iterator
 from functools import lru_cache
 from pathlib import Path
 
@@ -19,10 +23,16 @@ from rosbags.typesys.base import Nodetype
 __all__ = [
     "bag_summary",
     "get_message_class",
+    "header_stamp_reader",
+    "iter_messages",
     "message_definition",
     "read_bag",
+    "bag_summary_files",
+    "split_metadata_sizes",
     "stamp_ns",
 ]
+
+NS_PER_S = 1_000_000_000
 
 
 def get_message_class(type_name: str) -> type:
@@ -89,6 +99,90 @@ def message_definition(type_name: str) -> tuple[str, str]:
     store = _typestore()
     msgdef, _ = store.generate_msgdef(type_name, ros_version=2)
     return msgdef, store.hash_rihs01(type_name)
+
+
+def header_stamp_reader(type_name: str) -> Callable[[bytes], int] | None:
+    """For a type whose first field is (or starts with) a builtin_interfaces/Time, as in every type with
+    a std_msgs/Header first and in rosgraph_msgs/Clock: a function giving that stamp in integer ns from
+    the serialised (CDR) message, without deserialising it. None for other types (e.g. MarkerArray)."""
+    _ensure_registered(type_name)
+    store = _typestore()
+    name = type_name
+    for _ in range(16):
+        if name == "builtin_interfaces/msg/Time":
+            break
+        fields = store.fielddefs[name][1]
+        if not fields or fields[0][1][0] != Nodetype.NAME:
+            return None
+        name = fields[0][1][1]
+    else:
+        return None
+
+    def stamp(data: bytes) -> int:
+        # 4-byte encapsulation header (byte 1 odd: little endian), then int32 sec, uint32 nanosec.
+        sec, nanosec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)
+        return sec * NS_PER_S + nanosec
+
+    return stamp
+
+
+def iter_messages(path: str | os.PathLike,
+                  topics: list[str] | None = None) -> Iterator[tuple[str, int, object]]:
+    """Stream a bag: (topic, t_ns, msg) one at a time, deserialised with rclpy, storage file by storage
+    file (the recorder's splits are consecutive in time, so this is log-time order), each file in its
+    own order. Memory stays bounded by one message, however long the bag."""
+    from rclpy.serialization import deserialize_message
+
+    with Reader(Path(path)) as reader:
+        conns = [c for c in reader.connections if topics is None or c.topic in topics]
+        if not conns:
+            return
+        classes = {c.id: get_message_class(c.msgtype) for c in conns}
+        for conn, t_ns, raw in reader.messages(connections=conns):
+            yield conn.topic, t_ns, deserialize_message(bytes(raw), classes[conn.id])
+
+
+def split_metadata_sizes(path: str | os.PathLike) -> list[tuple[str, int]]:
+    """(file, bytes) of the bag metadata each storage file embeds (mcap: the ``rosbag2`` metadata record,
+    sqlite3: the ``metadata`` table), in the order metadata.yaml lists the files."""
+    files = bag_summary_files(path)
+    out = []
+    for name in files:
+        file = Path(path, name)
+        if file.suffix == ".mcap":
+            out.append((name, _mcap_metadata_size(file)))
+        else:
+            with sqlite3.connect(f"file:{file}?mode=ro", uri=True) as db:
+                row = db.execute("SELECT SUM(LENGTH(metadata)) FROM metadata").fetchone()
+            out.append((name, int(row[0] or 0)))
+    return out
+
+
+def _mcap_metadata_size(file: Path) -> int:
+    """Length of the metadata record named ``rosbag2`` of an mcap file, found through its footer and
+    summary section's metadata index (0 if it has none)."""
+    with open(file, "rb") as f:
+        f.seek(-8 - 29, os.SEEK_END)  # footer record (opcode, u64 length, 20 bytes) + closing magic
+        opcode, _length, summary_start = struct.unpack("<BQQ", f.read(17))
+        if opcode != 0x02 or summary_start == 0:
+            return 0
+        f.seek(summary_start)
+        end = os.fstat(f.fileno()).st_size - 8 - 29
+        while f.tell() < end:
+            opcode, length = struct.unpack("<BQ", f.read(9))
+            content = f.read(length)
+            if opcode == 0x0D:  # metadata index: u64 offset, u64 length, string name
+                (size,) = struct.unpack_from("<Q", content, 8)
+                (name_len,) = struct.unpack_from("<I", content, 16)
+                if content[20:20 + name_len] == b"rosbag2":
+                    return int(size)
+    return 0
+
+
+def bag_summary_files(path: str | os.PathLike) -> list[str]:
+    """The storage files metadata.yaml lists, in order."""
+    meta = yaml.safe_load(Path(path, "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    return [str(f) for f in meta["relative_file_paths"]]
 
 
 def read_bag(path: str | os.PathLike, topics: list[str] | None = None) -> dict[str, list[tuple[int, object]]]:

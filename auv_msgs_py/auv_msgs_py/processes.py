@@ -2,18 +2,24 @@
 
 ``NODES`` is the registry of the suite's node executables (package, executable, default node name);
 ``resolve_executable`` finds an executable as ``ros2 run`` does; ``NodeProcess`` runs one (or any other
-command) in its own session and process group with its output in a log file, and stops it with SIGINT,
-then SIGKILL of the whole group; ``GraphProbe`` is a small rclpy node on its own Context and domain that
-spins, lists the nodes on the graph, waits for a node or a condition and listens to topics;
-``shm_clean`` removes the shared memory killed DDS processes leave behind.
+command) in its own session and process group with its output in a log file, dies with its parent (Linux
+parent-death signal, so even a SIGKILLed parent leaves no orphan), and stops with SIGINT, then SIGKILL
+of the whole group; ``GraphProbe`` is a small rclpy node on its own Context and domain that spins, lists
+the nodes on the graph, waits for a node or a condition and listens to topics; ``shm_clean`` removes the
+shared memory killed DDS processes leave behind; ``children_of``, ``wait_gone`` and ``read_json`` watch
+processes and the status files they write.
 """
 
 from __future__ import annotations
 
+import ctypes
+import json
 import os
+import select
 import shutil
 import signal
 import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterable
@@ -31,9 +37,12 @@ __all__ = [
     "NodeProcess",
     "NodeSpec",
     "Received",
+    "children_of",
     "node_argv",
+    "read_json",
     "resolve_executable",
     "shm_clean",
+    "wait_gone",
 ]
 
 
@@ -87,12 +96,39 @@ def shm_clean() -> None:
         subprocess.run([fastdds, "shm", "clean"], capture_output=True, timeout=30, check=False)
 
 
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+# Resolved once, before any fork: the child only calls an already-built foreign function.
+_prctl = ctypes.CDLL(None, use_errno=True).prctl if sys.platform.startswith("linux") else None
+
+
+def _die_with_parent(sig: int) -> Callable[[], None]:
+    """A ``preexec_fn``: the child gets ``sig`` when the thread that started it dies (PR_SET_PDEATHSIG,
+    kept across exec), however that thread's process ends, SIGKILL included. If the parent is gone
+    already (it died between fork and here), the child signals itself at once."""
+    parent = os.getpid()
+
+    def preexec() -> None:
+        if _prctl is None:
+            return
+        if _prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0) != 0:
+            os._exit(126)
+        if os.getppid() != parent:
+            os.kill(os.getpid(), int(sig))
+
+    return preexec
+
+
 class NodeProcess:
     """A command started as ``ros2 run`` starts a node: own session and process group, stdin closed,
-    stdout and stderr together in a log file (``log_path``, or a new temporary file)."""
+    stdout and stderr together in a log file (``log_path``, or a new temporary file).
+
+    ``die_signal`` (default SIGKILL; None: off) is sent to it by the kernel when the thread that created
+    this object dies, so a parent killed by SIGKILL leaves no orphan. Create it from a thread that lives
+    as long as the child should (the main thread): Linux ties the parent-death signal to that thread.
+    """
 
     def __init__(self, argv: Iterable, env: dict[str, str] | None = None, name: str = "node",
-                 log_path: Path | None = None):
+                 log_path: Path | None = None, die_signal: int | None = signal.SIGKILL):
         self.name = name
         self.argv = [str(a) for a in argv]
         if log_path is None:
@@ -104,7 +140,9 @@ class NodeProcess:
             self.proc = subprocess.Popen(
                 self.argv, env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                 start_new_session=True,  # a Ctrl-C meant for us never reaches it, and its group can be killed
+                preexec_fn=_die_with_parent(die_signal) if die_signal is not None else None,
             )
+        self.pid = self.proc.pid
 
     @property
     def returncode(self) -> int | None:
@@ -156,6 +194,71 @@ class NodeProcess:
                 pass
             self.proc.wait(timeout=5)
         return self.proc.returncode
+
+
+def children_of(pid: int) -> list[int]:
+    """Pids of the live (not zombie) processes whose parent is ``pid``, from /proc."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+        except OSError:
+            continue
+        # "pid (comm) state ppid ...": comm may hold spaces and parentheses, so split after the last ')'.
+        fields = stat[stat.rindex(")") + 2:].split()
+        if fields[0] != "Z" and int(fields[1]) == pid:
+            found.append(int(entry.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    """True while ``pid`` exists and is not a zombie (a dead process its new parent has not reaped)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat[stat.rindex(")") + 2] != "Z"
+
+
+def wait_gone(pids: Iterable[int], timeout: float) -> list[int]:
+    """Wait until every process of ``pids`` has exited (event-driven: pidfd readiness, not polling where
+    the kernel has pidfds); the pids still alive after ``timeout`` s (empty: all gone)."""
+    pending = {pid for pid in pids if _alive(pid)}
+    end = time.monotonic() + timeout
+    fds: dict[int, int] = {}
+    try:
+        for pid in list(pending):
+            try:
+                fds[os.pidfd_open(pid)] = pid
+            except (AttributeError, OSError):
+                if not _alive(pid):
+                    pending.discard(pid)
+        poller = select.poll()
+        for fd in fds:
+            poller.register(fd, select.POLLIN)
+        while pending and time.monotonic() < end:
+            # Without a pidfd (old kernel) a pid is re-checked every 50 ms.
+            wait_ms = 50 if len(fds) < len(pending) else max(1, int((end - time.monotonic()) * 1000))
+            for fd, _ev in poller.poll(wait_ms):
+                poller.unregister(fd)
+                pending.discard(fds[fd])
+            pending = {pid for pid in pending if _alive(pid)}
+    finally:
+        for fd in fds:
+            os.close(fd)
+    return sorted(pending)
+
+
+def read_json(path: Path) -> dict | None:
+    """A status file written atomically (temp + rename) by another process: its JSON object, or None
+    while it does not exist (or is not an object)."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
 
 
 class Received(list):
