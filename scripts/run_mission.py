@@ -191,7 +191,9 @@ class Monitor(GraphProbe):
         self._last_scan = now
         for topic in WATCHED_TOPICS:
             for info in self.node.get_publishers_info_by_topic(topic):
-                if info.node_name not in OUR_NODES:
+                # An endpoint discovered before its participant's node names reads _NODE_NAME_UNKNOWN_:
+                # named at a later scan.
+                if info.node_name not in OUR_NODES and not info.node_name.startswith("_NODE_NAME_UNKNOWN"):
                     who = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
                     if who not in self.foreign.setdefault(topic, set()):
                         self.foreign[topic].add(who)

@@ -112,3 +112,27 @@ def test_bad_scene_stops_mission_before_anything_starts(tmp_path):
     assert proc.returncode == 2
     assert "radius" in proc.stderr and "-0.2" in proc.stderr
     assert not (tmp_path / "out" / "bag").exists()
+
+
+@pytest.mark.ros
+def test_summary_agrees_with_the_simulator_and_the_bag(fig4_runs):
+    """Ordered stop (issue 10): the bag holds the simulator's final step and the answers to it, and the
+    summary's outcome is the simulator's own final state."""
+    from auv_msgs_py.processes import read_json
+
+    for out, _proc, summary in fig4_runs:
+        truth = read_json(out / "sim_state.json")
+        assert truth is not None and truth["finished"] and truth["finish_reason"] == "goal"
+        assert summary["bag_drained"] is True and summary["outcome"] == "reached"
+        assert summary["sim_state"] == "simulator"
+        assert summary["final_distance_m"] == truth["distance_to_target_m"]
+        assert summary["steps"] == truth["steps"] and summary["odom_messages"] == truth["steps"] + 1
+        assert summary["wrench_steps"] == truth["steps"] + 1
+        odom = bag_io.read_bag(out / "bag", topics=["/odom", "/diagnostics"])
+        last = odom["/odom"][-1][1]
+        assert bag_io.stamp_ns(last.header.stamp) == truth["stamp_ns"]
+        assert np.allclose(cv.state_from_odometry(last), truth["state"])
+        final_diags = [m for _, m in odom["/diagnostics"]
+                       if bag_io.stamp_ns(m.header.stamp) == truth["stamp_ns"]]
+        assert {s.name.lstrip("/") for m in final_diags for s in m.status} >= {
+            "auv_sim", "empc_planner", "lmpc_tracker"}, "the final step's diagnostics of all three nodes"
