@@ -25,7 +25,7 @@ from rosbags.typesys import Stores, get_typestore
 from visualization_msgs.msg import Marker, MarkerArray
 
 from auv_msgs_py import bag_io
-from auv_msgs_py.processes import GraphProbe, NodeProcess, shm_clean
+from auv_msgs_py.processes import GraphProbe, NodeProcess, read_json, shm_clean
 
 ROOT = Path(__file__).resolve().parents[1]
 TIMEOUT_S = 30.0  # generous: discovery on a loaded 2-core machine can take seconds
@@ -237,3 +237,77 @@ def test_sigkill_loses_at_most_the_last_second(ros, tmp_path):
     assert len(got) > 0
     assert lost_window <= 1.5, f"lost {lost_window:.2f} s of data (split period 0.5 s)"
     check_anyreader(bag, {"/odom": len(got)})
+
+
+def stamped_odom(i: int) -> Odometry:
+    msg = odom(i)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(10_000_000 * (i + 1), 1_000_000_000)
+    msg.header.stamp.sec = int(msg.header.stamp.sec)
+    return msg
+
+
+def publish_paced(probe: GraphProbe, pub, n: int, period: float) -> None:
+    for i in range(n):
+        pub.publish(stamped_odom(i))
+        time.sleep(period)  # pacing: spreads the stream over many splits (nothing waits on this)
+
+
+def test_split_metadata_stays_constant_and_the_status_file_tells_what_is_held(ros, tmp_path):
+    """Issue 10: each split embeds metadata of itself alone (constant size, however many splits came
+    before); metadata.yaml lists every split; the status file names the last stamps held."""
+    import yaml
+
+    probe, start = ros
+    pub = probe.node.create_publisher(Odometry, "/odom", 10)
+    bag, status = tmp_path / "bag", tmp_path / "status.json"
+    rec = start("--topic", "/odom", "nav_msgs/msg/Odometry", "--split-period", "0.05",
+                "--status-file", str(status))
+    wait_for(probe, lambda: pub.get_subscription_count() >= 1, rec, "recorder subscription")
+    n = 150
+    publish_paced(probe, pub, n, 0.01)
+    last_ns = str(bag_io.stamp_ns(stamped_odom(n - 1).header.stamp))
+
+    def holds_the_last() -> bool:
+        held = read_json(status)
+        return held is not None and last_ns in held["topics"].get("/odom", {}).get("stamps", {})
+
+    wait_for(probe, holds_the_last, rec, "the last stamp in the status file")
+    assert stop(rec, signal.SIGINT) == 0
+    held = read_json(status)
+    assert held["closed"] is True and held["topics"]["/odom"]["count"] == n == held["messages"]
+    assert len(held["topics"]["/odom"]["stamps"]) == 32  # the last 32 distinct stamps, newest last
+    assert list(held["topics"]["/odom"]["stamps"])[-1] == last_ns
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    names = [f["path"] for f in meta["files"]]
+    assert names == meta["relative_file_paths"] and len(names) >= 10, names
+    assert sum(f["message_count"] for f in meta["files"]) == meta["message_count"] == n
+    embedded = bag_io.split_metadata(bag)
+    for (name, text), entry in zip(embedded, meta["files"], strict=True):
+        own = yaml.safe_load(text)
+        assert own["relative_file_paths"] == [name] and [f["path"] for f in own["files"]] == [name]
+        assert own["message_count"] == entry["message_count"]
+    sizes = [len(text) for _, text in embedded]
+    # Only digits differ (counts, durations): the 100th split embeds as much as the 1st.
+    assert max(sizes) - min(sizes) <= 32, sizes
+    check_anyreader(bag, {"/odom": n})
+
+
+def test_sigkilled_recorder_leaves_splits_the_mcap_library_reads(ros, tmp_path):
+    mcap_reader = pytest.importorskip("mcap.reader")
+    probe, start = ros
+    pub = probe.node.create_publisher(Odometry, "/odom", 10)
+    bag = tmp_path / "bag"
+    rec = start("--topic", "/odom", "nav_msgs/msg/Odometry", "--split-period", "0.1")
+    wait_for(probe, lambda: pub.get_subscription_count() >= 1, rec, "recorder subscription")
+    publish_paced(probe, pub, 100, 0.01)
+    wait_for(probe, lambda: bag_counts(bag).get("/odom", 0) >= 50, rec, "closed splits")
+    rec.kill()
+    summary = bag_io.bag_summary(bag)
+    total = 0
+    for name in bag_io.bag_summary_files(bag):
+        with open(bag / name, "rb") as f:
+            reader = mcap_reader.make_reader(f)
+            total += sum(1 for _ in reader.iter_messages())
+            assert [m.name for m in reader.iter_metadata()] == ["rosbag2"]
+    assert total == summary["message_count"] == summary["topics"]["/odom"]["count"] > 0
+    check_anyreader(bag, {"/odom": total})

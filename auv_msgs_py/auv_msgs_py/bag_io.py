@@ -28,6 +28,7 @@ __all__ = [
     "message_definition",
     "read_bag",
     "bag_summary_files",
+    "split_metadata",
     "split_metadata_sizes",
     "stamp_ns",
 ]
@@ -142,41 +143,63 @@ def iter_messages(path: str | os.PathLike,
             yield conn.topic, t_ns, deserialize_message(bytes(raw), classes[conn.id])
 
 
-def split_metadata_sizes(path: str | os.PathLike) -> list[tuple[str, int]]:
-    """(file, bytes) of the bag metadata each storage file embeds (mcap: the ``rosbag2`` metadata record,
-    sqlite3: the ``metadata`` table), in the order metadata.yaml lists the files."""
-    files = bag_summary_files(path)
+def split_metadata(path: str | os.PathLike) -> list[tuple[str, str]]:
+    """(file, text) of the bag metadata each storage file embeds (mcap: the ``serialized_metadata`` of
+    its ``rosbag2`` metadata record, sqlite3: the ``metadata`` table), in the order metadata.yaml lists
+    the files; "" for a file without any."""
     out = []
-    for name in files:
+    for name in bag_summary_files(path):
         file = Path(path, name)
         if file.suffix == ".mcap":
-            out.append((name, _mcap_metadata_size(file)))
+            out.append((name, _mcap_metadata(file)))
         else:
             with sqlite3.connect(f"file:{file}?mode=ro", uri=True) as db:
-                row = db.execute("SELECT SUM(LENGTH(metadata)) FROM metadata").fetchone()
-            out.append((name, int(row[0] or 0)))
+                rows = db.execute("SELECT metadata FROM metadata").fetchall()
+            out.append((name, "".join(str(row[0]) for row in rows)))
     return out
 
 
-def _mcap_metadata_size(file: Path) -> int:
-    """Length of the metadata record named ``rosbag2`` of an mcap file, found through its footer and
-    summary section's metadata index (0 if it has none)."""
+def split_metadata_sizes(path: str | os.PathLike) -> list[tuple[str, int]]:
+    """(file, bytes) of the metadata each storage file embeds (see ``split_metadata``)."""
+    return [(name, len(text.encode())) for name, text in split_metadata(path)]
+
+
+def _mcap_metadata(file: Path) -> str:
+    """The ``rosbag2`` metadata record's ``serialized_metadata`` of an mcap file, found through its
+    footer and its summary section's metadata index ("" if it has none)."""
+
+    def string(buf: bytes, at: int) -> tuple[str, int]:
+        (n,) = struct.unpack_from("<I", buf, at)
+        return buf[at + 4:at + 4 + n].decode(), at + 4 + n
+
     with open(file, "rb") as f:
-        f.seek(-8 - 29, os.SEEK_END)  # footer record (opcode, u64 length, 20 bytes) + closing magic
+        size = os.fstat(f.fileno()).st_size
+        f.seek(size - 8 - 29)  # footer record (opcode, u64 length, 20 bytes), then the closing magic
         opcode, _length, summary_start = struct.unpack("<BQQ", f.read(17))
         if opcode != 0x02 or summary_start == 0:
-            return 0
+            return ""
         f.seek(summary_start)
-        end = os.fstat(f.fileno()).st_size - 8 - 29
-        while f.tell() < end:
+        while f.tell() < size - 8 - 29:
             opcode, length = struct.unpack("<BQ", f.read(9))
             content = f.read(length)
-            if opcode == 0x0D:  # metadata index: u64 offset, u64 length, string name
-                (size,) = struct.unpack_from("<Q", content, 8)
-                (name_len,) = struct.unpack_from("<I", content, 16)
-                if content[20:20 + name_len] == b"rosbag2":
-                    return int(size)
-    return 0
+            if opcode != 0x0D:  # metadata index: u64 offset, u64 length, string name
+                continue
+            offset, _size = struct.unpack_from("<QQ", content, 0)
+            if string(content, 16)[0] != "rosbag2":
+                continue
+            f.seek(offset)
+            opcode, length = struct.unpack("<BQ", f.read(9))
+            record = f.read(length)  # string name, then map<string, string> (u32 byte length first)
+            _name, at = string(record, 0)
+            (map_len,) = struct.unpack_from("<I", record, at)
+            at, stop = at + 4, at + 4 + map_len
+            while at < stop:
+                key, at = string(record, at)
+                value, at = string(record, at)
+                if key == "serialized_metadata":
+                    return value
+            return ""
+    return ""
 
 
 def bag_summary_files(path: str | os.PathLike) -> list[str]:
