@@ -1,23 +1,33 @@
 """Mission speed: the Fig. 4 mission in lock-step over DDS, sim time per wall second.
 
     scripts/ros_env.sh .venv/bin/python scripts/bench_mission.py [--runs 3] [--make]
+    scripts/ros_env.sh .venv/bin/python scripts/bench_mission.py --long [--sim-duration 3600]
 
 Runs scripts/run_mission.py ``--runs`` times and prints, per run, sim time, wall time of the
 stepping (process start-up excluded: from the first odometry to the stop) and their ratio
 against the target of 20x real time; with ``--make`` it also times the README's main command
 (`make mission`) end to end, against the target of 30 s on a warm venv.
+
+``--long``: one lock-step run of ``--sim-duration`` s of sim time (default 1 hour) in the Fig. 4 scene
+with its obstacles at rest (moving ones would leave the work area in an hour), not stopping at the
+goal (the vehicle then holds station there). Every ``--sample`` wall s it prints the recorder's CPU
+share over that window, the split count and metadata.yaml's size; at the end the size of the metadata
+each split embeds (first, middle, last) and whether the recorder's CPU and that size stayed flat.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+import yaml
 
 REPO = Path(__file__).resolve().parents[1]
 TARGET_FACTOR = 20.0
@@ -29,7 +39,16 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--scene", default="fig4")
     ap.add_argument("--make", action="store_true", help="also time `make mission` end to end")
+    ap.add_argument("--long", action="store_true", help="one long run: recorder CPU and split metadata")
+    ap.add_argument("--sim-duration", type=float, default=3600.0, help="--long: sim s (default 1 h)")
+    ap.add_argument("--sample", type=float, default=15.0, help="--long: wall s per CPU sample")
+    ap.add_argument("--out", type=Path, help="--long: keep the run here (default: a temporary dir)")
     args = ap.parse_args(argv)
+    if args.long:
+        if args.out is not None:
+            return long_run(args, args.out)
+        with tempfile.TemporaryDirectory() as tmp:
+            return long_run(args, Path(tmp))
     factors = []
     print(f"{'run':>3} {'sim [s]':>8} {'stepping wall [s]':>18} {'start-up [s]':>13} {'x real time':>12} "
           f"{'solves':>7} {'steps':>6}")
@@ -58,6 +77,108 @@ def main(argv=None) -> int:
         print(f"`make mission` end to end: {elapsed:.1f} s, exit {proc.returncode} "
               f"(target < {TARGET_MAKE_S:.0f} s: {verdict})")
     return 0
+
+
+def _cpu_ticks(pid: int) -> int | None:
+    """utime + stime of ``pid`` in clock ticks (None once it is gone)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return int(fields[11]) + int(fields[12])
+
+
+def long_run(args, out: Path) -> int:
+    from auv_core.scene import load_scene, scene_to_dict
+    from auv_msgs_py import bag_io
+    from auv_msgs_py.processes import children_of, read_json
+
+    scene = scene_to_dict(load_scene(args.scene))
+    scene.update(name=f"{scene['name']}_static", duration=args.sim_duration)
+    for ob in scene["obstacles"]:
+        ob["velocity"] = [0.0, 0.0]
+        ob.pop("changes", None)
+    out.mkdir(parents=True, exist_ok=True)
+    scene_path = out / "long_scene.yaml"
+    scene_path.write_text(yaml.safe_dump(scene, sort_keys=False))
+    mission_out = out / "mission"
+    wall_timeout = max(600.0, args.sim_duration * 2.0)
+    proc = subprocess.Popen([sys.executable, REPO / "scripts" / "run_mission.py", "--scene", scene_path,
+                             "--out", mission_out, "--quiet", "--no-plots", "--no-stop-at-goal",
+                             "--stall-timeout", "0", "--wall-timeout", str(wall_timeout)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    recorder = None
+    while recorder is None and proc.poll() is None:
+        found = [pid for pid in children_of(proc.pid)
+                 if b"bag_recorder.py" in Path(f"/proc/{pid}/cmdline").read_bytes()]
+        recorder = found[0] if found else None
+        time.sleep(0.2)  # polling /proc: there is no event for "a grandchild started"
+    if recorder is None:
+        print(proc.communicate()[0])
+        return 1
+    hz = os.sysconf("SC_CLK_TCK")
+    bag = mission_out / "bag"
+    print(f"long lock-step run: {args.sim_duration:.0f} s of sim time, recorder pid {recorder}, "
+          f"sample every {args.sample:.0f} wall s")
+    print(f"{'wall [s]':>9} {'sim [s]':>8} {'splits':>7} {'messages':>9} {'recorder CPU [%]':>17} "
+          f"{'CPU ms / 1000 msgs':>19} {'metadata.yaml [B]':>18}")
+    rows = []
+    started = time.monotonic()
+    last_ticks, last_wall, last_msgs = _cpu_ticks(recorder), time.monotonic(), 0
+    status_file = mission_out / "recorder_status.json"
+    while proc.poll() is None:
+        try:
+            proc.wait(timeout=args.sample)
+            break
+        except subprocess.TimeoutExpired:
+            pass
+        ticks, now = _cpu_ticks(recorder), time.monotonic()
+        if ticks is None or last_ticks is None:
+            break
+        cpu = 100.0 * (ticks - last_ticks) / hz / (now - last_wall)
+        msgs = int((read_json(status_file) or {}).get("messages", last_msgs))
+        # CPU per message recorded: the recorder's cost independent of how fast the run goes.
+        per_k = 1000.0 * (ticks - last_ticks) / hz * 1000.0 / max(1, msgs - last_msgs)
+        last_ticks, last_wall, last_msgs = ticks, now, msgs
+        state = read_json(mission_out / "sim_state.json") or {"t": 0.0}
+        splits = sum(1 for p in bag.glob("*.mcap"))
+        try:
+            meta_size = (bag / "metadata.yaml").stat().st_size
+        except OSError:
+            meta_size = 0
+        rows.append((now - started, float(state["t"]), splits, cpu, meta_size, per_k))
+        print(f"{rows[-1][0]:>9.0f} {rows[-1][1]:>8.0f} {splits:>7} {msgs:>9} {cpu:>17.1f} {per_k:>19.1f} "
+              f"{meta_size:>18}", flush=True)
+    output, _ = proc.communicate()
+    print(output.strip().splitlines()[-1] if output.strip() else "(no mission output)")
+    summary = json.loads((mission_out / "summary.json").read_text())
+    sizes = [n for _, n in bag_io.split_metadata_sizes(bag)]
+    if not sizes or len(rows) < 4:
+        print("too short to judge flatness")
+        return 1
+    quarter = max(1, len(rows) // 4)
+    first_cpu = statistics.mean(r[3] for r in rows[:quarter])
+    last_cpu = statistics.mean(r[3] for r in rows[-quarter:])
+    print(f"\nsim {summary['sim_time_s']:.0f} s in {summary['wall_time_s']:.0f} s wall "
+          f"({summary.get('real_time_factor', 0):.1f}x), outcome {summary['outcome']}, "
+          f"{summary['steps']} steps, "
+          f"{summary['bag_messages']} messages in {len(sizes)} splits")
+    # The share follows the message rate (the run speeds up and slows down with the planner's load and
+    # the machine's); the cost per message is what must not grow with the bag.
+    first_k = statistics.mean(r[5] for r in rows[1:quarter + 1])  # the first window includes start-up
+    last_k = statistics.mean(r[5] for r in rows[-quarter - 1:-1])  # the last one the end of the run
+    print(f"recorder CPU share: first quarter {first_cpu:.1f} %, last quarter {last_cpu:.1f} %; "
+          f"per 1000 messages: first quarter {first_k:.0f} ms, last quarter {last_k:.0f} ms "
+          f"({'flat' if last_k <= 1.25 * first_k else 'GROWING'})")
+    # The first splits embed less: topics join as the nodes come up. Judged from 10 % of the run on.
+    steady = sizes[len(sizes) // 10:]
+    mid = sizes[len(sizes) // 2]
+    print(f"metadata embedded per split: first {sizes[0]} B, 10 % {steady[0]} B, middle {mid} B, "
+          f"last {sizes[-1]} B, from 10 % on {min(steady)}..{max(steady)} B "
+          f"({'flat' if max(steady) - min(steady) <= 64 else 'GROWING'}); "
+          f"metadata.yaml {rows[-1][4]} B at the last sample "
+          f"({rows[-1][4] / max(1, rows[-1][2]):.0f} B per split)")
+    return 0 if summary["outcome"] == "reached" else 1
 
 
 if __name__ == "__main__":

@@ -136,3 +136,61 @@ def test_summary_agrees_with_the_simulator_and_the_bag(fig4_runs):
                        if bag_io.stamp_ns(m.header.stamp) == truth["stamp_ns"]]
         assert {s.name.lstrip("/") for m in final_diags for s in m.status} >= {
             "auv_sim", "empc_planner", "lmpc_tracker"}, "the final step's diagnostics of all three nodes"
+
+
+def _load_run_mission():
+    """scripts/run_mission.py as a module (scripts/ is not on the test path: it runs as a process)."""
+    import importlib.util
+    import sys
+
+    spec = importlib.util.spec_from_file_location("run_mission", MISSION)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["run_mission"] = module  # its dataclasses look their module up
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        del sys.modules["run_mission"]
+    return module
+
+
+def _synthetic_bag(path: Path, steps: int) -> None:
+    """A mission-like bag: odometry every step, a plan every 10 steps (sqlite3, one file)."""
+    from rclpy.serialization import serialize_message
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from auv_core.plan import Plan
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        odom = writer.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=store)
+        plan = writer.add_connection("/plan", "nav_msgs/msg/Path", typestore=store)
+        for k in range(steps):
+            t = 0.2 * k
+            x = np.array([0.01 * k, 0.0, 0.0, 0.05, 0.0, 0.0])
+            if k % 10 == 0:
+                stamps = [t + 0.2 * i for i in range(11)]
+                poses = [[0.01 * (k + i), 0.0, 0.0] for i in range(11)]
+                writer.write(plan, 1_000_000 * k, serialize_message(cv.plan_to_path(Plan(stamps, poses))))
+            writer.write(odom, 1_000_000 * k + 1, serialize_message(cv.state_to_odometry(x, t)))
+
+
+def test_summary_streams_the_bag_in_bounded_memory(tmp_path):
+    """Issue 10: the end-of-run statistics read the bag one message at a time: 10x the bag, about the
+    same peak memory (reading it whole would take ~10x)."""
+    import tracemalloc
+
+    run_mission = _load_run_mission()
+    peaks = {}
+    for steps in (1500, 15000):
+        bag = tmp_path / f"bag{steps}"
+        _synthetic_bag(bag, steps)
+        tracemalloc.start()
+        stats = run_mission._bag_statistics(bag, None)
+        peaks[steps] = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert stats["odom_messages"] == steps and stats["path_messages"] == steps // 10
+        assert stats["tracking_rmse_m"] < 1e-9  # the vehicle is exactly on the plan in force
+        assert stats["path_length_m"] == pytest.approx(0.01 * (steps - 1))
+    assert peaks[15000] < 1.5 * peaks[1500] + 1_000_000, peaks
