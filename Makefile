@@ -21,12 +21,13 @@ BUILD_INPUTS := $(wildcard $(addsuffix /package.xml,$(PACKAGES)) $(addsuffix /se
 MISSION_ARGS ?=
 PYTEST_ARGS ?=
 
-.PHONY: help setup build mission test lint pytest reproduce bench soak clean
+.PHONY: help setup build mission test lint pytest reproduce bench soak replay clean
 
 help:
 	@echo "make mission   run the integrated mission (sim + planner + tracker + recorder) -> out/mission"
 	@echo "make test      lint and run the whole test suite"
 	@echo "make reproduce paper tables (Section 5.1 / 5.2); make bench  speed benchmarks"
+	@echo "make soak      500 random scenes, twice (out/soak: rows + plots); make replay  HTML replay of BAG"
 
 $(VENV_STAMP): requirements/requirements.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -76,6 +77,14 @@ bench: $(BUILD_STAMP)
 	$(RUN) $(PY) scripts/bench_tracker.py
 	$(RUN) $(PY) scripts/bench_planner.py
 	$(RUN) $(PY) scripts/bench_mission.py --make
+
+soak: $(BUILD_STAMP)
+	$(RUN) $(PY) scripts/soak.py --scenes 500 --json out/soak/default/rows.json
+	$(RUN) $(PY) scripts/soak.py --scenes 500 --appearing 0.15 --json out/soak/appearing/rows.json
+
+BAG ?= out/mission/bag
+replay: $(BUILD_STAMP)
+	$(RUN) $(PY) scripts/replay.py $(BAG) --html $(dir $(BAG))replay.html
 
 clean:
 	rm -rf build install log

@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
+import campaign_plots
 import numpy as np
 
 from auv_core.planner import EventTriggeredPlanner, PlannerParams
@@ -68,7 +70,10 @@ def main() -> None:
     ap.add_argument("--solver", default=PlannerParams().solver, help="the solver under test")
     ap.add_argument("--also", nargs="*", default=["sqp-daqp"], help="further solvers to time alongside")
     ap.add_argument("--repeat", type=int, default=3, help="replays per solver, pooled")
+    ap.add_argument("--plot", type=Path, default=Path("out/bench/bench_planner_ratios.png"),
+                    help="bar chart of the ratios (PNG)")
     args = ap.parse_args()
+    ratios: dict[str, float] = {}
     scene = load_scene(args.scene)
     solvers = [args.solver] + [s for s in args.also if s not in (args.solver, "ipopt")] + ["ipopt"]
     print(f"scene {args.scene}, whole EventTriggeredPlanner.step wall time [ms] on the states of the "
@@ -88,10 +93,13 @@ def main() -> None:
         for solver in solvers[:-1]:
             tc, sc = res[solver]
             solve_ratio = np.median(ti[si]) / np.median(tc[sc])
+            ratios[f"{mode}: ipopt/{solver}, solve steps"] = float(solve_ratio)
             step_ratio = np.median(ti) / np.median(tc)
             target = "MET" if np.median(tc[sc]) <= 1e-3 and solve_ratio >= 8.0 else "not met"
             print(f"  {mode}: ipopt/{solver} solve-step median ratio {solve_ratio:5.1f}x, all-step median "
                   f"ratio {step_ratio:4.1f}x (target ≤ 1 ms and ≥ 8x: {target})")
+    print(campaign_plots.ratio_bar_chart(ratios, args.plot, title="planner: IPOPT / chosen, median",
+                                         target=8.0))
 
 
 if __name__ == "__main__":

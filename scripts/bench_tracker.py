@@ -26,6 +26,7 @@ import time
 import warnings
 from pathlib import Path
 
+import campaign_plots
 import casadi as ca
 import numpy as np
 
@@ -213,6 +214,7 @@ def main(argv=None):
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"steps": args.steps, "rows": table}, indent=2))
+        print(campaign_plots.bench_tracker_plots({"steps": args.steps, "rows": table}, args.json.parent))
 
 
 if __name__ == "__main__":

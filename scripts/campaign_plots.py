@@ -28,11 +28,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from auv_core.config import Timing  # noqa: E402
+
 # Outcomes in the order the soak prints them; others follow alphabetically.
 OUTCOME_ORDER = ("reached", "timeout", "no_feasible_plan", "goal_refused", "collision", "appeared_on_vehicle")
 OUTCOME_COLORS = {"reached": "#2e7d32", "timeout": "#f9a825", "no_feasible_plan": "#ef6c00",
                   "goal_refused": "#6d4c41", "collision": "#c62828", "appeared_on_vehicle": "#7b1fa2"}
-DEFAULT_PERIOD_S = 0.2  # auv_core.config.Timing.period, the soak's control period
+DEFAULT_PERIOD_S = Timing.period  # the soak's control period
 DPI = 110
 UNAVOIDABLE = "appeared_on_vehicle"  # the soak keeps these out of its worst clearance
 ZOOM_M = 0.2

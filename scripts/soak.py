@@ -15,6 +15,9 @@ import math
 import sys
 import time
 from collections import Counter
+from pathlib import Path
+
+import campaign_plots
 
 from auv_core.closed_loop import run_closed_loop
 from auv_core.mission import Mission
@@ -72,8 +75,10 @@ def main(argv=None) -> int:
     print(f"  tracker fallbacks       {fallbacks}")
     print(f"  worst clearance         {worst:.4f} m (excluding obstacles appeared on the vehicle)")
     if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=1)
+        print(*campaign_plots.soak_plots(rows, Path(args.json).parent), sep="\n")
     return 1 if outcomes["collision"] or non_finite else 0
 
 
