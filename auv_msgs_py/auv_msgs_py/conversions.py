@@ -14,11 +14,17 @@ Conventions
   with the same id and ``points = [center, center + velocity * 1 s]``. A cylinder without an
   arrow is a static obstacle.
 - Wrench: ``force.x = τ_u``, ``force.y = τ_v``, ``torque.z = τ_r`` in ``base_link``.
+
+Bounds: besides finiteness, every incoming magnitude is checked against an :class:`InputLimits`
+(positions inside the work area, speeds, yaw rates, wrenches, obstacle radii and speeds); the default
+limits are generous but finite, and a node may declare its own as ROS parameters
+(``declare_dataclass(node, InputLimits, prefix="input_limits.")``) and pass them as ``limits=``.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -47,6 +53,56 @@ class MessageRejected(ValueError):
         super().__init__(f"{field} = {value!r}: {reason}")
 
 
+@dataclass(frozen=True)
+class InputLimits:
+    """Magnitude limits on every incoming message, SI units (each refusal a ``MessageRejected`` naming
+    the field, the value and the limit's parameter name).
+
+    - ``work_area`` (x_min, y_min, x_max, y_max) [m], world frame ENU: every position (odometry, path
+      poses, goal, obstacle centres) must lie inside it. Default ±1000 m, the scenes' own bound
+      (``auv_core.scene.SCENE_LIMITS.coordinate``).
+    - ``max_speed`` [m/s]: |u| and |v| of odometry (Falcon's top surge speed under its strongest
+      thrust is ~2.6 m/s).
+    - ``max_yaw_rate`` [rad/s]: |r| of odometry.
+    - ``max_force`` [N]: |τ_u|, |τ_v| of a wrench; ``max_torque`` [N m]: |τ_r| (Falcon's thrusters give
+      at most 1651 N, 1125 N, 630 N m; the simulator bounds what it applies to those itself).
+    - ``max_obstacle_radius`` [m], ``max_obstacle_speed`` [m/s]: an obstacle marker's radius and the
+      speed its velocity arrow carries (the scenes' bounds).
+
+    As ROS parameters: ``input_limits.work_area`` (double array) and ``input_limits.<name>``.
+    """
+
+    work_area: tuple[float, float, float, float] = (-1000.0, -1000.0, 1000.0, 1000.0)
+    max_speed: float = 10.0
+    max_yaw_rate: float = 10.0
+    max_force: float = 1e4
+    max_torque: float = 1e4
+    max_obstacle_radius: float = 100.0
+    max_obstacle_speed: float = 10.0
+
+    def __post_init__(self):
+        area = tuple(self.work_area)
+        if len(area) != 4 or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in area
+        ):
+            raise ValueError(f"InputLimits.work_area must be four finite numbers "
+                             f"[x_min, y_min, x_max, y_max] (m), got {self.work_area!r}")
+        if not (area[0] < area[2] and area[1] < area[3]):
+            raise ValueError(f"InputLimits.work_area must have x_min < x_max and y_min < y_max, "
+                             f"got {self.work_area!r}")
+        object.__setattr__(self, "work_area", tuple(float(v) for v in area))
+        for name in ("max_speed", "max_yaw_rate", "max_force", "max_torque", "max_obstacle_radius",
+                     "max_obstacle_speed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+                    math.isfinite(value) and value > 0):
+                raise ValueError(f"InputLimits.{name} must be a finite number > 0, got {value!r}")
+
+
+#: The limits every ``*_from_msg`` applies unless given others.
+DEFAULT_INPUT_LIMITS = InputLimits()
+
+
 # --- time ---------------------------------------------------------------------------------------
 
 
@@ -70,6 +126,26 @@ def _finite(field: str, value: float) -> float:
     return value
 
 
+def _at_most(field: str, value: float, bound: float, unit: str, parameter: str) -> float:
+    _finite(field, value)
+    if abs(value) > bound:
+        raise MessageRejected(field, value, f"beyond ±{bound:g} {unit} (input_limits.{parameter})")
+    return value
+
+
+def _position(prefix: str, x: float, y: float, limits: InputLimits) -> tuple[float, float]:
+    """(x, y) [m] of ``prefix``.x / ``prefix``.y: finite and inside the work area."""
+    _finite(f"{prefix}.x", x)
+    _finite(f"{prefix}.y", y)
+    x_min, y_min, x_max, y_max = limits.work_area
+    for axis, value, low, high in (("x", x, x_min, x_max), ("y", y, y_min, y_max)):
+        if not low <= value <= high:
+            raise MessageRejected(f"{prefix}.{axis}", value,
+                                  f"outside the work area {axis} in [{low:g}, {high:g}] m "
+                                  f"(input_limits.work_area)")
+    return x, y
+
+
 def _frame(field: str, frame_id: str, expected: str | None):
     if not frame_id:
         raise MessageRejected(field, frame_id, "empty frame_id")
@@ -91,6 +167,8 @@ def yaw_from_quaternion(q: Quaternion, field: str = "orientation") -> float:
     norm = math.sqrt(sum(c * c for c in comps))
     if norm < 1e-9:
         raise MessageRejected(field, tuple(comps), "quaternion of zero norm")
+    if not math.isfinite(norm):
+        raise MessageRejected(field, tuple(comps), "quaternion norm overflows")
     x, y, z, w = (c / norm for c in comps)
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
@@ -118,20 +196,23 @@ def state_to_odometry(x, t: float, world_frame=WORLD_FRAME, body_frame=BODY_FRAM
     return msg
 
 
-def state_from_odometry(msg: Odometry, world_frame: str | None = WORLD_FRAME) -> np.ndarray:
-    """nav_msgs/Odometry -> core state (x, y, psi, u, v, r); rejects non-finite or framed wrongly."""
+def state_from_odometry(msg: Odometry, world_frame: str | None = WORLD_FRAME, *,
+                        limits: InputLimits = DEFAULT_INPUT_LIMITS) -> np.ndarray:
+    """nav_msgs/Odometry -> core state (x, y, psi, u, v, r); rejects non-finite, framed wrongly, outside
+    the work area, or faster than ``limits``."""
     _frame("header.frame_id", msg.header.frame_id, world_frame)
     _frame("child_frame_id", msg.child_frame_id, None)
     p = msg.pose.pose.position
     tw = msg.twist.twist
+    x, y = _position("pose.pose.position", p.x, p.y, limits)
     return np.array(
         [
-            _finite("pose.pose.position.x", p.x),
-            _finite("pose.pose.position.y", p.y),
+            x,
+            y,
             yaw_from_quaternion(msg.pose.pose.orientation, "pose.pose.orientation"),
-            _finite("twist.twist.linear.x", tw.linear.x),
-            _finite("twist.twist.linear.y", tw.linear.y),
-            _finite("twist.twist.angular.z", tw.angular.z),
+            _at_most("twist.twist.linear.x", tw.linear.x, limits.max_speed, "m/s", "max_speed"),
+            _at_most("twist.twist.linear.y", tw.linear.y, limits.max_speed, "m/s", "max_speed"),
+            _at_most("twist.twist.angular.z", tw.angular.z, limits.max_yaw_rate, "rad/s", "max_yaw_rate"),
         ]
     )
 
@@ -166,8 +247,10 @@ def station_path(pose, t: float, world_frame=WORLD_FRAME) -> Path:
     return plan_to_path(Plan([t], np.asarray(pose, dtype=float).reshape(1, 3)), world_frame)
 
 
-def path_poses_from_msg(msg: Path, world_frame: str | None = WORLD_FRAME):
-    """nav_msgs/Path -> (stamps (K,) [s], poses (K, 3)); rejects empty, non-finite, unordered stamps.
+def path_poses_from_msg(msg: Path, world_frame: str | None = WORLD_FRAME, *,
+                        limits: InputLimits = DEFAULT_INPUT_LIMITS):
+    """nav_msgs/Path -> (stamps (K,) [s], poses (K, 3)); rejects empty, non-finite, outside the work
+    area, unordered stamps.
 
     All-zero stamps are accepted (a path from a planner that does not time it): the tracker then
     time-parameterises it at a nominal speed.
@@ -181,8 +264,8 @@ def path_poses_from_msg(msg: Path, world_frame: str | None = WORLD_FRAME):
         if ps.header.frame_id:
             _frame(f"poses[{i}].header.frame_id", ps.header.frame_id, world_frame)
         stamps[i] = time_to_sec(ps.header.stamp)
-        poses[i, 0] = _finite(f"poses[{i}].pose.position.x", ps.pose.position.x)
-        poses[i, 1] = _finite(f"poses[{i}].pose.position.y", ps.pose.position.y)
+        poses[i, 0], poses[i, 1] = _position(f"poses[{i}].pose.position", ps.pose.position.x,
+                                             ps.pose.position.y, limits)
         poses[i, 2] = yaw_from_quaternion(ps.pose.orientation, f"poses[{i}].pose.orientation")
     if np.any(stamps != 0.0):
         steps = np.diff(stamps)
@@ -194,12 +277,13 @@ def path_poses_from_msg(msg: Path, world_frame: str | None = WORLD_FRAME):
     return stamps, poses
 
 
-def plan_from_path_msg(msg: Path, world_frame: str | None = WORLD_FRAME) -> Plan:
+def plan_from_path_msg(msg: Path, world_frame: str | None = WORLD_FRAME, *,
+                       limits: InputLimits = DEFAULT_INPUT_LIMITS) -> Plan:
     """nav_msgs/Path message with strictly increasing stamps -> core Plan (inputs derived downstream).
 
     Refuses a path with all stamps zero; the tracker instead re-times one from its stamps and poses
     (:func:`auv_core.reference.plan_from_stamped_poses`)."""
-    stamps, poses = path_poses_from_msg(msg, world_frame)
+    stamps, poses = path_poses_from_msg(msg, world_frame, limits=limits)
     if np.all(stamps == 0.0) and len(stamps) > 1:
         raise MessageRejected("poses[*].header.stamp", 0.0, "all stamps zero: path carries no timing")
     return Plan(stamps, poses)
@@ -242,10 +326,12 @@ def obstacles_stamp(msg: MarkerArray) -> Time | None:
     return msg.markers[0].header.stamp if msg.markers else None
 
 
-def obstacles_from_markers(msg: MarkerArray, world_frame: str | None = WORLD_FRAME):
+def obstacles_from_markers(msg: MarkerArray, world_frame: str | None = WORLD_FRAME, *,
+                           limits: InputLimits = DEFAULT_INPUT_LIMITS):
     """MarkerArray in the convention above -> list[ObstacleState], sorted by id.
 
     Markers of other namespaces are ignored, so an array that also carries other visuals works.
+    Centres must lie in the work area, radii and speeds within ``limits``.
     """
     centers, radii, velocities = {}, {}, {}
     for i, m in enumerate(msg.markers):
@@ -255,11 +341,14 @@ def obstacles_from_markers(msg: MarkerArray, world_frame: str | None = WORLD_FRA
             _frame(f"markers[{i}].header.frame_id", m.header.frame_id, world_frame)
             if m.type != Marker.CYLINDER:
                 raise MessageRejected(f"markers[{i}].type", m.type, "obstacle marker must be CYLINDER")
-            cx = _finite(f"markers[{i}].pose.position.x", m.pose.position.x)
-            cy = _finite(f"markers[{i}].pose.position.y", m.pose.position.y)
+            cx, cy = _position(f"markers[{i}].pose.position", m.pose.position.x, m.pose.position.y, limits)
             diameter = _finite(f"markers[{i}].scale.x", m.scale.x)
             if diameter <= 0.0:
                 raise MessageRejected(f"markers[{i}].scale.x", diameter, "obstacle radius must be > 0")
+            if 0.5 * diameter > limits.max_obstacle_radius:
+                raise MessageRejected(f"markers[{i}].scale.x", diameter,
+                                      f"obstacle radius beyond {limits.max_obstacle_radius:g} m "
+                                      f"(input_limits.max_obstacle_radius)")
             if m.id in centers:
                 raise MessageRejected(f"markers[{i}].id", m.id, "duplicate obstacle id")
             centers[m.id] = (cx, cy)
@@ -273,7 +362,13 @@ def obstacles_from_markers(msg: MarkerArray, world_frame: str | None = WORLD_FRA
                 for k, p in enumerate((a, b))
                 for c in ("x", "y")
             ]
-            velocities[m.id] = (vals[2] - vals[0], vals[3] - vals[1])
+            velocity = (vals[2] - vals[0], vals[3] - vals[1])
+            speed = math.hypot(*velocity)  # inf when the difference overflows: refused below
+            if not speed <= limits.max_obstacle_speed:
+                raise MessageRejected(f"markers[{i}].points", speed,
+                                      f"obstacle speed beyond {limits.max_obstacle_speed:g} m/s "
+                                      f"(input_limits.max_obstacle_speed)")
+            velocities[m.id] = velocity
     return [
         ObstacleState(int(oid), centers[oid], radii[oid], velocities.get(oid, (0.0, 0.0)))
         for oid in sorted(centers)
@@ -293,30 +388,28 @@ def tau_to_wrench(tau, t: float, body_frame=BODY_FRAME) -> WrenchStamped:
     return msg
 
 
-def tau_from_wrench(msg: WrenchStamped, body_frame: str | None = BODY_FRAME) -> np.ndarray:
-    """WrenchStamped -> (τ_u, τ_v, τ_r); the out-of-plane components are ignored (3-DOF model)."""
+def tau_from_wrench(msg: WrenchStamped, body_frame: str | None = BODY_FRAME, *,
+                    limits: InputLimits = DEFAULT_INPUT_LIMITS) -> np.ndarray:
+    """WrenchStamped -> (τ_u, τ_v, τ_r); the out-of-plane components are ignored (3-DOF model); a
+    component beyond ``limits`` is refused."""
     _frame("header.frame_id", msg.header.frame_id, body_frame)
     w = msg.wrench
     return np.array(
         [
-            _finite("wrench.force.x", w.force.x),
-            _finite("wrench.force.y", w.force.y),
-            _finite("wrench.torque.z", w.torque.z),
+            _at_most("wrench.force.x", w.force.x, limits.max_force, "N", "max_force"),
+            _at_most("wrench.force.y", w.force.y, limits.max_force, "N", "max_force"),
+            _at_most("wrench.torque.z", w.torque.z, limits.max_torque, "N m", "max_torque"),
         ]
     )
 
 
-def pose_from_pose_stamped(msg: PoseStamped, world_frame: str | None = WORLD_FRAME) -> np.ndarray:
-    """geometry_msgs/PoseStamped -> (x, y, psi) in the world frame (a goal)."""
+def pose_from_pose_stamped(msg: PoseStamped, world_frame: str | None = WORLD_FRAME, *,
+                           limits: InputLimits = DEFAULT_INPUT_LIMITS) -> np.ndarray:
+    """geometry_msgs/PoseStamped -> (x, y, psi) in the world frame (a goal, inside the work area)."""
     _frame("header.frame_id", msg.header.frame_id, world_frame)
     p = msg.pose.position
-    return np.array(
-        [
-            _finite("pose.position.x", p.x),
-            _finite("pose.position.y", p.y),
-            yaw_from_quaternion(msg.pose.orientation, "pose.orientation"),
-        ]
-    )
+    x, y = _position("pose.position", p.x, p.y, limits)
+    return np.array([x, y, yaw_from_quaternion(msg.pose.orientation, "pose.orientation")])
 
 
 # --- planner step acknowledgement (lock-step) ---------------------------------------------------

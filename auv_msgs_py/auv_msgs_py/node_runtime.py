@@ -7,10 +7,11 @@ time (``FatalNodeError``, e.g. the lock-step simulator's command timeout).
 
 from __future__ import annotations
 
+import re
 import sys
 
 import rclpy
-from rclpy.exceptions import ParameterException
+from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
 EXIT_OK, EXIT_BAD_CONFIG, EXIT_FATAL = 0, 2, 3
@@ -21,16 +22,24 @@ class FatalNodeError(RuntimeError):
 
 
 def run_node(make_node, args=None) -> int:
-    """Create the node with ``make_node()`` and spin it until shutdown; return the exit status."""
-    rclpy.init(args=args)
+    """Create the node with ``make_node()`` and spin it until shutdown; return the exit status.
+
+    Every start-up refusal is exit 2 with one line ``[fatal] bad configuration: ...`` naming the file or
+    parameter, never a traceback: a ``--params-file`` that ``params.check_params_file`` refuses (read
+    before rclpy.init: not UTF-8 or YAML, a duplicate key, not a mapping of node sections, ...), ROS
+    arguments rcl cannot parse (its RCLError from rclpy.init), and, from the node's constructor, a bad
+    value or an undeclared name (``ValueError``, e.g. ``params.ParameterError`` from
+    ``refuse_undeclared``), rclpy's ``ParameterException`` or an invalid node, namespace or topic name."""
+    refused = _init_ros(args)
+    if refused is not None:
+        return refused
     node = None
     status = EXIT_OK
     try:
         try:
             node = make_node()
-        except (ValueError, ParameterException) as err:
-            print(f"[fatal] bad configuration: {err}", file=sys.stderr, flush=True)
-            return EXIT_BAD_CONFIG
+        except (ValueError, ParameterException, NameValidationException) as err:
+            return _bad_config(err)
         except Exception:
             if not rclpy.ok():
                 return EXIT_OK  # stopped (SIGINT/SIGTERM) while still building its solvers
@@ -52,6 +61,29 @@ def run_node(make_node, args=None) -> int:
         if rclpy.ok():
             rclpy.shutdown()
     return status
+
+
+def _bad_config(err: object) -> int:
+    print(f"[fatal] bad configuration: {err}", file=sys.stderr, flush=True)
+    return EXIT_BAD_CONFIG
+
+
+def _init_ros(args) -> int | None:
+    """Check the params files, then rclpy.init; EXIT_BAD_CONFIG (said in one line) if either refuses."""
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+
+    from .params import ParameterError, check_params_file, ros_arguments
+
+    try:
+        for path in ros_arguments(sys.argv if args is None else args)[0]:
+            check_params_file(path)
+        rclpy.init(args=args)
+    except ParameterError as err:
+        return _bad_config(err)
+    except rclpy_implementation.RCLError as err:
+        # rcl's message ends in source locations ("..., at /project/src/rcl/arguments.c:415"): drop them.
+        return _bad_config(re.sub(r",? at \S+\.c:\d+", "", str(err)).strip())
+    return None
 
 
 def _spin_guarded(executor, node):

@@ -4,12 +4,23 @@
 the dataclass default, reads what the user set (command line or ``--params-file``), and builds the
 dataclass, whose own validation names the field and the bad value. Nested dataclasses become
 dotted names (``falcon.M_x``); tuples and arrays become double arrays (matrices flattened row-major).
+
+Bad configuration is refused before anything moves, naming the file or the parameter:
+``check_params_file`` reads a ``--params-file`` the way rcl will and refuses what rcl accepts silently or
+only with a traceback (not UTF-8, not YAML, a key given twice, a file that is not a mapping of node
+sections, an integer beyond int64); ``refuse_undeclared(node)``, called at the end of a node's
+constructor, refuses every parameter given to the node that none of its declarations consumed (rclpy
+ignores a misspelled name without a word).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import difflib
+import sys
 import typing
+from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
@@ -17,6 +28,13 @@ from rcl_interfaces.msg import ParameterDescriptor
 
 class ParameterError(ValueError):
     """A parameter that cannot be used; the message names it and its value."""
+
+
+#: rcl's integer parameters are int64; a params file is at most this large [bytes].
+INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
+MAX_PARAMS_FILE_BYTES = 1 << 20
+#: The key under a node section that holds its parameters (rcl's params-file format).
+PARAMS_KEY = "ros__parameters"
 
 
 def _flatten_default(value):
@@ -163,3 +181,160 @@ def params_file_text(parameters: dict) -> str:
             node = node.setdefault(p, {})
         node[leaf] = value
     return yaml.safe_dump({"/**": {"ros__parameters": nested}}, sort_keys=True)
+
+
+# --- params files and undeclared parameters -------------------------------------------------------
+
+
+def ros_arguments(argv: Sequence[str]) -> tuple[list[str], list[str]]:
+    """(params files, ``-p`` assignments) among the ROS arguments of ``argv`` (between ``--ros-args``
+    and ``--`` or the end), in order."""
+    files: list[str] = []
+    assignments: list[str] = []
+    inside = False
+    items = [str(a) for a in argv]
+    i = 0
+    while i < len(items):
+        arg = items[i]
+        if arg == "--ros-args":
+            inside = True
+        elif arg == "--":
+            inside = False
+        elif inside and arg in ("--params-file", "-p", "--param") and i + 1 < len(items):
+            (files if arg == "--params-file" else assignments).append(items[i + 1])
+            i += 1
+        i += 1
+    return files, assignments
+
+
+def check_params_file(path: str | Path) -> dict[str, dict]:
+    """Read a ROS 2 parameters file and return {node section: {dotted parameter name: value}}, or raise
+    ``ParameterError`` naming the file (and the section, parameter or line): missing, a directory,
+    unreadable, larger than 1 MiB, not UTF-8, not YAML, a key given twice, not a mapping of node
+    sections each holding ``ros__parameters`` (a bare string, a list, an empty file), an integer beyond
+    int64. Sections may nest namespaces (``ns: {node: {ros__parameters: ...}}``: section ``ns/node``)."""
+    from auv_core.scene import load_yaml
+
+    where = f"params file {path}"
+    file = Path(path)
+    if not file.exists():
+        raise ParameterError(f"{where}: no such file")
+    if file.is_dir():
+        raise ParameterError(f"{where}: is a directory, not a params file")
+    try:
+        size = file.stat().st_size
+        if size > MAX_PARAMS_FILE_BYTES:
+            raise ParameterError(f"{where}: {size} bytes, more than a params file may be "
+                                 f"({MAX_PARAMS_FILE_BYTES} bytes)")
+        raw = file.read_bytes()
+    except OSError as err:
+        raise ParameterError(f"{where}: cannot read it: {err.strerror or err}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = raw.count(b"\n", 0, err.start) + 1
+        raise ParameterError(
+            f"{where}: not UTF-8 text (byte 0x{raw[err.start]:02x} at line {line})") from None
+    data = load_yaml(text, where, error=ParameterError)
+    if not isinstance(data, dict) or not data:
+        got = "an empty file" if data is None or data == {} else f"a {type(data).__name__} ({data!r:.60})"
+        raise ParameterError(f"{where}: must be a mapping of node names to {{{PARAMS_KEY}: ...}}, got {got}")
+    sections: dict[str, dict] = {}
+    _collect_sections(where, data, [], sections)
+    return sections
+
+
+def _collect_sections(where: str, mapping: dict, path: list[str], out: dict[str, dict]) -> None:
+    for key, value in mapping.items():
+        if not isinstance(key, str) or not key:
+            raise ParameterError(f"{where}: node name {key!r} must be a non-empty string")
+        here = [*path, key]
+        name = "/".join(here)
+        if key == PARAMS_KEY:
+            if not path:
+                raise ParameterError(f"{where}: {PARAMS_KEY} must be under a node name (e.g. '/**:')")
+            if value is not None and not isinstance(value, dict):
+                raise ParameterError(f"{where}: {'/'.join(path)}.{PARAMS_KEY} must be a mapping of "
+                                     f"parameters, got {value!r:.60}")
+            params: dict[str, object] = {}
+            _flatten_params(where, value or {}, "", params)
+            out["/".join(path)] = params
+        elif isinstance(value, dict):
+            _collect_sections(where, value, here, out)
+        else:
+            raise ParameterError(f"{where}: section {name!r} must be a mapping holding {PARAMS_KEY} "
+                                 f"(a node name or namespace), got {value!r:.60}")
+
+
+def _flatten_params(where: str, tree: dict, prefix: str, out: dict[str, object]) -> None:
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            _flatten_params(where, value, f"{name}.", out)
+            continue
+        for item in value if isinstance(value, list) else [value]:
+            if isinstance(item, int) and not isinstance(item, bool) and not INT64_MIN <= item <= INT64_MAX:
+                text = str(item)
+                shown = text if len(text) <= 30 else f"{text[:12]}... (an integer of {len(text)} digits)"
+                raise ParameterError(f"{where}: parameter {name} = {shown}: beyond int64")
+        out[name] = value
+
+
+def _is_wildcard(section: str) -> bool:
+    return "*" in section
+
+
+def _targets(section: str, fqn: str) -> bool:
+    """Whether the non-wildcard node section ``section`` names the node ``fqn`` (``/ns/name``)."""
+    return ("/" + section.strip("/")) == fqn
+
+
+def refuse_undeclared(node, argv: Sequence[str] | None = None) -> None:
+    """Raise ``ParameterError`` naming every parameter given to ``node`` that it has not declared:
+    call it at the end of the node's constructor, after every ``declare_dataclass``.
+
+    rclpy keeps the overrides a node was given (``-p name:=value`` and the params files' sections that
+    match it) and silently ignores those never declared, so a misspelled ``substepz: 4`` would run with
+    the default. A name set only in a wildcard section (``/**:``) that no node-specific section or ``-p``
+    sets is not refused: a wildcard file configures several nodes at once (the vehicle model for the
+    simulator and the tracker), so a name this node lacks may be another node's; those are logged.
+    ``argv`` are the process's arguments (default ``sys.argv``), read for that provenance."""
+    overrides = getattr(node, "_parameter_overrides", {}) or {}
+    undeclared = sorted(name for name in overrides if not node.has_parameter(name))
+    if not undeclared:
+        return
+    files, assignments = ros_arguments(sys.argv if argv is None else argv)
+    fqn = node.get_fully_qualified_name()
+    targeted: set[str] = {a.split(":=", 1)[0].rsplit(":", 1)[-1] for a in assignments}
+    wildcard: set[str] = set()
+    for file in files:
+        try:
+            sections = check_params_file(file)
+        except ParameterError:
+            continue  # the start-up check (node_runtime.run_node) reports it
+        for section, params in sections.items():
+            if _is_wildcard(section):
+                wildcard.update(params)
+            elif _targets(section, fqn):
+                targeted.update(params)
+    refused = [n for n in undeclared if n in targeted or n not in wildcard]
+    tolerated = [n for n in undeclared if n not in refused]
+    if tolerated:
+        node.get_logger().info(f"set for all nodes (wildcard section) but not parameters of {fqn}, "
+                               f"ignored: {', '.join(tolerated)}")
+    if refused:
+        declared = sorted(node._parameters) if hasattr(node, "_parameters") else []
+        described = []
+        for name in refused:
+            close = difflib.get_close_matches(name, declared, n=1)
+            hint = f"; did you mean {close[0]}?" if close else ""
+            described.append(f"{name} (set to {_shown(overrides[name])}{hint})")
+        word, it = ("parameter", "it") if len(refused) == 1 else ("parameters", "them")
+        raise ParameterError(f"node {fqn} has no {word} {', '.join(described)}: refused, rclpy would "
+                             f"silently ignore {it}")
+
+
+def _shown(parameter) -> str:
+    value = getattr(parameter, "value", parameter)
+    text = repr(value)
+    return text if len(text) <= 60 else f"{text[:60]}..."

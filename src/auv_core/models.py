@@ -25,7 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .backend import NUMPY, Ops, ops_for
-from .validation import require_finite, require_positive
+from .validation import require_at_most, require_finite, require_in_range, require_positive
 
 #: Falcon's four horizontal thrusters: tau = B f (SPEC §5), rows surge [N], sway [N], yaw [N m].
 FALCON_THRUST_MATRIX = (
@@ -33,6 +33,15 @@ FALCON_THRUST_MATRIX = (
     (0.6032, 0.5029, -0.5824, -0.5610),
     (0.2945, -0.3302, -0.2847, 0.3505),
 )
+
+#: Sane ranges of FalconParams (refused beyond them): inertia M_x, M_y [kg], M_psi [kg m²]; damping
+#: coefficients (X_u, Y_v [kg/s], N_r [kg m²/s], D_u, D_v [kg/m], D_r [kg m²]) at most; thrust_max [N]
+#: per thruster at most; |B_ij| at most; thrusters (columns of B) at most.
+FALCON_INERTIA_RANGE = (1e-3, 1e6)
+FALCON_DAMPING_MAX = 1e6
+FALCON_THRUST_MAX_N = 1e6
+FALCON_THRUST_MATRIX_MAX = 100.0
+FALCON_MAX_THRUSTERS = 64
 
 
 @dataclass(frozen=True)
@@ -57,18 +66,30 @@ class FalconParams:
     thrust_max: float = 500.0  # N, per thruster
 
     def __post_init__(self) -> None:
-        for name in ("M_x", "M_y", "M_psi", "thrust_max"):
-            require_positive(f"FalconParams.{name}", getattr(self, name))
+        # Sane ranges, so a typo (1e300, 1e-300) is refused here instead of poisoning the plant.
+        for name in ("M_x", "M_y", "M_psi"):
+            require_in_range(f"FalconParams.{name}", getattr(self, name), *FALCON_INERTIA_RANGE)
+        require_positive("FalconParams.thrust_max", self.thrust_max, maximum=FALCON_THRUST_MAX_N)
         for name in ("X_u", "Y_v", "N_r", "D_u", "D_v", "D_r"):
             value = getattr(self, name)
             require_finite(f"FalconParams.{name}", value)
             if value < 0:
                 raise ValueError(f"FalconParams.{name} must be >= 0 (damping), got {value!r}")
-        b = np.asarray(self.thrust_matrix, dtype=float)
-        if b.ndim != 2 or b.shape[0] != 3 or not np.all(np.isfinite(b)):
+            require_at_most(f"FalconParams.{name}", float(value), FALCON_DAMPING_MAX)
+        try:
+            b = np.asarray(self.thrust_matrix, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            raise ValueError("FalconParams.thrust_matrix must be a 3 x n matrix of numbers") from None
+        shape_ok = b.ndim == 2 and b.shape[0] == 3 and 3 <= b.shape[1] <= FALCON_MAX_THRUSTERS
+        if not shape_ok or not np.all(np.isfinite(b)):
             raise ValueError(
-                f"FalconParams.thrust_matrix must be a finite 3 x n matrix, got shape {b.shape}"
+                f"FalconParams.thrust_matrix must be a finite 3 x n matrix, 3 <= n <= "
+                f"{FALCON_MAX_THRUSTERS}, got shape {b.shape}"
             )
+        if np.max(np.abs(b)) > FALCON_THRUST_MATRIX_MAX:
+            raise ValueError(
+                f"FalconParams.thrust_matrix entries must be within ±{FALCON_THRUST_MATRIX_MAX:g} (force "
+                f"fractions; lever arms [m] in the yaw row), got {np.max(np.abs(b)):g}")
         if np.linalg.matrix_rank(b) < 3:
             raise ValueError("FalconParams.thrust_matrix must have rank 3 (all three axes actuated)")
 

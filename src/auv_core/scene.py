@@ -30,11 +30,18 @@ the ONE definition of this motion: the planner's tests, the reproduction and the
 the obstacles' initial centres.
 
 Every validation error names the file, the field (e.g. ``obstacles[2].radius``) and the bad value.
+Magnitudes are bounded (:data:`SCENE_LIMITS`): coordinates within ±1000 m of the origin (the messages'
+default work area, ``auv_msgs_py.conversions.InputLimits``) at every instant an obstacle is present,
+headings within ±100 rad, radii ≤ 100 m (vehicle ≤ 10 m), obstacle speeds ≤ 10 m/s, times ≤ 86 400 s,
+ids within int32 (the ``visualization_msgs/Marker`` id), at most 1000 obstacles of at most 100 velocity
+changes each. A file must be UTF-8 YAML of at most 1 MiB with no key given twice (PyYAML would
+silently keep the last); ``1e300`` is read as the number it is (YAML 1.2), not as a string.
 """
 
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,6 +52,7 @@ import yaml
 
 from .config import Vehicle
 from .obstacles import ObstacleState
+from .validation import shorten as _short
 
 SCENE_DIR = Path(__file__).resolve().parent / "scenes"
 
@@ -54,6 +62,35 @@ _OBSTACLE_KEYS = {"id", "center", "radius", "velocity", "moves_at", "changes", "
 
 class SceneError(ValueError):
     """A scene file or dict that does not follow the format; the message names file, field, value."""
+
+
+@dataclass(frozen=True)
+class SceneLimits:
+    """Sane bounds on every scene value (refused beyond them, naming the field), SI units.
+
+    ``coordinate`` [m] bounds |x| and |y| of start, target, fixed point and every obstacle centre while
+    the obstacle is present (its motion included); ``heading`` [rad] |psi| of start and target (any
+    angle is wrapped, but 1e300 rad is no heading); ``radius`` [m] an obstacle's, ``auv_radius`` [m] the
+    vehicle override's; ``speed`` [m/s] an obstacle's ‖w‖; ``time`` [s] the duration and every event
+    time; ``max_obstacles`` and ``max_changes`` (per obstacle) counts; ids lie in [id_min, id_max]
+    (int32); a file has at most ``max_file_bytes``.
+    """
+
+    coordinate: float = 1000.0
+    heading: float = 100.0
+    radius: float = 100.0
+    auv_radius: float = 10.0
+    speed: float = 10.0
+    time: float = 86_400.0
+    max_obstacles: int = 1000
+    max_changes: int = 100
+    id_min: int = -(2**31)
+    id_max: int = 2**31 - 1
+    max_file_bytes: int = 1 << 20
+
+
+#: The bounds :func:`parse_scene` and :func:`load_scene` apply.
+SCENE_LIMITS = SceneLimits()
 
 
 @dataclass(frozen=True)
@@ -149,7 +186,10 @@ def obstacles_at(scene: Scene | Sequence[ObstacleSpec], t: float) -> list[Obstac
 
 
 def load_scene(name_or_path: str | Path) -> Scene:
-    """Load a shipped scene by name (``fig4``, ``fig6``, ``fig7``) or a YAML file by path."""
+    """Load a shipped scene by name (``fig4``, ``fig6``, ``fig7``) or a YAML file by path.
+
+    Every problem with the file itself (missing, a directory, unreadable, too large, not UTF-8, not
+    YAML, a key given twice) is a :class:`SceneError` naming the file, like every bad value in it."""
     path = Path(name_or_path)
     if not path.suffix and not path.exists():
         path = SCENE_DIR / f"{name_or_path}.yaml"
@@ -158,11 +198,70 @@ def load_scene(name_or_path: str | Path) -> Scene:
             raise SceneError(f"no shipped scene named {str(name_or_path)!r}; shipped: {shipped}")
     if not path.exists():
         raise SceneError(f"{path}: scene file not found")
+    if path.is_dir():
+        raise SceneError(f"{path}: is a directory, not a scene file")
     try:
-        data = yaml.safe_load(path.read_text())
+        size = path.stat().st_size
+        if size > SCENE_LIMITS.max_file_bytes:
+            raise SceneError(f"{path}: {size} bytes, larger than a scene file may be "
+                             f"({SCENE_LIMITS.max_file_bytes} bytes)")
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise SceneError(f"{path}: cannot read the scene file: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        raise SceneError(f"{path}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at line {line}, "
+                         f"offset {exc.start})") from None
+    return parse_scene(load_yaml(text, str(path)), source=str(path))
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing a mapping that gives one key twice (SafeLoader keeps the last)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        lines: dict[Any, int] = {}
+        for key_node, _value in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue  # "<<: *anchor" merges a mapping in (its keys may be overridden here)
+            key = self.construct_object(key_node, deep=True)
+            line = key_node.start_mark.line + 1
+            try:
+                if key in lines:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"key {key!r} given twice, at lines {lines[key]} and {line}")
+                lines[key] = line
+            except TypeError:
+                continue  # an unhashable key: the base class refuses it with its own message
+        mapping: dict[Any, Any] = super().construct_mapping(node, deep=deep)
+        return mapping
+
+
+# YAML 1.1 (PyYAML) reads 1e300 or 1e-3 (no dot) as a string; YAML 1.2, rcl and every scene author read
+# a number. Resolve them as floats, so the bounds judge the number ("must be within ±1000") instead of
+# its type ("must be a number, got '1e-3'").
+_UniqueKeyLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"), list("-+0123456789"))
+
+
+def load_yaml(text: str, source: str = "<text>", error: type[ValueError] = SceneError) -> Any:
+    """Parse YAML ``text`` like ``yaml.safe_load`` but refuse a key given twice in one mapping;
+    every error is an ``error`` (default :class:`SceneError`) naming ``source`` and the line."""
+    try:
+        return yaml.load(text, Loader=_UniqueKeyLoader)  # a SafeLoader subclass: no arbitrary objects
     except yaml.YAMLError as exc:
-        raise SceneError(f"{path}: not valid YAML: {exc}") from None
-    return parse_scene(data, source=str(path))
+        raise error(f"{source}: not valid YAML: {_one_line(exc)}") from None
+
+
+def _one_line(exc: yaml.YAMLError) -> str:
+    """A YAML error in one line: problem, context and position, without the source excerpt."""
+    if isinstance(exc, yaml.MarkedYAMLError):
+        mark = exc.problem_mark
+        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
+        parts = [p for p in (exc.context, exc.problem) if p]
+        return "; ".join(parts) + where
+    return " ".join(str(exc).split())
 
 
 def shipped_scenes() -> list[str]:
@@ -171,87 +270,130 @@ def shipped_scenes() -> list[str]:
 
 
 def parse_scene(data: Any, source: str = "<dict>") -> Scene:
-    """Validate a scene mapping (as read from YAML) and build a :class:`Scene`."""
+    """Validate a scene mapping (as read from YAML) and build a :class:`Scene`.
+
+    Bounds: :data:`SCENE_LIMITS`."""
+    lim = SCENE_LIMITS
     if not isinstance(data, dict):
-        raise SceneError(f"{source}: a scene must be a mapping, got {data!r}")
+        raise SceneError(f"{source}: a scene must be a mapping, got {_short(data)}")
     unknown = set(data) - _SCENE_KEYS
     if unknown:
-        raise SceneError(f"{source}: unknown field(s) {sorted(unknown)} (allowed: {sorted(_SCENE_KEYS)})")
+        raise SceneError(f"{source}: unknown field(s) {_names(unknown)} (allowed: {sorted(_SCENE_KEYS)})")
     for key in ("name", "start", "target", "obstacles"):
         if key not in data:
             raise SceneError(f"{source}: missing required field {key!r}")
     name = data["name"]
     if not isinstance(name, str) or not name:
-        raise SceneError(f"{source}: field 'name' must be a non-empty string, got {name!r}")
-    start = _vector(source, "start", data["start"], 3)
-    target = _vector(source, "target", data["target"], 3)
+        raise SceneError(f"{source}: field 'name' must be a non-empty string, got {_short(name)}")
+    start = _pose(source, "start", data["start"])
+    target = _pose(source, "target", data["target"])
     fixed_point = data.get("fixed_point")
     if fixed_point is not None:
-        fixed_point = _vector(source, "fixed_point", fixed_point, 2)
-    duration = _number(source, "duration", data.get("duration", 60.0), positive=True)
+        fixed_point = _vector(source, "fixed_point", fixed_point, 2, bound=lim.coordinate)
+    duration = _number(source, "duration", data.get("duration", 60.0), positive=True, bound=lim.time)
     auv_radius = data.get("auv_radius")
     if auv_radius is not None:
-        auv_radius = _number(source, "auv_radius", auv_radius, positive=True)
+        auv_radius = _number(source, "auv_radius", auv_radius, positive=True, bound=lim.auv_radius)
     obstacles_raw = data["obstacles"]
     if obstacles_raw is None:
         obstacles_raw = []
     if not isinstance(obstacles_raw, list):
-        raise SceneError(f"{source}: field 'obstacles' must be a list, got {obstacles_raw!r}")
-    obstacles = tuple(_obstacle(source, f"obstacles[{i}]", o) for i, o in enumerate(obstacles_raw))
+        raise SceneError(f"{source}: field 'obstacles' must be a list, got {_short(obstacles_raw)}")
+    if len(obstacles_raw) > lim.max_obstacles:
+        raise SceneError(f"{source}: field 'obstacles' has {len(obstacles_raw)} entries, more than "
+                         f"{lim.max_obstacles}")
+    obstacles = tuple(_obstacle(source, f"obstacles[{i}]", o, duration) for i, o in enumerate(obstacles_raw))
     ids = [o.id for o in obstacles]
     dup = sorted({i for i in ids if ids.count(i) > 1})
     if dup:
         raise SceneError(f"{source}: field 'obstacles' has duplicate id(s) {dup}")
     notes = data.get("notes", "")
     if not isinstance(notes, str):
-        raise SceneError(f"{source}: field 'notes' must be a string, got {notes!r}")
+        raise SceneError(f"{source}: field 'notes' must be a string, got {_short(notes)}")
     return Scene(name, start, target, obstacles, duration, auv_radius, fixed_point, source, notes)
 
 
+def _names(keys: set[Any]) -> list[str]:
+    return sorted(str(k) for k in keys)
+
+
 def _number(source: str, fld: str, value: Any, *, positive: bool = False,
-            non_negative: bool = False) -> float:
+            non_negative: bool = False, bound: float | None = None) -> float:
+    """``value`` as a finite float; > 0 if ``positive``, >= 0 if ``non_negative``; |value| <= ``bound``."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise SceneError(f"{source}: field {fld!r} must be a number, got {value!r}")
-    number = float(value)
+        raise SceneError(f"{source}: field {fld!r} must be a number, got {_short(value)}")
+    try:
+        number = float(value)
+    except OverflowError:
+        raise SceneError(f"{source}: field {fld!r} is too large, got {_short(value)}") from None
     if not math.isfinite(number):
-        raise SceneError(f"{source}: field {fld!r} must be finite, got {value!r}")
+        raise SceneError(f"{source}: field {fld!r} must be finite, got {_short(value)}")
     if positive and number <= 0.0:
-        raise SceneError(f"{source}: field {fld!r} must be > 0, got {value!r}")
+        raise SceneError(f"{source}: field {fld!r} must be > 0, got {_short(value)}")
     if non_negative and number < 0.0:
-        raise SceneError(f"{source}: field {fld!r} must be >= 0, got {value!r}")
+        raise SceneError(f"{source}: field {fld!r} must be >= 0, got {_short(value)}")
+    if bound is not None and abs(number) > bound:
+        raise SceneError(f"{source}: field {fld!r} must be within ±{bound:g}, got {_short(value)}")
     return number
 
 
 @overload
-def _vector(source: str, fld: str, value: Any, length: Literal[2]) -> tuple[float, float]: ...
+def _vector(source: str, fld: str, value: Any, length: Literal[2],
+            bound: float | None = None) -> tuple[float, float]: ...
 @overload
-def _vector(source: str, fld: str, value: Any, length: Literal[3]) -> tuple[float, float, float]: ...
-def _vector(source: str, fld: str, value: Any, length: int) -> tuple[float, ...]:
+def _vector(source: str, fld: str, value: Any, length: Literal[3],
+            bound: float | None = None) -> tuple[float, float, float]: ...
+def _vector(source: str, fld: str, value: Any, length: int,
+            bound: float | None = None) -> tuple[float, ...]:
     if not isinstance(value, (list, tuple)) or len(value) != length:
-        raise SceneError(f"{source}: field {fld!r} must be a list of {length} numbers, got {value!r}")
-    return tuple(_number(source, f"{fld}[{i}]", v) for i, v in enumerate(value))
+        raise SceneError(f"{source}: field {fld!r} must be a list of {length} numbers, got {_short(value)}")
+    return tuple(_number(source, f"{fld}[{i}]", v, bound=bound) for i, v in enumerate(value))
 
 
-def _obstacle(source: str, where: str, raw: Any) -> ObstacleSpec:
+def _pose(source: str, fld: str, value: Any) -> tuple[float, float, float]:
+    """(x, y, psi): x, y [m] within the coordinate bound, psi [rad] within the heading bound."""
+    x, y, psi = _vector(source, fld, value, 3)
+    for i, v in enumerate((x, y)):
+        _number(source, f"{fld}[{i}]", v, bound=SCENE_LIMITS.coordinate)
+    _number(source, f"{fld}[2]", psi, bound=SCENE_LIMITS.heading)
+    return (x, y, psi)
+
+
+def _speed(source: str, fld: str, velocity: tuple[float, float]) -> tuple[float, float]:
+    speed = math.hypot(*velocity)
+    if speed > SCENE_LIMITS.speed:
+        raise SceneError(f"{source}: field {fld!r} must be a speed of at most {SCENE_LIMITS.speed:g} m/s, "
+                         f"got {list(velocity)!r} ({speed:.6g} m/s)")
+    return velocity
+
+
+def _obstacle(source: str, where: str, raw: Any, duration: float) -> ObstacleSpec:
+    lim = SCENE_LIMITS
     if not isinstance(raw, dict):
-        raise SceneError(f"{source}: field {where!r} must be a mapping, got {raw!r}")
+        raise SceneError(f"{source}: field {where!r} must be a mapping, got {_short(raw)}")
     unknown = set(raw) - _OBSTACLE_KEYS
     if unknown:
-        raise SceneError(f"{source}: field {where!r} has unknown key(s) {sorted(unknown)}")
+        raise SceneError(f"{source}: field {where!r} has unknown key(s) {_names(unknown)}")
     for key in ("id", "center", "radius"):
         if key not in raw:
             raise SceneError(f"{source}: field {where!r} is missing {key!r}")
     oid = raw["id"]
     if isinstance(oid, bool) or not isinstance(oid, int):
-        raise SceneError(f"{source}: field '{where}.id' must be an integer, got {oid!r}")
-    center = _vector(source, f"{where}.center", raw["center"], 2)
-    radius = _number(source, f"{where}.radius", raw["radius"], positive=True)
-    velocity = _vector(source, f"{where}.velocity", raw.get("velocity", [0.0, 0.0]), 2)
-    moves_at = _number(source, f"{where}.moves_at", raw.get("moves_at", 0.0), non_negative=True)
-    appears_at = _number(source, f"{where}.appears_at", raw.get("appears_at", 0.0), non_negative=True)
+        raise SceneError(f"{source}: field '{where}.id' must be an integer, got {_short(oid)}")
+    if not lim.id_min <= oid <= lim.id_max:
+        raise SceneError(f"{source}: field '{where}.id' must be within int32 [{lim.id_min}, {lim.id_max}] "
+                         f"(the Marker id), got {_short(oid)}")
+    center = _vector(source, f"{where}.center", raw["center"], 2, bound=lim.coordinate)
+    radius = _number(source, f"{where}.radius", raw["radius"], positive=True, bound=lim.radius)
+    velocity = _speed(source, f"{where}.velocity",
+                      _vector(source, f"{where}.velocity", raw.get("velocity", [0.0, 0.0]), 2))
+    moves_at = _number(source, f"{where}.moves_at", raw.get("moves_at", 0.0), non_negative=True,
+                       bound=lim.time)
+    appears_at = _number(source, f"{where}.appears_at", raw.get("appears_at", 0.0), non_negative=True,
+                         bound=lim.time)
     disappears_at = raw.get("disappears_at")
     if disappears_at is not None:
-        disappears_at = _number(source, f"{where}.disappears_at", disappears_at)
+        disappears_at = _number(source, f"{where}.disappears_at", disappears_at, bound=lim.time)
         if disappears_at <= appears_at:
             raise SceneError(
                 f"{source}: field '{where}.disappears_at' must be > appears_at ({appears_at}), "
@@ -259,22 +401,45 @@ def _obstacle(source: str, where: str, raw: Any) -> ObstacleSpec:
             )
     changes_raw = raw.get("changes", []) or []
     if not isinstance(changes_raw, list):
-        raise SceneError(f"{source}: field '{where}.changes' must be a list, got {changes_raw!r}")
+        raise SceneError(f"{source}: field '{where}.changes' must be a list, got {_short(changes_raw)}")
+    if len(changes_raw) > lim.max_changes:
+        raise SceneError(f"{source}: field '{where}.changes' has {len(changes_raw)} entries, more than "
+                         f"{lim.max_changes}")
     changes = []
     last = moves_at
     for k, ch in enumerate(changes_raw):
         cw = f"{where}.changes[{k}]"
         if not isinstance(ch, dict) or set(ch) != {"at", "velocity"}:
-            raise SceneError(f"{source}: field {cw!r} must be {{at: t, velocity: [vx, vy]}}, got {ch!r}")
-        at = _number(source, f"{cw}.at", ch["at"])
+            raise SceneError(
+                f"{source}: field {cw!r} must be {{at: t, velocity: [vx, vy]}}, got {_short(ch)}")
+        at = _number(source, f"{cw}.at", ch["at"], bound=lim.time)
         if at <= last:
             raise SceneError(
                 f"{source}: field '{cw}.at' must be > {last} (after moves_at and the previous change), "
                 f"got {ch['at']!r}"
             )
         last = at
-        changes.append(VelocityChange(at, _vector(source, f"{cw}.velocity", ch["velocity"], 2)))
-    return ObstacleSpec(oid, center, radius, velocity, moves_at, tuple(changes), appears_at, disappears_at)
+        change_velocity = _speed(source, f"{cw}.velocity",
+                                 _vector(source, f"{cw}.velocity", ch["velocity"], 2))
+        changes.append(VelocityChange(at, change_velocity))
+    spec = ObstacleSpec(oid, center, radius, velocity, moves_at, tuple(changes), appears_at, disappears_at)
+    _check_stays_in_area(source, where, spec, duration)
+    return spec
+
+
+def _check_stays_in_area(source: str, where: str, spec: ObstacleSpec, duration: float) -> None:
+    """The centre, piecewise linear in t, within the coordinate bound while present up to ``duration``
+    (its extremes are at the ends of the window and at the velocity changes inside it)."""
+    bound = SCENE_LIMITS.coordinate
+    end = min(duration, math.inf if spec.disappears_at is None else spec.disappears_at)
+    if spec.appears_at > end:
+        return
+    times = [spec.appears_at, end] + [t for t, _v in spec.segments() if spec.appears_at < t < end]
+    for t in sorted(times):
+        x, y = spec.center_at(t)
+        if max(abs(x), abs(y)) > bound:
+            raise SceneError(f"{source}: field '{where}' moves outside ±{bound:g} m (centre "
+                             f"({x:.6g}, {y:.6g}) m at t = {t:.6g} s)")
 
 
 def scene_to_dict(scene: Scene) -> dict[str, Any]:
@@ -362,11 +527,14 @@ def _random_velocity(rng: np.random.Generator, speed: tuple[float, float]) -> tu
 
 
 __all__ = [
+    "SCENE_LIMITS",
     "ObstacleSpec",
     "Scene",
     "SceneError",
+    "SceneLimits",
     "VelocityChange",
     "load_scene",
+    "load_yaml",
     "obstacles_at",
     "parse_scene",
     "random_scene",

@@ -49,6 +49,18 @@ from .validation import (
 
 SOLVERS = ("rti-daqp", "rti-qrqp", "ipopt")
 
+#: Sane maxima of TrackerParams (refused beyond them, so ``horizon: 1e6`` cannot hang the solver build):
+#: horizon N [steps] (uncompiled builds: N = 50 in 1.2 s, 100 in 4.8 s; the C compile grows much faster),
+#: sample_time [s], each weight (Q_t, R_t), each τ_max [N, N, N m], the iteration budgets,
+#: max_solve_time [s], the relative tolerances.
+MAX_HORIZON = 50
+MAX_SAMPLE_TIME_S = 10.0
+MAX_WEIGHT = 1e12
+MAX_TAU = 1e6
+MAX_ITERATIONS = {"sqp_iterations": 100, "max_qp_iterations": 1_000_000, "max_nlp_iterations": 100_000}
+MAX_SOLVE_TIME_S = 60.0
+MAX_TOLERANCE = 1.0
+
 
 @dataclass(frozen=True)
 class TrackerParams:
@@ -84,16 +96,20 @@ class TrackerParams:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "horizon", require_int_at_least("TrackerParams.horizon", self.horizon, 2))
-        set_(self, "sample_time", require_positive("TrackerParams.sample_time", self.sample_time))
-        set_(self, "state_weights", require_vector("TrackerParams.state_weights", self.state_weights, 6))
-        set_(self, "input_weights", require_vector("TrackerParams.input_weights", self.input_weights, 3))
+        set_(self, "horizon", require_int_at_least("TrackerParams.horizon", self.horizon, 2, MAX_HORIZON))
+        set_(self, "sample_time",
+             require_positive("TrackerParams.sample_time", self.sample_time, maximum=MAX_SAMPLE_TIME_S))
+        set_(self, "state_weights", require_vector("TrackerParams.state_weights", self.state_weights, 6,
+                                                   maximum=MAX_WEIGHT))
+        set_(self, "input_weights", require_vector("TrackerParams.input_weights", self.input_weights, 3,
+                                                   maximum=MAX_WEIGHT))
         for name in ("state_weights", "input_weights"):
             for i, w in enumerate(getattr(self, name)):
                 require_non_negative(f"TrackerParams.{name}[{i}]", w)
         if min(self.input_weights) <= 0.0 and min(self.state_weights) <= 0.0:
             raise ValueError("TrackerParams.input_weights must be > 0 when a state weight is 0")
-        set_(self, "tau_max", require_vector("TrackerParams.tau_max", self.tau_max, 3, positive=True))
+        set_(self, "tau_max", require_vector("TrackerParams.tau_max", self.tau_max, 3, positive=True,
+                                             maximum=MAX_TAU))
         rho = require_positive("TrackerParams.rho", self.rho)
         if rho > 1.0:
             raise ValueError(f"TrackerParams.rho must be in (0, 1], got {self.rho!r}")
@@ -102,15 +118,14 @@ class TrackerParams:
             raise ValueError(f"TrackerParams.use_contraction must be a bool, got {self.use_contraction!r}")
         if self.solver not in SOLVERS:
             raise ValueError(f"TrackerParams.solver must be one of {SOLVERS}, got {self.solver!r}")
-        set_(self, "sqp_iterations",
-             require_int_at_least("TrackerParams.sqp_iterations", self.sqp_iterations, 1))
-        set_(self, "max_qp_iterations",
-             require_int_at_least("TrackerParams.max_qp_iterations", self.max_qp_iterations, 0))
-        set_(self, "max_nlp_iterations",
-             require_int_at_least("TrackerParams.max_nlp_iterations", self.max_nlp_iterations, 0))
-        set_(self, "max_solve_time", require_positive("TrackerParams.max_solve_time", self.max_solve_time))
+        for name, low in (("sqp_iterations", 1), ("max_qp_iterations", 0), ("max_nlp_iterations", 0)):
+            set_(self, name, require_int_at_least(f"TrackerParams.{name}", getattr(self, name), low,
+                                                  MAX_ITERATIONS[name]))
+        set_(self, "max_solve_time",
+             require_positive("TrackerParams.max_solve_time", self.max_solve_time, maximum=MAX_SOLVE_TIME_S))
         for name in ("contraction_tol", "bound_tol", "ipopt_tol"):
-            set_(self, name, require_positive(f"TrackerParams.{name}", getattr(self, name)))
+            set_(self, name, require_positive(f"TrackerParams.{name}", getattr(self, name),
+                                              maximum=MAX_TOLERANCE))
 
 
 @dataclass(frozen=True)

@@ -116,3 +116,111 @@ def test_time_conversion_round_trip():
 def test_non_finite_state_is_refused_at_the_publisher():
     with pytest.raises(cv.MessageRejected, match="non-finite state"):
         cv.state_to_odometry([0.0, np.inf, 0.0, 0.0, 0.0, 0.0], 0.0)
+
+
+# --- magnitude limits (issue 10): every refusal names the field and the limit's parameter ---------------
+
+
+def _odom(**set_):
+    msg = cv.state_to_odometry(np.zeros(6), 1.0)
+    for path, value in set_.items():
+        target = msg
+        *parents, leaf = path.split("__")
+        for p in parents:
+            target = getattr(target, p)
+        setattr(target, leaf, value)
+    return msg
+
+
+@pytest.mark.parametrize(
+    "path, value, field, parameter",
+    [
+        ("pose__pose__position__x", 1e300, "pose.pose.position.x", "work_area"),
+        ("pose__pose__position__y", -1000.5, "pose.pose.position.y", "work_area"),
+        ("twist__twist__linear__x", 1e300, "twist.twist.linear.x", "max_speed"),
+        ("twist__twist__linear__y", -10.5, "twist.twist.linear.y", "max_speed"),
+        ("twist__twist__angular__z", 1e300, "twist.twist.angular.z", "max_yaw_rate"),
+        ("pose__pose__orientation__w", 1e300, "pose.pose.orientation", None),
+    ],
+)
+def test_odometry_beyond_the_limits_is_refused(path, value, field, parameter):
+    with pytest.raises(cv.MessageRejected) as err:
+        cv.state_from_odometry(_odom(**{path: value}))
+    assert err.value.field == field
+    if parameter:
+        assert f"input_limits.{parameter}" in err.value.reason
+
+
+def test_limits_are_configurable_and_validated():
+    small = cv.InputLimits(work_area=(-5.0, -2.0, 5.0, 2.0), max_speed=0.5)
+    ok = _odom(pose__pose__position__x=4.0, twist__twist__linear__x=0.4)
+    cv.state_from_odometry(ok, limits=small)
+    with pytest.raises(cv.MessageRejected, match=r"y in \[-2, 2\] m"):
+        cv.state_from_odometry(_odom(pose__pose__position__y=2.5), limits=small)
+    with pytest.raises(cv.MessageRejected, match="twist.twist.linear.x"):
+        cv.state_from_odometry(_odom(twist__twist__linear__x=0.6), limits=small)
+    for bad in ({"work_area": (1.0, 0.0, -1.0, 1.0)}, {"work_area": (0.0, 0.0, math.inf, 1.0)},
+                {"work_area": (0.0, 1.0)}, {"max_force": 0.0}, {"max_torque": math.inf},
+                {"max_obstacle_speed": -1.0}):
+        with pytest.raises(ValueError, match="InputLimits."):
+            cv.InputLimits(**bad)
+
+
+def test_the_default_limits_are_generous_but_finite():
+    lim = cv.DEFAULT_INPUT_LIMITS
+    values = [*lim.work_area, lim.max_speed, lim.max_yaw_rate, lim.max_force, lim.max_torque,
+              lim.max_obstacle_radius, lim.max_obstacle_speed]
+    assert all(math.isfinite(v) for v in values)
+    # Every shipped scene and the Falcon's thrusters fit inside them.
+    from auv_core.models import FalconParams
+    from auv_core.scene import SCENE_LIMITS
+    from auv_core.simulator import wrench_envelope
+
+    assert lim.work_area == (-SCENE_LIMITS.coordinate,) * 2 + (SCENE_LIMITS.coordinate,) * 2
+    assert lim.max_obstacle_radius >= SCENE_LIMITS.radius and lim.max_obstacle_speed >= SCENE_LIMITS.speed
+    envelope = wrench_envelope(FalconParams())
+    assert lim.max_force >= max(envelope[:2]) and lim.max_torque >= envelope[2]
+
+
+def test_wrench_beyond_the_limits_is_refused():
+    for index, field in enumerate(("wrench.force.x", "wrench.force.y", "wrench.torque.z")):
+        tau = [0.0, 0.0, 0.0]
+        tau[index] = 1e6
+        with pytest.raises(cv.MessageRejected) as err:
+            cv.tau_from_wrench(cv.tau_to_wrench(tau, 0.0))
+        assert err.value.field == field and err.value.value == 1e6
+    at_limit = [1e4, -1e4, 1e4]
+    np.testing.assert_array_equal(cv.tau_from_wrench(cv.tau_to_wrench(at_limit, 0.0)), at_limit)
+
+
+def test_obstacles_beyond_the_limits_are_refused():
+    """An arrow velocity of 1e300 once raised ValueError inside the planner's hazard (planner exit)."""
+    def markers(**kw):
+        ob = dict(id=3, center=(1.0, 2.0), radius=0.3, velocity=(0.1, 0.0))
+        ob.update(kw)
+        return cv.obstacles_to_markers([ObstacleState(**ob)], 0.0)
+
+    cases = [
+        (markers(velocity=(1e300, 0.0)), "markers[2].points", "max_obstacle_speed"),
+        (markers(velocity=(8.0, 8.0)), "markers[2].points", "max_obstacle_speed"),
+        (markers(radius=1e300), "markers[1].scale.x", "max_obstacle_radius"),
+        (markers(center=(1e300, 0.0)), "markers[1].pose.position.x", "work_area"),
+    ]
+    overflow = markers()
+    overflow.markers[2].points[0].x, overflow.markers[2].points[1].x = -1.7e308, 1.7e308  # b - a = inf
+    cases.append((overflow, "markers[2].points", "max_obstacle_speed"))
+    for msg, field, parameter in cases:
+        with pytest.raises(cv.MessageRejected) as err:
+            cv.obstacles_from_markers(msg)
+        assert err.value.field == field and f"input_limits.{parameter}" in err.value.reason, err.value
+
+
+def test_path_and_goal_positions_outside_the_work_area_are_refused():
+    path = cv.plan_to_path(Plan([0.0, 0.2], np.array([[0.0, 0.0, 0.0], [1e300, 0.0, 0.0]])))
+    with pytest.raises(cv.MessageRejected, match=r"poses\[1\].pose.position.x"):
+        cv.path_poses_from_msg(path)
+    with pytest.raises(cv.MessageRejected, match=r"poses\[1\].pose.position.x"):
+        cv.plan_from_path_msg(path)
+    goal = cv.plan_to_path(Plan([0.0], np.array([[0.0, -2000.0, 0.0]]))).poses[0]
+    with pytest.raises(cv.MessageRejected, match="pose.position.y"):
+        cv.pose_from_pose_stamped(goal)
