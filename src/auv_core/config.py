@@ -26,7 +26,7 @@ class Vehicle:
     def __post_init__(self) -> None:
         if not isinstance(self.model, FalconParams):
             raise ValueError(f"Vehicle.model must be FalconParams, got {type(self.model).__name__}")
-        object.__setattr__(self, "radius", require_positive("Vehicle.radius", self.radius))
+        object.__setattr__(self, "radius", require_positive("Vehicle.radius", self.radius, maximum=10.0))
 
 
 @dataclass(frozen=True)
@@ -43,10 +43,14 @@ class Timing:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "period", require_positive("Timing.period", self.period))
-        set_(self, "planner_horizon", require_int_at_least("Timing.planner_horizon", self.planner_horizon, 1))
-        set_(self, "tracker_horizon", require_int_at_least("Timing.tracker_horizon", self.tracker_horizon, 2))
-        set_(self, "plant_substeps", require_int_at_least("Timing.plant_substeps", self.plant_substeps, 1))
+        # Upper bounds keep a typo (N = 1e6) from building an OCP for hours: the same as the components'.
+        set_(self, "period", require_positive("Timing.period", self.period, maximum=10.0))
+        set_(self, "planner_horizon",
+             require_int_at_least("Timing.planner_horizon", self.planner_horizon, 1, maximum=100))
+        set_(self, "tracker_horizon",
+             require_int_at_least("Timing.tracker_horizon", self.tracker_horizon, 2, maximum=50))
+        set_(self, "plant_substeps",
+             require_int_at_least("Timing.plant_substeps", self.plant_substeps, 1, maximum=1000))
 
     @property
     def tracker_horizon_s(self) -> float:
