@@ -582,6 +582,12 @@ def _finish(r: Run, monitor: Monitor, bag_dir: Path, did: int) -> int:
         import plot_bag
 
         plot_bag.plot_mission(bag_dir, r.out, scene=r.scene)
+        import replay
+
+        try:
+            print(f"replay: {replay.write_replay(bag_dir, r.out / 'replay.html', goal=r.scene.target)}")
+        except replay.ReplayError as err:
+            print(f"run_mission: no replay: {err}", file=sys.stderr)
     print(f"mission {r.scene.name}: {r.reason}; outcome={summary['outcome']} reached={summary['reached']} "
           f"collisions={summary['collisions']} min clearance {summary['min_clearance_m']:.3f} m, "
           f"sim {summary['sim_time_s']:.1f} s in {summary['wall_time_s']:.1f} s wall, "
