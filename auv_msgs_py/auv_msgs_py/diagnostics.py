@@ -14,11 +14,14 @@ def _text(value) -> str:
     return str(value)
 
 
-def diagnostic_array(node, level: int, message: str, values: dict, stamp=None) -> DiagnosticArray:
-    """One DiagnosticArray with one status named after ``node`` carrying ``values`` as key/values."""
+def diagnostic_array(node, level: int, message: str, values: dict, stamp=None,
+                     part: str = "") -> DiagnosticArray:
+    """One DiagnosticArray with one status named after ``node`` (``<node>/<part>`` for a part of it,
+    e.g. its inputs) carrying ``values`` as key/values."""
+    name = node.get_fully_qualified_name()
     status = DiagnosticStatus(
         level=level,
-        name=node.get_fully_qualified_name(),
+        name=f"{name}/{part}" if part else name,
         message=message,
         hardware_id="auv-mpc",
         values=[KeyValue(key=k, value=_text(v)) for k, v in values.items()],
@@ -27,6 +30,13 @@ def diagnostic_array(node, level: int, message: str, values: dict, stamp=None) -
     array.header.stamp = stamp if stamp is not None else node.get_clock().now().to_msg()
     return array
 
+
+def input_status(node, inputs) -> DiagnosticArray:
+    """The node's input status (``<node>/inputs``, see ``auv_msgs_py.inbox.Inputs.status``): per topic
+    accepted, rejected (count, rate, by field), its publishers and source; ERROR while a control topic
+    has a second publisher, naming it."""
+    level, message, values = inputs.status()
+    return diagnostic_array(node, level, message, values, part="inputs")
 
 
 def publisher(node):

@@ -9,10 +9,15 @@ from __future__ import annotations
 
 import re
 import sys
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
 
 import rclpy
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import NameValidationException, ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 
 EXIT_OK, EXIT_BAD_CONFIG, EXIT_FATAL = 0, 2, 3
 
@@ -44,8 +49,7 @@ def run_node(make_node, args=None) -> int:
             if not rclpy.ok():
                 return EXIT_OK  # stopped (SIGINT/SIGTERM) while still building its solvers
             raise
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        executor = node_executor(node)
         _spin_guarded(executor, node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -86,21 +90,129 @@ def _init_ros(args) -> int | None:
     return None
 
 
+def node_executor(node) -> MultiThreadedExecutor:
+    """The executor every node spins in: one worker per callback group of :class:`NodeGroups` plus the
+    default group (parameter services, rclpy's /clock), so validating a flood of inputs, the control
+    step and the watchdog never wait for each other (each group is mutually exclusive in itself)."""
+    executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
+    executor.add_node(node)
+    return executor
+
+
+#: Worker threads of :func:`node_executor`: inputs, control, watchdog, rclpy's default group.
+EXECUTOR_THREADS = 4
+
+#: The GIL switch interval of node processes [s]: Python's default (5 ms) would let a thread that
+#: validates a flood of messages hold the interpreter for 5 ms at a time against the control thread.
+SWITCH_INTERVAL_S = 0.0005
+
+
 def _spin_guarded(executor, node):
     """Spin until shutdown; a message rclpy itself cannot take (a RuntimeError inside
-    ``take_message``) is logged, counted and skipped instead of ending the process."""
+    ``take_message``) is logged, counted and skipped instead of ending the process. A callback's
+    exception reaches here (the multi-threaded executor re-raises it in this thread): FatalNodeError
+    ends the node, anything else is logged and counted. The executor's workers are stopped on the way
+    out, before the node is destroyed."""
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     failures = 0
-    while rclpy.ok():
-        try:
-            executor.spin_once(timeout_sec=0.1)
-        except (FatalNodeError, KeyboardInterrupt, ExternalShutdownException):
-            raise
-        except RuntimeError as err:
-            failures += 1
-            node.get_logger().error(f"dropped an incoming message rclpy could not take: {err} "
-                                    f"({failures} so far)", throttle_duration_sec=5.0)
-            if failures > 1000:
-                raise FatalNodeError(f"{failures} messages could not be taken; giving up") from err
+    try:
+        while rclpy.ok():
+            try:
+                executor.spin_once(timeout_sec=0.1)
+            except (FatalNodeError, KeyboardInterrupt, ExternalShutdownException):
+                raise
+            except Exception as err:  # a callback's bug must not end the node
+                failures += 1
+                node.get_logger().error(f"a callback raised {type(err).__name__}: {err} ({failures} so far)",
+                                        throttle_duration_sec=5.0)
+                if failures > 1000:
+                    raise FatalNodeError(f"{failures} callbacks failed; giving up") from err
+    finally:
+        executor.shutdown(timeout_sec=5.0)
+        # rclpy's Executor.shutdown does not wait for the worker threads: let running callbacks finish
+        # before the node is destroyed under them (queued ones see the shutdown and return at once).
+        pool = getattr(executor, "_executor", None)
+        if pool is not None:
+            pool.shutdown(wait=True)
+
+
+class NodeGroups:
+    """The callback groups of a node, one worker thread each (:func:`node_executor`):
+
+    - ``inputs``: every subscription (:class:`auv_msgs_py.inbox.Inbox`): take, check, convert;
+    - ``control``: what the node does with validated inputs (:class:`ControlLoop`) and its step timers;
+    - ``watchdog``: timers that must fire while the control step runs or inputs flood in (odometry
+      timeout, lock-step start-up and command timeouts, idle and input reports).
+    """
+
+    def __init__(self) -> None:
+        self.inputs = MutuallyExclusiveCallbackGroup()
+        self.control = MutuallyExclusiveCallbackGroup()
+        self.watchdog = MutuallyExclusiveCallbackGroup()
+
+
+class ControlLoop:
+    """Runs the node's logic in its control group, fed from the other groups' threads.
+
+    ``post(key, fn, *args)`` queues ``fn(*args)`` and wakes the control group (a guard condition); a
+    queued call with the same ``key`` is replaced (only the newest value of an input matters), unless
+    ``keep`` > 1 lets that many calls of one key wait. Calls run in the order they were (last) posted.
+    An exception in a call is logged, counted (``exceptions``, ``last_exception``) and handed to
+    ``on_error`` (if any); ``FatalNodeError`` ends the node.
+    """
+
+    def __init__(self, node, group, on_error: Callable[[BaseException], None] | None = None):
+        self._node = node
+        self._lock = threading.Lock()
+        self._queue: OrderedDict = OrderedDict()
+        self._serial = 0
+        self._on_error = on_error
+        self.exceptions = 0
+        self.last_exception = ""
+        self.superseded = 0  # queued calls replaced by a newer one of the same key before they ran
+        self.busy_since: float | None = None  # steady time the running call started (None: idle)
+        self._guard = node.create_guard_condition(self._run, callback_group=group)
+
+    def post(self, key: Hashable, fn: Callable, *args, keep: int = 1) -> None:
+        with self._lock:
+            if keep <= 1:
+                if self._queue.pop((key, 0), None) is not None:
+                    self.superseded += 1
+                self._queue[(key, 0)] = (fn, args)
+            else:
+                self._serial += 1
+                self._queue[(key, self._serial)] = (fn, args)
+                mine = [k for k in self._queue if k[0] == key and k[1] != 0]
+                for old in mine[:-keep]:
+                    del self._queue[old]
+                    self.superseded += 1
+        self._guard.trigger()
+
+    def pending(self) -> int:
+        with self._lock:
+            return len(self._queue)
+
+    def _run(self) -> None:
+        while True:
+            with self._lock:
+                if not self._queue:
+                    return
+                _key, (fn, args) = self._queue.popitem(last=False)
+            self.busy_since = time.monotonic()
+            try:
+                fn(*args)
+            except FatalNodeError:
+                raise
+            except Exception as err:  # one bad call must not end the node
+                self.exceptions += 1
+                self.last_exception = f"{type(err).__name__}: {err}"
+                self._node.get_logger().error(
+                    f"control: {getattr(fn, '__name__', fn)!s} raised {self.last_exception} "
+                    f"({self.exceptions} so far)", throttle_duration_sec=5.0)
+                if self._on_error is not None:
+                    self._on_error(err)
+            finally:
+                self.busy_since = None
 
 
 def main_for(make_node):

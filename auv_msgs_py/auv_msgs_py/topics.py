@@ -26,6 +26,11 @@ BODY_FRAME = "base_link"  # FLU, REP-103
 OBSTACLE_NS = "obstacles"  # CYLINDER markers, id = obstacle id
 VELOCITY_NS = "obstacle_velocities"  # ARROW markers, same id, points = [c, c + w * 1 s]
 
+#: Control topics with one legitimate producer each: a node reports a second publisher on them, and
+#: with ``single_source`` reads only the first (auv_msgs_py.inbox).
+SINGLE_SOURCE_TOPICS = (ODOM, PLAN, OBSTACLES, WRENCH, PLANNER_STEP, CLOCK)
+
+
 def _reliable(depth: int, latched: bool) -> QoSProfile:
     """Reliable, keep-last ``depth``; transient-local when ``latched``, else volatile."""
     return QoSProfile(
@@ -51,3 +56,25 @@ STEP_QOS = _reliable(10, latched=True)
 
 #: /diagnostics as diagnostic_updater publishes it.
 DIAGNOSTICS_QOS = _reliable(10, latched=False)
+
+# Readers (auv_msgs_py.inbox.Inbox) keep more than writers: a flood from another publisher shares the
+# reader's history with the real source, and a real message must not be pushed out of it before the
+# input thread has taken it (it takes a few thousand messages per second). Writer and reader depths
+# are independent in DDS, so these match the writers above.
+INPUT_DEPTH = 100
+
+#: Subscriptions to control data (odom, obstacles, cmd_wrench, goal_pose, plan from any producer).
+INPUT_QOS = _reliable(INPUT_DEPTH, latched=False)
+
+#: The lock-step tracker's plan reader (transient-local: a plan sent before it matched still arrives).
+LATCHED_INPUT_QOS = _reliable(INPUT_DEPTH, latched=True)
+
+#: planner_step notes, read transient-local (see STEP_QOS).
+STEP_INPUT_QOS = _reliable(INPUT_DEPTH, latched=True)
+
+#: /clock as the nodes' stamp window reads it: best effort matches any /clock writer (as rclpy's own
+#: time source subscribes).
+CLOCK_INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                             reliability=ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.VOLATILE)
+

@@ -10,6 +10,12 @@ Obstacles: with ``obstacle_sync: exact`` (the simulator) step k uses the obstacl
 like step k's odometry; with ``latest`` (any other source) it uses the newest one, predicted
 forward at constant velocity to the odometry's time. A goal inside an obstacle is refused with a
 message; without odometry the planner publishes nothing and says why.
+
+Inputs go through ``auv_msgs_py.inbox`` (stamp window, size limit ``max_obstacle_markers``, one source
+per control topic, counters and rates in ``/diagnostics``, detail in the ``empc_planner/inputs``
+status); the step runs in the control thread. No exception leaves a step: the last plan is kept while
+it is still clear, else the planner stops (the one-pose hold path); ERROR, counted
+(``step_exceptions``), and the step's ``planner_step`` note is published either way.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
@@ -25,6 +32,7 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
+from auv_core.geometry import clearance
 from auv_core.planner import (
     STATUS_EVASIVE,
     STATUS_FALLBACK,
@@ -36,9 +44,17 @@ from auv_core.planner_params import PlannerParams
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
-from auv_msgs_py.inbox import Inbox
-from auv_msgs_py.node_runtime import LockstepPeriodGuard, main_for, steady_clock
-from auv_msgs_py.params import declare_dataclass
+from auv_msgs_py.conversions import InputLimits
+from auv_msgs_py.inbox import HEADER_MAX_BYTES, PER_MARKER_MAX_BYTES, InboxParams, Inputs, marker_count
+from auv_msgs_py.node_runtime import (
+    ControlLoop,
+    FatalNodeError,
+    LockstepPeriodGuard,
+    NodeGroups,
+    main_for,
+    steady_clock,
+)
+from auv_msgs_py.params import declare_dataclass, refuse_undeclared
 
 
 @dataclass(frozen=True)
@@ -49,6 +65,9 @@ class PlannerNodeParams:
     fixed_point: tuple = (0.0, 0.0)  # the trigger's point A [m] (the mission passes the scene's)
     obstacle_sync: str = "latest"  # "exact": same stamp as odometry; "latest": newest, predicted
     status_period_s: float = 1.0  # wall s between "why I am idle" reports
+    # an obstacle array with more markers is rejected before it is read (flood bound): 2 per
+    # obstacle + DELETEALL, so 255 obstacles
+    max_obstacle_markers: int = 512
 
     def __post_init__(self):
         if self.obstacle_sync not in ("exact", "latest"):
@@ -59,12 +78,17 @@ class PlannerNodeParams:
             raise ValueError(f"fixed_point must be two finite numbers, got {self.fixed_point!r}")
         if not self.status_period_s > 0:
             raise ValueError(f"status_period_s must be > 0, got {self.status_period_s!r}")
+        n = self.max_obstacle_markers
+        if isinstance(n, bool) or not (isinstance(n, int) and 1 <= n <= 1_000_000):
+            raise ValueError(f"max_obstacle_markers must be an integer in [1, 1000000], got {n!r}")
 
 
 class PlannerNode(Node):
     def __init__(self):
         super().__init__("empc_planner")
         self.cfg = declare_dataclass(self, PlannerNodeParams)
+        self.limits = declare_dataclass(self, InboxParams)
+        self.input_limits = declare_dataclass(self, InputLimits, prefix="input_limits.")
         self.planner = EventTriggeredPlanner(
             declare_dataclass(self, PlannerParams), fixed_point=self.cfg.fixed_point
         )
@@ -72,39 +96,54 @@ class PlannerNode(Node):
         self.solves_by_cause: Counter = Counter()
         self.paths_published = 0
         self.last_path_stamp = None
+        self.last_plan = None  # the last plan published (not a hold path), for the step-exception rule
         self.last_done: float | None = None
         self.stopped_for_no_plan = False
         self.goal_refusal = ""
+        self.step_exceptions = 0
+        self.last_step_error = ""
         self.period_guard = LockstepPeriodGuard(self.get_name(), "T", self.planner.params.T,
                                                 enabled=self.cfg.obstacle_sync == "exact")
 
+        self.groups = NodeGroups()
+        self.loop = ControlLoop(self, self.groups.control)
         self.path_pub = self.create_publisher(Path, topics.PLAN, topics.LATCHED_QOS)
         self.step_pub = self.create_publisher(Header, topics.PLANNER_STEP, topics.STEP_QOS)
         self.diag_pub = diag.publisher(self)
-        self.odom = Inbox(
-            self, Odometry, topics.ODOM, cv.state_from_odometry, topics.CONTROL_QOS,
-            on_value=lambda _x: self._try_step(),
+        self.inputs = Inputs(self, self.limits, self.loop, self.groups.inputs)
+        self.odom = self.inputs.inbox(
+            Odometry, topics.ODOM, partial(cv.state_from_odometry, limits=self.input_limits),
+            topics.INPUT_QOS, name="odom", on_value=lambda _x: self._try_step(),
         )
-        self.obstacles = Inbox(
-            self, MarkerArray, topics.OBSTACLES, cv.obstacles_from_markers, topics.CONTROL_QOS,
-            on_value=self._on_obstacles, stamp_of=cv.obstacles_stamp,
+        self.obstacles = self.inputs.inbox(
+            MarkerArray, topics.OBSTACLES, partial(cv.obstacles_from_markers, limits=self.input_limits),
+            topics.INPUT_QOS, name="obstacles",
+            on_value=self._on_obstacles, stamp_of=cv.obstacles_stamp, require_stamp=True,
+            count=("markers", "max_obstacle_markers", marker_count, self.cfg.max_obstacle_markers),
+            max_bytes=HEADER_MAX_BYTES + self.cfg.max_obstacle_markers * PER_MARKER_MAX_BYTES,
         )
-        self.goal_in = Inbox(
-            self, PoseStamped, topics.GOAL, cv.pose_from_pose_stamped, topics.CONTROL_QOS,
-            on_value=self._on_goal,
+        # Goals come from any tool (RViz, Nav2, a script), several of them: no single source; an
+        # unstamped goal (stamp 0) is fine.
+        self.goal_in = self.inputs.inbox(
+            PoseStamped, topics.GOAL, partial(cv.pose_from_pose_stamped, limits=self.input_limits),
+            topics.INPUT_QOS, name="goal",
+            on_value=self._on_goal, single_source=False, unstamped_ok=True,
         )
         # A goal parameter is checked against the obstacles once they are known (first message).
         self.pending_goal = np.asarray(self.cfg.goal, dtype=float)
         if not all(math.isfinite(v) for v in self.pending_goal):
             self.pending_goal = None
-        self.create_timer(self.cfg.status_period_s, self._report_idle, clock=steady_clock())
+        self.create_timer(self.cfg.status_period_s, self._report_idle, clock=steady_clock(),
+                          callback_group=self.groups.watchdog)
+        self.create_timer(1.0, self._report_inputs, clock=steady_clock(), callback_group=self.groups.watchdog)
+        refuse_undeclared(self)
         p = self.planner.params
         self.get_logger().info(
             f"EMPC planner up: solver {p.solver}, N_p = {p.N_p}, T = {p.T} s, "
             f"{'event' if p.event_triggered else 'time'}-triggered, A = {tuple(self.cfg.fixed_point)}"
         )
 
-    # --- goal -----------------------------------------------------------------------------------
+    # --- goal (control thread) ------------------------------------------------------------------
 
     def _on_goal(self, pose):
         self.pending_goal = None
@@ -120,15 +159,15 @@ class PlannerNode(Node):
         obstacles = self.obstacles.value or []
         try:
             self.planner.set_goal(pose, obstacles)
-        except GoalRejected as err:
-            self.goal_refusal = str(err)
-            self.get_logger().error(f"goal refused: {err}")
+        except Exception as err:  # GoalRejected, or whatever the obstacles make the check raise
+            self.goal_refusal = str(err) if isinstance(err, GoalRejected) else f"{type(err).__name__}: {err}"
+            self.get_logger().error(f"goal refused: {self.goal_refusal}")
             return
         self.goal_refusal = ""
         self.stopped_for_no_plan = False
         self.get_logger().info(f"goal set to ({pose[0]:.3f}, {pose[1]:.3f}, {pose[2]:.3f})")
 
-    # --- one step -------------------------------------------------------------------------------
+    # --- one step (control thread) --------------------------------------------------------------
 
     def _try_step(self):
         if self.odom.value is None or self.obstacles.value is None or self.planner.target is None:
@@ -136,17 +175,31 @@ class PlannerNode(Node):
         t = self.odom.stamp
         if self.last_done is not None and t <= self.last_done:
             return
-        obstacles = self.obstacles.value
+        obstacles_at = None  # the obstacles' stamp, when they must be predicted to t ("latest")
         if self.cfg.obstacle_sync == "exact":
             if self.obstacles.stamp is None or abs(self.obstacles.stamp - t) > 1e-6:
                 return  # wait for this step's obstacles
             self.period_guard.observe(t)
         elif self.obstacles.stamp is not None:
-            obstacles = [ob.predicted(t - self.obstacles.stamp) for ob in obstacles]
+            obstacles_at = self.obstacles.stamp
         self.last_done = t
-        self._step(t, self.odom.value, obstacles)
+        self._step(t, self.odom.value, self.obstacles.value, obstacles_at)
 
-    def _step(self, t, x, obstacles):
+    def _step(self, t, x, obstacles, obstacles_at=None):
+        """One planner step at t; whatever happens, the step's note and diagnostics are published."""
+        try:
+            if obstacles_at is not None:
+                obstacles = [ob.predicted(t - obstacles_at) for ob in obstacles]
+            level, message, values = self._plan(t, x, obstacles)
+        except FatalNodeError:
+            raise
+        except Exception as err:  # nothing escapes a step: keep the last plan while clear, or stop
+            level, message, values = self._step_failed(t, x, obstacles, err)
+        self.step_pub.publish(cv.planner_step_to_msg(t, self.last_path_stamp))
+        values.update(self._counters())
+        self.diag_pub.publish(diag.diagnostic_array(self, level, message, values, stamp=cv.sec_to_time(t)))
+
+    def _plan(self, t, x, obstacles) -> tuple[int, str, dict]:
         world_velocity = cv.world_velocity(x)
         result = self.planner.step(t, x[:3], obstacles, velocity=world_velocity)
         if result.solved:
@@ -154,45 +207,92 @@ class PlannerNode(Node):
             self.solves_by_cause[result.cause] += 1
         if result.plan is not None:
             self._publish_path(cv.plan_to_path(result.plan))
+            self.last_plan = result.plan
             self.stopped_for_no_plan = False
         elif result.status == STATUS_NO_PLAN and not self.stopped_for_no_plan:
-            # Stop: hand the tracker a one-pose path that holds the vehicle where it is.
-            self.get_logger().error(f"no_feasible_plan at t = {t:.2f} s: stopping at the current pose")
-            self._publish_path(cv.station_path(x[:3], t))
-            self.stopped_for_no_plan = True
-        self.step_pub.publish(cv.planner_step_to_msg(t, self.last_path_stamp))
+            self._stop(t, x, f"no_feasible_plan at t = {t:.2f} s")
         level = {STATUS_NO_PLAN: diag.ERROR, STATUS_EVASIVE: diag.WARN, STATUS_FALLBACK: diag.WARN}.get(
             result.status, diag.OK)
-        self.diag_pub.publish(
-            diag.diagnostic_array(
-                self, level, result.status,
-                {
-                    "t": t,
-                    "solved": result.solved,
-                    "cause": result.cause or "",
-                    "solves": self.solves,
-                    "paths_published": self.paths_published,
-                    "solves_by_cause": ",".join(f"{k}={v}" for k, v in sorted(self.solves_by_cause.items())),
-                    "kappa": result.kappa,
-                    "hazard": result.hazard,
-                    "hazard_rate": result.hazard_rate,
-                    "a_delta": result.a_delta,
-                    "fixed_point_hazard": result.fixed_point_hazard,
-                    "solve_ms": result.solve_time * 1e3,
-                    "solver_status": result.solver_status,
-                    "reached": result.reached,
-                    "odom_rejected": self.odom.rejected,
-                    "obstacles_rejected": self.obstacles.rejected,
-                    "goal_rejected": self.goal_in.rejected,
-                },
-                stamp=cv.sec_to_time(t),
-            )
-        )
+        return level, result.status, {
+            "t": t,
+            "solved": result.solved,
+            "cause": result.cause or "",
+            "kappa": result.kappa,
+            "hazard": result.hazard,
+            "hazard_rate": result.hazard_rate,
+            "a_delta": result.a_delta,
+            "fixed_point_hazard": result.fixed_point_hazard,
+            "solve_ms": result.solve_time * 1e3,
+            "solver_status": result.solver_status,
+            "reached": result.reached,
+        }
+
+    def _stop(self, t, x, why: str):
+        """Hand the tracker a one-pose path that holds the vehicle where it is."""
+        self.get_logger().error(f"{why}: stopping at the current pose")
+        self._publish_path(cv.station_path(x[:3], t))
+        self.last_plan = None
+        self.stopped_for_no_plan = True
+
+    def _step_failed(self, t, x, obstacles, err: Exception) -> tuple[int, str, dict]:
+        self.step_exceptions += 1
+        self.last_step_error = f"{type(err).__name__}: {err}"[:300]
+        self.get_logger().error(f"planner step at t = {t:.3f} s raised {self.last_step_error} "
+                                f"({self.step_exceptions} so far)", throttle_duration_sec=5.0)
+        if self._last_plan_clear(t, obstacles):
+            action = "keeping the last plan (still clear)"
+        else:
+            action = "stopped (hold path)"
+            if not self.stopped_for_no_plan:
+                self._stop(t, x, f"step failed at t = {t:.2f} s")
+                try:
+                    self.planner.trigger.invalidate()  # the next step that works plans afresh
+                except Exception as inner:
+                    self.get_logger().error(f"could not reset the trigger: {inner}")
+        return diag.ERROR, f"step failed ({type(err).__name__}): {action}", {
+            "t": t, "solved": False, "step_error": self.last_step_error, "action": action,
+        }
+
+    def _last_plan_clear(self, t, obstacles) -> bool:
+        """The last published plan still covers a step from t, and its remaining path, sampled as the
+        planner checks its own plans (``check_substeps`` per step, linear between the planned poses),
+        keeps a clearance >= 0 from every obstacle predicted at constant velocity. An obstacle that
+        moves further than its own size between two such samples could cross unseen: not clear."""
+        plan, p = self.last_plan, self.planner.params
+        try:
+            if plan is None or plan.times[-1] < t + p.T:
+                return False
+            h = p.T / p.check_substeps
+            for ob in obstacles:
+                if not ob.speed * h < ob.radius + p.r_auv:  # also NaN / inf
+                    return False
+            times = np.arange(t, plan.times[-1] + 0.5 * h, h)
+            with np.errstate(all="ignore"):
+                xy = np.column_stack([np.interp(times, plan.times, plan.poses[:, i]) for i in (0, 1)])
+                gap = clearance(xy, obstacles, p.r_auv, times - t)
+            return bool(gap >= 0.0)  # NaN: not clear
+        except Exception as err:  # cannot tell: not clear
+            self.get_logger().error(f"clearance of the last plan: {type(err).__name__}: {err}",
+                                    throttle_duration_sec=5.0)
+            return False
+
+    def _counters(self) -> dict:
+        return {
+            "solves": self.solves,
+            "paths_published": self.paths_published,
+            "solves_by_cause": ",".join(f"{k}={v}" for k, v in sorted(self.solves_by_cause.items())),
+            "step_exceptions": self.step_exceptions,
+            "callback_exceptions": self.loop.exceptions,
+            "inputs_superseded": self.loop.superseded,  # accepted inputs a newer one replaced unhandled
+            **self.inputs.values(),
+        }
 
     def _publish_path(self, path: Path):
         self.path_pub.publish(path)
         self.paths_published += 1
         self.last_path_stamp = path.header.stamp
+
+    # --- reports (watchdog thread) --------------------------------------------------------------
 
     def _report_idle(self):
         """Say why nothing is planned, so a silent planner is never a mystery."""
@@ -208,12 +308,15 @@ class PlannerNode(Node):
         message = "idle: " + "; ".join(reasons)
         self.get_logger().warning(message, throttle_duration_sec=5.0)
         self.diag_pub.publish(
-            diag.diagnostic_array(
-                self, diag.WARN, message,
-                {"solves": self.solves, "odom_rejected": self.odom.rejected,
-                 "obstacles_rejected": self.obstacles.rejected, "goal_rejected": self.goal_in.rejected},
-            )
+            diag.diagnostic_array(self, diag.WARN, message, {"solves": self.solves, **self.inputs.values()})
         )
+
+    def _report_inputs(self):
+        self.inputs.check_graph()
+        self.diag_pub.publish(diag.input_status(self, self.inputs))
+
+    def close(self):
+        self.inputs.close()
 
 
 main = main_for(PlannerNode)

@@ -6,6 +6,11 @@ empc_planner:
     # goal: [2.5, 2.0, 0.0]   # x, y, psi [m, m, rad]; unset: wait for a goal on goal_pose
     fixed_point: [0.0, 0.0]    # the trigger's fixed point A [m]
     obstacle_sync: latest      # latest (any source) | exact (the simulator, lock-step)
+    max_obstacle_markers: 512  # obstacle arrays with more markers are rejected unread (2 per obstacle + 1)
+    max_stamp_age_s: 5.0       # inputs stamped more than this before the node's clock are rejected [s] (sim time)
+    max_stamp_future_s: 1.0    # ... or more than this after it [s]
+    single_source: true        # odom, obstacles: only the first publisher is read; a second one is an ERROR
+    source_timeout_s: 3.0      # a restarted node (same name) replaces a source silent this long [s]
     T: 0.2
     N_p: 10
     v_max: 0.8

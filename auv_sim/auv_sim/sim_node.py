@@ -10,12 +10,19 @@ Modes
 - ``realtime``: steps on a wall-clock timer (``real_time_factor``) with the latest wrench; a wrench
   older than ``stale_command_s`` of sim time is replaced by zero thrust (the vehicle coasts, and
   the diagnostics say so at WARN level).
+
+The wrench input goes through ``auv_msgs_py.inbox``: its stamp is checked against the simulated time
+(``max_stamp_age_s``, ``max_stamp_future_s``), only the first tracker is listened to
+(``single_source``), rejections are counted in ``/diagnostics`` (detail: ``auv_sim/inputs``). An
+unexpected exception in a step ends the node (status 3) naming it: a plant must not go on from a state
+it could not compute.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
@@ -32,9 +39,10 @@ from auv_core.simulator import SimParams, Simulator
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
-from auv_msgs_py.inbox import Inbox
-from auv_msgs_py.node_runtime import FatalNodeError, main_for, steady_clock
-from auv_msgs_py.params import declare_dataclass
+from auv_msgs_py.conversions import InputLimits
+from auv_msgs_py.inbox import InboxParams, Inputs
+from auv_msgs_py.node_runtime import ControlLoop, FatalNodeError, NodeGroups, main_for, steady_clock
+from auv_msgs_py.params import declare_dataclass, refuse_undeclared
 
 
 @dataclass(frozen=True)
@@ -72,6 +80,8 @@ class SimNode(Node):
             "auv_sim", parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, False)]
         )
         self.cfg = declare_dataclass(self, SimNodeParams)
+        self.limits = declare_dataclass(self, InboxParams)
+        self.input_limits = declare_dataclass(self, InputLimits, prefix="input_limits.")
         declared = declare_dataclass(self, SimParams)
         self.scene = load_scene(self.cfg.scene)
         # Through the Mission, so a scene's auv_radius overrides the vehicle's exactly as everywhere else.
@@ -85,20 +95,29 @@ class SimNode(Node):
         self.odom_pub = self.create_publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
         self.obstacle_pub = self.create_publisher(MarkerArray, topics.OBSTACLES, topics.CONTROL_QOS)
         self.diag_pub = diag.publisher(self)
-        self.wrench = Inbox(
-            self, WrenchStamped, topics.WRENCH, cv.tau_from_wrench, topics.CONTROL_QOS,
-            on_value=self._on_wrench,
+        self.groups = NodeGroups()
+        self.loop = ControlLoop(self, self.groups.control, on_error=self._step_error)
+        # The wrench's stamp is checked against the simulated time, the one clock the plant has.
+        self.inputs = Inputs(self, self.limits, self.loop, self.groups.inputs, now=lambda: self.sim.t)
+        self.wrench = self.inputs.inbox(
+            WrenchStamped, topics.WRENCH, partial(cv.tau_from_wrench, limits=self.input_limits),
+            topics.INPUT_QOS, name="wrench", on_value=self._on_wrench,
         )
         self.started = False
         self.finished = False
         self.wait_since = time.monotonic()
         self.commands_missed = 0
         self.coasting = False
+        # Stepping is the control group's (a flood of wrenches is checked in the input thread meanwhile).
         if self.cfg.mode == "lockstep":
-            self.create_timer(0.05, self._lockstep_watch, clock=steady_clock())
+            self.create_timer(0.05, self._fatal_on_error(self._lockstep_watch), clock=steady_clock(),
+                              callback_group=self.groups.control)
         else:
             period = self.plant_params.dt / self.cfg.real_time_factor
-            self.create_timer(period, self._realtime_tick, clock=steady_clock())
+            self.create_timer(period, self._fatal_on_error(self._realtime_tick), clock=steady_clock(),
+                              callback_group=self.groups.control)
+        self.create_timer(1.0, self._report_inputs, clock=steady_clock(), callback_group=self.groups.watchdog)
+        refuse_undeclared(self)
         self.get_logger().info(
             f"scene {self.scene.name!r} ({len(self.scene.obstacles)} obstacles), mode {self.cfg.mode}, "
             f"dt {self.plant_params.dt} s x {self.plant_params.substeps} substeps"
@@ -126,7 +145,7 @@ class SimNode(Node):
                     "min_clearance_m": self.sim.min_clearance,
                     "collided": self.sim.collided,
                     "commands_missed": self.commands_missed,
-                    "wrench_rejected": self.wrench.rejected,
+                    **self.inputs.values(),
                     "mode": self.cfg.mode,
                     "finished": self.finished,
                 },
@@ -238,6 +257,29 @@ class SimNode(Node):
         if abs(self.wrench.stamp - self.sim.t) > 1e-6:
             return  # a command for another step (late or early): not this step's
         self._advance(tau)
+
+    def _step_error(self, err: BaseException):
+        """An exception in a step (a callback of the control group): the plant cannot go on."""
+        raise FatalNodeError(f"simulator step at t = {self.sim.t:.3f} s failed: {type(err).__name__}: {err}")
+
+    def _fatal_on_error(self, step):
+        def guarded():
+            try:
+                step()
+            except FatalNodeError:
+                raise
+            except Exception as err:
+                self._step_error(err)
+
+        guarded.__name__ = step.__name__
+        return guarded
+
+    def _report_inputs(self):
+        self.inputs.check_graph()
+        self.diag_pub.publish(diag.input_status(self, self.inputs))
+
+    def close(self):
+        self.inputs.close()
 
     # --- real time ------------------------------------------------------------------------------
 

@@ -10,6 +10,10 @@ auv_sim:
     stale_command_s: 0.6       # realtime: a wrench older than this (sim s) is dropped: thrusters off
     expected_subscribers: 2    # odom subscribers (and a wrench publisher) to wait for before step 0; 0: start at once
     expected_obstacle_subscribers: 1  # obstacle subscribers (the planner) to wait for before step 0
+    max_stamp_age_s: 5.0       # a wrench stamped more than this before the simulated time is rejected [s]
+    max_stamp_future_s: 1.0    # ... or more than this after it [s]
+    single_source: true        # cmd_wrench: only the first tracker is listened to; a second one is an ERROR
+    source_timeout_s: 3.0      # a restarted node (same name) replaces a source silent this long [s]
     dt: 0.2                    # control step [s]
     substeps: 10               # RK4 substeps per control step
     thruster_saturation: false # true: pass commands through f = B+ tau clipped at +-thrust_max

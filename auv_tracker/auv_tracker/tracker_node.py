@@ -9,15 +9,22 @@ Without a path it holds station at the first good pose. With ``wait_for_planner`
 runs) it computes step k only after the planner's ``planner_step`` note for step k and the plan
 that note names, so a run is deterministic; if the planner falls silent for
 ``planner_wait_timeout_s`` it stops waiting and tracks what it has (then holds station at its end).
-With no fresh odometry for ``odom_timeout_s`` it publishes zero thrust and reports ERROR until
-odometry returns. The watchdog runs on the steady clock: with ``use_sim_time`` a dead simulator
-also stops the ROS clock, and the watchdog must still fire.
+With no fresh odometry for ``odom_timeout_s`` (or a control step running that long) it publishes
+zero thrust and reports ERROR until odometry returns. The watchdog runs on the steady clock and in its
+own thread: with ``use_sim_time`` a dead simulator also stops the ROS clock, and a flood of input or a
+stuck step must not keep it from firing.
+
+Inputs go through ``auv_msgs_py.inbox`` (stamp window, size limit ``max_path_poses``, one source per
+topic, counters and rates in ``/diagnostics``, detail in the ``lmpc_tracker/inputs`` status); the
+control step runs in the control thread. No exception leaves a step: one in the tracker's step
+applies sat(τ_h) (zero thrust if τ_h is not finite), counted (``step_exceptions``, ERROR).
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
@@ -25,16 +32,27 @@ from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from std_msgs.msg import Header
 
-from auv_core.ismc import IsmcGains
+from auv_core.backend import NUMPY
+from auv_core.ismc import IsmcGains, evaluate
 from auv_core.models import FalconParams
-from auv_core.reference import PlanReference, extend_plan, has_own_timing, plan_from_stamped_poses
+from auv_core.reference import (
+    PlanReference,
+    extend_plan,
+    has_own_timing,
+    plan_from_stamped_poses,
+    station_reference,
+)
 from auv_core.tracker import LmpcTracker, TrackerParams
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
-from auv_msgs_py.inbox import Inbox
-from auv_msgs_py.node_runtime import LockstepPeriodGuard, main_for, steady_clock
-from auv_msgs_py.params import declare_dataclass
+from auv_msgs_py.conversions import InputLimits
+from auv_msgs_py.inbox import HEADER_MAX_BYTES, PER_POSE_MAX_BYTES, InboxParams, Inputs, path_pose_count
+from auv_msgs_py.node_runtime import ControlLoop, LockstepPeriodGuard, NodeGroups, main_for, steady_clock
+from auv_msgs_py.params import declare_dataclass, refuse_undeclared
+
+#: planner_step notes kept while waiting for their step (older ones are dropped first).
+MAX_ACKS = 64
 
 
 @dataclass(frozen=True)
@@ -52,6 +70,7 @@ class TrackerNodeParams:
     # with an unknown planner, or none left alive, the vehicle must not run on past the last plan.
     # Paths without timing (re-timed at the nominal speed) are complete paths, never continued.
     plan_extension_s: float = 0.0
+    max_path_poses: int = 1000  # a plan with more poses is rejected before it is read (flood bound)
 
     def __post_init__(self):
         for name in ("planner_wait_timeout_s", "odom_timeout_s", "nominal_speed", "nominal_yaw_rate"):
@@ -60,54 +79,75 @@ class TrackerNodeParams:
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
         if not (self.plan_extension_s >= 0.0 and np.isfinite(self.plan_extension_s)):
             raise ValueError(f"plan_extension_s must be a finite number >= 0, got {self.plan_extension_s!r}")
+        n = self.max_path_poses
+        if isinstance(n, bool) or not (isinstance(n, int) and 1 <= n <= 1_000_000):
+            raise ValueError(f"max_path_poses must be an integer in [1, 1000000], got {n!r}")
 
 
 class TrackerNode(Node):
     def __init__(self):
         super().__init__("lmpc_tracker")
         self.cfg = declare_dataclass(self, TrackerNodeParams)
+        self.limits = declare_dataclass(self, InboxParams)
+        self.input_limits = declare_dataclass(self, InputLimits, prefix="input_limits.")
         self.model = declare_dataclass(self, FalconParams, prefix="falcon.")
-        gains = declare_dataclass(self, IsmcGains, prefix="ismc.")
-        self.tracker = LmpcTracker(declare_dataclass(self, TrackerParams), model=self.model, gains=gains)
+        self.gains = declare_dataclass(self, IsmcGains, prefix="ismc.")
+        self.tracker = LmpcTracker(declare_dataclass(self, TrackerParams), model=self.model, gains=self.gains)
+        self._tau_max = np.asarray(self.tracker.params.tau_max, dtype=float)
         # Only lock-step (waiting for the planner's note each step) couples the periods.
         self.period_guard = LockstepPeriodGuard(
             self.get_name(), "sample_time", self.tracker.params.sample_time,
             enabled=self.cfg.wait_for_planner)
+        self.reference = None  # what the tracker tracks (set with it), for the step-exception fallback
         self.reference_kind = "none"
         self.plan_key = ""  # header stamp key of the plan being tracked
         self.pending: tuple[float, np.ndarray] | None = None  # odometry waiting for the planner
         self.pending_since = 0.0
         self.planner_silent = False
-        self.acks: dict[float, str] = {}
+        self.acks: dict[float, str] = {}  # step [s] -> plan key of the planner's note (<= MAX_ACKS)
         self.watchdog_tripped = False
         self.watchdog_trips = 0
         self.last_step_wall = 0.0
         self.non_finite_refused = 0
+        self.step_exceptions = 0
+        self.last_step_error = ""
 
+        self.groups = NodeGroups()
+        self.loop = ControlLoop(self, self.groups.control)
         self.wrench_pub = self.create_publisher(WrenchStamped, topics.WRENCH, topics.CONTROL_QOS)
         self.diag_pub = diag.publisher(self)
-        self.odom = Inbox(
-            self, Odometry, topics.ODOM, cv.state_from_odometry, topics.CONTROL_QOS,
-            on_value=self._on_odom,
+        self.inputs = Inputs(self, self.limits, self.loop, self.groups.inputs)
+        self.odom = self.inputs.inbox(
+            Odometry, topics.ODOM, partial(cv.state_from_odometry, limits=self.input_limits),
+            topics.INPUT_QOS, name="odom", on_value=self._on_odom,
         )
         # Waiting for our own planner (lock-step), read its latched plan transient-local: a plan sent
         # before the reader matched is still delivered. Otherwise volatile, matching any producer.
-        path_qos = topics.LATCHED_QOS if self.cfg.wait_for_planner else topics.CONTROL_QOS
-        self.path = Inbox(
-            self, Path, topics.PLAN, lambda m: (cv.stamp_key(m.header.stamp), cv.path_poses_from_msg(m)),
-            path_qos, on_value=self._on_path, stamp_of=None,
+        path_qos = topics.LATCHED_INPUT_QOS if self.cfg.wait_for_planner else topics.INPUT_QOS
+        self.path = self.inputs.inbox(
+            Path, topics.PLAN,
+            lambda m: (cv.stamp_key(m.header.stamp), cv.path_poses_from_msg(m, limits=self.input_limits)),
+            path_qos, name="path", on_value=self._on_path, ordered=False, unstamped_ok=True,
+            count=("poses", "max_path_poses", path_pose_count, self.cfg.max_path_poses),
+            max_bytes=HEADER_MAX_BYTES + self.cfg.max_path_poses * PER_POSE_MAX_BYTES,
         )
-        self.steps_in = Inbox(
-            self, Header, topics.PLANNER_STEP, cv.planner_step_from_msg, topics.STEP_QOS,
-            on_value=self._on_planner_step, stamp_of=lambda m: m.stamp,
+        self.steps_in = self.inputs.inbox(
+            Header, topics.PLANNER_STEP, cv.planner_step_from_msg, topics.STEP_INPUT_QOS, name="planner_step",
+            on_value=self._on_planner_step, stamp_of=lambda m: m.stamp, keep=16,
         )
-        self.create_timer(0.05, self._watch, clock=steady_clock())
+        self.create_timer(0.05, self._watch, clock=steady_clock(), callback_group=self.groups.watchdog)
+        self.create_timer(1.0, self._report_inputs, clock=steady_clock(), callback_group=self.groups.watchdog)
+        refuse_undeclared(self)
         self.get_logger().info(
             f"LMPC tracker up: solver {self.tracker.params.solver}, N = {self.tracker.params.horizon}, "
             f"rho = {self.tracker.params.rho}, wait_for_planner = {self.cfg.wait_for_planner}"
         )
 
-    # --- inputs ---------------------------------------------------------------------------------
+    # --- inputs (control thread) ----------------------------------------------------------------
+
+    def _set_reference(self, reference) -> None:
+        self.tracker.set_reference(reference)
+        self.reference = reference
 
     def _on_path(self, value):
         key, (stamps, poses) = value
@@ -118,7 +158,7 @@ class TrackerNode(Node):
         )
         # A re-timed path (no timing of its own) is a complete path: held at its end, never continued.
         extension = self.cfg.plan_extension_s if has_own_timing(stamps) else 0.0
-        self.tracker.set_reference(PlanReference(extend_plan(plan, extension), self.model))
+        self._set_reference(PlanReference(extend_plan(plan, extension), self.model))
         self.reference_kind = "plan"
         self.plan_key = key
         self._try_pending()
@@ -126,6 +166,8 @@ class TrackerNode(Node):
     def _on_planner_step(self, value):
         t, key = value
         self.acks[round(t, 6)] = key
+        while len(self.acks) > MAX_ACKS:
+            del self.acks[min(self.acks)]  # bounded: the oldest steps go first
         self.planner_silent = False
         self._try_pending()
 
@@ -136,7 +178,7 @@ class TrackerNode(Node):
             self.get_logger().info("odometry is back: tracking resumes")
             self.watchdog_tripped = False
         if self.reference_kind == "none":
-            self.tracker.hold_station(x[:3])
+            self._set_reference(station_reference(x[:3], self.model))
             self.reference_kind = "station"
         if self.cfg.wait_for_planner and not self.planner_silent:
             self.pending = (t, x)
@@ -156,40 +198,65 @@ class TrackerNode(Node):
         self.acks = {k: v for k, v in self.acks.items() if k > t}
         self._control(t, x)
 
+    def _planner_timeout(self):
+        """The planner's note for the pending step did not come in time: track without waiting."""
+        if self.pending is None or time.monotonic() - self.pending_since <= self.cfg.planner_wait_timeout_s:
+            return
+        self.get_logger().warning(
+            f"no planner note for t = {self.pending[0]:.3f} s within "
+            f"{self.cfg.planner_wait_timeout_s} s: tracking without waiting until the planner is back",
+            throttle_duration_sec=5.0,
+        )
+        self.planner_silent = True
+        t, x = self.pending
+        self.pending = None
+        self._control(t, x)
+
+    # --- watchdog (its own thread) --------------------------------------------------------------
+
     def _watch(self):
-        waited = time.monotonic() - self.pending_since
-        if self.pending is not None and waited > self.cfg.planner_wait_timeout_s:
-            self.get_logger().warning(
-                f"no planner note for t = {self.pending[0]:.3f} s within "
-                f"{self.cfg.planner_wait_timeout_s} s: tracking without waiting until the planner is back",
-                throttle_duration_sec=5.0,
-            )
-            self.planner_silent = True
-            t, x = self.pending
-            self.pending = None
-            self._control(t, x)
-        if self.odom.received_wall is None or self.pending is not None:
+        now = time.monotonic()
+        if self.pending is not None and now - self.pending_since > self.cfg.planner_wait_timeout_s:
+            self.loop.post("planner_timeout", self._planner_timeout)
+        busy = self.loop.busy_since
+        if busy is not None and now - busy > self.cfg.odom_timeout_s:
+            self._trip(now - busy, f"control step running for {now - busy:.2f} s")
+            return
+        arrival = self.odom.arrival_wall
+        if arrival is None or self.pending is not None:
             return  # nothing received yet, or the silence is ours (waiting for the planner)
         # Fresh = since the last step we computed: a step held back for the planner is not stale odometry.
-        age = time.monotonic() - max(self.odom.received_wall, self.last_step_wall)
+        age = now - max(arrival, self.last_step_wall)
         if age > self.cfg.odom_timeout_s:
-            if not self.watchdog_tripped:
-                self.watchdog_trips += 1
-                self.get_logger().error(f"no odometry for {age:.2f} s: thrust cut to zero")
-            self.watchdog_tripped = True
-            self._publish(np.zeros(3), self.get_clock().now().nanoseconds * 1e-9)
-            self.diag_pub.publish(
-                diag.diagnostic_array(
-                    self, diag.ERROR, "odometry timeout: zero thrust",
-                    self._status_values({"odom_age_s": age}),
-                )
+            self._trip(age, f"no odometry for {age:.2f} s")
+
+    def _trip(self, age: float, why: str):
+        if not self.watchdog_tripped:
+            self.watchdog_trips += 1
+            self.get_logger().error(f"{why}: thrust cut to zero")
+        self.watchdog_tripped = True
+        # Stamped from the validated clock (/clock's source under use_sim_time), never a forged one.
+        self._publish(np.zeros(3), self.inputs.clock.now())
+        self.diag_pub.publish(
+            diag.diagnostic_array(
+                self, diag.ERROR, "odometry timeout: zero thrust",
+                self._status_values({"odom_age_s": age, "watchdog_reason": why}),
             )
+        )
+
+    def _report_inputs(self):
+        self.inputs.check_graph()
+        self.diag_pub.publish(diag.input_status(self, self.inputs))
 
     # --- control --------------------------------------------------------------------------------
 
     def _control(self, t: float, x):
         self.last_step_wall = time.monotonic()
-        result = self.tracker.step(t, x)
+        try:
+            result = self.tracker.step(t, x)
+        except Exception as err:  # nothing escapes a step: sat(τ_h), or zero thrust
+            self._step_failed(t, x, err)
+            return
         self._publish(result.tau, t)
         level = diag.WARN if result.fallback else diag.OK
         message = f"fallback to tau_h: {result.reason}" if result.fallback else "tracking"
@@ -213,6 +280,47 @@ class TrackerNode(Node):
             )
         )
 
+    def _step_failed(self, t: float, x, err: Exception):
+        """The tracker's step raised: apply sat(τ_h) at (t, x), or zero thrust if it is not finite."""
+        self.step_exceptions += 1
+        self.last_step_error = f"{type(err).__name__}: {err}"[:300]
+        tau, applied = self._fallback_wrench(t, x)
+        # The failed step may have left its state behind (an absurd error integrated before the solver
+        # raised): restart the integral and the warm start on the same reference, as a new plan does.
+        try:
+            self.tracker.set_reference(self.reference)
+        except Exception as reset_err:  # the node goes on with the fallback either way
+            self.get_logger().error(f"could not reset the tracker: {reset_err}")
+        self.get_logger().error(
+            f"tracker step at t = {t:.3f} s raised {self.last_step_error}: applying {applied} "
+            f"({self.step_exceptions} so far)", throttle_duration_sec=5.0)
+        self._publish(tau, t)
+        self.diag_pub.publish(
+            diag.diagnostic_array(
+                self, diag.ERROR, f"step failed ({type(err).__name__}): {applied}",
+                self._status_values({"t": t, "fallback": True, "applied": applied,
+                                     "step_error": self.last_step_error,
+                                     "tau": ",".join(f"{v:.6g}" for v in tau)}),
+                stamp=cv.sec_to_time(t),
+            )
+        )
+
+    def _fallback_wrench(self, t: float, x) -> tuple[np.ndarray, str]:
+        """sat(τ_h) of SPEC §7 at (t, x) on the current reference and integral, or zero thrust when
+        that is not finite (or cannot be evaluated)."""
+        try:
+            with np.errstate(all="ignore"):
+                sample = self.reference.sample([t])
+                law = evaluate(np.asarray(x, dtype=float), sample.terms[0], self.tracker.integral, self.gains,
+                               self.model, NUMPY)
+                tau = np.clip(np.asarray(law.tau_h, dtype=float).reshape(3), -self._tau_max, self._tau_max)
+            if np.all(np.isfinite(tau)):
+                return tau, "sat(tau_h)"
+        except Exception as err:  # e.g. no reference yet, or a state the law cannot take
+            self.get_logger().error(f"tau_h at t = {t:.3f} s: {type(err).__name__}: {err}",
+                                    throttle_duration_sec=5.0)
+        return np.zeros(3), "zero thrust"
+
     def _publish(self, tau, t: float):
         try:
             self.wrench_pub.publish(cv.tau_to_wrench(tau, t))
@@ -226,15 +334,20 @@ class TrackerNode(Node):
         values = {
             "steps": self.tracker.step_count,
             "fallbacks": self.tracker.fallback_count,
+            "step_exceptions": self.step_exceptions,
+            "callback_exceptions": self.loop.exceptions,
+            "inputs_superseded": self.loop.superseded,  # accepted inputs a newer one replaced unhandled
             "reference": self.reference_kind,
             "watchdog_trips": self.watchdog_trips,
             "non_finite_refused": self.non_finite_refused,
-            "odom_rejected": self.odom.rejected,
-            "path_rejected": self.path.rejected,
             "planner_silent": self.planner_silent,
+            **self.inputs.values(),
         }
         values.update(extra)
         return values
+
+    def close(self):
+        self.inputs.close()
 
 
 main = main_for(TrackerNode)

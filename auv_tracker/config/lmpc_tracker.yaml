@@ -6,6 +6,11 @@ lmpc_tracker:
     wait_for_planner: false    # lock-step: wait for the planner's step note
     odom_timeout_s: 1.0        # watchdog: wall s without odometry before thrust is cut
     nominal_speed: 0.3         # m/s, for paths without timing
+    max_path_poses: 1000       # plans with more poses are rejected unread
+    max_stamp_age_s: 5.0       # inputs stamped more than this before the node's clock are rejected [s] (sim time)
+    max_stamp_future_s: 1.0    # ... or more than this after it [s]
+    single_source: true        # odom, plan, planner_step: only the first publisher is read; a second one is an ERROR
+    source_timeout_s: 3.0      # a restarted node (same name) replaces a source silent this long [s]
     horizon: 10
     sample_time: 0.2
     tau_max: [1000.0, 1000.0, 500.0]

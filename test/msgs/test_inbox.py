@@ -1,0 +1,206 @@
+"""auv_msgs_py.inbox without DDS traffic: serialized messages handed to an Inbox as its waitable would
+(stamp window, order, size limits read from the CDR bytes, one source per topic, counters)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry, Path
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.serialization import serialize_message
+from rclpy.signals import SignalHandlerOptions
+from visualization_msgs.msg import Marker, MarkerArray
+
+from auv_core.obstacles import ObstacleState
+from auv_msgs_py import conversions as cv
+from auv_msgs_py import inbox as ib
+from auv_msgs_py.inbox import InboxParams, Inputs
+
+SOURCE, OTHER = bytes(range(16)), bytes(range(16, 32))
+
+
+@pytest.fixture
+def node():
+    from domain_coordinator import domain_id
+
+    with domain_id() as did:
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=did, signal_handler_options=SignalHandlerOptions.NO)
+        n = rclpy.create_node("inbox_test", context=context)
+        yield n
+        n.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+class Clock:
+    t = 10.0
+
+    def __call__(self):
+        return self.t
+
+
+def make(node, limits: InboxParams | None = None, **kwargs):
+    clock = Clock()
+    inputs = Inputs(node, limits or InboxParams(), None, MutuallyExclusiveCallbackGroup(), now=clock)
+    got = []
+    box = inputs.inbox(Odometry, "odom", cv.state_from_odometry, 10, name="odom", on_value=got.append,
+                       **kwargs)
+    # The graph as the test says it is: (gid, node name) of each publisher.
+    graph = [(SOURCE, "/auv_sim"), (OTHER, "/attacker")]
+    inputs.publishers = lambda topic: list(graph)
+    return inputs, box, clock, got, graph
+
+
+def odom(t: float, x=0.0) -> bytes:
+    return serialize_message(cv.state_to_odometry(np.array([x, 0, 0, 0, 0, 0], dtype=float), t))
+
+
+def give(box, data: bytes, gid=SOURCE):
+    box.handle(data, len(data), gid)
+
+
+def test_limits_are_validated():
+    for bad in ({"max_stamp_age_s": 0.0}, {"max_stamp_future_s": -1.0}, {"max_stamp_future_s": math.inf},
+                {"source_timeout_s": math.nan}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            InboxParams(**bad)
+
+
+def test_a_forged_future_stamp_is_rejected_and_never_becomes_the_reference(node):
+    _inputs, box, clock, got, _ = make(node)
+    give(box, odom(10.0))
+    give(box, odom(30.0))  # +20 s: outside the window
+    assert box.rejections["header.stamp"] == 1 and len(got) == 1
+    for k in range(1, 6):  # the real ones after it are all accepted
+        clock.t = 10.0 + 0.2 * k
+        give(box, odom(clock.t))
+    assert len(got) == 6 and box.stamp == pytest.approx(11.0)
+    give(box, odom(10.9))  # going backwards
+    assert box.rejections["header.stamp"] == 2 and len(got) == 6
+
+
+def test_window_edges_old_stamps_and_a_clock_that_went_back(node):
+    _inputs, box, clock, got, _ = make(node, InboxParams(max_stamp_age_s=2.0, max_stamp_future_s=0.5))
+    give(box, odom(10.5))  # exactly at the future edge: accepted
+    give(box, odom(7.9))  # 2.1 s old
+    assert len(got) == 1 and box.rejections["header.stamp"] == 1
+    clock.t = 0.0  # the simulation restarted: the old reference (10.5) is now far ahead of the clock
+    give(box, odom(0.2))
+    assert len(got) == 2 and box.stamp == pytest.approx(0.2)
+
+
+def test_the_system_clock_checks_the_future_only(node):
+    inputs = Inputs(node, InboxParams(), None, MutuallyExclusiveCallbackGroup())
+    assert not inputs.clock.sim_time and not inputs.clock.check_age
+    box = inputs.inbox(Odometry, "odom2", cv.state_from_odometry, 10, name="odom")
+    give(box, odom(1.0), None)  # stamped in another time base (a test rig): accepted
+    assert box.accepted == 1
+    give(box, odom(inputs.clock.now() + 20.0), None)
+    assert box.accepted == 1 and box.rejections["header.stamp"] == 1
+
+
+def test_only_the_first_valid_publisher_is_the_source(node):
+    _inputs, box, clock, got, _ = make(node)
+    bad = cv.state_to_odometry(np.zeros(6), 10.0)
+    bad.pose.pose.position.x = math.nan
+    give(box, serialize_message(bad), OTHER)  # invalid: does not make the attacker the source
+    give(box, odom(10.0), SOURCE)
+    give(box, odom(10.1, x=5.0), OTHER)
+    assert [x[0] for x in got] == [0.0] and box.source_name == "/auv_sim"
+    assert box.rejections["publisher"] == 1 and box.foreign == 1
+    assert "second publisher on /odom: /attacker" in box.conflict()
+
+
+def test_a_source_is_released_when_it_leaves_the_graph_or_its_node_restarts(node):
+    inputs, box, clock, got, graph = make(node)
+    give(box, odom(10.0), SOURCE)
+    box.refresh_publishers()  # the graph lists the source
+    graph[:] = [(OTHER, "/attacker")]  # the source is gone
+    box._graph_read_at = -math.inf
+    give(box, odom(10.1, x=1.0), OTHER)
+    assert len(got) == 2 and box.source_name == "/attacker"
+    # A node of the source's name after the source was silent for source_timeout_s: a restart.
+    restarted = bytes(range(32, 48))
+    graph[:] = [(OTHER, "/attacker"), (restarted, "/attacker")]
+    box._graph_read_at = -math.inf
+    give(box, odom(10.2, x=2.0), restarted)  # the source spoke just now: not silent, not taken
+    assert len(got) == 2
+    box.arrival_wall -= inputs.limits.source_timeout_s
+    give(box, odom(10.3, x=3.0), restarted)
+    assert len(got) == 3 and got[-1][0] == 3.0
+
+
+def test_single_source_off_reads_every_publisher_and_still_reports(node):
+    _inputs, box, _clock, got, _ = make(node, InboxParams(single_source=False))
+    give(box, odom(10.0), SOURCE)
+    give(box, odom(10.1, x=5.0), OTHER)
+    assert len(got) == 2
+    box.refresh_publishers()
+    assert "2 publishers on /odom" in box.conflict() and "single_source is off" in box.conflict()
+
+
+def _path(n: int, frame: str = "map") -> Path:
+    path = Path()
+    path.header.frame_id = frame
+    for i in range(n):
+        pose = PoseStamped()
+        pose.header.frame_id = frame
+        pose.header.stamp = cv.sec_to_time(10.0 + 0.2 * i)
+        pose.pose.orientation.w = 1.0
+        path.poses.append(pose)
+    path.header.stamp = cv.sec_to_time(10.0)
+    return path
+
+
+@pytest.mark.parametrize("frame", ["map", "m", "a_much_longer_frame_id/with/parts"])
+def test_counts_are_read_from_the_cdr_bytes(frame):
+    for n in (0, 1, 11, 1001):
+        assert ib.path_pose_count(serialize_message(_path(n, frame))) == n
+    markers = cv.obstacles_to_markers([ObstacleState(i, (i, 0.0), 0.2) for i in range(7)], 1.0)
+    assert ib.marker_count(serialize_message(markers)) == 15
+    assert ib.path_pose_count(b"\x00") is None and ib.marker_count(b"junk") is None
+
+
+def test_size_limits_come_before_deserialisation(node, monkeypatch):
+    inputs = Inputs(node, InboxParams(), None, MutuallyExclusiveCallbackGroup(), now=lambda: 10.0)
+    box = inputs.inbox(Path, "plan", cv.path_poses_from_msg, 10, name="path", ordered=False,
+                       count=("poses", "max_path_poses", ib.path_pose_count, 100), max_bytes=64_000)
+    read = []
+    real = ib.deserialize_message
+    monkeypatch.setattr(ib, "deserialize_message", lambda data, t: read.append(len(data)) or real(data, t))
+    give(box, serialize_message(_path(101)), None)
+    assert box.rejections["poses"] == 1 and read == []
+    box.handle(None, 10_000_000, None)  # the take found it larger than max_bytes: never copied
+    assert box.rejections["<message>"] == 1 and read == []
+    give(box, serialize_message(_path(100)), None)
+    assert box.accepted == 1 and len(read) == 1
+
+
+def test_an_obstacle_array_without_a_stamp_is_rejected(node):
+    inputs = Inputs(node, InboxParams(), None, MutuallyExclusiveCallbackGroup(), now=lambda: 10.0)
+    box = inputs.inbox(MarkerArray, "obstacles", cv.obstacles_from_markers, 10, name="obstacles",
+                       stamp_of=cv.obstacles_stamp, require_stamp=True)
+    give(box, serialize_message(MarkerArray()), None)
+    forged = MarkerArray(markers=[Marker(action=Marker.DELETEALL)])
+    forged.markers[0].header.frame_id = "map"
+    forged.markers[0].header.stamp = cv.sec_to_time(10.0 + 1e6)
+    give(box, serialize_message(forged), None)
+    give(box, serialize_message(cv.obstacles_to_markers([ObstacleState(1, (1.0, 1.0), 0.3)], 10.0)), None)
+    assert box.rejections["header.stamp"] == 2 and box.accepted == 1 and len(box.value) == 1
+
+
+def test_rejections_are_counted_with_a_rate_and_a_report(node):
+    _inputs, box, _clock, _got, _ = make(node)
+    for _ in range(50):
+        give(box, b"\x00\x01\x00\x00garbage")
+    assert box.rejected == 50 and box.rejection_rate() == pytest.approx(50 / ib.RATE_WINDOW_S)
+    report = box.report()
+    assert report["odom.rejected"] == 50 and "<message>=50" in report["odom.rejected_by"]
+
+
+def test_the_real_take_carries_the_publisher_gid():
+    assert ib._rcl_libs() is not None, ib._LIBS_ERROR
