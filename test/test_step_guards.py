@@ -176,6 +176,6 @@ def test_tracker_acks_are_bounded(tracker):
 
 
 def test_tracker_fallback_without_a_reference_is_zero_thrust(tracker):
-    tau, applied = tracker._fallback_wrench(0.0, np.zeros(6))
+    tau, applied = tracker.tracker.recover(0.0, np.zeros(6))
     assert applied == "zero thrust" and np.all(tau == 0.0)
     assert math.isfinite(float(np.sum(tau)))

@@ -32,16 +32,9 @@ from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from std_msgs.msg import Header
 
-from auv_core.backend import NUMPY
-from auv_core.ismc import IsmcGains, evaluate
+from auv_core.ismc import IsmcGains
 from auv_core.models import FalconParams
-from auv_core.reference import (
-    PlanReference,
-    extend_plan,
-    has_own_timing,
-    plan_from_stamped_poses,
-    station_reference,
-)
+from auv_core.reference import PlanReference, extend_plan, has_own_timing, plan_from_stamped_poses
 from auv_core.tracker import LmpcTracker, TrackerParams
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
@@ -93,12 +86,10 @@ class TrackerNode(Node):
         self.model = declare_dataclass(self, FalconParams, prefix="falcon.")
         self.gains = declare_dataclass(self, IsmcGains, prefix="ismc.")
         self.tracker = LmpcTracker(declare_dataclass(self, TrackerParams), model=self.model, gains=self.gains)
-        self._tau_max = np.asarray(self.tracker.params.tau_max, dtype=float)
         # Only lock-step (waiting for the planner's note each step) couples the periods.
         self.period_guard = LockstepPeriodGuard(
             self.get_name(), "sample_time", self.tracker.params.sample_time,
             enabled=self.cfg.wait_for_planner)
-        self.reference = None  # what the tracker tracks (set with it), for the step-exception fallback
         self.reference_kind = "none"
         self.plan_key = ""  # header stamp key of the plan being tracked
         self.pending: tuple[float, np.ndarray] | None = None  # odometry waiting for the planner
@@ -145,10 +136,6 @@ class TrackerNode(Node):
 
     # --- inputs (control thread) ----------------------------------------------------------------
 
-    def _set_reference(self, reference) -> None:
-        self.tracker.set_reference(reference)
-        self.reference = reference
-
     def _on_path(self, value):
         key, (stamps, poses) = value
         start = self.odom.stamp if self.odom.stamp is not None else 0.0
@@ -158,7 +145,7 @@ class TrackerNode(Node):
         )
         # A re-timed path (no timing of its own) is a complete path: held at its end, never continued.
         extension = self.cfg.plan_extension_s if has_own_timing(stamps) else 0.0
-        self._set_reference(PlanReference(extend_plan(plan, extension), self.model))
+        self.tracker.set_reference(PlanReference(extend_plan(plan, extension), self.model))
         self.reference_kind = "plan"
         self.plan_key = key
         self._try_pending()
@@ -178,7 +165,7 @@ class TrackerNode(Node):
             self.get_logger().info("odometry is back: tracking resumes")
             self.watchdog_tripped = False
         if self.reference_kind == "none":
-            self._set_reference(station_reference(x[:3], self.model))
+            self.tracker.hold_station(x[:3])
             self.reference_kind = "station"
         if self.cfg.wait_for_planner and not self.planner_silent:
             self.pending = (t, x)
@@ -284,13 +271,7 @@ class TrackerNode(Node):
         """The tracker's step raised: apply sat(τ_h) at (t, x), or zero thrust if it is not finite."""
         self.step_exceptions += 1
         self.last_step_error = f"{type(err).__name__}: {err}"[:300]
-        tau, applied = self._fallback_wrench(t, x)
-        # The failed step may have left its state behind (an absurd error integrated before the solver
-        # raised): restart the integral and the warm start on the same reference, as a new plan does.
-        try:
-            self.tracker.set_reference(self.reference)
-        except Exception as reset_err:  # the node goes on with the fallback either way
-            self.get_logger().error(f"could not reset the tracker: {reset_err}")
+        tau, applied = self.tracker.recover(t, x)
         self.get_logger().error(
             f"tracker step at t = {t:.3f} s raised {self.last_step_error}: applying {applied} "
             f"({self.step_exceptions} so far)", throttle_duration_sec=5.0)
@@ -304,22 +285,6 @@ class TrackerNode(Node):
                 stamp=cv.sec_to_time(t),
             )
         )
-
-    def _fallback_wrench(self, t: float, x) -> tuple[np.ndarray, str]:
-        """sat(τ_h) of SPEC §7 at (t, x) on the current reference and integral, or zero thrust when
-        that is not finite (or cannot be evaluated)."""
-        try:
-            with np.errstate(all="ignore"):
-                sample = self.reference.sample([t])
-                law = evaluate(np.asarray(x, dtype=float), sample.terms[0], self.tracker.integral, self.gains,
-                               self.model, NUMPY)
-                tau = np.clip(np.asarray(law.tau_h, dtype=float).reshape(3), -self._tau_max, self._tau_max)
-            if np.all(np.isfinite(tau)):
-                return tau, "sat(tau_h)"
-        except Exception as err:  # e.g. no reference yet, or a state the law cannot take
-            self.get_logger().error(f"tau_h at t = {t:.3f} s: {type(err).__name__}: {err}",
-                                    throttle_duration_sec=5.0)
-        return np.zeros(3), "zero thrust"
 
     def _publish(self, tau, t: float):
         try:

@@ -299,6 +299,30 @@ class LmpcTracker:
         """z = ∫e (3,) of the sliding surface [m s, m s, rad s]."""
         return self._ismc.integral.copy()
 
+    def recover(self, t: float, x: Sequence[float] | np.ndarray) -> tuple[np.ndarray, str]:
+        """After a :meth:`step` that raised: the wrench to apply at (t [s], x) and what it is.
+
+        sat(τ_h) (SPEC §7, always feasible) on the current reference and integral, or zero thrust when
+        that cannot be evaluated or is not finite. Then the integral and the warm start restart on the
+        same reference, as on a new plan: the failed step may have integrated an absurd error.
+        """
+        tau, applied = np.zeros(3), "zero thrust"
+        try:
+            with np.errstate(all="ignore"):
+                if self._reference is not None:
+                    terms = self._reference.sample([t]).terms[0]
+                    law = evaluate(np.asarray(x, dtype=float).reshape(6), terms, self._ismc.integral,
+                                   self.gains, self.model, NUMPY)
+                    sat = np.clip(np.asarray(law.tau_h, dtype=float).reshape(3), -self._tau_max,
+                                  self._tau_max)
+                    if np.all(np.isfinite(sat)):
+                        tau, applied = sat, "sat(tau_h)"
+        except (ArithmeticError, ValueError, TypeError, IndexError):
+            pass  # a state the law cannot take: zero thrust
+        self._ismc.reset()
+        self._warm = None
+        return tau, applied
+
     # ---------------------------------------------------------------- one control step
     def step(self, t: float, x: Sequence[float] | np.ndarray,
              reference: Reference | None = None) -> TrackerStep:

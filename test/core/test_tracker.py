@@ -221,3 +221,19 @@ def test_tracks_a_bare_stamped_path_then_holds_its_end_and_swaps_plans_via_step(
     before = tracker.integral
     tracker.step(t, x, reference=SineReference())
     assert np.any(before != 0.0) and np.all(tracker.integral == 0.0)
+
+
+def test_recover_after_a_failed_step_is_sat_tau_h_or_zero_and_restarts_the_integral():
+    tracker = LmpcTracker(TrackerParams(compile=False))
+    tau, applied = tracker.recover(0.0, np.zeros(6))
+    assert applied == "zero thrust" and np.all(tau == 0.0)  # no reference yet
+    tracker.hold_station((1.0, 0.0, 0.0))
+    tracker.step(0.0, np.zeros(6))
+    tracker.step(0.2, np.zeros(6))
+    assert np.any(tracker.integral != 0.0)
+    tau, applied = tracker.recover(0.4, np.zeros(6))
+    assert applied == "sat(tau_h)" and np.all(np.isfinite(tau)) and tau[0] > 0.0  # pushes towards the pose
+    assert np.all(np.abs(tau) <= np.asarray(tracker.params.tau_max))
+    assert np.all(tracker.integral == 0.0)
+    tau, applied = tracker.recover(0.6, np.full(6, 1e300))
+    assert applied == "zero thrust" and np.all(tau == 0.0)
