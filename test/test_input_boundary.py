@@ -281,8 +281,11 @@ def test_flood_of_invalid_messages_neither_trips_the_watchdog_nor_delays_control
     answers = Answers(graph_probe, WrenchStamped, topics.WRENCH, topics.CONTROL_QOS)
     diags = graph_probe.listen(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
     feed = SimTimeFeed(graph_probe)
-    tracker = launch(argv("tracker", "use_sim_time:=true", f"single_source:={str(single_source).lower()}"),
-                     "tracker")
+    # The watchdog at 2 s, not 1: this test's own feed pauses up to ~0.9 s on a loaded 2-core machine
+    # (measured, `gaps` below), which is not the tracker's doing. A starved control step still shows:
+    # as a step not answered within 15 s, and in the latency bounds at the end.
+    tracker = launch(argv("tracker", "use_sim_time:=true", f"single_source:={str(single_source).lower()}",
+                          "odom_timeout_s:=2.0"), "tracker")
     assert graph_probe.wait_until(lambda: matched(*feed.endpoints(), answers), 90, [tracker])
     times = (round(1.0 + 0.2 * k, 6) for k in range(100_000))
 

@@ -73,8 +73,9 @@ LATCHED_INPUT_QOS = _reliable(INPUT_DEPTH, latched=True)
 STEP_INPUT_QOS = _reliable(INPUT_DEPTH, latched=True)
 
 #: /clock as the nodes' stamp window reads it: best effort matches any /clock writer (as rclpy's own
-#: time source subscribes).
-CLOCK_INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+#: time source subscribes); as deep as the other inputs, or a /clock flood would push the real source's
+#: ticks out before they are taken, the window would fall behind and real odometry look "in the future".
+CLOCK_INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=INPUT_DEPTH,
                              reliability=ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.VOLATILE)
 
