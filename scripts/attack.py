@@ -5,8 +5,9 @@
     scripts/ros_env.sh .venv/bin/python scripts/attack.py --list
 
 For each group of attacks: a real-time Fig. 4 mission (``run_mission.py --realtime`` as a subprocess, on
-a free ROS_DOMAIN_ID held for it, ``--out OUT/<group>``) and, beside it, one attacker process per attack:
-a plain rclpy node (``/attacker_<name>``) on the same domain, publishing with default QoS (reliable,
+a free ROS_DOMAIN_ID held for it, ``--out OUT/<group>``) and, beside it, one attacker process per attack
+(two for the flood, which one process cannot send on a loaded machine): a plain rclpy node
+(``/attacker_<name>``) on the same domain, publishing with default QoS (reliable,
 volatile, depth 10) -- except on ``plan`` and ``planner_step``, where the tracker's readers are
 transient-local and a volatile writer would never match them: there the attacker offers transient-local
 (which still matches every volatile reader), so its messages reach every node that reads the topic.
@@ -19,7 +20,10 @@ simulator's "plant stopped"; the summary's ``tracker_watchdog_trips`` also count
 stopped, expected then) and the nodes' input diagnostics from the bag (``<node>/inputs``: rejected,
 foreign and rejected-by-field counters per topic, as deltas over each attack's time window). One line
 per attack: what was sent (count, rate), the mission's outcome, reached, collisions, watchdog trips and
-the rejections it caused at the nodes.
+the rejections it caused at the nodes; one line per mission (peak RSS of the mission's process tree, the
+nodes' step-exception / fallback counters) with a warning wherever summary.json's bag statistics
+(odometry, plans, wrench steps, drained bag) disagree with the simulator's count of the run: those
+figures come from whatever was on the wire, attackers included (not part of the verdict).
 
 An attack is *survived* when its mission reached the goal with 0 collisions and 0 watchdog trips while
 the plant ran, no node died (a planner respawn counts as a death), the outcome is the simulator's own
