@@ -11,7 +11,17 @@ plan does not pass is discarded and the recovery runs (``recovery``, beyond the 
 few topologically distinct guesses (planner_guesses), then the clear unoptimised guess (an evasive
 manoeuvre). If none is clear, the last feasible sequence is kept while its remainder, rolled out from
 the measured pose, still passes the same check; otherwise the planner commands zero velocity and
-reports ``no_feasible_plan``. No plan that enters an obstacle (by r_j + r_auv) is ever returned.
+reports ``no_feasible_plan``. No plan that enters an obstacle (by r_j + r_auv) is ever returned —
+except, for a vehicle whose speed cannot change at once (a measured velocity and ``surge_accel_max``),
+when nothing is clear: then stopping is not an option either, and the sequence going least deep into
+the inflated circles is returned (``evasive_plan``, the depth in its solver status).
+
+Beyond the SPEC's kinematic model, for a vehicle that cannot change speed at once (docs/PLANNING.md,
+"Plans the vehicle can follow"): given a measured velocity, the recovery (which also makes the first
+plan) chooses among sequences whose first speed is within a_max·T of the measured surge speed
+(``surge_accel_max``; its guesses ramp from it); and the trigger re-solves when the measured position
+is more than ``off_plan_distance`` from the stored plan's. Both are inert when the vehicle follows the
+plan exactly (the planner-only run passes no velocity, and its pose is the plan's).
 """
 
 from __future__ import annotations
@@ -30,7 +40,7 @@ from .geometry import gaps, obstacle_array, predicted_centres, wrap_angle
 from .hazard import collision_hazard, hazard_rate_threshold
 from .obstacles import ObstacleState
 from .plan import Plan
-from .planner_guesses import recovery_guesses, steer_towards
+from .planner_guesses import limit_surge_rate, recovery_guesses, steer_towards
 from .planner_ocp import PlannerOCP
 from .planner_params import SOLVERS, PlannerParams
 from .trigger import CAUSE_INITIAL, CAUSE_RETRY, EventTrigger, KappaSwitch
@@ -65,6 +75,7 @@ class PlannerStep:
     solver_status: str
     iterations: int
     reached: bool
+    plan_deviation: float        # e(t) [m]: measured position to the stored plan's at t (NaN: none)
 
 
 @functools.lru_cache(maxsize=8)
@@ -85,7 +96,8 @@ class EventTriggeredPlanner:
             raise ValueError("the OCP was built for different PlannerParams")
         self.trigger = EventTrigger(fixed_point, params.N_p, params.T, params.hazard,
                                     params.trigger_rel_tol, params.trigger_abs_tol,
-                                    time_triggered=not params.event_triggered)
+                                    time_triggered=not params.event_triggered,
+                                    off_plan_distance=params.off_plan_distance)
         self.kappa_switch = KappaSwitch(params.A_delta or 1.0, params.beta_ratio)
         self.target: np.ndarray | None = None
         if target is not None:
@@ -142,8 +154,11 @@ class EventTriggeredPlanner:
     # -- one step of Algorithm 1 ------------------------------------------------------------------
     def step(self, t: float, pose: Sequence[float] | np.ndarray, obstacles: Sequence[ObstacleState],
              velocity: Sequence[float] | None = None) -> PlannerStep:
-        """Decide the input for [t, t + T). ``velocity`` (ẋ, ẏ) [m/s] of the vehicle for A_s; default
-        from the last command and the measured heading."""
+        """Decide the input for [t, t + T). ``velocity`` (ẋ, ẏ) [m/s] of the vehicle, measured: for A_s,
+        and its surge component ẋ cos ψ + ẏ sin ψ bounds the first speed of the recovery's sequences
+        (``surge_accel_max``).
+        Default (None): the vehicle does what it was told — the velocity of the last command along the
+        measured heading, and no bound (the kinematic model of SPEC §1)."""
         if self.target is None:
             raise RuntimeError("no goal set: call set_goal(target) first")
         pr = self.params
@@ -152,9 +167,12 @@ class EventTriggeredPlanner:
         obstacles = list(obstacles)
         arr = obstacle_array(obstacles)  # once per step, shared by everything below
         self._update_threshold(obstacles)
+        v_now: float | None = None  # measured surge speed [m/s], when a velocity is measured
         if velocity is None:
             v = self._last_command[0]
             velocity = (v * math.cos(pose[2]), v * math.sin(pose[2]))
+        else:
+            v_now = float(velocity[0]) * math.cos(pose[2]) + float(velocity[1]) * math.sin(pose[2])
         hazard = collision_hazard(pose[:2], velocity, arr, pr.hazard)
         rate = 0.0
         if self._prev_hazard is not None and t > self._prev_hazard[0]:
@@ -163,19 +181,21 @@ class EventTriggeredPlanner:
         kappa, switched_on = self.kappa_switch.update(rate)
 
         fixed_hazard = self.trigger.predictor.measure(arr)
-        cause = self.trigger.cause(t, obstacles, switched_on, measured=fixed_hazard)
+        deviation = self._deviation(t, pose)
+        cause = self.trigger.cause(t, obstacles, switched_on, measured=fixed_hazard,
+                                   deviation=None if math.isnan(deviation) else deviation)
         if cause is None and self._retry:
             cause = CAUSE_RETRY
         common: dict[str, Any] = dict(t=t, kappa=kappa, hazard=hazard, hazard_rate=rate,
                                       a_delta=self.kappa_switch.a_delta, fixed_point_hazard=fixed_hazard,
-                                      reached=self.reached(pose))
+                                      reached=self.reached(pose), plan_deviation=deviation)
         if cause is None:
             command = self._stored_input(t)
             if command is not None:
                 return self._emit(command, False, None, None, STATUS_FOLLOWING, 0.0, "", 0, common)
             cause = CAUSE_RETRY  # nothing stored covers t (cannot happen unless t jumped): solve
 
-        found = self._solve(t, pose, kappa, obstacles, arr, cause)
+        found = self._solve(t, pose, kappa, obstacles, arr, cause, v_now)
         if found.plan is not None:
             self._plan = found.plan
             self._retry = False
@@ -197,14 +217,20 @@ class EventTriggeredPlanner:
 
     # -- solving -----------------------------------------------------------------------------------
     def _solve(self, t: float, pose: np.ndarray, kappa: int, obstacles: list[ObstacleState],
-               arr: np.ndarray, cause: str) -> _Found:
+               arr: np.ndarray, cause: str, v_now: float | None = None) -> _Found:
         """A new plan that passes the collision check, or none (SPEC §3 and the recovery).
 
         1. The configured solver from the shifted previous plan (a real-time iteration by default).
         2. If that fails or is not clear (or there is no previous plan): boxed Gauss-Newton SQP from
            each of ``planner_guesses.recovery_guesses`` (and the warm start), the cheapest clear result.
         3. If no optimised sequence is clear: the clear raw guess closest to the target, if any — an
-           evasive manoeuvre, e.g. stepping aside of an approaching obstacle (status ``evasive_plan``).
+           evasive manoeuvre, e.g. stepping aside of an approaching obstacle (status ``evasive_plan``);
+           failing that, with a bounded surge rate, the sequence going least deep into the circles.
+
+        ``v_now`` [m/s], the measured surge speed: every candidate of 2. and 3. has its first speed
+        bounded to |v_0 − v_now| ≤ a_max·T, the guesses ramping from v_now at a_max
+        (``surge_accel_max``). Step 1 is not bounded: it starts from the plan the vehicle is following
+        (bounding it too cost reached scenes in the soak, docs/PLANNING.md).
         """
         assert self.target is not None, "step() refuses to run without a goal"
         pr = self.params
@@ -213,6 +239,9 @@ class EventTriggeredPlanner:
                                 tail=pr.tail_check)
         warm = self._warm_start(t, pose)
         param = self.ocp.parameter_vector(pose, self.target, kappa, arr)
+        dv = pr.surge_step_max
+        reachable = None if v_now is None or dv is None else (v_now - dv, v_now + dv)
+        bounds = self.ocp.input_bounds(reachable)
         iterations = 0
         status = "no_warm_start"
         if warm is not None and cause != CAUSE_INITIAL:
@@ -228,13 +257,15 @@ class EventTriggeredPlanner:
                                    pr.r_auv, pr.threat_times)
         if warm is not None:
             guesses.insert(0, ("warm", warm))
+        if v_now is not None and dv is not None:
+            guesses = [(name, limit_surge_rate(g, v_now, dv)) for name, g in guesses]
         best = None  # (cost, name, w, samples)
         p_vec, active = param
         max_iter = pr.sqp_max_iter_cold if cause == CAUSE_INITIAL else pr.recovery_iterations
         tried = []  # (name, inputs) of every optimised and raw sequence, for the evasive phase
         for name, guess in guesses:
-            w0 = np.clip(guess.reshape(-1), self.ocp.lbw, self.ocp.ubw)
-            _, _, w, its, _ = self.ocp.solve_sqp(w0, p_vec, active, max_iter)
+            w0 = np.clip(guess.reshape(-1), *bounds)
+            _, _, w, its, _ = self.ocp.solve_sqp(w0, p_vec, active, max_iter, bounds)
             iterations += its
             tried += [(name, w), (f"{name}_unoptimised", w0)]
             samples, dense = self.ocp.paths(pose, w)
@@ -268,6 +299,23 @@ class EventTriggeredPlanner:
             _, name, w, samples = evasive
             return _Found(self._make_plan(t, samples, w.reshape(pr.N_p, 2)), STATUS_EVASIVE,
                           f"evasive:{name}", iterations, time.perf_counter() - started)
+        # Nothing is clear, even leaving. A vehicle that can stop at once (the kinematic model) stops.
+        # One whose speed changes at most a_max·T per sample cannot: "stop" is itself one of the
+        # ramped guesses (braking at a_max), so take the tried sequence going least deep into the
+        # inflated circles (beyond the vehicle's depth in one that holds it), then by tail and cost.
+        if v_now is not None and dv is not None and tried:
+            deepest = None
+            for name, w in tried:
+                samples, dense = self.ocp.paths(pose, w)
+                cost, _ = self.ocp.cost(w, p_vec, active)
+                least = (check.intrusion(dense), -min(0.0, check.tail_margin(dense)), cost)
+                if deepest is None or least < deepest[0]:
+                    deepest = (least, name, w, samples)
+            assert deepest is not None, "tried is not empty"
+            (depth, _, _), name, w, samples = deepest
+            return _Found(self._make_plan(t, samples, w.reshape(pr.N_p, 2)), STATUS_EVASIVE,
+                          f"evasive_least_intrusion:{name}:{depth:.3f}m", iterations,
+                          time.perf_counter() - started)
         return _Found(None, STATUS_NO_PLAN, f"{status}:recovery_failed", iterations,
                       time.perf_counter() - started)
 
@@ -312,6 +360,18 @@ class EventTriggeredPlanner:
             return None
         u = _inputs(self._plan)[i]
         return (float(u[0]), float(u[1]))
+
+    def _deviation(self, t: float, pose: np.ndarray) -> float:
+        """e(t) = ‖(x, y) − (x_D, y_D)(t)‖ [m]: the measured position to the stored plan's at t
+        (linear between its samples); NaN when no stored plan covers t."""
+        i = self._index(t)
+        if i is None:
+            return math.nan
+        assert self._plan is not None, "_index is not None only with a plan"
+        times, poses = self._plan.times, self._plan.poses
+        alpha = min(max((t - times[i]) / (times[i + 1] - times[i]), 0.0), 1.0)
+        planned = (1.0 - alpha) * poses[i, :2] + alpha * poses[i + 1, :2]
+        return math.hypot(pose[0] - planned[0], pose[1] - planned[1])
 
     def _remaining_inputs(self, t: float) -> np.ndarray | None:
         i = self._index(t)
@@ -414,6 +474,16 @@ class _ClearanceCheck:
         if self.tail_x is None or k != self.points:
             return True
         return self.tail_margin(dense) >= 0.0
+
+    def intrusion(self, dense: np.ndarray) -> float:
+        """max(0, max over the path and the obstacles of reach_j − d_kj) [m]: how far the path goes
+        into an inflated circle r_j + r_auv (for one that holds the measured pose: beyond the vehicle's
+        depth now, less escape_depth if this check was built with it); 0 without obstacles."""
+        if self.empty:
+            return 0.0
+        k = dense.shape[0]
+        d = np.hypot(dense[:, 0:1] - self.ox[:k], dense[:, 1:2] - self.oy[:k])
+        return float(max(0.0, np.max(np.sqrt(np.maximum(self.reach2, 0.0)) - d)))
 
     def tail_margin(self, dense: np.ndarray) -> float:
         """min over the tail of (distance² − reach²) [m²] at the path's last pose: how far from being

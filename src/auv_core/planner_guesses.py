@@ -39,6 +39,17 @@ def steer_towards(pose: Sequence[float] | np.ndarray, heading: float, speed: flo
     return out
 
 
+def limit_surge_rate(inputs: np.ndarray, v_now: float, dv: float) -> np.ndarray:
+    """``inputs`` (N, 2) with the surge speed ramped from the measured ``v_now`` [m/s] by at most ``dv``
+    [m/s] per sample: v'_0 = clip(v_0, v_now ± dv), v'_i = clip(v_i, v'_{i−1} ± dv); ω unchanged. A
+    guess the vehicle (which cannot change speed instantly) can actually follow."""
+    out = np.array(inputs, dtype=float, copy=True)
+    previous = float(v_now)
+    for i in range(out.shape[0]):
+        previous = out[i, 0] = min(max(out[i, 0], previous - dv), previous + dv)
+    return out
+
+
 def threat(pose: Sequence[float] | np.ndarray, obstacles: Sequence[ObstacleState], r_auv: float,
            times: npt.ArrayLike) -> ObstacleState | None:
     """The obstacle that comes closest to ``pose`` at the offsets ``times`` [s] (constant velocity, the
@@ -90,4 +101,4 @@ def recovery_guesses(pose: Sequence[float] | np.ndarray, target: Sequence[float]
     return guesses
 
 
-__all__ = ["recovery_guesses", "steer_towards", "threat"]
+__all__ = ["limit_surge_rate", "recovery_guesses", "steer_towards", "threat"]

@@ -13,7 +13,8 @@ poses p_1..p_Np (p_0 is fixed; p_Np is included so u_{Np−1} has a purpose — 
     κ S Σ_j K_t (d_min/d_ij)^q ‖v_i − w_j‖²   as sqrt(κ S Σ_j …)   (hazard.hazard_residual;
                                               v_i = u_{i−1,v}(cos ψ_i, sin ψ_i))
 
-Constraints: |v| ≤ v_max, |ω| ≤ ω_max, and for every slot j and i = 1..Np
+Constraints: |v| ≤ v_max, |ω| ≤ ω_max (the first stage's v optionally narrowed per solve to the
+speeds the vehicle can reach within one sample, ``input_bounds``), and for every slot j and i = 1..Np
 ``‖(x_i, y_i) − o_j − w_j i T‖ ≥ r_j + r_auv + margin`` (constant-velocity prediction). Written on the
 distance, not its square, so its linearisation is the tangent half-plane of the circle: one QP step
 lands close to the nonlinear constraint (what a real-time iteration needs).
@@ -138,6 +139,7 @@ class PlannerOCP:
                                                                    ca.horzcat(*dense)]))
         bound = np.tile([params.v_max, params.omega_max], n)
         self.lbw, self.ubw = -bound, bound
+        self.lbw.flags.writeable = self.ubw.flags.writeable = False  # shared: per-solve bounds are copies
         self._diag = np.diag_indices(self.n_u)
         self._trust = np.tile([params.sqp_trust * params.v_max, params.sqp_trust * params.omega_max], n)
         self._rti_box = self._trust if params.rti_trust else None
@@ -225,6 +227,20 @@ class PlannerOCP:
         p = np.concatenate([np.asarray(p0, float), np.asarray(target, float), [float(kappa)], table.ravel()])
         return p, table[:, 6] > 0.5
 
+    def input_bounds(self, first_speed: tuple[float, float] | None = None,
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) bounds of the flat inputs w: |v| ≤ v_max, |ω| ≤ ω_max, and, given
+        ``first_speed`` = (lo, hi) [m/s], the first stage's surge speed v_0 also within [lo, hi]
+        (each end clipped to ±v_max)."""
+        if first_speed is None:
+            return self.lbw, self.ubw
+        lb, ub = self.lbw.copy(), self.ubw.copy()
+        v_max = self.params.v_max
+        lo = min(max(first_speed[0], -v_max), v_max)
+        hi = min(max(first_speed[1], -v_max), v_max)
+        lb[0], ub[0] = min(lo, hi), max(lo, hi)
+        return lb, ub
+
     # -- evaluation ------------------------------------------------------------------------------
     def paths(self, p0: Sequence[float] | np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(poses at the samples (N_p+1, 3), dense path (N_p·substeps+1, 3)) under the flat inputs w."""
@@ -254,42 +270,46 @@ class PlannerOCP:
     def solve(self, p0: Sequence[float] | np.ndarray, target: Sequence[float] | np.ndarray, kappa: int,
               obstacles: list[ObstacleState], warm: np.ndarray | None, max_iter: int | None = None,
               is_clear: Callable[[np.ndarray], bool] | None = None,
-              param: tuple[np.ndarray, np.ndarray] | None = None) -> OcpSolution:
+              param: tuple[np.ndarray, np.ndarray] | None = None,
+              bounds: tuple[np.ndarray, np.ndarray] | None = None) -> OcpSolution:
         """Solve from pose p0 [m, m, rad] toward ``target``; ``warm`` (N_p, 2) initial inputs or None.
 
         ``max_iter`` overrides the solver's iteration count (Gauss-Newton QPs for rti/sqp).
         ``is_clear(dense_path) -> bool`` (the planner's collision check): the real-time iteration
         offers it the full step, then the halved one, and returns the first that passes.
-        ``param``: a prebuilt ``parameter_vector`` result (the planner's recovery reuses it)."""
+        ``param``: a prebuilt ``parameter_vector`` result (the planner's recovery reuses it).
+        ``bounds``: the inputs' (lower, upper) bounds of this solve (``input_bounds``), default the box."""
         pr = self.params
         p0 = np.asarray(p0, dtype=float)
         p_vec, active = param if param is not None else self.parameter_vector(p0, target, kappa, obstacles)
-        w = np.zeros(self.n_u) if warm is None else np.clip(np.asarray(warm, float).reshape(-1),
-                                                            self.lbw, self.ubw)
+        lb, ub = bounds if bounds is not None else (self.lbw, self.ubw)
+        w = np.clip(np.zeros(self.n_u) if warm is None else np.asarray(warm, float).reshape(-1), lb, ub)
         t0 = time.perf_counter()
         cost = float("nan")
         paths = None
         clear = None
         if self._nlp is not None:
-            success, status, w, iters = self._solve_ipopt(w, p_vec, active)
+            success, status, w, iters = self._solve_ipopt(w, p_vec, active, (lb, ub))
         elif pr.solver == "rti-daqp":
             iters = pr.rti_iterations if max_iter is None else max_iter
-            success, status, w, iters, paths = self._solve_rti(p0, w, p_vec, active, iters, is_clear)
+            success, status, w, iters, paths = self._solve_rti(p0, w, p_vec, active, iters, is_clear,
+                                                               (lb, ub))
             if success and is_clear is not None:
                 clear = not status.endswith("not_clear")
         else:
             if max_iter is None:
                 max_iter = pr.sqp_max_iter if warm is not None else pr.sqp_max_iter_cold
-            success, status, w, iters, cost = self.solve_sqp(w, p_vec, active, max_iter)
+            success, status, w, iters, cost = self.solve_sqp(w, p_vec, active, max_iter, (lb, ub))
         samples, dense = paths if paths is not None else self.paths(p0, w)
         return OcpSolution(success, status, w.reshape(pr.N_p, 2), samples, dense, iters, cost,
                            time.perf_counter() - t0, clear)
 
     def gauss_newton_step(self, w: np.ndarray, param: np.ndarray | None, row_active: np.ndarray,
-                          trust: np.ndarray | None) -> tuple[np.ndarray | None, float, np.ndarray]:
+                          trust: np.ndarray | None, bounds: tuple[np.ndarray, np.ndarray] | None = None,
+                          ) -> tuple[np.ndarray | None, float, np.ndarray]:
         """One QP of Gauss-Newton at w: (step Δw, or None if the QP failed; cost at w; the constraint
         values c at w [m], a copy). ``param``: the parameter vector, None if unchanged since the last
-        call. ``trust`` boxes |Δw| (None: only the input bounds).
+        call. ``trust`` boxes |Δw| (None: only the input bounds ``bounds``, default the box).
 
         QP in Δ = (Δw, s): min ½ Δᵀ(2JᵀJ)Δ + (2Jᵀr)ᵀΔ + penalty (s² + s)
         s.t. c + J_c Δw + s ≥ 0 (selected rows), lbw ≤ w + Δw ≤ ubw, |Δw| ≤ trust, s ≥ 0."""
@@ -310,7 +330,8 @@ class PlannerOCP:
         qp.a[:nu, k:] = 0.0
         qp.lba[:k] = -c[rows]
         qp.lba[k:] = -np.inf
-        lo, hi = self.lbw - w, self.ubw - w
+        lb, ub = bounds if bounds is not None else (self.lbw, self.ubw)
+        lo, hi = lb - w, ub - w
         if trust is not None:
             np.maximum(lo, -trust, out=lo)
             np.minimum(hi, trust, out=hi)
@@ -325,46 +346,53 @@ class PlannerOCP:
 
     def _solve_rti(self, p0: np.ndarray, w: np.ndarray, param: np.ndarray, active: np.ndarray,
                    iterations: int, is_clear: Callable[[np.ndarray], bool] | None,
+                   bounds: tuple[np.ndarray, np.ndarray] | None = None,
                    ) -> tuple[bool, str, np.ndarray, int, tuple[np.ndarray, np.ndarray] | None]:
         """Real-time iteration: ``iterations`` full Gauss-Newton steps; when the caller's check rejects
         the result, the same last step halved (then a quarter) before giving up.
         Returns (success, status, w, iterations, (samples, dense) at w)."""
+        lb, ub = bounds if bounds is not None else (self.lbw, self.ubw)
         row_active = np.tile(active, self.params.N_p)
         step: np.ndarray | None = None
         for it in range(iterations):
-            step, _, _ = self.gauss_newton_step(w, param if it == 0 else None, row_active, self._rti_box)
+            step, _, _ = self.gauss_newton_step(w, param if it == 0 else None, row_active, self._rti_box,
+                                                (lb, ub))
             if step is None:
                 return False, "qp_failed", w, it + 1, None
-            w = np.clip(w + step, self.lbw, self.ubw)
+            w = np.clip(w + step, lb, ub)
         paths = self.paths(p0, w)
         if is_clear is None or is_clear(paths[1]):
             return True, STATUS_RTI, w, iterations, paths
         assert step is not None, "iterations >= 1 (PlannerParams.rti_iterations)"
         for alpha in (0.5, 0.25):
-            trial = np.clip(w - (1.0 - alpha) * step, self.lbw, self.ubw)
+            trial = np.clip(w - (1.0 - alpha) * step, lb, ub)
             trial_paths = self.paths(p0, trial)
             if is_clear(trial_paths[1]):
                 return True, f"{STATUS_RTI}:step_{alpha}", trial, iterations, trial_paths
         return True, f"{STATUS_RTI}:not_clear", w, iterations, paths
 
-    def solve_sqp(self, w: np.ndarray, param: np.ndarray, active: np.ndarray,
-                  max_iter: int) -> tuple[bool, str, np.ndarray, int, float]:
+    def solve_sqp(self, w: np.ndarray, param: np.ndarray, active: np.ndarray, max_iter: int,
+                  bounds: tuple[np.ndarray, np.ndarray] | None = None,
+                  ) -> tuple[bool, str, np.ndarray, int, float]:
         """Gauss-Newton SQP: (success, status, w, iterations, cost). Steps are boxed to the trust region
         (full GN steps can cycle between active sets); the best iterate that meets the nonlinear
-        constraints at the samples is kept, so an unconverged solve still returns one when it met one."""
+        constraints at the samples is kept, so an unconverged solve still returns one when it met one.
+        ``bounds``: the inputs' (lower, upper) bounds (``input_bounds``), default the box."""
+        lb, ub = bounds if bounds is not None else (self.lbw, self.ubw)
         row_active = np.tile(active, self.params.N_p)
         best: np.ndarray | None = None
         best_cost = np.inf
         status = "max_iter"
         for it in range(1, max_iter + 1):
-            step, cost, c = self.gauss_newton_step(w, param if it == 1 else None, row_active, self._trust)
+            step, cost, c = self.gauss_newton_step(w, param if it == 1 else None, row_active, self._trust,
+                                                   (lb, ub))
             feasible = not row_active.any() or c[row_active].min() >= -_FEAS_TOL
             if feasible and cost < best_cost:
                 best, best_cost = w.copy(), cost
             if step is None:
                 status = "qp_failed"
                 break
-            w = np.clip(w + step, self.lbw, self.ubw)
+            w = np.clip(w + step, lb, ub)
             if np.max(np.abs(step)) < self.params.sqp_tol:
                 cost, c_min = self.cost(w, param, active)
                 if c_min >= -_FEAS_TOL:
@@ -380,13 +408,13 @@ class PlannerOCP:
             return True, status + ":best_feasible_iterate", best, it, best_cost
         return False, status, w, it, float("nan")
 
-    def _solve_ipopt(self, w: np.ndarray, param: np.ndarray,
-                     active: np.ndarray) -> tuple[bool, str, np.ndarray, int]:
+    def _solve_ipopt(self, w: np.ndarray, param: np.ndarray, active: np.ndarray,
+                     bounds: tuple[np.ndarray, np.ndarray]) -> tuple[bool, str, np.ndarray, int]:
         nlp = self._nlp
         assert nlp is not None, "called only when the solver is ipopt"
         row_active = np.tile(active, self.params.N_p)
         lbg = np.where(row_active, 0.0, -np.inf)
-        sol = nlp(x0=w, p=param, lbx=self.lbw, ubx=self.ubw, lbg=lbg, ubg=np.inf)
+        sol = nlp(x0=w, p=param, lbx=bounds[0], ubx=bounds[1], lbg=lbg, ubg=np.inf)
         stats = nlp.stats()
         ok = bool(stats.get("success", False))
         return ok, str(stats.get("return_status", "?")), np.asarray(sol["x"]).reshape(-1), \

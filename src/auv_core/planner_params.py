@@ -77,6 +77,13 @@ class PlannerParams:
     escape_depth: float = 0.015     # evasive plans may go this much deeper [m] into an obstacle circle
                                     # (r_j + r_auv) that already holds the vehicle, on the way out; kept
                                     # below collision_margin, so they never reach the obstacle itself
+    surge_accel_max: float | None = 3.0  # a_max [m/s²]: with a measured velocity, the recovery's (and
+                                    # the first plan's) sequences start within a_max·T of the measured
+                                    # surge speed, its guesses ramping from it at a_max; when nothing is
+                                    # clear, the least intruding of those, not a stop (None: the
+                                    # kinematic model's instant speed changes)
+    off_plan_distance: float | None = 0.1  # d_off [m]: re-solve (cause off_plan) when the measured
+                                    # position is farther than this from the stored plan's (None: off)
     check_substeps: int = 10        # collision check between samples, per sample interval
     goal_tolerance: float = 0.1     # reached when ‖(x, y) − target‖ ≤ this [m]
     jit: bool = True                # compile the QP-data function to C, cached under .cache/
@@ -97,8 +104,9 @@ class PlannerParams:
             raise ValueError(f"PlannerParams.q must be >= 1, got {self.q!r}")
         if not 0.0 < require_finite("PlannerParams.beta_ratio", self.beta_ratio) < 1.0:
             raise ValueError(f"PlannerParams.beta_ratio must be in (0, 1) (β < A_δ), got {self.beta_ratio!r}")
-        if self.A_delta is not None:
-            require_positive("PlannerParams.A_delta", self.A_delta)
+        for name in ("A_delta", "surge_accel_max", "off_plan_distance"):
+            if getattr(self, name) is not None:
+                require_positive(f"PlannerParams.{name}", getattr(self, name))
         require_non_negative("PlannerParams.trigger_rel_tol", self.trigger_rel_tol)
         require_non_negative("PlannerParams.trigger_abs_tol", self.trigger_abs_tol)
         require_int_at_least("PlannerParams.n_obstacle_slots", self.n_obstacle_slots, 1)
@@ -130,6 +138,11 @@ class PlannerParams:
     def threat_times(self) -> np.ndarray:
         """Offsets [s] at which the recovery looks for the threat: every T up to threat_horizon."""
         return self.T * np.arange(int(round(self.threat_horizon / self.T)) + 1)
+
+    @property
+    def surge_step_max(self) -> float | None:
+        """a_max·T [m/s]: the largest change of surge speed over one sample (None: unbounded)."""
+        return None if self.surge_accel_max is None else self.surge_accel_max * self.T
 
     @property
     def hazard(self) -> HazardParams:

@@ -19,10 +19,11 @@ CAUSE_HAZARD = "hazard_departed"             # §4.1: measured hazard at A depar
 CAUSE_OBSTACLE_SET = "obstacle_set_changed"  # §4.2: an obstacle added or removed
 CAUSE_KAPPA = "kappa_switched_on"            # §4.3
 CAUSE_EXHAUSTED = "sequence_exhausted"       # §4.4: t = t_k + N_p T
+CAUSE_OFF_PLAN = "off_plan"                  # beyond the SPEC: the vehicle is off its stored plan
 CAUSE_TIME = "time_triggered"                # comparison mode: solve every step
 CAUSE_RETRY = "retry_after_failure"          # the previous solve failed: try again next step
 CAUSES = (CAUSE_INITIAL, CAUSE_HAZARD, CAUSE_OBSTACLE_SET, CAUSE_KAPPA, CAUSE_EXHAUSTED, CAUSE_TIME,
-          CAUSE_RETRY)
+          CAUSE_RETRY, CAUSE_OFF_PLAN)
 
 
 class KappaSwitch:
@@ -64,6 +65,12 @@ class EventTrigger:
     executing the stored sequence. ``record_solve(t, obstacles)`` stores the new t_k, the obstacle ids
     and the fixed-point prediction. ``time_triggered=True`` fires at every step (comparison mode).
     Tolerance for "the hazard departs": ``|A_s − Â| > rel_tol·max(|A_s|, |Â|) + abs_tol``.
+
+    Beyond the SPEC, ``off_plan_distance`` d_off [m] (None: off): the caller passes the planar distance
+    e(t) = ‖(x, y)(t) − (x_D, y_D)(t)‖ between the measured pose and the stored plan's pose at t, and the
+    trigger fires ``off_plan`` when e(t) > d_off — the stored sequence was planned from a pose the
+    vehicle is no longer near (it could not follow it). A vehicle that follows its plan exactly (the
+    planner-only run) has e ≡ 0: the cause never fires there.
     """
 
     def __init__(
@@ -75,6 +82,7 @@ class EventTrigger:
         rel_tol: float = 1e-6,
         abs_tol: float = 1e-9,
         time_triggered: bool = False,
+        off_plan_distance: float | None = None,
     ) -> None:
         self.predictor = FixedPointPredictor(fixed_point, hazard_params or HazardParams())
         self.n_p = int(n_p)
@@ -82,6 +90,8 @@ class EventTrigger:
         self.rel_tol = float(rel_tol)
         self.abs_tol = float(abs_tol)
         self.time_triggered = bool(time_triggered)
+        self.off_plan_distance = (None if off_plan_distance is None
+                                  else require_positive("off_plan_distance", off_plan_distance))
         self.t_k: float | None = None
         self._ids: frozenset[int] = frozenset()
         self.last_measured = 0.0
@@ -113,10 +123,16 @@ class EventTrigger:
         # Half a sample of slack: times arrive as floats (t_k + i*T accumulates rounding).
         return self.t_k is None or t >= self.t_k + (self.n_p - 0.5) * self.T
 
+    def off_plan(self, deviation: float | None) -> bool:
+        """e(t) > d_off: the vehicle is ``deviation`` [m] from its stored plan's pose at t (None: unknown)."""
+        return (self.off_plan_distance is not None and deviation is not None
+                and deviation > self.off_plan_distance)
+
     def cause(self, t: float, obstacles: Sequence[ObstacleState], kappa_switched_on: bool,
-              measured: float | None = None) -> str | None:
-        """The first cause that fires at t, in the order initial, set, κ, hazard, exhausted; else None.
-        ``measured``: A_s(A, t) if the caller has it already."""
+              measured: float | None = None, deviation: float | None = None) -> str | None:
+        """The first cause that fires at t, in the order initial, set, κ, hazard, off plan, exhausted;
+        else None. ``measured``: A_s(A, t) if the caller has it already; ``deviation``: e(t) [m], the
+        distance from the measured pose to the stored plan's pose at t (None: not checked)."""
         if self.t_k is None:
             return CAUSE_INITIAL
         if self.time_triggered:
@@ -127,6 +143,8 @@ class EventTrigger:
             return CAUSE_KAPPA
         if self.hazard_departed(t, obstacles, measured):
             return CAUSE_HAZARD
+        if self.off_plan(deviation):
+            return CAUSE_OFF_PLAN
         if self.sequence_exhausted(t):
             return CAUSE_EXHAUSTED
         return None
@@ -147,6 +165,7 @@ __all__ = [
     "CAUSE_INITIAL",
     "CAUSE_KAPPA",
     "CAUSE_OBSTACLE_SET",
+    "CAUSE_OFF_PLAN",
     "CAUSE_RETRY",
     "CAUSE_TIME",
     "EventTrigger",

@@ -9,6 +9,7 @@ from auv_core.trigger import (
     CAUSE_INITIAL,
     CAUSE_KAPPA,
     CAUSE_OBSTACLE_SET,
+    CAUSE_OFF_PLAN,
     CAUSE_TIME,
     EventTrigger,
     KappaSwitch,
@@ -70,6 +71,21 @@ def test_kappa_switch_on_fires_and_only_then():
     trig = started([STATIC])
     assert trig.cause(T, [STATIC], True) == CAUSE_KAPPA
     assert trig.cause(T, [STATIC], False) is None
+
+
+def test_off_plan_fires_beyond_the_distance_only():
+    trig = started([STATIC], off_plan_distance=0.1)
+    assert trig.cause(T, [STATIC], False, deviation=0.0) is None       # on the plan
+    assert trig.cause(T, [STATIC], False, deviation=0.1) is None       # at the threshold: not beyond
+    assert trig.cause(T, [STATIC], False, deviation=None) is None      # no stored pose to compare
+    assert trig.cause(T, [STATIC], False, deviation=0.1001) == CAUSE_OFF_PLAN
+    # the SPEC's causes come first; the sequence running out is still its own cause when on the plan
+    assert trig.cause(T, [STATIC], True, deviation=0.5) == CAUSE_KAPPA
+    assert trig.cause(NP * T, [STATIC], False, deviation=0.0) == CAUSE_EXHAUSTED
+    # off by default (the paper's trigger)
+    assert started([STATIC]).cause(T, [STATIC], False, deviation=5.0) is None
+    with pytest.raises(ValueError, match="off_plan_distance"):
+        EventTrigger((0.0, 0.0), NP, T, off_plan_distance=0.0)
 
 
 def test_time_triggered_mode_fires_every_step():
