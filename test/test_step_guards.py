@@ -80,7 +80,7 @@ def test_planner_step_exception_keeps_a_last_plan_that_is_still_clear(planner):
     planner.planner.set_goal((2.5, 2.0, 0.0), OBSTACLES)
     x = np.zeros(6)
     planner._step(0.0, x, OBSTACLES)  # a real solve: a plan is published
-    assert len(planner.path_pub) == 1 and planner.last_plan is not None
+    assert len(planner.path_pub) == 1 and planner.planner.plan is not None
     planner.planner.step = boom
     planner._step(0.2, x, OBSTACLES)
     level, message, values = status_of(planner.diag_pub[-1])

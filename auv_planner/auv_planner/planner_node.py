@@ -32,7 +32,6 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
-from auv_core.geometry import clearance
 from auv_core.planner import (
     STATUS_EVASIVE,
     STATUS_FALLBACK,
@@ -96,7 +95,6 @@ class PlannerNode(Node):
         self.solves_by_cause: Counter = Counter()
         self.paths_published = 0
         self.last_path_stamp = None
-        self.last_plan = None  # the last plan published (not a hold path), for the step-exception rule
         self.last_done: float | None = None
         self.stopped_for_no_plan = False
         self.goal_refusal = ""
@@ -207,7 +205,6 @@ class PlannerNode(Node):
             self.solves_by_cause[result.cause] += 1
         if result.plan is not None:
             self._publish_path(cv.plan_to_path(result.plan))
-            self.last_plan = result.plan
             self.stopped_for_no_plan = False
         elif result.status == STATUS_NO_PLAN and not self.stopped_for_no_plan:
             self._stop(t, x, f"no_feasible_plan at t = {t:.2f} s")
@@ -231,7 +228,6 @@ class PlannerNode(Node):
         """Hand the tracker a one-pose path that holds the vehicle where it is."""
         self.get_logger().error(f"{why}: stopping at the current pose")
         self._publish_path(cv.station_path(x[:3], t))
-        self.last_plan = None
         self.stopped_for_no_plan = True
 
     def _step_failed(self, t, x, obstacles, err: Exception) -> tuple[int, str, dict]:
@@ -239,7 +235,7 @@ class PlannerNode(Node):
         self.last_step_error = f"{type(err).__name__}: {err}"[:300]
         self.get_logger().error(f"planner step at t = {t:.3f} s raised {self.last_step_error} "
                                 f"({self.step_exceptions} so far)", throttle_duration_sec=5.0)
-        if self._last_plan_clear(t, obstacles):
+        if self.planner.stored_plan_is_clear(t, x[:3], obstacles):
             action = "keeping the last plan (still clear)"
         else:
             action = "stopped (hold path)"
@@ -252,29 +248,6 @@ class PlannerNode(Node):
         return diag.ERROR, f"step failed ({type(err).__name__}): {action}", {
             "t": t, "solved": False, "step_error": self.last_step_error, "action": action,
         }
-
-    def _last_plan_clear(self, t, obstacles) -> bool:
-        """The last published plan still covers a step from t, and its remaining path, sampled as the
-        planner checks its own plans (``check_substeps`` per step, linear between the planned poses),
-        keeps a clearance >= 0 from every obstacle predicted at constant velocity. An obstacle that
-        moves further than its own size between two such samples could cross unseen: not clear."""
-        plan, p = self.last_plan, self.planner.params
-        try:
-            if plan is None or plan.times[-1] < t + p.T:
-                return False
-            h = p.T / p.check_substeps
-            for ob in obstacles:
-                if not ob.speed * h < ob.radius + p.r_auv:  # also NaN / inf
-                    return False
-            times = np.arange(t, plan.times[-1] + 0.5 * h, h)
-            with np.errstate(all="ignore"):
-                xy = np.column_stack([np.interp(times, plan.times, plan.poses[:, i]) for i in (0, 1)])
-                gap = clearance(xy, obstacles, p.r_auv, times - t)
-            return bool(gap >= 0.0)  # NaN: not clear
-        except Exception as err:  # cannot tell: not clear
-            self.get_logger().error(f"clearance of the last plan: {type(err).__name__}: {err}",
-                                    throttle_duration_sec=5.0)
-            return False
 
     def _counters(self) -> dict:
         return {

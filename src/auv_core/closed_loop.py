@@ -110,9 +110,10 @@ def run_closed_loop(mission: Mission, tracker: LmpcTracker | None = None,
         if sim.collided:
             # An obstacle that came into existence inside the vehicle between two samples was
             # never seen by the planner: that is not a collision of the method.
-            unseen = [o.id for o in sim.obstacles() if o.id not in seen
-                      and clearance(sim.x[:2], [o], sim.radius) < 0.0]
-            if unseen:
+            # (sim.contact_ids: every obstacle touched at any substep, also one that appeared on the
+            # vehicle between two samples and was left again by the next sample.)
+            unseen = sorted(sim.contact_ids - seen)
+            if unseen and sim.contact_ids.isdisjoint(seen):
                 outcome = "appeared_on_vehicle"
                 reason = f"obstacle {unseen[0]} appeared on the vehicle before t = {sim.t:.1f} s"
             else:

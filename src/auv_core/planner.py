@@ -402,6 +402,17 @@ class EventTriggeredPlanner:
         pad = steer_towards(start, heading, speed, n_pad, pr.T, pr.omega_max)
         return np.vstack([remaining, pad])
 
+    def stored_plan_is_clear(self, t: float, pose: Sequence[float] | np.ndarray,
+                             obstacles: Sequence[ObstacleState]) -> bool:
+        """The keep-last-feasible check, for a caller whose ``step`` raised: the stored plan still covers
+        t [s] and its remainder, rolled out from the measured ``pose``, avoids every obstacle predicted
+        at constant velocity, between samples too. False when that cannot be evaluated."""
+        try:
+            remaining = self._remaining_inputs(t)
+            return remaining is not None and self._plan_is_clear(pose, remaining, t, obstacles)
+        except (ArithmeticError, ValueError, TypeError, IndexError, AttributeError):
+            return False
+
     def _plan_is_clear(self, pose: Sequence[float] | np.ndarray, inputs: np.ndarray, t: float,
                        obstacles: Sequence[ObstacleState]) -> bool:
         """The path under ``inputs`` from ``pose`` avoids every predicted obstacle, between samples too."""

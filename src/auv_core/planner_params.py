@@ -28,6 +28,17 @@ from .validation import (
 SOLVERS = ("rti-daqp", "sqp-daqp", "sqp-qrqp", "ipopt")
 
 
+#: Largest accepted value of each bounded field [its own unit].
+_MAXIMA: dict[str, float] = {
+    "T": 10.0, "N_p": 100, "v_max": 10.0, "omega_max": 2 * math.pi, "surge_accel_max": 100.0,
+    "K_t": 1e6, "q": 10.0, "d_min": 100.0, "sigma_g": 100.0, "hazard_eps": 1.0, "r_auv": 10.0,
+    "collision_margin": 10.0, "goal_tolerance": 100.0, "off_plan_distance": 100.0, "qp_row_distance": 100.0,
+    "P": 1e12, "S": 1e12, "slack_penalty": 1e12, "tail_check": 60.0, "threat_horizon": 60.0,
+    "n_obstacle_slots": 64, "rti_iterations": 100, "recovery_iterations": 100, "sqp_max_iter": 1000,
+    "sqp_max_iter_cold": 1000, "check_substeps": 1000,
+}
+
+
 @dataclass(frozen=True)
 class PlannerParams:
     """Planner configuration. Frozen and hashable: the OCP is built once per distinct value.
@@ -133,6 +144,18 @@ class PlannerParams:
                        or k < 1 for k in sizes)):
             raise ValueError(f"PlannerParams.qp_sizes must be positive whole numbers, got {sizes!r}")
         object.__setattr__(self, "qp_sizes", tuple(sorted({int(k) for k in sizes})))
+        # Upper bounds: a typo (N_p: 1e6, v_max: 1e300) must be refused, not build an OCP for hours or
+        # overflow the hazard. Generous: an order of magnitude or more beyond any vehicle of this class.
+        for name, high in _MAXIMA.items():
+            value = getattr(self, name)
+            if value is not None and not value <= high:
+                raise ValueError(f"PlannerParams.{name} must be <= {high:g}, got {value!r}")
+        for name in ("Q", "R"):
+            for i, w in enumerate(getattr(self, name)):
+                if not w <= 1e12:
+                    raise ValueError(f"PlannerParams.{name}[{i}] must be <= 1e+12, got {w!r}")
+        if max(self.qp_sizes) > 1024:
+            raise ValueError(f"PlannerParams.qp_sizes must be <= 1024 rows each, got {self.qp_sizes!r}")
 
     @property
     def threat_times(self) -> np.ndarray:

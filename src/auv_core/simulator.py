@@ -84,6 +84,9 @@ class Simulator:
         self.steps = 0
         self.min_clearance = self.clearance()
         self.collided = self.min_clearance < 0.0
+        #: ids of the obstacles the hull has touched, at any substep (which obstacle a contact was with)
+        self.contact_ids: set[int] = {o.id for o in self.obstacles()
+                                      if clearance(self.x[:2], [o], self.radius) < 0.0}
         self.applied_tau = np.zeros(3)
         self.limited_steps = 0  # steps whose command was beyond what the thrusters deliver
         self._envelope = wrench_envelope(self.params.falcon)
@@ -128,8 +131,12 @@ class Simulator:
         for i in range(self.params.substeps):
             self.x = rk4_step(rhs, self.x, applied, h)
             t_sub = self.t + (i + 1) * h
-            gap = clearance(self.x[:2], obstacles_at(self.scene, t_sub), self.radius)
+            present = obstacles_at(self.scene, t_sub)
+            gap = clearance(self.x[:2], present, self.radius)
             self.min_clearance = min(self.min_clearance, gap)
+            if gap < 0.0:
+                self.contact_ids.update(o.id for o in present
+                                        if clearance(self.x[:2], [o], self.radius) < 0.0)
         self.steps += 1
         self.t = self.steps * self.params.dt  # no drift from repeated addition
         self.collided = self.collided or self.min_clearance < 0.0
