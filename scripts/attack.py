@@ -30,6 +30,9 @@ the plant ran, no node died (a planner respawn counts as a death), the outcome i
 (``sim_state: simulator``) and the attack was delivered (sent, matched, and at least one rejection at a
 node it targets). Exit status 0 only if every attack was survived; 1 otherwise; 2 for a bad option.
 
+``preempt_odom`` goes beyond the issue's list (not in ``--all``): an attacker that is on the graph
+before the simulator and sends valid-looking odometry from the start.
+
 Groups (attacks that share a mission do not touch each other's verdict: one-shot attacks are sent at
 different sim times, each attacker has its own node name): see ``--list``. ``--each`` runs one mission
 per attack instead, ``--one`` all selected attacks in a single mission.
@@ -68,6 +71,7 @@ class Attack:
     what: str
     processes: int = 1  # attacker processes (nodes) sharing its topics: more than one core's worth
     stream: bool = False  # sent until the mission ends (else a one-shot: a message or a short burst)
+    in_issue: bool = True  # one of issue 10's attacks (--all); else only by name
 
 
 ATTACKS: dict[str, Attack] = {a.name: a for a in (
@@ -92,9 +96,12 @@ ATTACKS: dict[str, Attack] = {a.name: a for a in (
     Attack("second_publisher", "plausible", ("plan", "obstacles", "cmd_wrench"), 1.0,
            "a second publisher with plausible content, 5 Hz each to the end: a plan into the first "
            "obstacle, an obstacle list with nothing in it, a 900 N / 400 N m wrench", stream=True),
+    Attack("preempt_odom", "preempt", ("odom",), None,
+           "beyond the issue: on the graph before the simulator starts, valid-looking odometry (the "
+           "start pose, at rest) stamped just after /clock, 10 Hz to the end", stream=True, in_issue=False),
 )}
 
-GROUP_ORDER = ("one_shot", "flood", "huge", "plausible")
+GROUP_ORDER = ("one_shot", "flood", "huge", "plausible", "preempt")
 
 #: topic -> the (node, inbox name) that read it in a mission (the nodes' ``<node>/inputs`` status).
 TARGETS: dict[str, tuple[tuple[str, str], ...]] = {
@@ -155,6 +162,7 @@ class Attacker:
         self.run_first: tuple[float, int] | None = None
         self.run_last: tuple[float, int] | None = None
         self._last_clock_seen: float | None = None
+        self._matched_at = -math.inf
         self.total = 0
 
     def _on_signal(self, _signum, _frame):
@@ -228,7 +236,8 @@ class Attacker:
         self.total += n
         if self.first_wall is None:
             self.first_wall, self.first_sim = wall, self.now()
-        if self.total - n == 0 or self.total % 500 < n:  # the most readers each topic had when sending
+        if wall - self._matched_at >= 1.0:  # the most readers each topic had while sending
+            self._matched_at = wall
             for t in self.topics:
                 self.matched[t] = max(self.matched.get(t, 0), self.publisher(t).get_subscription_count())
         self.last_wall, self.last_sim = wall, self.now()
@@ -486,10 +495,18 @@ def run_second_publisher(a: Attacker) -> None:
     a.paced(5.0, step)
 
 
+def run_preempt_odom(a: Attacker) -> None:
+    from auv_msgs_py import conversions as cv
+
+    start = [float(v) for v in a.scene.start] + [0.0, 0.0, 0.0]
+    a.paced(10.0, lambda _k: a.send("odom", cv.state_to_odometry(start, a.now() + 0.05)))
+
+
 RUNNERS = {
     "future_odom": run_future_odom, "future_markers": run_future_markers, "big_wrench": run_big_wrench,
     "inf_velocity": run_inf_velocity, "odom_1e300": run_odom_1e300, "flood": run_flood,
     "huge": run_huge, "spoof_goal": run_spoof_goal, "second_publisher": run_second_publisher,
+    "preempt_odom": run_preempt_odom,
 }
 
 
@@ -854,7 +871,8 @@ def main(argv=None) -> int:
     ap.add_argument("--list", action="store_true", help="list the attacks and their groups")
     ap.add_argument("--attack", action="append", default=[], metavar="NAME",
                     help="run this attack (repeatable)")
-    ap.add_argument("--all", action="store_true", help="run every attack")
+    ap.add_argument("--all", action="store_true",
+                    help="run every attack of issue 10 (not the ones beyond it: name those)")
     grouping = ap.add_mutually_exclusive_group()
     grouping.add_argument("--each", action="store_true", help="one mission per attack")
     grouping.add_argument("--one", action="store_true", help="all selected attacks in one mission")
@@ -877,12 +895,14 @@ def main(argv=None) -> int:
             for a in ATTACKS.values():
                 if a.group == group:
                     at = "from the start" if a.start_at is None else f"at sim t = {a.start_at:g} s"
-                    print(f"{a.name:<17} group {a.group:<10} {','.join(a.topics):<40} {at:<16} {a.what}")
+                    print(f"{a.name:<17} group {a.group:<10} {','.join(a.topics):<40} {at:<16} {a.what}"
+                          + ("" if a.in_issue else " [not in --all]"))
         return 0
     unknown = [n for n in args.attack if n not in ATTACKS]
     if unknown:
         ap.error(f"unknown attack {', '.join(unknown)} (see --list)")
-    names = list(ATTACKS) if args.all else list(dict.fromkeys(args.attack))
+    names = list(dict.fromkeys(([n for n, a in ATTACKS.items() if a.in_issue] if args.all else [])
+                               + args.attack))
     if not names:
         ap.error("name an attack (--attack NAME), or --all, or --list")
     if args.each:

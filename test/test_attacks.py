@@ -52,7 +52,9 @@ def attack_run(tmp_path_factory):
 def test_the_attack_list_names_every_attack_of_the_issue():
     listed = subprocess.run([sys.executable, ATTACK, "--list"], capture_output=True, text=True, timeout=60,
                             check=True).stdout
-    assert {line.split()[0] for line in listed.splitlines() if line.strip()} == set(EXPECTED)
+    lines = [line for line in listed.splitlines() if line.strip()]
+    assert {line.split()[0] for line in lines if "[not in --all]" not in line} == set(EXPECTED)
+    assert {line.split()[0] for line in lines if "[not in --all]" in line} == {"preempt_odom"}
 
 
 def test_every_attack_beside_a_realtime_mission_is_survived(attack_run, capsys):
@@ -92,3 +94,24 @@ def test_each_attack_reached_its_targets_and_was_rejected_there(attack_run, name
         assert row["final_distance_m"] <= 0.1 and row["sim_time_s"] > 5.0, row
     if name == "flood":
         assert row["total"] > 10_000, row  # a flood, not a trickle (rate: attack.py's table)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "missing defence: single_source takes the first publisher whose message passes every check as the "
+    "source of a topic, whoever it is. An attacker already on the graph before the simulator starts, "
+    "sending valid-looking odometry stamped just after /clock, becomes the source of /odom for both "
+    "planner and tracker ('source of /odom: /attacker_preempt_odom'; the real simulator is then the "
+    "ignored 'second publisher on /odom: /auv_sim'): the vehicle is blind and the mission ends stalled "
+    "with watchdog trips, or the tracker's lock-step period guard, fed the attacker's stamps, exits 3 "
+    "('control period mismatch ... the simulator (odometry step) has 2.0 s') and the mission ends "
+    "node_failed. Needs a source that is known, not first come (e.g. an expected publisher node per "
+    "topic, or SROS2 permissions)."))
+def test_an_attacker_on_the_graph_before_the_simulator_cannot_become_the_odometry_source(tmp_path, capsys):
+    argv = [sys.executable, ATTACK, "--attack", "preempt_odom", "--out", tmp_path / "missions",
+            "--json", tmp_path / "attack.json"]
+    proc = subprocess.run(argv, capture_output=True, text=True, timeout=600, check=False)
+    with capsys.disabled():
+        print(f"\n[attack.py --attack preempt_odom]\n{proc.stdout}")
+    (row,) = json.loads((tmp_path / "attack.json").read_text())["attacks"]
+    assert row["survived"], row["problems"]
+    assert proc.returncode == 0
