@@ -204,7 +204,7 @@ class Attacker:
         types = {"odom": Odometry, "plan": Path, "obstacles": MarkerArray, "cmd_wrench": WrenchStamped,
                  "planner_step": Header}
         if topic not in self.publishers:
-            qos: object = 10  # rclpy's default: reliable, volatile, keep last 10
+            qos: QoSProfile | int = 10  # rclpy's default: reliable, volatile, keep last 10
             if topic in ("plan", "planner_step"):  # see the module docstring
                 qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                                  reliability=ReliabilityPolicy.RELIABLE,
@@ -276,7 +276,9 @@ class Attacker:
                 next_at = time.monotonic()  # cannot keep the rate: as fast as it goes
 
     def write_report(self) -> None:
-        duration = (self.last_wall - self.first_wall) if self.first_wall is not None else 0.0
+        duration = 0.0
+        if self.first_wall is not None and self.last_wall is not None:
+            duration = self.last_wall - self.first_wall
         run_rate = None
         if self.run_first is not None and self.run_last is not None and self.run_last[0] > self.run_first[0]:
             run_rate = ((self.run_last[1] - self.run_first[1]) / (self.run_last[0] - self.run_first[0])
@@ -365,7 +367,7 @@ def run_inf_velocity(a: Attacker) -> None:
             m.header.stamp = stamp
         a.notes.append("the real obstacle array, re-stamped")
     else:
-        obstacles = [ObstacleState(o.id, tuple(o.center), o.radius) for o in a.scene.obstacles]
+        obstacles = [ObstacleState(o.id, (o.center[0], o.center[1]), o.radius) for o in a.scene.obstacles]
         msg = cv.obstacles_to_markers(obstacles, a.now() + AHEAD_S)
         a.notes.append("no real obstacle array seen: the scene's obstacles")
     arrows = [m for m in msg.markers if m.ns == "obstacle_velocities" and len(m.points) == 2]
@@ -474,6 +476,8 @@ def run_spoof_goal(a: Attacker) -> None:
 
 
 def run_second_publisher(a: Attacker) -> None:
+    import numpy as np
+
     from auv_core.plan import Plan
     from auv_msgs_py import conversions as cv
 
@@ -488,7 +492,7 @@ def run_second_publisher(a: Attacker) -> None:
         # Straight through the first obstacle's centre, at a plausible 0.8 m/s.
         poses = [[here[0] + s * math.cos(heading), here[1] + s * math.sin(heading), heading]
                  for s in (0.0, 0.8, 1.6, 2.4)]
-        a.send("plan", cv.plan_to_path(Plan([t, t + 1.0, t + 2.0, t + 3.0], poses)))
+        a.send("plan", cv.plan_to_path(Plan(np.array([t, t + 1.0, t + 2.0, t + 3.0]), np.array(poses))))
         a.send("obstacles", cv.obstacles_to_markers([], t))  # "no obstacles"
         a.send("cmd_wrench", cv.tau_to_wrench([900.0, 0.0, 400.0], t))
 
@@ -611,7 +615,7 @@ def _input_series(bag: Path) -> tuple[dict, dict]:
         return series, last
     inboxes = {inbox for targets in TARGETS.values() for _node, inbox in targets}
     for _topic, t_ns, msg in bag_io.iter_messages(bag, ["/diagnostics"]):
-        for status in msg.status:
+        for status in getattr(msg, "status", ()):
             name = status.name.lstrip("/")
             values = {kv.key: kv.value for kv in status.values}
             if name.endswith("/inputs"):
@@ -629,7 +633,7 @@ def _input_series(bag: Path) -> tuple[dict, dict]:
 
 def _value_at(samples: list, t: float):
     """The last sample at or before wall time t (zeros before the first)."""
-    best = (t, 0, 0, Counter())
+    best: tuple[float, int, int, Counter] = (t, 0, 0, Counter())
     for s in samples:
         if s[0] <= t:
             best = s
@@ -801,7 +805,7 @@ def evaluate(result: MissionResult, reports: dict) -> list[dict]:
 def _summary_warnings(s: dict) -> list[str]:
     """Where summary.json's bag statistics disagree with the simulator's own count of the run (the
     outcome is the simulator's; these figures are computed from whatever is in the bag)."""
-    out = []
+    out: list[str] = []
     steps = s.get("steps")
     if not steps:
         return out
