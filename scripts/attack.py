@@ -35,7 +35,8 @@ before the simulator and sends valid-looking odometry from the start.
 
 Groups (attacks that share a mission do not touch each other's verdict: one-shot attacks are sent at
 different sim times, each attacker has its own node name): see ``--list``. ``--each`` runs one mission
-per attack instead, ``--one`` all selected attacks in a single mission.
+per attack instead, ``--one`` all selected attacks in a single mission (then attacks on the same topic
+share its rejections: each is credited with those in its own window, cut where the next one starts).
 
 ``--single-source off`` runs the missions with every node's ``single_source`` parameter false (a
 params file for all nodes): the nodes then read every publisher, so the stamp window, the size limits
