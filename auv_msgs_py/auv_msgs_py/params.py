@@ -213,28 +213,10 @@ def check_params_file(path: str | Path) -> dict[str, dict]:
     unreadable, larger than 1 MiB, not UTF-8, not YAML, a key given twice, not a mapping of node
     sections each holding ``ros__parameters`` (a bare string, a list, an empty file), an integer beyond
     int64. Sections may nest namespaces (``ns: {node: {ros__parameters: ...}}``: section ``ns/node``)."""
-    from auv_core.scene import load_yaml
+    from auv_core.scene import load_yaml, read_text_file
 
     where = f"params file {path}"
-    file = Path(path)
-    if not file.exists():
-        raise ParameterError(f"{where}: no such file")
-    if file.is_dir():
-        raise ParameterError(f"{where}: is a directory, not a params file")
-    try:
-        size = file.stat().st_size
-        if size > MAX_PARAMS_FILE_BYTES:
-            raise ParameterError(f"{where}: {size} bytes, more than a params file may be "
-                                 f"({MAX_PARAMS_FILE_BYTES} bytes)")
-        raw = file.read_bytes()
-    except OSError as err:
-        raise ParameterError(f"{where}: cannot read it: {err.strerror or err}") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as err:
-        line = raw.count(b"\n", 0, err.start) + 1
-        raise ParameterError(
-            f"{where}: not UTF-8 text (byte 0x{raw[err.start]:02x} at line {line})") from None
+    text = read_text_file(Path(path), where, "params file", MAX_PARAMS_FILE_BYTES, ParameterError)
     data = load_yaml(text, where, error=ParameterError)
     if not isinstance(data, dict) or not data:
         got = "an empty file" if data is None or data == {} else f"a {type(data).__name__} ({data!r:.60})"

@@ -196,25 +196,31 @@ def load_scene(name_or_path: str | Path) -> Scene:
         if not path.exists():
             shipped = sorted(p.stem for p in SCENE_DIR.glob("*.yaml"))
             raise SceneError(f"no shipped scene named {str(name_or_path)!r}; shipped: {shipped}")
+    text = read_text_file(path, str(path), "scene file", SCENE_LIMITS.max_file_bytes, SceneError)
+    return parse_scene(load_yaml(text, str(path)), source=str(path))
+
+
+def read_text_file(path: Path, where: str, kind: str, max_bytes: int,
+                   error: type[ValueError] = ValueError) -> str:
+    """The UTF-8 text of a configuration file (a scene, a params file), or ``error`` naming ``where``:
+    missing, a directory, unreadable, larger than ``max_bytes``, not UTF-8 (with the byte and line)."""
     if not path.exists():
-        raise SceneError(f"{path}: scene file not found")
+        raise error(f"{where}: no such file ({kind} not found)")
     if path.is_dir():
-        raise SceneError(f"{path}: is a directory, not a scene file")
+        raise error(f"{where}: is a directory, not a {kind}")
     try:
         size = path.stat().st_size
-        if size > SCENE_LIMITS.max_file_bytes:
-            raise SceneError(f"{path}: {size} bytes, larger than a scene file may be "
-                             f"({SCENE_LIMITS.max_file_bytes} bytes)")
+        if size > max_bytes:
+            raise error(f"{where}: {size} bytes, larger than a {kind} may be ({max_bytes} bytes)")
         raw = path.read_bytes()
     except OSError as exc:
-        raise SceneError(f"{path}: cannot read the scene file: {exc.strerror or exc}") from None
+        raise error(f"{where}: cannot read the {kind}: {exc.strerror or exc}") from None
     try:
-        text = raw.decode("utf-8")
+        return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         line = raw.count(b"\n", 0, exc.start) + 1
-        raise SceneError(f"{path}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at line {line}, "
-                         f"offset {exc.start})") from None
-    return parse_scene(load_yaml(text, str(path)), source=str(path))
+        raise error(f"{where}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at line {line}, "
+                    f"offset {exc.start})") from None
 
 
 class _UniqueKeyLoader(yaml.SafeLoader):
@@ -537,6 +543,7 @@ __all__ = [
     "load_yaml",
     "obstacles_at",
     "parse_scene",
+    "read_text_file",
     "random_scene",
     "scene_to_dict",
     "shipped_scenes",
