@@ -88,3 +88,23 @@ def launch(request, ros_env, tmp_path):
     if failed:
         for proc in started:
             print(f"\n----- output of {proc.name} (exit {proc.returncode}) -----\n{proc.output()}")
+
+
+@pytest.fixture
+def run_mission_module():
+    """scripts/run_mission.py as a module, for tests of its rules (scripts/ is not on the test path:
+    it is otherwise run as a process)."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "run_mission", Path(__file__).resolve().parents[1] / "scripts" / "run_mission.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["run_mission"] = module  # its dataclasses look their module up
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        del sys.modules["run_mission"]
+    return module

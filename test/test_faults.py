@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 import signal
 import subprocess
@@ -23,7 +22,7 @@ from visualization_msgs.msg import MarkerArray
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
-from auv_msgs_py.processes import NODES
+from auv_msgs_py.processes import NODES, pids_in_domain
 from auv_msgs_py.processes import node_argv as argv
 
 pytestmark = pytest.mark.ros
@@ -230,20 +229,6 @@ def test_bad_parameter_stops_node_naming_it(role, param, needle, ros_env):
     assert needle in proc.stderr and param.split(":=")[1] in proc.stderr
 
 
-def _children_in_domain(did: int) -> list[int]:
-    found = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit() or int(entry.name) == os.getpid():
-            continue
-        try:
-            env = (entry / "environ").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if f"ROS_DOMAIN_ID={did}".encode() in env:
-            found.append(int(entry.name))
-    return found
-
-
 def start_mission(out: Path, domain: int, *args: str) -> subprocess.Popen:
     """The README's mission script on the test's own domain, output in a pipe."""
     return subprocess.Popen(
@@ -271,7 +256,7 @@ def test_signal_to_mission_stops_every_child_and_closes_the_bag(sig, tmp_path, r
     rest, _ = proc.communicate(timeout=60)
     assert proc.returncode == 1, rest
     # The mission waits for each child before it exits: none may be left the moment it is gone.
-    assert _children_in_domain(ros_domain) == [], "orphan processes left behind"
+    assert pids_in_domain(ros_domain) == [], "orphan processes left behind"
     summary = json.loads((out / "summary.json").read_text())
     assert summary["reason"] == f"stopped by {signal.Signals(sig).name}"
     from rosbags.highlevel import AnyReader

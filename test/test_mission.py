@@ -138,22 +138,6 @@ def test_summary_agrees_with_the_simulator_and_the_bag(fig4_runs):
             "auv_sim", "empc_planner", "lmpc_tracker"}, "the final step's diagnostics of all three nodes"
 
 
-def _load_run_mission():
-    """scripts/run_mission.py as a module (scripts/ is not on the test path: it runs as a process)."""
-    import importlib.util
-    import sys
-
-    spec = importlib.util.spec_from_file_location("run_mission", MISSION)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["run_mission"] = module  # its dataclasses look their module up
-    try:
-        spec.loader.exec_module(module)
-    finally:
-        del sys.modules["run_mission"]
-    return module
-
-
 def _synthetic_bag(path: Path, steps: int) -> None:
     """A mission-like bag: odometry every step, a plan every 10 steps (sqlite3, one file)."""
     from rclpy.serialization import serialize_message
@@ -176,12 +160,12 @@ def _synthetic_bag(path: Path, steps: int) -> None:
             writer.write(odom, 1_000_000 * k + 1, serialize_message(cv.state_to_odometry(x, t)))
 
 
-def test_summary_streams_the_bag_in_bounded_memory(tmp_path):
+def test_summary_streams_the_bag_in_bounded_memory(tmp_path, run_mission_module):
     """Issue 10: the end-of-run statistics read the bag one message at a time: 10x the bag, about the
     same peak memory (reading it whole would take ~10x)."""
     import tracemalloc
 
-    run_mission = _load_run_mission()
+    run_mission = run_mission_module
     peaks = {}
     for steps in (1500, 15000):
         bag = tmp_path / f"bag{steps}"

@@ -19,7 +19,7 @@ from rosgraph_msgs.msg import Clock
 
 from auv_msgs_py import bag_io, topics
 from auv_msgs_py import conversions as cv
-from auv_msgs_py.processes import NodeProcess, children_of, read_json, wait_gone
+from auv_msgs_py.processes import NodeProcess, children_of, pids_in_domain, read_json, wait_gone
 
 pytestmark = pytest.mark.ros
 
@@ -43,22 +43,6 @@ def cmdline(pid: int) -> str:
         return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
     except OSError:
         return ""
-
-
-def in_domain(did: int) -> list[int]:
-    """Live processes (not this one) whose environment says ROS_DOMAIN_ID=did."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit() or int(entry.name) == os.getpid():
-            continue
-        try:
-            env = (entry / "environ").read_bytes().split(b"\0")
-            state = (entry / "stat").read_text().rsplit(")", 1)[1].split()[0]
-        except (OSError, IndexError):
-            continue
-        if state != "Z" and f"ROS_DOMAIN_ID={did}".encode() in env:
-            found.append(int(entry.name))
-    return found
 
 
 def group_members(pgid: int) -> list[int]:
@@ -99,7 +83,7 @@ def test_sigkill_of_the_mission_leaves_no_process(launch, graph_probe, ros_domai
     # Each child leads its own process group (own session): the whole group must be gone, at once.
     assert wait_gone(children, timeout=10.0) == [], [cmdline(p) for p in children]
     assert [pid for pid in children if group_members(pid)] == []
-    assert in_domain(ros_domain) == [], "processes left on the mission's domain"
+    assert pids_in_domain(ros_domain) == [], "processes left on the mission's domain"
     # The recorder got SIGTERM, not SIGKILL: it closed the bag whole.
     bag = out / "bag"
     assert not (bag / ".staging").exists()
@@ -181,20 +165,11 @@ def test_a_node_refusing_its_configuration_makes_the_mission_exit_2(launch, ros_
     assert "v_max" in mission.output()
 
 
-def test_no_feasible_plan_streak_is_counted_in_sim_time():
+def test_no_feasible_plan_streak_is_counted_in_sim_time(run_mission_module):
     """The rule behind outcome no_feasible_plan: consecutive planner diagnostics, timed by their t."""
-    import importlib.util
-
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-    spec = importlib.util.spec_from_file_location("run_mission", MISSION)
-    assert spec is not None and spec.loader is not None
-    run_mission = importlib.util.module_from_spec(spec)
-    sys.modules["run_mission"] = run_mission  # its dataclasses look their module up
-    try:
-        spec.loader.exec_module(run_mission)
-    finally:
-        del sys.modules["run_mission"]
+    run_mission = run_mission_module
     monitor = run_mission.Monitor.__new__(run_mission.Monitor)
     monitor.diag, monitor.no_plan_since, monitor.no_plan_last = {}, None, None
 

@@ -213,6 +213,23 @@ def children_of(pid: int) -> list[int]:
     return found
 
 
+def pids_in_domain(domain_id: int) -> list[int]:
+    """Live processes (not zombies, not this one) whose environment says ROS_DOMAIN_ID=domain_id: what
+    a run on that domain left behind (Linux /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            env = (entry / "environ").read_bytes().split(b"\0")
+            state = (entry / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except (OSError, IndexError):
+            continue
+        if state != "Z" and f"ROS_DOMAIN_ID={domain_id}".encode() in env:
+            found.append(int(entry.name))
+    return found
+
+
 def _alive(pid: int) -> bool:
     """True while ``pid`` exists and is not a zombie (a dead process its new parent has not reaped)."""
     try:
