@@ -271,7 +271,9 @@ def test_garbage_beside_a_mission_is_rejected_and_mission_succeeds(tmp_path, ros
     from auv_core.obstacles import ObstacleState
 
     out = tmp_path / "mission"
-    proc = start_mission(out, ros_domain, "--quiet")
+    # Real time: a lock-step fig4 can end within a second or two, before every node has matched the
+    # test's publishers on a loaded machine (CI once saw the tracker receive no odometry at all).
+    proc = start_mission(out, ros_domain, "--quiet", "--realtime")
     odom_pub = graph_probe.publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
     # Transient-local, so it reaches the lock-step tracker's latched plan reader as well.
     path_pub = graph_probe.publisher(PathMsg, topics.PLAN, topics.LATCHED_QOS)
