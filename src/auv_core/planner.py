@@ -37,19 +37,34 @@ from typing import Any
 import numpy as np
 
 from .geometry import gaps, obstacle_array, predicted_centres, wrap_angle
+from .guidance import GlobalGuide
 from .hazard import collision_hazard, hazard_rate_threshold
 from .obstacles import ObstacleState
 from .plan import Plan
 from .planner_guesses import limit_surge_rate, recovery_guesses, steer_towards
 from .planner_ocp import PlannerOCP
 from .planner_params import SOLVERS, PlannerParams
-from .trigger import CAUSE_INITIAL, CAUSE_RETRY, EventTrigger, KappaSwitch
+from .trigger import (
+    CAUSE_GUIDE_BLOCKED,
+    CAUSE_GUIDE_STALLED,
+    CAUSE_INITIAL,
+    CAUSE_OBSTACLE_SET,
+    CAUSE_RETRY,
+    EventTrigger,
+    KappaSwitch,
+)
 
 STATUS_SOLVED = "solved"                  # a new plan was computed and passed the check
 STATUS_FOLLOWING = "following_plan"       # no event: executing the stored sequence
 STATUS_FALLBACK = "fallback_last_plan"    # the solve failed; the last feasible sequence is still clear
 STATUS_NO_PLAN = "no_feasible_plan"       # the solve failed and nothing clear is left: stop
 STATUS_EVASIVE = "evasive_plan"           # no optimised plan was clear; an unoptimised clear manoeuvre
+
+#: Causes on which the guide searches again (the picture changed, or the guide says so). On the other
+#: causes (sequence exhausted, off plan, retry, waypoint) the stored guide path is reused: whether an
+#: obstacle moved onto it is checked at every step (guide_blocked), for far less than a search.
+_GUIDE_SEARCH_CAUSES = frozenset({CAUSE_INITIAL, CAUSE_OBSTACLE_SET, CAUSE_GUIDE_BLOCKED,
+                                  CAUSE_GUIDE_STALLED})
 
 
 class GoalRejected(ValueError):
@@ -76,6 +91,11 @@ class PlannerStep:
     iterations: int
     reached: bool
     plan_deviation: float        # e(t) [m]: measured position to the stored plan's at t (NaN: none)
+    guide: str = "off"           # guidance.GUIDE_*: off, direct (target in sight), guided, no_way
+    aim: tuple[float, float, float] | None = None  # the pose the OCP pulled towards at this solve
+    progress: float = math.nan   # distance left along the guide (cost-to-go) or straight [m]
+    stalled: bool = False        # no progress along the guide after guide_stall_replans re-plans
+    guide_search_time: float = 0.0  # wall time of a guide search at this step [s] (0: none)
 
 
 @functools.lru_cache(maxsize=8)
@@ -108,6 +128,7 @@ class EventTriggeredPlanner:
         self._max_speed: dict[int, float] = {}
         self._last_command = (0.0, 0.0)
         self._retry = False
+        self.guide = GlobalGuide(params)
 
     # -- goal --------------------------------------------------------------------------------------
     def goal_problem(self, target: Sequence[float], obstacles: Sequence[ObstacleState] = ()) -> str | None:
@@ -137,6 +158,7 @@ class EventTriggeredPlanner:
         self.target = np.asarray(target, dtype=float).reshape(3).copy()
         self.target[2] = wrap_angle(float(self.target[2]))
         self.trigger.invalidate()
+        self.guide.reset(self.target)
 
     def set_fixed_point(self, fixed_point: Sequence[float]) -> None:
         """Move the trigger's fixed point A [m]; the next step solves."""
@@ -184,18 +206,28 @@ class EventTriggeredPlanner:
         deviation = self._deviation(t, pose)
         cause = self.trigger.cause(t, obstacles, switched_on, measured=fixed_hazard,
                                    deviation=None if math.isnan(deviation) else deviation)
+        guide_event = self.guide.observe(t, pose, arr)
+        if cause is None:
+            cause = guide_event
         if cause is None and self._retry:
             cause = CAUSE_RETRY
         common: dict[str, Any] = dict(t=t, kappa=kappa, hazard=hazard, hazard_rate=rate,
                                       a_delta=self.kappa_switch.a_delta, fixed_point_hazard=fixed_hazard,
                                       reached=self.reached(pose), plan_deviation=deviation)
         if cause is None:
+            common.update(guide=self.guide.state, progress=self.guide.progress_measure(pose),
+                          stalled=self.guide.stalled)
             command = self._stored_input(t)
             if command is not None:
                 return self._emit(command, False, None, None, STATUS_FOLLOWING, 0.0, "", 0, common)
             cause = CAUSE_RETRY  # nothing stored covers t (cannot happen unless t jumped): solve
 
-        found = self._solve(t, pose, kappa, obstacles, arr, cause, v_now)
+        searches = self.guide.searches
+        aim = self.guide.aim(t, pose, arr, cause in _GUIDE_SEARCH_CAUSES or guide_event is not None)
+        common.update(guide=self.guide.state, aim=(float(aim[0]), float(aim[1]), float(aim[2])),
+                      progress=self.guide.progress_measure(pose), stalled=self.guide.stalled,
+                      guide_search_time=self.guide.last_search_s if self.guide.searches > searches else 0.0)
+        found = self._solve(t, pose, kappa, obstacles, arr, cause, aim, v_now)
         if found.plan is not None:
             self._plan = found.plan
             self._retry = False
@@ -217,7 +249,7 @@ class EventTriggeredPlanner:
 
     # -- solving -----------------------------------------------------------------------------------
     def _solve(self, t: float, pose: np.ndarray, kappa: int, obstacles: list[ObstacleState],
-               arr: np.ndarray, cause: str, v_now: float | None = None) -> _Found:
+               arr: np.ndarray, cause: str, aim: np.ndarray, v_now: float | None = None) -> _Found:
         """A new plan that passes the collision check, or none (SPEC §3 and the recovery).
 
         1. The configured solver from the shifted previous plan (a real-time iteration by default).
@@ -232,20 +264,19 @@ class EventTriggeredPlanner:
         (``surge_accel_max``). Step 1 is not bounded: it starts from the plan the vehicle is following
         (bounding it too cost reached scenes in the soak, docs/PLANNING.md).
         """
-        assert self.target is not None, "step() refuses to run without a goal"
         pr = self.params
         started = time.perf_counter()
         check = _ClearanceCheck(arr, pr.r_auv, pr.T / pr.check_substeps, self.ocp.dense_points, pose,
                                 tail=pr.tail_check)
-        warm = self._warm_start(t, pose)
-        param = self.ocp.parameter_vector(pose, self.target, kappa, arr)
+        warm = self._warm_start(t, pose, aim)
+        param = self.ocp.parameter_vector(pose, aim, kappa, arr)
         dv = pr.surge_step_max
         reachable = None if v_now is None or dv is None else (v_now - dv, v_now + dv)
         bounds = self.ocp.input_bounds(reachable)
         iterations = 0
         status = "no_warm_start"
         if warm is not None and cause != CAUSE_INITIAL:
-            sol = self.ocp.solve(pose, self.target, kappa, obstacles, warm, is_clear=check, param=param)
+            sol = self.ocp.solve(pose, aim, kappa, obstacles, warm, is_clear=check, param=param)
             iterations, status = sol.iterations, sol.status
             if sol.success and (sol.clear if sol.clear is not None else check(sol.dense)):
                 return _Found(self._make_plan(t, sol.poses, sol.inputs), STATUS_SOLVED, sol.status,
@@ -253,7 +284,7 @@ class EventTriggeredPlanner:
             if not pr.recovery:
                 return _Found(None, STATUS_NO_PLAN, status if not sol.success else "plan_not_clear",
                               iterations, time.perf_counter() - started)
-        guesses = recovery_guesses(pose, self.target, obstacles, pr.N_p, pr.T, pr.v_max, pr.omega_max,
+        guesses = recovery_guesses(pose, aim, obstacles, pr.N_p, pr.T, pr.v_max, pr.omega_max,
                                    pr.r_auv, pr.threat_times)
         if warm is not None:
             guesses.insert(0, ("warm", warm))
@@ -377,7 +408,7 @@ class EventTriggeredPlanner:
         i = self._index(t)
         return None if i is None else _inputs(self._plan)[i:]
 
-    def _warm_start(self, t: float, pose: np.ndarray) -> np.ndarray | None:
+    def _warm_start(self, t: float, pose: np.ndarray, aim: np.ndarray) -> np.ndarray | None:
         """The stored inputs shifted to t (SPEC §3 warm start), padded by ``warm_pad``: "hold" repeats
         the last input; "steer" continues from the plan's predicted end pose (or the measured pose
         when the sequence is exhausted) turning towards the target at a speed that reaches it in the
@@ -392,13 +423,13 @@ class EventTriggeredPlanner:
         n_pad = pr.N_p - remaining.shape[0]
         if n_pad == 0:
             return remaining
-        if pr.warm_pad == "hold" or self.target is None:
+        if pr.warm_pad == "hold":
             last = remaining[-1:] if remaining.shape[0] else stored[-1:]
             return np.vstack([remaining, np.repeat(last, n_pad, axis=0)])
         start = self._plan.poses[-1] if remaining.shape[0] else pose
-        distance = math.dist(start[:2], self.target[:2])
+        distance = math.dist(start[:2], aim[:2])
         speed = min(pr.v_max, distance / (n_pad * pr.T))
-        heading = math.atan2(self.target[1] - start[1], self.target[0] - start[0])
+        heading = math.atan2(aim[1] - start[1], aim[0] - start[0])
         pad = steer_towards(start, heading, speed, n_pad, pr.T, pr.omega_max)
         return np.vstack([remaining, pad])
 

@@ -34,6 +34,11 @@ _MAXIMA: dict[str, float] = {
     "K_t": 1e6, "q": 10.0, "d_min": 100.0, "sigma_g": 100.0, "hazard_eps": 1.0, "r_auv": 10.0,
     "collision_margin": 10.0, "goal_tolerance": 100.0, "off_plan_distance": 100.0, "qp_row_distance": 100.0,
     "P": 1e12, "S": 1e12, "slack_penalty": 1e12, "tail_check": 60.0, "threat_horizon": 60.0,
+    "guide_cell": 10.0, "guide_max_cells": 1_000_000, "guide_padding": 1000.0, "guide_span": 10.0,
+    "guide_sweep": 60.0, "guide_clearance_weight": 1e3, "guide_clearance_scale": 100.0,
+    "guide_lookahead": 1000.0, "guide_waypoint_radius": 100.0, "guide_stall_time": 3600.0,
+    "guide_stall_progress": 100.0, "guide_stall_replans": 100, "guide_stall_penalty": 1e6,
+    "guide_stall_radius": 100.0,
     "n_obstacle_slots": 64, "rti_iterations": 100, "recovery_iterations": 100, "sqp_max_iter": 1000,
     "sqp_max_iter_cold": 1000, "check_substeps": 1000,
 }
@@ -95,6 +100,22 @@ class PlannerParams:
                                     # kinematic model's instant speed changes)
     off_plan_distance: float | None = 0.1  # d_off [m]: re-solve (cause off_plan) when the measured
                                     # position is farther than this from the stored plan's (None: off)
+    guidance: bool = True           # global guide beside the EMPC (guidance.py, issue 13); False: the
+                                    # paper's method (the Table 1 reproduction)
+    guide_cell: float = 0.05        # smallest grid cell of the guide's search [m]
+    guide_max_cells: int = 20000    # grid cells at most: a larger box gets coarser cells (bounded cost)
+    guide_padding: float = 1.5      # the grid box: vehicle and target padded by max(this, span·distance) [m]
+    guide_span: float = 0.75        # ... [1]
+    guide_sweep: float = 2.0        # moving obstacles block their predicted sweep over this [s]
+    guide_clearance_weight: float = 2.0  # w: edge cost factor 1 + w·exp(-clearance/σ) [1]
+    guide_clearance_scale: float = 0.3   # σ [m]
+    guide_lookahead: float = 3.0    # the aim: the farthest visible guide point within this along it [m]
+    guide_waypoint_radius: float = 0.4  # re-solve (guide_waypoint) within this of an intermediate aim [m]
+    guide_stall_time: float = 6.0   # no progress along the guide for this long: re-plan it [s]
+    guide_stall_progress: float = 0.1  # progress = the guide's cost-to-go shrinking by this [m]
+    guide_stall_replans: int = 2    # re-plans without progress before the planner reports stalled
+    guide_stall_penalty: float = 20.0  # edge cost factor added near a place the vehicle stalled [1]
+    guide_stall_radius: float = 0.6  # ... within this of it [m]
     check_substeps: int = 10        # collision check between samples, per sample interval
     goal_tolerance: float = 0.1     # reached when ‖(x, y) − target‖ ≤ this [m]
     jit: bool = True                # compile the QP-data function to C, cached under .cache/
@@ -123,7 +144,15 @@ class PlannerParams:
         require_int_at_least("PlannerParams.n_obstacle_slots", self.n_obstacle_slots, 1)
         require_int_at_least("PlannerParams.rti_iterations", self.rti_iterations, 1)
         require_int_at_least("PlannerParams.recovery_iterations", self.recovery_iterations, 1)
-        for name in ("recovery", "rti_trust", "event_triggered", "jit"):
+        for name in ("guide_cell", "guide_padding", "guide_clearance_scale", "guide_lookahead",
+                     "guide_waypoint_radius", "guide_stall_time", "guide_stall_progress",
+                     "guide_stall_radius"):
+            require_positive(f"PlannerParams.{name}", getattr(self, name))
+        for name in ("guide_span", "guide_sweep", "guide_clearance_weight", "guide_stall_penalty"):
+            require_non_negative(f"PlannerParams.{name}", getattr(self, name))
+        require_int_at_least("PlannerParams.guide_max_cells", self.guide_max_cells, 100)
+        require_int_at_least("PlannerParams.guide_stall_replans", self.guide_stall_replans, 0)
+        for name in ("recovery", "rti_trust", "event_triggered", "jit", "guidance"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"PlannerParams.{name} must be true or false, got {getattr(self, name)!r}")
         require_int_at_least("PlannerParams.sqp_max_iter", self.sqp_max_iter, 1)

@@ -68,7 +68,9 @@ class PlanningRun:
 
 def planning_mission(scene: Scene, **planner_overrides: Any) -> Mission:
     """The mission of a planner-only run: the vehicle follows the plan exactly (kinematically), so it
-    plans for the vehicle's own radius (no tracking margin)."""
+    plans for the vehicle's own radius (no tracking margin). Section 5.1 is the paper's method: the
+    global guide is off unless ``guidance=True`` is passed."""
+    planner_overrides.setdefault("guidance", False)
     return Mission(scene, tracking_margin=0.0, planner=planner_overrides)
 
 

@@ -22,8 +22,12 @@ CAUSE_EXHAUSTED = "sequence_exhausted"       # §4.4: t = t_k + N_p T
 CAUSE_OFF_PLAN = "off_plan"                  # beyond the SPEC: the vehicle is off its stored plan
 CAUSE_TIME = "time_triggered"                # comparison mode: solve every step
 CAUSE_RETRY = "retry_after_failure"          # the previous solve failed: try again next step
+# The global guide's events (guidance.py, beyond the SPEC; only with PlannerParams.guidance):
+CAUSE_GUIDE_BLOCKED = "guide_blocked"        # an obstacle now lies on the guide path ahead
+CAUSE_GUIDE_WAYPOINT = "guide_waypoint"      # the vehicle is near its intermediate aim: aim further
+CAUSE_GUIDE_STALLED = "guide_stalled"        # no progress along the guide: re-plan it
 CAUSES = (CAUSE_INITIAL, CAUSE_HAZARD, CAUSE_OBSTACLE_SET, CAUSE_KAPPA, CAUSE_EXHAUSTED, CAUSE_TIME,
-          CAUSE_RETRY, CAUSE_OFF_PLAN)
+          CAUSE_RETRY, CAUSE_OFF_PLAN, CAUSE_GUIDE_BLOCKED, CAUSE_GUIDE_WAYPOINT, CAUSE_GUIDE_STALLED)
 
 
 class KappaSwitch:
@@ -161,6 +165,9 @@ class EventTrigger:
 __all__ = [
     "CAUSES",
     "CAUSE_EXHAUSTED",
+    "CAUSE_GUIDE_BLOCKED",
+    "CAUSE_GUIDE_STALLED",
+    "CAUSE_GUIDE_WAYPOINT",
     "CAUSE_HAZARD",
     "CAUSE_INITIAL",
     "CAUSE_KAPPA",

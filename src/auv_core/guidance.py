@@ -1,0 +1,366 @@
+"""Global guidance beside the event-triggered MPC (issue 13; beyond the SPEC, ``PlannerParams.guidance``).
+
+The SPEC's OCP looks 2 s ahead and pulls straight at the target: an obstacle or a wall on the straight
+line is a local minimum it parks in front of. The guide is a shortest-path search over the current
+obstacle picture whose result enters the OCP as an **intermediate target** (the "aim"): while the target
+is in sight (the straight segment to it clear of every inflated circle) the aim *is* the target and
+the planner is the paper's; otherwise the aim is the farthest point of the guide path, within
+``guide_lookahead`` of the vehicle along it, that the vehicle can see. Equations in docs/PLANNING.md.
+
+The search (``search_guide``): a grid over the box of vehicle and target (padded), at most
+``guide_max_cells`` cells, so a huge scene coarsens the grid instead of stalling a step. A cell is
+blocked when its centre lies within R_j − h/2 of obstacle j's predicted sweep (the segment from its
+centre now to where it will be after ``guide_sweep`` s at constant velocity), R_j = r_j + r_auv,
+h the cell size (half a cell of slack so a gap the planner can pass is never closed by the
+quantisation; a gap the grid lets through but the planner cannot is caught by the stall rule).
+Edges join 8-neighbours, weight = length·(1 + w·(φ_a + φ_b)/2), φ = exp(−c/σ) with c the cell's
+clearance to the nearest inflated sweep and w = ``guide_clearance_weight``, σ = ``guide_clearance_scale``
+(so the guide prefers wide passages), plus ``guide_stall_penalty`` within ``guide_stall_radius`` of each
+place the vehicle stalled. Dijkstra from the target (scipy's C implementation) gives the cost-to-go of
+every cell and the path. If no path exists with the sweep, the search is repeated on the obstacles where
+they are now; if none exists then either, the guide reports ``no_way``.
+
+Clock-free and ROS-free: every call takes t [s], the pose (x, y, ψ) [m, m, rad] in the world frame ENU
+and the obstacles as a ``geometry.obstacle_array`` (x, y, vx, vy, r) [m, m/s].
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix  # type: ignore[import-untyped]
+from scipy.sparse.csgraph import dijkstra  # type: ignore[import-untyped]
+
+from .planner_params import PlannerParams
+from .trigger import CAUSE_GUIDE_BLOCKED, CAUSE_GUIDE_STALLED, CAUSE_GUIDE_WAYPOINT
+
+#: Guide states reported with each planner step.
+GUIDE_OFF = "off"          # guidance disabled (the paper's method)
+GUIDE_DIRECT = "direct"    # the target is in sight: the aim is the target
+GUIDE_PATH = "guided"      # the aim is a point of the guide path
+GUIDE_NO_WAY = "no_way"    # the search found no way to the target on the current picture
+
+
+_NEIGHBOURS = ((0, 1), (1, 0), (1, 1), (1, -1))  # half of the 8-neighbourhood (the graph is undirected)
+_SNAP_CELLS = 6  # a blocked start/target cell is moved to the nearest free one within this many cells
+
+
+@dataclass(frozen=True)
+class GuidePath:
+    """One search result. ``points`` (K, 2) [m] from the vehicle's cell to the target (the exact target
+    last), ``arc`` (K,) their arc length from the first [m], ``cost_to_go`` (K,) [m, weighted];
+    ``field`` the cost-to-go of every cell (inf where blocked or cut off), on the grid ``origin`` (x, y of
+    cell (0, 0)'s centre) [m], ``cell`` [m]; ``swept``: found with the obstacles' sweep (else on the
+    picture now); ``cells`` the grid's size; ``seconds`` the search's wall time."""
+
+    points: np.ndarray
+    arc: np.ndarray
+    cost_to_go: np.ndarray
+    field: np.ndarray
+    origin: tuple[float, float]
+    cell: float
+    swept: bool
+    cells: int
+    seconds: float
+
+    def cost_at(self, xy: np.ndarray) -> float:
+        """Cost-to-go [m] at the position xy: the field at its cell, else the nearest path point's plus
+        the straight distance to it."""
+        j = int(round((xy[0] - self.origin[0]) / self.cell))
+        i = int(round((xy[1] - self.origin[1]) / self.cell))
+        if 0 <= i < self.field.shape[0] and 0 <= j < self.field.shape[1] and math.isfinite(self.field[i, j]):
+            return float(self.field[i, j])
+        d = np.hypot(self.points[:, 0] - xy[0], self.points[:, 1] - xy[1])
+        k = int(np.argmin(d))
+        return float(self.cost_to_go[k] + d[k])
+
+
+def inflated_radii(o: np.ndarray, r_auv: float) -> np.ndarray:
+    """R_j = r_j + r_auv [m]: the circles the vehicle's centre must stay out of."""
+    radii: np.ndarray = o[:, 4] + r_auv
+    return radii
+
+
+def segment_clear(a: np.ndarray, b: np.ndarray, o: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """For segments from ``a`` (2,) to each row of ``b`` (K, 2): True where the segment keeps at least
+    ``radii`` (M,) from every obstacle centre of ``o`` (M rows, at their positions now)."""
+    if o.shape[0] == 0:
+        return np.ones(b.shape[0], dtype=bool)
+    d = b - a  # (K, 2)
+    length2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-18)
+    rel = o[None, :, 0:2] - a[None, None, :]  # (1, M, 2)
+    s = np.clip(np.einsum("kmj,kj->km", np.broadcast_to(rel, (b.shape[0], o.shape[0], 2)), d)
+                / length2[:, None], 0.0, 1.0)
+    px = a[0] + s * d[:, 0:1] - o[None, :, 0]
+    py = a[1] + s * d[:, 1:2] - o[None, :, 1]
+    ok: np.ndarray = np.all(px * px + py * py >= radii[None, :] ** 2, axis=1)
+    return ok
+
+
+def _sweep_distance(cx: np.ndarray, cy: np.ndarray, o: np.ndarray, sweep: float) -> np.ndarray:
+    """Distance [m] from points (N,) to each obstacle's swept segment c_j → c_j + w_j·sweep: (N, M)."""
+    ax, ay = o[:, 0], o[:, 1]
+    dx, dy = o[:, 2] * sweep, o[:, 3] * sweep
+    length2 = dx * dx + dy * dy
+    safe = np.where(length2 > 1e-18, length2, 1.0)
+    s = ((cx[:, None] - ax) * dx + (cy[:, None] - ay) * dy) / safe
+    s = np.where(length2 > 1e-18, np.clip(s, 0.0, 1.0), 0.0)
+    distance: np.ndarray = np.hypot(cx[:, None] - ax - s * dx, cy[:, None] - ay - s * dy)
+    return distance
+
+
+def search_guide(start: np.ndarray, target: np.ndarray, o: np.ndarray, params: PlannerParams,
+                 penalties: list[tuple[float, float]] | tuple[()] = ()) -> GuidePath | None:
+    """The guide path from ``start`` (x, y) to ``target`` (x, y) [m] among the obstacle array ``o``
+    (with the sweep, else as they are now), or None when there is no way. ``penalties``: (x, y) [m]
+    of places the vehicle stalled, made costly within ``guide_stall_radius``. Cost bounded by
+    ``guide_max_cells``: one distance evaluation per (cell, obstacle in the box) and one Dijkstra."""
+    started = time.perf_counter()
+    pr = params
+    span = math.dist(start, target)
+    pad = max(pr.guide_padding, pr.guide_span * span)
+    lo = np.minimum(start, target) - pad
+    hi = np.maximum(start, target) + pad
+    area = float(np.prod(hi - lo))
+    cell = max(pr.guide_cell, math.sqrt(area / pr.guide_max_cells))
+    nx = int(math.floor((hi[0] - lo[0]) / cell)) + 1
+    ny = int(math.floor((hi[1] - lo[1]) / cell)) + 1
+    while nx * ny > pr.guide_max_cells:  # floor rounding can add a row or a column
+        cell *= 1.01
+        nx = int(math.floor((hi[0] - lo[0]) / cell)) + 1
+        ny = int(math.floor((hi[1] - lo[1]) / cell)) + 1
+    gx = lo[0] + cell * np.arange(nx)
+    gy = lo[1] + cell * np.arange(ny)
+    cx = np.tile(gx, ny)
+    cy = np.repeat(gy, nx)
+    radii = inflated_radii(o, pr.r_auv) if o.shape[0] else np.zeros(0)
+    # Only obstacles whose sweep can reach the box matter (a huge scene costs no more per cell).
+    if o.shape[0]:
+        reach = radii + np.hypot(o[:, 2], o[:, 3]) * pr.guide_sweep
+        keep = ((o[:, 0] + reach >= lo[0]) & (o[:, 0] - reach <= hi[0])
+                & (o[:, 1] + reach >= lo[1]) & (o[:, 1] - reach <= hi[1]))
+        o, radii = o[keep], radii[keep]
+    for swept in (True, False):
+        sweep = pr.guide_sweep if swept else 0.0
+        if swept and (pr.guide_sweep == 0.0 or not np.any(np.hypot(o[:, 2], o[:, 3]) > 0.0)):
+            continue  # nothing moves: the second pass is the same search
+        if o.shape[0]:
+            clear = (_sweep_distance(cx, cy, o, sweep) - radii[None, :]).min(axis=1)
+        else:
+            clear = np.full(cx.shape, np.inf)
+        free = clear >= -0.5 * cell
+        phi = pr.guide_clearance_weight * np.exp(-np.maximum(clear, 0.0) / pr.guide_clearance_scale)
+        for px, py in penalties:
+            phi = phi + pr.guide_stall_penalty * (np.hypot(cx - px, cy - py) <= pr.guide_stall_radius)
+        found = _dijkstra(start, target, free.reshape(ny, nx), phi.reshape(ny, nx), lo, cell)
+        if found is not None:
+            field, path_cells = found
+            points = np.column_stack([gx[path_cells[:, 1]], gy[path_cells[:, 0]]])
+            cost = field[path_cells[:, 0], path_cells[:, 1]]
+            points = np.vstack([points, target[None, :]])
+            cost = np.append(cost, 0.0)
+            arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+            return GuidePath(points, arc, cost, field, (float(lo[0]), float(lo[1])), cell, swept,
+                             nx * ny, time.perf_counter() - started)
+    return None
+
+
+def _dijkstra(start: np.ndarray, target: np.ndarray, free: np.ndarray, phi: np.ndarray, lo: np.ndarray,
+              cell: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """(cost-to-go field (ny, nx), path cells (K, 2) as (row, column) from start to target), or None."""
+    ny, nx = free.shape
+    s = _snap(start, free, lo, cell)
+    g = _snap(target, free, lo, cell)
+    if s is None or g is None:
+        return None
+    rows, cols, weights = [], [], []
+    index = np.arange(ny * nx).reshape(ny, nx)
+    for di, dj in _NEIGHBOURS:
+        i0, i1 = 0, ny - di
+        j0, j1 = max(0, -dj), nx - max(0, dj)
+        a = (slice(i0, i1), slice(j0, j1))
+        b = (slice(i0 + di, i1 + di), slice(j0 + dj, j1 + dj))
+        both = free[a] & free[b]
+        length = cell * math.hypot(di, dj)
+        rows.append(index[a][both])
+        cols.append(index[b][both])
+        weights.append(length * (1.0 + 0.5 * (phi[a][both] + phi[b][both])))
+    graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
+                       shape=(ny * nx, ny * nx)).tocsr()
+    dist, pred = dijkstra(graph, directed=False, indices=g[0] * nx + g[1], return_predecessors=True)
+    node = s[0] * nx + s[1]
+    if not math.isfinite(dist[node]):
+        return None
+    path = [node]
+    while path[-1] != g[0] * nx + g[1]:
+        path.append(int(pred[path[-1]]))
+    cells = np.array([(k // nx, k % nx) for k in path], dtype=int)
+    return np.asarray(dist).reshape(ny, nx), cells
+
+
+def _snap(xy: np.ndarray, free: np.ndarray, lo: np.ndarray, cell: float) -> tuple[int, int] | None:
+    """The free cell (row, column) nearest to xy within _SNAP_CELLS cells, or None."""
+    ny, nx = free.shape
+    j = int(round((xy[0] - lo[0]) / cell))
+    i = int(round((xy[1] - lo[1]) / cell))
+    i0, i1 = max(0, i - _SNAP_CELLS), min(ny, i + _SNAP_CELLS + 1)
+    j0, j1 = max(0, j - _SNAP_CELLS), min(nx, j + _SNAP_CELLS + 1)
+    if i0 >= i1 or j0 >= j1:
+        return None
+    window = free[i0:i1, j0:j1]
+    if not window.any():
+        return None
+    ii, jj = np.nonzero(window)
+    k = int(np.argmin((ii + i0 - i) ** 2 + (jj + j0 - j) ** 2))
+    return int(ii[k] + i0), int(jj[k] + j0)
+
+
+class GlobalGuide:
+    """The guide's state between planner steps: the current path, the progress made along it, stalls.
+
+    ``observe(t, pose, o)`` every step (progress, stall, blocked, waypoint events); ``aim(t, pose, o,
+    recompute)`` at every solve: the target pose the OCP pulls towards. Off (``guidance`` false): the aim
+    is always the target and no event fires — the paper's method."""
+
+    def __init__(self, params: PlannerParams) -> None:
+        self.params = params
+        self.target: np.ndarray | None = None
+        self.reset(None)
+
+    def reset(self, target: np.ndarray | None) -> None:
+        """A new goal (x, y, ψ): forget the path, the stalls and the progress."""
+        self.target = None if target is None else np.asarray(target, dtype=float).copy()
+        self.path: GuidePath | None = None
+        self.state = GUIDE_OFF if not self.params.guidance else GUIDE_DIRECT
+        self.aim_point: np.ndarray | None = None
+        self.aim_is_target = True
+        self._k = 0                      # index of the path point nearest the vehicle (never decreases)
+        self._best: float | None = None  # least progress measure seen since the last real progress [m]
+        self._best_t: float | None = None  # when it was seen [s]
+        self.replans = 0                 # stall re-plans since the last real progress
+        self.stalled = False             # re-plans exhausted without progress
+        self.penalties: list[tuple[float, float]] = []
+        self.searches = 0
+        self.last_search_s = 0.0
+        self._need_search = True
+
+    # -- every step --------------------------------------------------------------------------------
+    def progress_measure(self, pose: np.ndarray) -> float:
+        """The distance left [m]: the guide's cost-to-go when guided, else straight to the target."""
+        assert self.target is not None, "reset(target) first"
+        if self.state == GUIDE_PATH and self.path is not None:
+            return self.path.cost_at(pose[:2])
+        return math.dist(pose[:2], self.target[:2])
+
+    def observe(self, t: float, pose: np.ndarray, o: np.ndarray) -> str | None:
+        """Progress bookkeeping at t; the guide's event, if any (stalled, blocked, waypoint reached)."""
+        pr = self.params
+        if not pr.guidance or self.target is None:
+            return None
+        measure = self.progress_measure(pose)
+        if self._best_t is None:
+            self._best_t = t
+        if self._best is None:
+            self._best = measure  # a new measure (first step, or guided <-> direct): the clock runs on
+        elif measure < self._best - pr.guide_stall_progress:
+            self._best, self._best_t = measure, t
+            self.replans, self.stalled = 0, False
+        elif t - self._best_t >= pr.guide_stall_time:
+            self.replans += 1
+            self.stalled = self.replans > pr.guide_stall_replans
+            self.penalties = (self.penalties + [(float(pose[0]), float(pose[1]))])[-8:]
+            self._best_t = t
+            self._need_search = True
+            return CAUSE_GUIDE_STALLED
+        if self.state != GUIDE_PATH or self.path is None:
+            return None
+        ahead = self._ahead(pose)
+        pts = self.path.points[ahead]
+        if o.shape[0] and pts.shape[0]:
+            d = np.hypot(pts[:, 0:1] - o[None, :, 0], pts[:, 1:2] - o[None, :, 1])
+            if np.any(d < inflated_radii(o, pr.r_auv)[None, :] - 0.5 * self.path.cell):
+                self._need_search = True
+                return CAUSE_GUIDE_BLOCKED
+        if (not self.aim_is_target and self.aim_point is not None
+                and math.dist(pose[:2], self.aim_point[:2]) <= pr.guide_waypoint_radius):
+            return CAUSE_GUIDE_WAYPOINT
+        return None
+
+    def _ahead(self, pose: np.ndarray) -> np.ndarray:
+        """Indices of the path from the point nearest the vehicle to 2·lookahead beyond it."""
+        assert self.path is not None, "called when guided"
+        p = self.path
+        window = np.arange(self._k, p.points.shape[0])
+        d = np.hypot(p.points[window, 0] - pose[0], p.points[window, 1] - pose[1])
+        self._k = int(window[int(np.argmin(d))])
+        reach = p.arc[self._k] + 2.0 * self.params.guide_lookahead
+        return np.arange(self._k, int(np.searchsorted(p.arc, reach, side="right")))
+
+    # -- every solve -------------------------------------------------------------------------------
+    def aim(self, t: float, pose: np.ndarray, o: np.ndarray, recompute: bool) -> np.ndarray:
+        """The pose (x, y, ψ) the OCP pulls towards at this solve. ``recompute``: the picture changed
+        (a trigger cause that is one): search again if guided. The target when guidance is off, when
+        it is in sight, or when there is no way (the state says which)."""
+        assert self.target is not None, "reset(target) first"
+        pr = self.params
+        target = self.target
+        if not pr.guidance:
+            return target
+        radii = inflated_radii(o, pr.r_auv)
+        forced = self.replans > 0 and self._need_search  # a stall: search even if the target is in sight
+        if not forced and segment_clear(pose[:2], target[None, :2], o, radii)[0]:
+            self._set_direct()
+            return target
+        if self.path is None or recompute or self._need_search:
+            path = search_guide(pose[:2], target[:2], o, pr, self.penalties)
+            self.searches += 1
+            self._need_search = False
+            self.last_search_s = path.seconds if path is not None else 0.0
+            self.path, self._k = path, 0
+            if path is None:
+                self.state = GUIDE_NO_WAY
+                self.aim_point, self.aim_is_target = target, True
+                return target
+            if self.state != GUIDE_PATH:
+                self._best = None  # the measure changes meaning: progress counts from here
+            self.state = GUIDE_PATH
+        assert self.path is not None, "searched above"
+        p = self.path
+        ahead = self._ahead(pose)
+        within = ahead[p.arc[ahead] <= p.arc[self._k] + pr.guide_lookahead]
+        candidates = within[1:] if within.size > 1 else ahead[1:2] if ahead.size > 1 else within
+        if candidates.size == 0:
+            self._set_direct()
+            return target
+        seen = segment_clear(pose[:2], p.points[candidates], o, radii)
+        k = int(candidates[np.flatnonzero(seen)[-1]]) if seen.any() else int(candidates[0])
+        if k == p.points.shape[0] - 1:
+            self.aim_point, self.aim_is_target = target, True
+            return target
+        nxt = p.points[min(k + 1, p.points.shape[0] - 1)]
+        heading = math.atan2(nxt[1] - p.points[k - 1][1], nxt[0] - p.points[k - 1][0])
+        self.aim_point = np.array([p.points[k][0], p.points[k][1], heading])
+        self.aim_is_target = False
+        return self.aim_point
+
+    def _set_direct(self) -> None:
+        if self.state == GUIDE_PATH:
+            self._best = None
+        self.state = GUIDE_DIRECT
+        self.aim_point, self.aim_is_target = self.target, True
+
+
+__all__ = [
+    "GUIDE_DIRECT",
+    "GUIDE_NO_WAY",
+    "GUIDE_OFF",
+    "GUIDE_PATH",
+    "GlobalGuide",
+    "GuidePath",
+    "inflated_radii",
+    "search_guide",
+    "segment_clear",
+]
