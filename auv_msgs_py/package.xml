@@ -11,6 +11,7 @@
   <exec_depend>rclpy</exec_depend>
   <!-- processes.resolve_executable: executables found as `ros2 run` finds them -->
   <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -20,7 +21,9 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- bag_io also needs the pip package rosbags (requirements/requirements.txt, like casadi for auv_core) -->
+  <exec_depend>python3-rosbags</exec_depend>
+  <!-- python3-casadi and python3-rosbags have no rosdistro key: docs/rosdep.yaml maps them to pip
+       (a rosdep source, see the README), or pip install -r requirements/requirements.txt -->
 
   <test_depend>python3-pytest</test_depend>
 

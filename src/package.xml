@@ -7,9 +7,12 @@
   <maintainer email="maintainers@auv-mpc.dev">auv-mpc maintainers</maintainer>
   <license>Apache-2.0</license>
 
-
+  <exec_depend>python3-casadi</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- python3-casadi and python3-rosbags have no rosdistro key: docs/rosdep.yaml maps them to pip
+       (a rosdep source, see the README), or pip install -r requirements/requirements.txt -->
 
   <test_depend>python3-pytest</test_depend>
 
