@@ -16,8 +16,10 @@ tracker ``horizon``,    ``timing.tracker_horizon``, ``timing.period``
 ``sample_time``
 plan extension [s]      ``plan_extension`` if set, else N·T (the tracker's own horizon: a receding-horizon
                         plan is continued over it instead of braking before every re-plan)
-sim ``dt``, substeps,   ``timing.period``, ``timing.plant_substeps``, ``vehicle.model``,
-model, radius           ``vehicle.radius``
+sim ``dt``, substeps,   ``timing.period``, ``timing.plant_substeps``, ``plant_model`` (None: the
+model, radius           controllers' ``vehicle.model``), ``vehicle.radius``
+sim ``current``         the scene's ``current`` field when it has one (it wins over a ``sim`` override
+                        or a profile's current: the scene describes its water), else the override
 trigger point A         the scene's ``fixed_point`` (or its centre)
 =====================  =========================================================================
 
@@ -37,6 +39,7 @@ from typing import Any
 
 from .config import Timing, Vehicle
 from .ismc import IsmcGains
+from .models import FalconParams
 from .planner_params import PlannerParams
 from .scene import Scene
 from .simulator import SimParams
@@ -48,8 +51,8 @@ _DERIVED = {
     "planner": {"T": "timing.period", "N_p": "timing.planner_horizon",
                 "r_auv": "vehicle.radius + tracking_margin", "goal_tolerance": "goal_tolerance"},
     "tracker": {"horizon": "timing.tracker_horizon", "sample_time": "timing.period"},
-    "sim": {"dt": "timing.period", "substeps": "timing.plant_substeps", "falcon": "vehicle.model",
-            "auv_radius": "vehicle.radius"},
+    "sim": {"dt": "timing.period", "substeps": "timing.plant_substeps",
+            "falcon": "Mission.plant_model (or vehicle.model)", "auv_radius": "vehicle.radius"},
 }
 
 
@@ -58,7 +61,9 @@ class Mission:
     """One run's configuration. ``tracking_margin`` [m] is added to the vehicle radius the planner plans
     for (chosen by the 500-scene soak: 0.05 m left 2 collisions, 0.07 m 1 for 2 more timeouts);
     ``goal_tolerance`` [m] planar distance at which the target counts as reached; ``plan_extension``
-    [s] or None for N·T (see the module table)."""
+    [s] or None for N·T (see the module table). ``plant_model`` the plant's vehicle model when it
+    differs from the controllers' ``vehicle.model`` (model mismatch, e.g.
+    :func:`auv_core.models.scaled_falcon`); None: the same model (the SPEC's ideal plant)."""
 
     scene: Scene
     vehicle: Vehicle = field(default_factory=Vehicle)
@@ -70,6 +75,7 @@ class Mission:
     planner: Mapping[str, Any] = field(default_factory=dict)
     tracker: Mapping[str, Any] = field(default_factory=dict)
     sim: Mapping[str, Any] = field(default_factory=dict)
+    plant_model: FalconParams | None = None
     #: The derived component parameters (built at construction, so a bad combination is refused there).
     planner_params: PlannerParams = field(init=False, repr=False, compare=False)
     tracker_params: TrackerParams = field(init=False, repr=False, compare=False)
@@ -99,9 +105,20 @@ class Mission:
             **self.planner))
         set_(self, "tracker_params", TrackerParams(
             horizon=self.timing.tracker_horizon, sample_time=self.timing.period, **self.tracker))
+        if self.plant_model is not None and not isinstance(self.plant_model, FalconParams):
+            raise ValueError(f"Mission.plant_model must be FalconParams or None, got "
+                             f"{type(self.plant_model).__name__}")
+        sim = dict(self.sim)
+        if self.scene.current is not None:
+            sim["current"] = self.scene.current
         set_(self, "sim_params", SimParams(
-            dt=self.timing.period, substeps=self.timing.plant_substeps, falcon=self.vehicle.model,
-            auv_radius=self.vehicle.radius, **self.sim))
+            dt=self.timing.period, substeps=self.timing.plant_substeps, falcon=self.plant_falcon,
+            auv_radius=self.vehicle.radius, **sim))
+
+    @property
+    def plant_falcon(self) -> FalconParams:
+        """The plant's vehicle model: ``plant_model`` if set, else the controllers' ``vehicle.model``."""
+        return self.vehicle.model if self.plant_model is None else self.plant_model
 
     @property
     def plan_extension_s(self) -> float:

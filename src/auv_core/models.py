@@ -18,7 +18,7 @@ surge ``u`` forward, sway ``v`` to port (left), yaw rate ``r`` counter-clockwise
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -196,11 +196,62 @@ def solve_input_matrix(psi: Any, w: Any, params: FalconParams, ops: Ops) -> list
     return [m_i * body[i] for i, m_i in enumerate(params._inertia)]
 
 
-def falcon_rhs(x: Any, tau: Any, params: FalconParams = DEFAULT_FALCON, ops: Ops | None = None) -> Any:
-    """Falcon dynamics (SPEC §5): ẋ for x = (x, y, psi, u, v, r), τ body-frame [N, N, N m]."""
+def falcon_accel_in_current(psi: Any, nu: Any, tau: Any, current: Any, params: FalconParams,
+                            ops: Ops) -> list[Any]:
+    """ν̇ [m/s², m/s², rad/s²] of ν = (u, v, r) (over ground, body FLU) in a current ``current``
+    (v_c,x, v_c,y) [m/s] world ENU, constant over the step, at heading ``psi`` [rad].
+
+    Fossen (2011, §10.3): with ν_r = ν − ν_c, ν_c = R(ψ)ᵀ[v_c; 0] the velocity relative to the water,
+    M ν̇_r + C(ν_r)ν_r + D(ν_r)ν_r = τ (the rigid-body Coriolis written in the angular rate, so the
+    rigid-body terms read the same in ν_r as in ν). A world-constant current turns in the body frame,
+    ν̇_c = (r ν_c,v, −r ν_c,u, 0), so ν̇ = M⁻¹(τ − n(ν_r)) + ν̇_c. With v_c = 0 this is :func:`falcon_accel`.
+    """
+    nu_c = world_to_body_rate(psi, [current[0], current[1], 0.0 * psi], ops)
+    r = nu[2]
+    accel_r = falcon_accel([nu[0] - nu_c[0], nu[1] - nu_c[1], r], tau, params, ops)
+    return [accel_r[0] + r * nu_c[1], accel_r[1] - r * nu_c[0], accel_r[2]]
+
+
+def falcon_rhs(x: Any, tau: Any, params: FalconParams = DEFAULT_FALCON, ops: Ops | None = None,
+               current: Any = None) -> Any:
+    """Falcon dynamics (SPEC §5): ẋ for x = (x, y, psi, u, v, r), τ body-frame [N, N, N m].
+
+    ``current`` (v_c,x, v_c,y) [m/s, ENU] or None for still water (the SPEC's model, exactly): the
+    hydrodynamic forces then act on the velocity relative to the water (:func:`falcon_accel_in_current`),
+    the kinematics stay η̇ = R(ψ)ν over ground."""
     ops = ops or ops_for(x)
     nu = [x[3], x[4], x[5]]
-    return ops.stack(body_to_world_rate(x[2], nu, ops) + falcon_accel(nu, tau, params, ops))
+    if current is None:
+        accel = falcon_accel(nu, tau, params, ops)
+    else:
+        accel = falcon_accel_in_current(x[2], nu, tau, current, params, ops)
+    return ops.stack(body_to_world_rate(x[2], nu, ops) + accel)
+
+
+#: The rigid-body part of Falcon's inertia (SPEC §5): m, m [kg], I_z [kg m²]; the rest of
+#: :attr:`FalconParams.inertia` is added mass (167.6, 477.2 kg, 15.9 kg m²).
+FALCON_RIGID_BODY_INERTIA = (116.0, 116.0, 13.1)
+#: Sane range of a model-mismatch scale factor.
+SCALE_RANGE = (0.1, 10.0)
+
+
+def scaled_falcon(params: FalconParams = DEFAULT_FALCON, *, added_mass: float = 1.0, damping: float = 1.0,
+                  rigid_body: tuple[float, float, float] = FALCON_RIGID_BODY_INERTIA) -> FalconParams:
+    """A plant model that differs from ``params`` (model mismatch): the added-mass part of each inertia
+    scaled by ``added_mass`` (M_i = m_i + added_mass·(M_i − m_i), the rigid-body part ``rigid_body``
+    (m, m [kg], I_z [kg m²]) kept, as the SPEC gives it separately), all six drag coefficients
+    (X_u, Y_v, N_r, D_u, D_v, D_r) by ``damping``. Thrusters unchanged. Factors in [0.1, 10]."""
+    a = require_in_range("scaled_falcon added_mass", added_mass, *SCALE_RANGE)
+    d = require_in_range("scaled_falcon damping", damping, *SCALE_RANGE)
+    inertia = {}
+    for name, rigid in zip(("M_x", "M_y", "M_psi"), rigid_body, strict=True):
+        total = getattr(params, name)
+        if not 0.0 < rigid <= total:
+            raise ValueError(f"scaled_falcon: rigid-body part of {name} must be in (0, {total!r}], got "
+                             f"{rigid!r}")
+        inertia[name] = rigid + a * (total - rigid)
+    drag = {name: d * getattr(params, name) for name in ("X_u", "Y_v", "N_r", "D_u", "D_v", "D_r")}
+    return replace(params, **inertia, **drag)
 
 
 def rk4_step(f: Callable[[Any, Any], Any], x: Any, u: Any, dt: float) -> Any:
@@ -260,11 +311,13 @@ def kinetic_energy(x: Sequence[float] | np.ndarray, params: FalconParams = DEFAU
 
 __all__ = [
     "DEFAULT_FALCON",
+    "FALCON_RIGID_BODY_INERTIA",
     "FALCON_THRUST_MATRIX",
     "FalconParams",
     "allocate_thrust",
     "body_to_world_rate",
     "falcon_accel",
+    "falcon_accel_in_current",
     "falcon_rhs",
     "falcon_step",
     "falcon_wrench",
@@ -274,6 +327,7 @@ __all__ = [
     "rk4_integrate",
     "rk4_step",
     "saturate_through_thrusters",
+    "scaled_falcon",
     "solve_input_matrix",
     "thrust_to_wrench",
     "unicycle_rhs",

@@ -10,6 +10,11 @@ start of the run; velocities [m/s]. The format::
     fixed_point: [x, y]         # optional: the point A of the trigger; default the scene centre
     duration: 60.0              # s, give up after this much sim time
     auv_radius: 0.1             # optional (m): overrides the vehicle's radius (config.Vehicle)
+    current:                    # optional: the ocean current (docs/WATER.md); default still water
+      velocity: [vx, vy]        # m/s, ENU, the mean
+      gauss_markov: {sigma: 0.05, time_constant: 60.0}  # optional: speed σ [m/s], T_c [s]; also
+                                # direction_sigma [rad], speed_min, speed_max [m/s]
+      seed: 0                   # optional: the current's random stream
     obstacles:
       - id: 1
         center: [x, y]          # position at t = 0
@@ -28,6 +33,9 @@ the ONE definition of this motion: the planner's tests, the reproduction and the
 
 "Scene centre" (the default fixed point A) is the centre of the bounding box of start, target and
 the obstacles' initial centres.
+
+The scene's ``current`` is the water of that scene: it wins over a current given as simulator
+parameters or by a profile (those apply to scenes without one; :class:`auv_core.mission.Mission`).
 
 Every validation error names the file, the field (e.g. ``obstacles[2].radius``) and the bad value.
 Magnitudes are bounded (:data:`SCENE_LIMITS`): coordinates within ±1000 m of the origin (the messages'
@@ -53,10 +61,14 @@ import yaml
 from .config import Vehicle
 from .obstacles import ObstacleState
 from .validation import shorten as _short
+from .water import MAX_CURRENT_SPEED, CurrentParams
 
 SCENE_DIR = Path(__file__).resolve().parent / "scenes"
 
-_SCENE_KEYS = {"name", "start", "target", "fixed_point", "duration", "auv_radius", "obstacles", "notes"}
+_SCENE_KEYS = {"name", "start", "target", "fixed_point", "duration", "auv_radius", "obstacles", "notes",
+               "current"}
+_CURRENT_KEYS = {"velocity", "gauss_markov", "seed"}
+_GAUSS_MARKOV_KEYS = {"sigma", "time_constant", "direction_sigma", "speed_min", "speed_max"}
 _OBSTACLE_KEYS = {"id", "center", "radius", "velocity", "moves_at", "changes", "appears_at", "disappears_at"}
 
 
@@ -160,6 +172,7 @@ class Scene:
     fixed_point: tuple[float, float] | None = None
     source: str = "<dict>"
     notes: str = ""
+    current: CurrentParams | None = None  # the scene's water; None: none given (still, or the sim's)
 
     @property
     def fixed_point_or_centre(self) -> tuple[float, float]:
@@ -316,7 +329,42 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
     notes = data.get("notes", "")
     if not isinstance(notes, str):
         raise SceneError(f"{source}: field 'notes' must be a string, got {_short(notes)}")
-    return Scene(name, start, target, obstacles, duration, auv_radius, fixed_point, source, notes)
+    current = _current(source, data["current"]) if data.get("current") is not None else None
+    return Scene(name, start, target, obstacles, duration, auv_radius, fixed_point, source, notes, current)
+
+
+def _current(source: str, raw: Any) -> CurrentParams:
+    """The scene's ``current`` mapping as :class:`CurrentParams` (bounds: :mod:`auv_core.water`)."""
+    if not isinstance(raw, dict):
+        raise SceneError(f"{source}: field 'current' must be a mapping, got {_short(raw)}")
+    unknown = set(raw) - _CURRENT_KEYS
+    if unknown:
+        raise SceneError(f"{source}: field 'current' has unknown key(s) {_names(unknown)} "
+                         f"(allowed: {sorted(_CURRENT_KEYS)})")
+    if "velocity" not in raw:
+        raise SceneError(f"{source}: field 'current' is missing 'velocity'")
+    kwargs: dict[str, Any] = {
+        "velocity": _vector(source, "current.velocity", raw["velocity"], 2, bound=MAX_CURRENT_SPEED)}
+    gauss_markov = raw.get("gauss_markov")
+    if gauss_markov is not None:
+        if not isinstance(gauss_markov, dict):
+            raise SceneError(f"{source}: field 'current.gauss_markov' must be a mapping, got "
+                             f"{_short(gauss_markov)}")
+        unknown = set(gauss_markov) - _GAUSS_MARKOV_KEYS
+        if unknown:
+            raise SceneError(f"{source}: field 'current.gauss_markov' has unknown key(s) {_names(unknown)} "
+                             f"(allowed: {sorted(_GAUSS_MARKOV_KEYS)})")
+        for key, value in gauss_markov.items():
+            kwargs[key] = _number(source, f"current.gauss_markov.{key}", value)
+    if "seed" in raw:
+        seed = raw["seed"]
+        if isinstance(seed, bool) or not isinstance(seed, int):
+            raise SceneError(f"{source}: field 'current.seed' must be an integer, got {_short(seed)}")
+        kwargs["seed"] = seed
+    try:
+        return CurrentParams(**kwargs)
+    except ValueError as err:
+        raise SceneError(f"{source}: field 'current': {err}") from None
 
 
 def _names(keys: set[Any]) -> list[str]:
@@ -463,6 +511,11 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
         out["auv_radius"] = scene.auv_radius
     if scene.fixed_point is not None:
         out["fixed_point"] = list(scene.fixed_point)
+    if scene.current is not None:
+        c = scene.current
+        out["current"] = {"velocity": list(c.velocity), "seed": c.seed, "gauss_markov": {
+            "sigma": c.sigma, "time_constant": c.time_constant, "direction_sigma": c.direction_sigma,
+            "speed_min": c.speed_min, "speed_max": c.speed_max}}
     return out
 
 

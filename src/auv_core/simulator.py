@@ -15,13 +15,16 @@ import numpy as np
 
 from .config import Timing, Vehicle
 from .geometry import clearance
-from .models import FalconParams, falcon_rhs, rk4_step, saturate_through_thrusters
+from .models import FalconParams, allocate_thrust, falcon_rhs, rk4_step, saturate_through_thrusters
 from .obstacles import ObstacleState
 from .scene import Scene, obstacles_at
-from .validation import require_int_at_least, require_positive
+from .sensing import SensingParams, Sensor
+from .validation import require_int_at_least, require_non_negative, require_positive
+from .water import CurrentParams, OceanCurrent
 
-#: Sane maxima of the plant settings: control step [s], RK4 substeps per step, hull radius [m].
-MAX_DT_S, MAX_SUBSTEPS, MAX_AUV_RADIUS_M = 10.0, 1000, 10.0
+#: Sane maxima of the plant settings: control step [s], RK4 substeps per step, hull radius [m],
+#: thruster time constant [s].
+MAX_DT_S, MAX_SUBSTEPS, MAX_AUV_RADIUS_M, MAX_THRUSTER_TIME_CONSTANT_S = 10.0, 1000, 10.0, 10.0
 
 
 def wrench_envelope(falcon: FalconParams) -> np.ndarray:
@@ -49,17 +52,34 @@ class SimParams:
       set (its corners only to ~58 %), and the 500-scene soak then loses 3 reaches to 2 collisions and
       1 timeout (docs: the tracker would need the thruster bounds as its constraint).
 
+    ``thruster_time_constant`` T_f [s] (≤ 10 s; 0, the default: thrust is instant): each thruster
+    follows its command f_cmd = B⁺τ (clipped at ±thrust_max when ``thruster_saturation``) with a
+    first-order lag ḟ = (f_cmd − f)/T_f, integrated exactly; the model gets τ = B f (B B⁺ = I: with
+    T_f = 0 that is τ). ``current`` the water (:class:`auv_core.water.CurrentParams`, default still
+    water), ``sensing`` what the controllers see (:class:`auv_core.sensing.SensingParams`, default the
+    true state): docs/WATER.md. With the defaults the plant is the SPEC's ideal one, bit for bit.
+
     ``falcon`` the plant's model and ``auv_radius`` [m] (≤ 10 m) its hull circle for the clearance.
-    Defaults from the configuration spine; :class:`auv_core.mission.Mission` derives every one but the
-    saturation."""
+    Defaults from the configuration spine; :class:`auv_core.mission.Mission` derives ``dt``,
+    ``substeps``, ``auv_radius`` and ``falcon`` (its ``plant_model``, else the controllers' model)."""
 
     dt: float = Timing.period
     substeps: int = Timing.plant_substeps
     thruster_saturation: bool = False
     falcon: FalconParams = field(default_factory=FalconParams)
     auv_radius: float = Vehicle.radius
+    thruster_time_constant: float = 0.0
+    current: CurrentParams = field(default_factory=CurrentParams)
+    sensing: SensingParams = field(default_factory=SensingParams)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "thruster_time_constant", require_non_negative(
+            "SimParams.thruster_time_constant", self.thruster_time_constant,
+            maximum=MAX_THRUSTER_TIME_CONSTANT_S))
+        for name, cls in (("current", CurrentParams), ("sensing", SensingParams)):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"SimParams.{name} must be a {cls.__name__}, got "
+                                 f"{type(getattr(self, name)).__name__}")
         require_positive("SimParams.dt", self.dt, maximum=MAX_DT_S)
         require_positive("SimParams.auv_radius", self.auv_radius, maximum=MAX_AUV_RADIUS_M)
         require_int_at_least("SimParams.substeps", self.substeps, 1, MAX_SUBSTEPS)
@@ -90,6 +110,40 @@ class Simulator:
         self.applied_tau = np.zeros(3)
         self.limited_steps = 0  # steps whose command was beyond what the thrusters deliver
         self._envelope = wrench_envelope(self.params.falcon)
+        self.water = OceanCurrent(self.params.current)
+        #: the thrusters' forces now [N] (the lag's state; with no lag, the last step's allocation)
+        self.thrust = np.zeros(np.asarray(self.params.falcon.thrust_matrix).shape[1])
+        self.sensor = Sensor(self.params.sensing)
+        self._held = self.x.copy()
+        self.sensor.sample(self.x)
+        self._measured_obstacles: tuple[int, list[ObstacleState]] | None = None
+
+    @property
+    def current_velocity(self) -> tuple[float, float]:
+        """The ocean current now (v_c,x, v_c,y) [m/s], world ENU (the plant's truth)."""
+        return self.water.velocity
+
+    def measure(self) -> np.ndarray | None:
+        """The state the controllers see this step, (x, y, ψ, u, v, r) (pose ENU, twist FLU): the true
+        state through the sensor's noise and delay, or None for a dropout (``params.sensing``)."""
+        return self.sensor.report
+
+    def measure_held(self) -> np.ndarray:
+        """:meth:`measure`, with a dropout holding the last state reported (before any report: the true
+        start, where the vehicle was launched): what a navigation solution that keeps publishing its
+        last fix gives the controllers, which need a state every step. The closed loop and the sim
+        node both use it, so a dropout means the same in both."""
+        report = self.sensor.report
+        if report is not None:
+            self._held = report
+        return self._held.copy()
+
+    def measured_obstacles(self) -> list[ObstacleState]:
+        """The obstacles present now as the planner sees them (position and velocity noise); the same
+        list for every call within one step."""
+        if self._measured_obstacles is None or self._measured_obstacles[0] != self.steps:
+            self._measured_obstacles = (self.steps, self.sensor.obstacles(self.obstacles()))
+        return list(self._measured_obstacles[1])
 
     def obstacles(self) -> list[ObstacleState]:
         """Obstacles present now, with positions and velocities (the one motion definition)."""
@@ -115,21 +169,30 @@ class Simulator:
         command = np.asarray(tau, dtype=float).reshape(3)
         if not np.all(np.isfinite(command)):
             raise ValueError(f"wrench must be finite, got {command.tolist()}")
-        if self.params.thruster_saturation:
-            applied = saturate_through_thrusters(command, self.params.falcon)
-        else:
-            applied = np.clip(command, -self._envelope, self._envelope)
-        if not np.array_equal(applied, command):
-            self.limited_steps += 1
-        self.applied_tau = applied
         h = self.params.dt / self.params.substeps
         falcon = self.params.falcon
+        lag = self.params.thruster_time_constant
+        if self.params.thruster_saturation:
+            applied = saturate_through_thrusters(command, falcon)
+        else:
+            applied = np.clip(command, -self._envelope, self._envelope)
+        limited = not np.array_equal(applied, command)
+        wrenches = [applied] * self.params.substeps
+        if lag > 0.0:
+            wrenches, limited = self._lagged_wrenches(command, h, lag)
+            applied = np.mean(wrenches, axis=0)
+        else:
+            self.thrust = allocate_thrust(applied, falcon)
+        if limited:
+            self.limited_steps += 1
+        self.applied_tau = applied
+        current = None if self.params.current.is_still_water else self.water.velocity
 
         def rhs(x: Any, u: Any) -> Any:
-            return falcon_rhs(x, u, falcon)
+            return falcon_rhs(x, u, falcon, current=current)
 
         for i in range(self.params.substeps):
-            self.x = rk4_step(rhs, self.x, applied, h)
+            self.x = rk4_step(rhs, self.x, wrenches[i], h)
             t_sub = self.t + (i + 1) * h
             present = obstacles_at(self.scene, t_sub)
             gap = clearance(self.x[:2], present, self.radius)
@@ -140,7 +203,32 @@ class Simulator:
         self.steps += 1
         self.t = self.steps * self.params.dt  # no drift from repeated addition
         self.collided = self.collided or self.min_clearance < 0.0
+        self.water.step(self.params.dt)  # the current of the next step (held over it)
+        self.sensor.sample(self.x)
         return self.x
+
+    def _lagged_wrenches(self, command: np.ndarray, h: float, lag: float) -> tuple[list[np.ndarray], bool]:
+        """Per substep of length ``h`` [s], the wrench B f̄ of the thrusters' mean force over it under the
+        first-order lag of time constant ``lag`` [s] towards f_cmd (exact: f(t) = f_cmd + (f₀ − f_cmd)
+        e^(−t/T_f)); and whether the command was limited (envelope, or per thruster when saturating)."""
+        falcon = self.params.falcon
+        b = np.asarray(falcon.thrust_matrix, dtype=float)
+        if self.params.thruster_saturation:
+            target = allocate_thrust(command, falcon)  # B⁺τ clipped at ±thrust_max per thruster
+            limited = not np.allclose(b @ target, command, rtol=0.0, atol=1e-9)
+        else:
+            bounded = np.clip(command, -self._envelope, self._envelope)
+            target = np.linalg.pinv(b) @ bounded
+            limited = not np.array_equal(bounded, command)
+        decay = math.exp(-h / lag)
+        mean_weight = (lag / h) * (1.0 - decay)  # mean of e^(−t/T_f) over the substep
+        wrenches = []
+        f = self.thrust
+        for _ in range(self.params.substeps):
+            wrenches.append(b @ (target + (f - target) * mean_weight))
+            f = target + (f - target) * decay
+        self.thrust = f
+        return wrenches, limited
 
     def distance_to(self, target: Sequence[float] | np.ndarray) -> float:
         """Planar distance [m] from the vehicle to ``target`` (x, y, ...)."""

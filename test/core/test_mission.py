@@ -85,3 +85,25 @@ def test_spine_values_are_validated():
         Mission(parse_scene(BARE), tracking_margin=-0.1)
     with pytest.raises(ValueError, match="qp_sizes"):
         PlannerParams(qp_sizes=(0, 8))
+
+
+def test_the_plant_model_is_separate_from_the_controllers_model():
+    from auv_core.models import scaled_falcon
+
+    plant = scaled_falcon(added_mass=1.2, damping=0.8)
+    m = Mission(parse_scene(BARE), plant_model=plant)
+    assert m.sim_params.falcon == plant and m.plant_falcon == plant
+    assert m.vehicle.model == FalconParams()  # what the tracker is built with
+    assert Mission(parse_scene(BARE)).sim_params.falcon == FalconParams()
+    with pytest.raises(ValueError, match="plant_model"):
+        Mission(parse_scene(BARE), plant_model="heavier")
+
+
+def test_a_scenes_current_wins_over_a_sim_override():
+    from auv_core.water import CurrentParams
+
+    override = CurrentParams(velocity=(0.0, 0.3))
+    with_current = parse_scene({**BARE, "current": {"velocity": [0.2, 0.0]}})
+    assert Mission(with_current, sim={"current": override}).sim_params.current.velocity == (0.2, 0.0)
+    assert Mission(parse_scene(BARE), sim={"current": override}).sim_params.current == override
+    assert Mission(parse_scene(BARE)).sim_params.current.is_still_water

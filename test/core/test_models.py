@@ -183,3 +183,59 @@ def test_changed_coefficient_changes_every_derived_quantity():
         if field.startswith("M_"):
             assert not np.allclose(np.array(input_matrix(psi, changed, NUMPY), dtype=float),
                                    np.array(input_matrix(psi, PARAMS, NUMPY), dtype=float)), field
+
+
+# --- the current and model mismatch (issue 11) ------------------------------------------------------
+
+from auv_core.models import (  # noqa: E402
+    FALCON_RIGID_BODY_INERTIA,
+    falcon_accel_in_current,
+    scaled_falcon,
+)
+
+
+def test_no_current_is_the_still_water_model_exactly():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        x, tau = rng.uniform(-1, 1, 6), rng.uniform(-500, 500, 3)
+        np.testing.assert_array_equal(falcon_rhs(x, tau, PARAMS, NUMPY, current=(0.0, 0.0))[3:],
+                                      falcon_rhs(x, tau, PARAMS)[3:])
+
+
+def test_moving_with_the_water_feels_no_hydrodynamic_force():
+    # ν_r = 0: the water exerts nothing; without thrust the ground velocity stays the current (in ENU).
+    for psi in (0.0, 0.7, -2.0):
+        c, s = np.cos(psi), np.sin(psi)
+        vc = np.array([0.15, -0.1])
+        nu_c = [c * vc[0] + s * vc[1], -s * vc[0] + c * vc[1], 0.0]
+        x = np.array([0.0, 0.0, psi, *nu_c])
+        xdot = falcon_rhs(x, np.zeros(3), PARAMS, NUMPY, current=vc)
+        np.testing.assert_allclose(xdot[:2], vc, atol=1e-15)
+        np.testing.assert_allclose(xdot[3:], 0.0, atol=1e-15)
+
+
+def test_the_current_model_is_one_formula_for_numpy_and_casadi():
+    xs, ts, cs = ca.SX.sym("x", 6), ca.SX.sym("t", 3), ca.SX.sym("c", 2)
+    f = ca.Function("f", [xs, ts, cs], [falcon_rhs(xs, ts, PARAMS, CASADI, current=cs)])
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        x, tau, vc = rng.uniform(-1, 1, 6), rng.uniform(-500, 500, 3), rng.uniform(-0.3, 0.3, 2)
+        np.testing.assert_allclose(np.array(f(x, tau, vc)).ravel(), falcon_rhs(x, tau, PARAMS, current=vc),
+                                   rtol=1e-13, atol=1e-13)
+    nu = [0.3, 0.1, 0.2]
+    assert len(falcon_accel_in_current(0.1, nu, [0, 0, 0], [0.1, 0.0], PARAMS, NUMPY)) == 3
+
+
+def test_scaled_falcon_scales_added_mass_and_damping_only():
+    plant = scaled_falcon(PARAMS, added_mass=1.2, damping=0.8)
+    for name, rigid in zip(("M_x", "M_y", "M_psi"), FALCON_RIGID_BODY_INERTIA, strict=True):
+        assert getattr(plant, name) == pytest.approx(rigid + 1.2 * (getattr(PARAMS, name) - rigid))
+    assert plant.M_x == pytest.approx(116.0 + 1.2 * 167.6)
+    for name in ("X_u", "Y_v", "N_r", "D_u", "D_v", "D_r"):
+        assert getattr(plant, name) == pytest.approx(0.8 * getattr(PARAMS, name))
+    assert plant.thrust_matrix == PARAMS.thrust_matrix and plant.thrust_max == PARAMS.thrust_max
+    assert scaled_falcon(PARAMS) == PARAMS
+    with pytest.raises(ValueError, match="added_mass"):
+        scaled_falcon(PARAMS, added_mass=0.0)
+    with pytest.raises(ValueError, match="damping"):
+        scaled_falcon(PARAMS, damping=1e9)

@@ -231,3 +231,46 @@ def test_too_many_obstacles_are_refused():
     many = [{"id": i, "center": [0.0, 0.0], "radius": 0.1} for i in range(1001)]
     with pytest.raises(SceneError, match="'obstacles' has 1001 entries"):
         parse_scene({**BASE, "obstacles": many})
+
+
+# --- the current field (issue 11) -------------------------------------------------------------------
+
+
+def test_the_current_field_parses_with_its_optional_parts_and_round_trips():
+    from auv_core.water import CurrentParams
+
+    assert parse_scene(BASE).current is None
+    plain = parse_scene({**BASE, "current": {"velocity": [0.2, -0.1]}})
+    assert plain.current == CurrentParams(velocity=(0.2, -0.1))
+    full = parse_scene({**BASE, "current": {"velocity": [0.1, 0.1], "seed": 5, "gauss_markov": {
+        "sigma": 0.02, "time_constant": 20.0, "direction_sigma": 0.1, "speed_max": 0.5}}})
+    assert full.current == CurrentParams(velocity=(0.1, 0.1), sigma=0.02, time_constant=20.0,
+                                         direction_sigma=0.1, speed_max=0.5, seed=5)
+    assert parse_scene(scene_to_dict(full)).current == full.current
+
+
+def test_the_shipped_current_scene_is_fig4_in_a_current_at_45_degrees_to_the_path():
+    fig4, current = load_scene("fig4"), load_scene("fig4_current")
+    assert current.obstacles == fig4.obstacles and current.start == fig4.start
+    assert current.current is not None and current.current.varies
+    assert math.hypot(*current.current.velocity) == pytest.approx(0.2, abs=1e-3)
+    path = math.atan2(fig4.target[1] - fig4.start[1], fig4.target[0] - fig4.start[0])
+    flow = math.atan2(current.current.velocity[1], current.current.velocity[0])
+    # from 45° off the bow: the flow makes 135° with the direction of travel (against it, and across)
+    assert abs(math.degrees(flow - path)) == pytest.approx(135.0, abs=0.1)
+
+
+@pytest.mark.parametrize("current, field", [
+    ([0.1, 0.0], "field 'current' must be a mapping"),
+    ({"gauss_markov": {"sigma": 0.1}}, "missing 'velocity'"),
+    ({"velocity": [0.1]}, "current.velocity"),
+    ({"velocity": [1e300, 0.0]}, r"current.velocity\[0\]"),
+    ({"velocity": [0.1, 0.0], "spin": 1}, "unknown key"),
+    ({"velocity": [0.1, 0.0], "gauss_markov": {"tau": 1}}, "unknown key"),
+    ({"velocity": [0.1, 0.0], "gauss_markov": {"time_constant": -1.0}}, "CurrentParams.time_constant"),
+    ({"velocity": [0.1, 0.0], "gauss_markov": {"sigma": "big"}}, "current.gauss_markov.sigma"),
+    ({"velocity": [0.1, 0.0], "seed": "x"}, "current.seed"),
+])
+def test_a_bad_current_is_refused_naming_the_field(current, field):
+    with pytest.raises(SceneError, match=field):
+        parse_scene({**BASE, "current": current}, "s.yaml")

@@ -101,3 +101,142 @@ def test_the_trackers_box_passes_the_ideal_plant_unchanged():
 def test_params_beyond_sane_bounds_are_refused(kwargs, field):
     with pytest.raises(ValueError, match=field):
         SimParams(**kwargs)
+
+
+# --- real water (issue 11): current, thruster lag, sensing ------------------------------------------
+
+from auv_core.sensing import SensingParams  # noqa: E402
+from auv_core.water import CurrentParams  # noqa: E402
+
+
+def test_a_vehicle_at_rest_drifts_with_the_current_in_its_enu_direction():
+    # Current to the north-west; heading east: the drift must be in world (ENU), not body, axes.
+    sim = Simulator(_scene(), SimParams(current=CurrentParams(velocity=(-0.1, 0.2))))
+    for _ in range(300):  # 60 s: the drag has long brought the vehicle to the water's speed
+        sim.step(np.zeros(3))
+    assert sim.x[0] < -4.0 and sim.x[1] > 8.0
+    before = sim.x[:2].copy()
+    for _ in range(50):  # 10 s more, now moving with the water
+        sim.step(np.zeros(3))
+    displacement = sim.x[:2] - before
+    np.testing.assert_allclose(displacement, [-1.0, 2.0], atol=0.02)
+    direction = displacement / np.linalg.norm(displacement)
+    np.testing.assert_allclose(direction, np.array([-0.1, 0.2]) / np.hypot(0.1, 0.2), atol=0.01)
+    # The body velocity (FLU) equals the current in the body frame at steady state (the Munk moment of
+    # the transient turned the vehicle a little: R(ψ)ᵀ v_c at the heading it has now).
+    c, s = np.cos(sim.x[2]), np.sin(sim.x[2])
+    np.testing.assert_allclose(sim.x[3:5], [c * -0.1 + s * 0.2, -s * -0.1 + c * 0.2], atol=2e-3)
+    assert sim.current_velocity == (-0.1, 0.2)
+
+
+def test_a_turning_vehicle_drifting_with_the_water_keeps_its_world_drift():
+    # Water-relative velocity zero, yaw rate held: the ground velocity must stay the current's in ENU.
+    sim = Simulator(_scene(), SimParams(current=CurrentParams(velocity=(0.2, 0.0))),
+                    x0=[0, 0, 0, 0.2, 0.0, 0.0])
+    psi_dot = 0.3
+    for _ in range(20):
+        # τ that holds r at 0.3 rad/s against yaw damping, nothing else (ν_r = 0 otherwise)
+        p = sim.params.falcon
+        sim.step([0.0, 0.0, p.N_r * psi_dot + p.D_r * psi_dot * abs(psi_dot)])
+        if sim.steps == 1:
+            sim.x[5] = psi_dot  # start turning from the first step on
+    c, s = np.cos(sim.x[2]), np.sin(sim.x[2])
+    world = np.array([c * sim.x[3] - s * sim.x[4], s * sim.x[3] + c * sim.x[4]])
+    np.testing.assert_allclose(world, [0.2, 0.0], atol=5e-3)
+
+
+def test_a_head_current_lowers_the_ground_speed_under_the_same_thrust():
+    def ground_speed(current):
+        sim = Simulator(_scene(), SimParams(current=CurrentParams(velocity=current)))
+        for _ in range(200):
+            sim.step([150.0, 0.0, 0.0])
+        return sim.x[3]
+
+    still, head, following = ground_speed((0.0, 0.0)), ground_speed((-0.2, 0.0)), ground_speed((0.2, 0.0))
+    assert still > 0.3
+    np.testing.assert_allclose(head, still - 0.2, atol=1e-3)  # same speed through the water
+    np.testing.assert_allclose(following, still + 0.2, atol=1e-3)
+
+
+def test_the_default_plant_is_the_ideal_one_bit_for_bit():
+    ideal = Simulator(_scene(), SimParams())
+    for k in range(20):
+        tau = np.array([300.0 * np.sin(k), 100.0, -20.0])
+        expected = falcon_step(ideal.x, tau, ideal.params.dt, FalconParams(), substeps=ideal.params.substeps)
+        np.testing.assert_array_equal(ideal.step(tau), expected)
+        np.testing.assert_array_equal(ideal.measure(), ideal.x)
+        assert ideal.current_velocity == (0.0, 0.0)
+
+
+def test_thruster_lag_reaches_63_percent_at_one_time_constant():
+    lag = 0.5
+    sim = Simulator(_scene(), SimParams(dt=0.1, substeps=10, thruster_time_constant=lag))
+    tau = np.array([200.0, 50.0, 10.0])
+    f_cmd = allocate_thrust(tau)
+    for _ in range(5):  # 0.5 s
+        sim.step(tau)
+    np.testing.assert_allclose(sim.thrust, f_cmd * (1.0 - np.exp(-1.0)), rtol=1e-12)
+    for _ in range(60):
+        sim.step(tau)
+    np.testing.assert_allclose(sim.applied_tau, tau, rtol=1e-4)  # settled: B f = τ
+    assert sim.limited_steps == 0
+
+
+def test_a_lagged_plant_moves_less_in_the_first_step_than_an_instant_one():
+    instant = Simulator(_scene(), SimParams())
+    lagged = Simulator(_scene(), SimParams(thruster_time_constant=0.1))
+    instant.step([500.0, 0, 0])
+    lagged.step([500.0, 0, 0])
+    assert 0.0 < lagged.x[3] < instant.x[3]
+    assert lagged.applied_tau[0] < 500.0  # the mean wrench delivered over the step
+
+
+def test_per_thruster_saturation_with_lag_clips_each_thruster():
+    sim = Simulator(_scene(), SimParams(thruster_saturation=True, thruster_time_constant=0.1))
+    for _ in range(30):
+        sim.step([1000.0, 1000.0, 0.0])  # beyond the deliverable set
+    assert np.max(np.abs(sim.thrust)) <= FalconParams().thrust_max + 1e-9
+    np.testing.assert_allclose(np.max(np.abs(sim.thrust)), FalconParams().thrust_max, rtol=1e-3)
+    assert sim.limited_steps == 30
+
+
+def test_measurements_carry_noise_delay_and_dropouts_and_the_truth_is_kept():
+    sensing = SensingParams(pose_sigma=(0.05, 0.05, 0.01), delay_steps=2, dropout_probability=0.3, seed=1)
+    sim = Simulator(_scene(), SimParams(sensing=sensing))
+    truth, reports, held = [sim.x.copy()], [sim.measure()], [sim.measure_held()]
+    for _ in range(200):
+        sim.step([200.0, 0.0, 0.0])
+        truth.append(sim.x.copy())
+        reports.append(sim.measure())
+        held.append(sim.measure_held())
+    lost = [k for k, r in enumerate(reports) if r is None]
+    assert 40 < len(lost) < 80
+    for k, r in enumerate(reports):
+        if r is not None:
+            assert abs(r[0] - truth[max(0, k - 2)][0]) < 5 * 0.05  # the state of 2 steps ago + noise
+            np.testing.assert_array_equal(r[3:], truth[max(0, k - 2)][3:])  # no twist noise set
+    for k in lost:
+        np.testing.assert_array_equal(held[k], held[k - 1] if k else truth[0])  # a dropout holds
+    assert sim.distance_to([truth[-1][0], truth[-1][1]]) == 0.0  # the plant's own state is the truth
+
+
+def test_measured_obstacles_are_noisy_and_stable_within_a_step():
+    ob = {"id": 1, "center": [2.0, 1.0], "radius": 0.3}
+    sim = Simulator(_scene([ob]), SimParams(sensing=SensingParams(obstacle_position_sigma=0.1, seed=2)))
+    first = sim.measured_obstacles()
+    assert first == sim.measured_obstacles()
+    assert first[0].center != (2.0, 1.0) and first[0].radius == 0.3
+    sim.step(np.zeros(3))
+    assert sim.measured_obstacles() != first
+    assert sim.obstacles()[0].center == (2.0, 1.0)  # the truth is untouched
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"thruster_time_constant": -0.1}, "SimParams.thruster_time_constant"),
+    ({"thruster_time_constant": 1e300}, "SimParams.thruster_time_constant"),
+    ({"current": (0.2, 0.0)}, "SimParams.current"),
+    ({"sensing": None}, "SimParams.sensing"),
+])
+def test_water_settings_are_validated_naming_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        SimParams(**kwargs)
