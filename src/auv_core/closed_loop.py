@@ -1,7 +1,10 @@
 """Planner + tracker + plant without ROS: the integrated method of Section 4 (Fig. 3) in one loop.
 
 The same objects the nodes hold, wired the way the nodes wire them: every step the planner sees
-the measured pose and the obstacles, a new plan replaces the tracker's reference, a
+the measured pose and the measured obstacles (``Simulator.measure_held`` /
+``Simulator.measured_obstacles``: the true ones unless ``SimParams.sensing`` adds noise, delay or
+dropouts; a dropout holds the last report, as the sim node does, so the controllers still step on
+time), the tracker the measured state, a new plan replaces the tracker's reference, a
 ``no_feasible_plan`` makes the tracker hold station where the vehicle is, and the plant integrates
 the tracker's wrench. Used by the soak and by tests that need many runs fast.
 """
@@ -72,10 +75,10 @@ def run_closed_loop(mission: Mission, tracker: LmpcTracker | None = None,
     no_plan_since = None
     positions = [sim.x[:2].copy()]
     try:
-        planner.set_goal(scene.target, sim.obstacles())
+        planner.set_goal(scene.target, sim.measured_obstacles())
     except GoalRejected as err:
         return _result(scene, "goal_refused", str(err), sim, 0, 0, tracker, 0, started, positions)
-    tracker.hold_station(sim.x[:3])
+    tracker.hold_station(sim.measure_held()[:3])
     seen: set[int] = set()
     while sim.t < scene.duration - 1e-9:
         obstacles = sim.obstacles()
@@ -86,8 +89,11 @@ def run_closed_loop(mission: Mission, tracker: LmpcTracker | None = None,
             outcome = "appeared_on_vehicle"
             reason = f"obstacle {on_vehicle[0]} appeared on the vehicle at t = {sim.t:.1f} s"
             break
-        rates = body_to_world_rate(sim.x[2], sim.x[3:6], NUMPY)
-        step = planner.step(sim.t, sim.x[:3], obstacles, velocity=(float(rates[0]), float(rates[1])))
+        # The controllers see the measured state; outcomes (reached, collision) are judged on the true one.
+        measured = sim.measure_held()
+        rates = body_to_world_rate(measured[2], measured[3:6], NUMPY)
+        step = planner.step(sim.t, measured[:3], sim.measured_obstacles(),
+                            velocity=(float(rates[0]), float(rates[1])))
         solves += int(step.solved)
         if step.plan is not None:
             tracker.set_reference(PlanReference(extend_plan(step.plan, plan_extension_s), tracker.model))
@@ -96,11 +102,11 @@ def run_closed_loop(mission: Mission, tracker: LmpcTracker | None = None,
             no_plan_steps += 1
             if no_plan_since is None:
                 no_plan_since = sim.t
-                tracker.hold_station(sim.x[:3])
+                tracker.hold_station(measured[:3])
             elif sim.t - no_plan_since >= stop_on_no_plan_s:
                 outcome, reason = "no_feasible_plan", f"no feasible plan for {stop_on_no_plan_s} s"
                 break
-        result = tracker.step(sim.t, sim.x)
+        result = tracker.step(sim.t, measured)
         tau = result.tau
         if not np.all(np.isfinite(tau)):
             non_finite += 1
