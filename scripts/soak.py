@@ -1,10 +1,14 @@
 """Soak: many seeded random scenes through the ROS-free closed loop (planner + tracker + plant).
 
     scripts/ros_env.sh .venv/bin/python scripts/soak.py --scenes 500 [--seed 0] [--json FILE]
+    scripts/ros_env.sh .venv/bin/python scripts/soak.py --generator hard --scenes 20 [--kinds wall trap]
 
 Prints one line per failing scene and a summary: reached, no_feasible_plan reported, collisions,
 non-finite outputs, tracker fallbacks, worst clearance. Exit status 1 if any collision or
-non-finite output happened (the targets are 0 and 0).
+non-finite output happened (the targets are 0 and 0). ``--generator hard``: ``--scenes`` scenes of each
+kind of ``auv_core.hard_scenes`` (seeds seed..seed+scenes−1 per kind). Every row carries ``feasible``,
+the independent check (``hard_scenes.way_exists`` on the final obstacle picture for the planner's
+radius), so scenes without a way are counted apart.
 """
 
 from __future__ import annotations
@@ -20,7 +24,10 @@ from pathlib import Path
 import campaign_plots
 
 from auv_core.closed_loop import run_closed_loop
+from auv_core.config import Vehicle
+from auv_core.hard_scenes import KINDS, hard_scene, way_exists
 from auv_core.mission import Mission
+from auv_core.plant_profile import PlantProfile, load_profile
 from auv_core.scene import random_scene
 from auv_core.tracker import LmpcTracker
 
@@ -34,38 +41,71 @@ def main(argv=None) -> int:
     ap.add_argument("--appearing", type=float, default=0.0, metavar="P",
                     help="also let obstacles appear mid-run with probability P each (beyond the issue's "
                          "generator: one may appear on or just ahead of the vehicle)")
+    ap.add_argument("--generator", choices=("shipped", "hard"), default="shipped",
+                    help="shipped: scene.random_scene; hard: hard_scenes.hard_scene, --scenes per kind")
+    ap.add_argument("--guidance", choices=("on", "off"), default="on",
+                    help="the planner's global guide (off: the paper's method alone)")
+    ap.add_argument("--kinds", nargs="*", choices=KINDS, default=list(KINDS), help="hard generator kinds")
+    ap.add_argument("--profile", metavar="NAME|PATH",
+                    help="plant profile (auv_core/profiles, e.g. realistic: current, model mismatch, "
+                         "thruster lag, sensor noise; docs/WATER.md); each scene's noise seeded by its "
+                         "seed; none: the ideal plant")
     ap.add_argument("--json", help="write per-scene results here")
     args = ap.parse_args(argv)
+    profile = load_profile(args.profile) if args.profile else None
+    if args.generator == "hard":
+        jobs = [(kind, args.seed + i) for kind in args.kinds for i in range(args.scenes)]
+    else:
+        jobs = [("shipped", args.seed + i) for i in range(args.scenes)]
 
     tracker = None  # built for the first mission, then reused (its compiled solver)
     outcomes: Counter = Counter()
     rows = []
     worst = math.inf
     non_finite = fallbacks = no_plan_reported = 0
+    by_kind: dict[str, Counter] = {}
     started = time.perf_counter()
-    for i in range(args.scenes):
-        scene = random_scene(args.seed + i, appear_probability=args.appearing)
-        mission = Mission(scene, tracking_margin=args.tracking_margin)
+    for kind, seed in jobs:
+        r_auv = Vehicle.radius + args.tracking_margin
+        scene = (random_scene(seed, appear_probability=args.appearing) if kind == "shipped"
+                 else hard_scene(kind, seed, r_auv))
+        mission = _mission(profile, scene, seed, tracking_margin=args.tracking_margin,
+                          planner={"guidance": args.guidance == "on"})
+        feasible = way_exists(scene, mission.planner_params.r_auv + mission.planner_params.collision_margin)
         tracker = tracker or LmpcTracker(mission.tracker_params, mission.vehicle.model, mission.gains)
         r = run_closed_loop(mission, tracker)
         outcomes[r.outcome] += 1
+        by_kind.setdefault(kind, Counter())[(r.outcome, feasible)] += 1
         if r.outcome != "appeared_on_vehicle":
             worst = min(worst, r.min_clearance)
         non_finite += r.non_finite_outputs
         fallbacks += r.tracker_fallbacks
         no_plan_reported += int(r.no_feasible_plan_steps > 0)
-        rows.append({"seed": args.seed + i, "outcome": r.outcome, "reason": r.reason, "steps": r.steps,
+        rows.append({"seed": seed, "kind": kind, "outcome": r.outcome, "reason": r.reason, "steps": r.steps,
                      "solves": r.planner_solves, "min_clearance_m": r.min_clearance,
+                     "path_length_m": r.path_length, "time_s": r.sim_time, "feasible": feasible,
                      "fallbacks": r.tracker_fallbacks, "non_finite": r.non_finite_outputs})
         if r.outcome != "reached":
-            print(f"  seed {args.seed + i}: {r.outcome} ({r.reason}), min clearance {r.min_clearance:.3f} m",
-                  flush=True)
+            print(f"  {kind} seed {seed}: {r.outcome} ({r.reason}), min clearance {r.min_clearance:.3f} m, "
+                  f"{'feasible' if feasible else 'no way (independent check)'}", flush=True)
     wall = time.perf_counter() - started
-    print(f"\n{args.scenes} scenes in {wall:.0f} s (seeds {args.seed}..{args.seed + args.scenes - 1}, "
-          f"tracking margin {args.tracking_margin} m, appearing obstacles p = {args.appearing})")
+    print(f"\n{len(jobs)} scenes ({args.generator} generator) in {wall:.0f} s "
+          f"(seeds {args.seed}..{args.seed + args.scenes - 1}, "
+          f"tracking margin {args.tracking_margin} m, appearing obstacles p = {args.appearing}, "
+          f"plant {'profile ' + profile.name if profile else 'ideal (no profile)'})")
+    print(f"  {'kind':11} {'feasible':>8} {'reached':>7}   {'no way':>6} {'ended':>5} (no_feasible_plan or "
+          f"stalled; other outcomes of the no-way scenes listed)")
+    for kind, counts in by_kind.items():
+        feas = sum(v for (_, f), v in counts.items() if f)
+        reached = counts[("reached", True)]
+        ended = counts[("no_feasible_plan", False)] + counts[("stalled", False)]
+        other = {o: v for (o, f), v in counts.items() if not f and o not in ("no_feasible_plan", "stalled")}
+        no_way = sum(counts.values()) - feas
+        print(f"  {kind:11} {feas:8d} {reached:7d}   {no_way:6d} {ended:5d} {other or ''}")
     print(f"  reached                 {outcomes['reached']}")
     print(f"  no_feasible_plan (end)  {outcomes['no_feasible_plan']}   "
           f"(scenes where it was reported at all: {no_plan_reported})")
+    print(f"  stalled (reported)      {outcomes['stalled']}")
     print(f"  timeout                 {outcomes['timeout']}")
     print(f"  goal refused            {outcomes['goal_refused']}")
     print(f"  collisions              {outcomes['collision']}")
@@ -80,6 +120,11 @@ def main(argv=None) -> int:
             json.dump(rows, fh, indent=1)
         print(*campaign_plots.soak_plots(rows, Path(args.json).parent), sep="\n")
     return 1 if outcomes["collision"] or non_finite else 0
+
+
+def _mission(profile: PlantProfile | None, scene, seed: int, **kwargs) -> Mission:
+    """The scene's mission: on the profile's plant (its current and sensing seeded by ``seed``) or ideal."""
+    return profile.mission(scene, seed_offset=seed, **kwargs) if profile else Mission(scene, **kwargs)
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ import numpy as np
 
 from .backend import NUMPY
 from .geometry import clearance
+from .guidance import GUIDE_NO_WAY
 from .mission import Mission
 from .models import body_to_world_rate
 from .planner import STATUS_NO_PLAN, EventTriggeredPlanner, GoalRejected
@@ -29,9 +30,10 @@ from .tracker import LmpcTracker
 
 @dataclass
 class ClosedLoopResult:
-    """What one run did. ``outcome`` is one of reached, collision, no_feasible_plan, timeout,
+    """What one run did. ``outcome`` is one of reached, collision, no_feasible_plan, stalled, timeout,
     goal_refused, appeared_on_vehicle (an obstacle came into existence overlapping the vehicle: no
-    planner can avoid that, and Assumption 1 of the paper excludes it); ``reason`` says more."""
+    planner can avoid that, and Assumption 1 of the paper excludes it); ``reason`` says more.
+    ``path_length`` [m]: of the vehicle's sampled positions."""
 
     scene: str
     outcome: str
@@ -47,11 +49,20 @@ class ClosedLoopResult:
     wall_time: float
     positions: np.ndarray = field(repr=False)
 
+    @property
+    def path_length(self) -> float:
+        return float(np.sum(np.hypot(*np.diff(self.positions, axis=0).T))) if len(self.positions) > 1 else 0.0
+
 
 def run_closed_loop(mission: Mission, tracker: LmpcTracker | None = None,
-                     stop_on_no_plan_s: float = 5.0) -> ClosedLoopResult:
+                     stop_on_no_plan_s: float = 5.0, stall_timeout_s: float = 30.0,
+                     stall_progress_m: float = 0.05) -> ClosedLoopResult:
     """Run ``mission`` until the goal is reached (within its ``goal_tolerance`` [m]), a collision, the
-    scene's duration, or ``stop_on_no_plan_s`` of uninterrupted ``no_feasible_plan``.
+    scene's duration, ``stop_on_no_plan_s`` of uninterrupted ``no_feasible_plan`` (or of the guide
+    finding no way to the goal: outcome ``no_feasible_plan``), or a stall (outcome ``stalled``): the
+    planner reports it (no progress along its guide after its re-plans), or the distance left (the
+    guide's cost-to-go, else straight) has not shrunk by ``stall_progress_m`` in ``stall_timeout_s``
+    (the mission's rule, scripts/run_mission.py) — never a silent timeout when the vehicle is stuck.
 
     Planner, tracker and plant take their parameters from the mission, as the nodes do; each plan is
     continued ``mission.plan_extension_s`` past its end (``reference.extend_plan``). A fresh planner
@@ -72,7 +83,8 @@ def run_closed_loop(mission: Mission, tracker: LmpcTracker | None = None,
     plan_extension_s = mission.plan_extension_s
     outcome, reason = "timeout", f"scene duration {scene.duration} s reached"
     solves = no_plan_steps = non_finite = 0
-    no_plan_since = None
+    no_plan_since = no_way_since = None
+    best_left, best_left_t, guide_state = float("inf"), 0.0, ""
     positions = [sim.x[:2].copy()]
     try:
         planner.set_goal(scene.target, sim.measured_obstacles())
@@ -95,6 +107,22 @@ def run_closed_loop(mission: Mission, tracker: LmpcTracker | None = None,
         step = planner.step(sim.t, measured[:3], sim.measured_obstacles(),
                             velocity=(float(rates[0]), float(rates[1])))
         solves += int(step.solved)
+        left = step.progress if np.isfinite(step.progress) else sim.distance_to(scene.target)
+        if step.guide != guide_state:  # the measure changed meaning (guided <-> straight): the clock runs on
+            guide_state, best_left = step.guide, left
+        elif left < best_left - stall_progress_m:
+            best_left, best_left_t = left, sim.t
+        if step.stalled or sim.t - best_left_t >= stall_timeout_s:
+            outcome = "stalled"
+            reason = (f"the planner reports no progress along its guide at t = {sim.t:.1f} s" if step.stalled
+                      else f"no progress of {stall_progress_m} m in {stall_timeout_s} s at t = {sim.t:.1f} s")
+            break
+        no_way_since = (no_way_since if no_way_since is not None else sim.t) if step.guide == GUIDE_NO_WAY \
+            else None
+        if no_way_since is not None and sim.t - no_way_since >= stop_on_no_plan_s:
+            outcome = "no_feasible_plan"
+            reason = f"the guide finds no way to the goal for {stop_on_no_plan_s} s (t = {sim.t:.1f} s)"
+            break
         if step.plan is not None:
             tracker.set_reference(PlanReference(extend_plan(step.plan, plan_extension_s), tracker.model))
             no_plan_since = None
