@@ -153,8 +153,9 @@ def parse_profile(data: Any, source: str = "<dict>") -> PlantProfile:
         saturation = thrusters.get("saturation", False)
         if not isinstance(saturation, bool):
             raise ValueError(f"thrusters.saturation must be true or false, got {saturation!r}")
-        sensing_params = SensingParams(**{k: tuple(v) if isinstance(v, list) else v
-                                          for k, v in sensing.items()})
+        sensing_kwargs: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
+                                          for k, v in sensing.items()}
+        sensing_params = SensingParams(**sensing_kwargs)
     except (TypeError, ValueError) as err:
         raise ProfileError(f"{source}: {err}") from None
     profile = PlantProfile(name, source, current, added_mass, damping, lag, saturation, sensing_params,
