@@ -21,6 +21,12 @@ vehicle:
    stamp can hold back real messages for at most ``max_stamp_future_s`` (none with ``single_source``);
 4. **content**: the ``conversions`` function (non-finite numbers, frames, quaternions, ...).
 
+A sensor topic (``topics.SENSOR_TOPICS``: odometry) is read by two readers, reliable and best effort,
+so it is accepted from a driver that publishes SensorDataQoS (best effort) as from a reliable one (a
+reliable reader never matches a best-effort writer). A reliable writer matches both readers: its
+messages are taken from the reliable reader and dropped unread from the best-effort one, by publisher
+gid and the QoS the graph lists for it (``Inbox.reliable_copies``), so each message is checked once.
+
 A rejected message is dropped with one rate-limited warning per field naming the topic, field and
 value, and counted (per field, per topic, as a rate). An accepted one is handed to the node's control
 thread (``node_runtime.ControlLoop``), where ``value`` / ``stamp`` change and ``on_value`` runs; the
@@ -42,6 +48,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from rclpy.callback_groups import CallbackGroup
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.waitable import NumberOfEntities, Waitable
 
@@ -257,11 +264,11 @@ class _NeverGroup(CallbackGroup):
 
 
 class _InboxWaitable(Waitable):
-    """Puts the Inbox's subscription in the executor's wait set and drains it when ready."""
+    """Puts one of an Inbox's subscriptions in the executor's wait set and drains it when ready."""
 
-    def __init__(self, inbox: Inbox, subscription, group):
+    def __init__(self, drain: Callable[[], None], subscription, group):
         super().__init__(group)
-        self._inbox = inbox
+        self._drain = drain
         self._sub = subscription
         self._index: int | None = None
         self._ready = False
@@ -289,7 +296,7 @@ class _InboxWaitable(Waitable):
         return True
 
     async def execute(self, taken_data):
-        self._inbox.drain()
+        self._drain()
 
 
 # --- the node's clock for stamps ----------------------------------------------------------------
@@ -384,11 +391,13 @@ class Inputs:
         without one is rejected; ``count``: (field, parameter, CDR reader, limit) of a sequence checked
         before deserialisation; ``max_bytes``: serialized size limit; ``keep``: accepted values of this
         topic that may wait for the control thread (1: only the newest)."""
+        from . import topics
+
         box = Inbox(self, msg_type, topic, convert, qos, name=name, on_value=on_value, stamp_of=stamp_of,
                     single_source=self.limits.single_source if single_source is None else single_source,
                     watched=single_source is not False, ordered=ordered, unstamped_ok=unstamped_ok,
                     require_stamp=require_stamp, count=count, max_bytes=max_bytes, keep=keep,
-                    deliver=deliver)
+                    deliver=deliver, best_effort_too=topic in topics.SENSOR_TOPICS)
         self.inboxes.append(box)
         return box
 
@@ -405,6 +414,13 @@ class Inputs:
             ns = info.node_namespace.rstrip("/")
             out.append((bytes(info.endpoint_gid), "" if unknown else f"{ns}/{info.node_name}"))
         return out
+
+    def best_effort_publishers(self, topic: str) -> dict[bytes, bool]:
+        """gid -> whether that publisher on the resolved ``topic`` offers best effort only."""
+        with self._graph_lock:
+            infos = self.node.get_publishers_info_by_topic(topic)
+        return {bytes(info.endpoint_gid): info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+                for info in infos}
 
     def check_graph(self) -> None:
         for box in self.inboxes:
@@ -468,7 +484,7 @@ class Inbox:
                  on_value: Callable | None, stamp_of: Callable | None, single_source: bool, watched: bool,
                  ordered: bool, unstamped_ok: bool, require_stamp: bool,
                  count: CountLimit | None, max_bytes: int,
-                 keep: int, deliver: bool):
+                 keep: int, deliver: bool, best_effort_too: bool = False):
         self._inputs = inputs
         self._node = inputs.node
         self.msg_type = msg_type
@@ -511,8 +527,27 @@ class Inbox:
         self.subscription = self._node.create_subscription(msg_type, topic, self._never_called, qos,
                                                            callback_group=_NeverGroup())
         self._take = _SerializedTake(self.subscription, max_bytes)
-        self._waitable = _InboxWaitable(self, self.subscription, inputs.group)
+        self._waitable = _InboxWaitable(self.drain, self.subscription, inputs.group)
         self._node.add_waitable(self._waitable)
+        #: messages of reliable publishers that also reached the best-effort reader (dropped unread)
+        self.reliable_copies = 0
+        self._best_effort: dict[bytes, bool] = {}  # gid -> offers best effort only (graph, cached)
+        self._best_effort_read_at = -math.inf
+        self._be_take: _SerializedTake | None = None
+        if best_effort_too:
+            if not self._take.with_gid:
+                # Without gids a reliable writer's messages would arrive twice: read it reliably only.
+                self._node.get_logger().warning(
+                    f"{self.resolved}: no publisher gid ({_LIBS_ERROR}); best-effort publishers are not read")
+            else:
+                base = qos if isinstance(qos, QoSProfile) else QoSProfile(depth=int(qos))
+                be_qos = QoSProfile(history=base.history, depth=base.depth, durability=base.durability,
+                                    reliability=ReliabilityPolicy.BEST_EFFORT)
+                self.be_subscription = self._node.create_subscription(
+                    msg_type, topic, self._never_called, be_qos, callback_group=_NeverGroup())
+                self._be_take = _SerializedTake(self.be_subscription, max_bytes)
+                self._node.add_waitable(_InboxWaitable(self._drain_best_effort, self.be_subscription,
+                                                       inputs.group))
 
     @staticmethod
     def _never_called(_msg):  # the executor never takes from the subscription (its group never runs)
@@ -543,6 +578,8 @@ class Inbox:
             out[f"{self.name}.publishers"] = ",".join(names)  # * marks the source
             out[f"{self.name}.source"] = self.source_name
             out[f"{self.name}.foreign"] = self.foreign
+        if self._be_take is not None:
+            out[f"{self.name}.reliable_copies"] = self.reliable_copies  # dropped unread, see module doc
         return out
 
     def conflict(self) -> str:
@@ -630,6 +667,33 @@ class Inbox:
             if taken is None:
                 return
             self.handle(*taken)
+
+    def _drain_best_effort(self) -> None:
+        """The best-effort reader: hand on what best-effort publishers sent; drop, unread, the copies
+        of what reliable ones sent (those are taken from the reliable reader)."""
+        assert self._be_take is not None
+        for _ in range(MAX_PER_WAKE):
+            try:
+                taken = self._be_take.take()
+            except (RuntimeError, MemoryError) as err:
+                self._reject(MessageRejected("<take>", type(err).__name__, str(err)))
+                return
+            if taken is None:
+                return
+            data, size, gid = taken
+            if gid is not None and self._offers_best_effort_only(gid):
+                self.handle(data, size, gid)
+            else:
+                self.reliable_copies += 1
+
+    def _offers_best_effort_only(self, gid: bytes) -> bool:
+        known = self._best_effort.get(gid)
+        if known is None and time.monotonic() - self._best_effort_read_at >= UNKNOWN_REFRESH_S:
+            self._best_effort = self._inputs.best_effort_publishers(self.resolved)
+            self._best_effort_read_at = time.monotonic()
+            known = self._best_effort.get(gid)
+        # Not listed yet (its discovery is moments behind its first message): not read until it is.
+        return bool(known)
 
     def handle(self, data: bytes | None, size: int, gid: bytes | None) -> None:
         """Check one serialized message (``data`` None: larger than the byte limit) from ``gid``."""
@@ -740,3 +804,5 @@ class Inbox:
 
     def close(self) -> None:
         self._take.close()
+        if self._be_take is not None:
+            self._be_take.close()

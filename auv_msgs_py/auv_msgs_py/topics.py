@@ -30,6 +30,10 @@ VELOCITY_NS = "obstacle_velocities"  # ARROW markers, same id, points = [c, c + 
 #: with ``single_source`` reads only the first (auv_msgs_py.inbox).
 SINGLE_SOURCE_TOPICS = (ODOM, PLAN, OBSTACLES, WRENCH, PLANNER_STEP, CLOCK)
 
+#: Sensor data, which drivers publish best effort (SensorDataQoS: DVL, USBL, localisation filters):
+#: read by a reliable and a best-effort reader alike, each message once (auv_msgs_py.inbox).
+SENSOR_TOPICS = (ODOM,)
+
 
 def _reliable(depth: int, latched: bool) -> QoSProfile:
     """Reliable, keep-last ``depth``; transient-local when ``latched``, else volatile."""

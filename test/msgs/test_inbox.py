@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -204,3 +205,46 @@ def test_rejections_are_counted_with_a_rate_and_a_report(node):
 
 def test_the_real_take_carries_the_publisher_gid():
     assert ib._rcl_libs() is not None, ib._LIBS_ERROR
+
+
+@pytest.mark.parametrize("reliability", ["best_effort", "reliable"])
+def test_odometry_is_read_from_best_effort_and_reliable_publishers_each_message_once(node, reliability):
+    """A DVL / localisation driver publishes SensorDataQoS (best effort), the simulator reliable: both
+    reach the Inbox, and a reliable publisher's messages (which reach both readers) are checked once."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import qos_profile_sensor_data
+
+    from auv_msgs_py import topics
+
+    clock = Clock()
+    inputs = Inputs(node, InboxParams(), None, MutuallyExclusiveCallbackGroup(), now=clock)
+    got = []
+    box = inputs.inbox(Odometry, topics.ODOM, cv.state_from_odometry, topics.INPUT_QOS, name="odom",
+                       on_value=got.append)
+    driver = rclpy.create_node("driver", context=node.context)
+    qos = qos_profile_sensor_data if reliability == "best_effort" else topics.CONTROL_QOS
+    pub = driver.create_publisher(Odometry, topics.ODOM, qos)
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+
+    def spin_until(done, timeout=20.0):
+        deadline = time.monotonic() + timeout
+        while not done() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.02)
+        return done()
+
+    # A best-effort writer matches only the best-effort reader; a reliable one matches both.
+    readers = 1 if reliability == "best_effort" else 2
+    assert spin_until(lambda: pub.get_subscription_count() == readers), pub.get_subscription_count()
+    n = 20
+    for k in range(n):
+        clock.t = 10.0 + 0.1 * k
+        pub.publish(cv.state_to_odometry(np.array([0.1 * k, 0, 0, 0, 0, 0], dtype=float), clock.t))
+        assert spin_until(lambda k=k: len(got) == k + 1), f"message {k} not delivered ({box.report()})"
+    if reliability == "reliable":  # its copies on the best-effort reader: dropped unread, none counted
+        spin_until(lambda: box.reliable_copies >= n, timeout=5.0)
+        assert box.reliable_copies > 0, box.report()
+    assert box.accepted == n and box.rejected == 0, box.report()
+    assert [x[0] for x in got] == pytest.approx([0.1 * k for k in range(n)])
+    executor.shutdown()
+    driver.destroy_node()
