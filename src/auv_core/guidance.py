@@ -112,12 +112,35 @@ def _sweep_distance(cx: np.ndarray, cy: np.ndarray, o: np.ndarray, sweep: float)
     return distance
 
 
+def _clearance_field(gx: np.ndarray, gy: np.ndarray, o: np.ndarray, radii: np.ndarray, sweep: float,
+                     influence: float) -> np.ndarray:
+    """(ny, nx) clearance [m] of each cell centre to the nearest inflated sweep (negative inside), each
+    obstacle evaluated only over the cells within ``influence`` of its sweep (beyond, the field is
+    capped at ``influence``): the cost is the cells the obstacles cover, not cells × obstacles."""
+    clear = np.full((gy.size, gx.size), influence)
+    cell = gx[1] - gx[0] if gx.size > 1 else 1.0
+    for j in range(o.shape[0]):
+        x0, x1 = sorted((o[j, 0], o[j, 0] + o[j, 2] * sweep))
+        y0, y1 = sorted((o[j, 1], o[j, 1] + o[j, 3] * sweep))
+        grow = radii[j] + influence
+        c0 = max(0, int(math.floor((x0 - grow - gx[0]) / cell)))
+        c1 = min(gx.size, int(math.ceil((x1 + grow - gx[0]) / cell)) + 1)
+        r0 = max(0, int(math.floor((y0 - grow - gy[0]) / cell)))
+        r1 = min(gy.size, int(math.ceil((y1 + grow - gy[0]) / cell)) + 1)
+        if c0 >= c1 or r0 >= r1:
+            continue
+        wx, wy = np.meshgrid(gx[c0:c1], gy[r0:r1])
+        d = _sweep_distance(wx.ravel(), wy.ravel(), o[j:j + 1], sweep)[:, 0].reshape(wx.shape) - radii[j]
+        np.minimum(clear[r0:r1, c0:c1], d, out=clear[r0:r1, c0:c1])
+    return clear
+
+
 def search_guide(start: np.ndarray, target: np.ndarray, o: np.ndarray, params: PlannerParams,
                  penalties: list[tuple[float, float]] | tuple[()] = ()) -> GuidePath | None:
     """The guide path from ``start`` (x, y) to ``target`` (x, y) [m] among the obstacle array ``o``
     (with the sweep, else as they are now), or None when there is no way. ``penalties``: (x, y) [m]
     of places the vehicle stalled, made costly within ``guide_stall_radius``. Cost bounded by
-    ``guide_max_cells``: one distance evaluation per (cell, obstacle in the box) and one Dijkstra."""
+    ``guide_max_cells``: each obstacle evaluated over the cells near it, then one Dijkstra."""
     started = time.perf_counter()
     pr = params
     span = math.dist(start, target)
@@ -134,8 +157,6 @@ def search_guide(start: np.ndarray, target: np.ndarray, o: np.ndarray, params: P
         ny = int(math.floor((hi[1] - lo[1]) / cell)) + 1
     gx = lo[0] + cell * np.arange(nx)
     gy = lo[1] + cell * np.arange(ny)
-    cx = np.tile(gx, ny)
-    cy = np.repeat(gy, nx)
     radii = inflated_radii(o, pr.r_auv) if o.shape[0] else np.zeros(0)
     # Only obstacles whose sweep can reach the box matter (a huge scene costs no more per cell).
     if o.shape[0]:
@@ -147,15 +168,13 @@ def search_guide(start: np.ndarray, target: np.ndarray, o: np.ndarray, params: P
         sweep = pr.guide_sweep if swept else 0.0
         if swept and (pr.guide_sweep == 0.0 or not np.any(np.hypot(o[:, 2], o[:, 3]) > 0.0)):
             continue  # nothing moves: the second pass is the same search
-        if o.shape[0]:
-            clear = (_sweep_distance(cx, cy, o, sweep) - radii[None, :]).min(axis=1)
-        else:
-            clear = np.full(cx.shape, np.inf)
+        clear = _clearance_field(gx, gy, o, radii, sweep, 3.0 * pr.guide_clearance_scale + cell)
         free = clear >= -0.5 * cell
         phi = pr.guide_clearance_weight * np.exp(-np.maximum(clear, 0.0) / pr.guide_clearance_scale)
         for px, py in penalties:
-            phi = phi + pr.guide_stall_penalty * (np.hypot(cx - px, cy - py) <= pr.guide_stall_radius)
-        found = _dijkstra(start, target, free.reshape(ny, nx), phi.reshape(ny, nx), lo, cell)
+            phi = phi + pr.guide_stall_penalty * (np.hypot(gx[None, :] - px, gy[:, None] - py)
+                                                  <= pr.guide_stall_radius)
+        found = _dijkstra(start, target, free, phi, lo, cell)
         if found is not None:
             field, path_cells = found
             points = np.column_stack([gx[path_cells[:, 1]], gy[path_cells[:, 0]]])

@@ -1,0 +1,114 @@
+"""The global guide beside the EMPC (issue 13): reaches where the 2 s horizon alone parks, says so when
+there is no way, bounded in cost, and off for the paper's method."""
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from auv_core.closed_loop import run_closed_loop
+from auv_core.geometry import obstacle_array
+from auv_core.guidance import GUIDE_OFF, search_guide
+from auv_core.hard_scenes import KINDS, hard_scene, way_exists
+from auv_core.mission import Mission
+from auv_core.planner_params import PlannerParams
+from auv_core.planning_run import planning_mission, run_scene
+from auv_core.scene import load_scene, parse_scene
+from auv_core.tracker import LmpcTracker
+
+AHEAD = {"name": "ahead", "start": [-3, 0, 0], "target": [3, 0, 0], "duration": 40,
+         "obstacles": [{"id": 1, "center": [0, 0], "radius": 1.0}]}
+
+
+@pytest.fixture(scope="module")
+def tracker():
+    return LmpcTracker()
+
+
+def test_one_large_obstacle_dead_ahead_is_passed_with_the_guide_and_reported_without(tracker):
+    scene = parse_scene(AHEAD)
+    guided = run_closed_loop(Mission(scene), tracker)
+    assert guided.outcome == "reached", guided.reason
+    assert guided.min_clearance > 0.0 and guided.non_finite_outputs == 0
+    paper = run_closed_loop(Mission(scene, planner={"guidance": False}), tracker)
+    # The SPEC's planner alone parks in front of it; the loop says so instead of timing out silently.
+    assert paper.outcome == "stalled", paper.reason
+    assert paper.final_distance > 2.0
+
+
+def test_the_shipped_wall_scene_is_reached_round_the_wall(tracker):
+    scene = load_scene("wall")
+    assert way_exists(scene, PlannerParams().r_auv)
+    r = run_closed_loop(Mission(scene), tracker)
+    assert r.outcome == "reached", r.reason
+    assert r.min_clearance > 0.0
+    assert np.min(r.positions[:, 1]) < -1.2  # it went round the south end of the wall
+
+
+def test_an_enclosed_target_ends_as_no_feasible_plan_not_as_a_timeout(tracker):
+    ring = [{"id": k + 1, "center": [2.0 + 1.0 * math.cos(a), 1.0 * math.sin(a)], "radius": 0.25}
+            for k, a in enumerate(np.linspace(0, 2 * math.pi, 14, endpoint=False))]
+    scene = parse_scene({"name": "ring", "start": [-2, 0, 0], "target": [2, 0, 0], "duration": 60,
+                         "obstacles": ring})
+    mission = Mission(scene)
+    assert not way_exists(scene, mission.planner_params.r_auv)
+    r = run_closed_loop(mission, tracker)
+    assert r.outcome == "no_feasible_plan", r.reason
+    assert "no way" in r.reason and r.sim_time < 20.0
+    assert r.min_clearance > 0.0
+
+
+def test_the_paper_method_has_no_guide_and_table_1_runs_it():
+    run = run_scene(planning_mission(load_scene("fig4")))
+    assert all(s.guide == GUIDE_OFF for s in run.steps)
+    solves = [s for s in run.steps if s.solved]
+    assert solves and all(s.aim == (2.5, 2.0, 0.0) for s in solves if s.aim is not None)
+    assert not any(s.cause and s.cause.startswith("guide") for s in solves)
+
+
+def test_the_guide_search_is_bounded_on_a_huge_scene():
+    params = PlannerParams()
+    rng = np.random.default_rng(3)
+    o = np.column_stack([rng.uniform(0, 800, 400), rng.uniform(-50, 50, 400), np.zeros(400), np.zeros(400),
+                         rng.uniform(0.2, 1.0, 400)])
+    started = time.perf_counter()
+    path = search_guide(np.array([0.0, 0.0]), np.array([800.0, 0.0]), o, params)
+    elapsed = time.perf_counter() - started
+    assert path is not None and path.cells <= params.guide_max_cells
+    assert elapsed < 1.0, elapsed  # one grid of at most guide_max_cells, whatever the scene's size
+
+
+def test_the_guide_goes_round_a_wall_and_finds_no_way_into_a_closed_ring():
+    params = PlannerParams()
+    wall = obstacle_array(load_scene("wall").obstacles[k].state_at(0.0) for k in range(11))  # type: ignore[arg-type]
+    path = search_guide(np.array([-3.0, 0.0]), np.array([3.0, 0.0]), wall, params)
+    assert path is not None and path.points[:, 1].min() < -1.2 - 0.25 - params.r_auv
+    d = np.hypot(path.points[:, None, 0] - wall[None, :, 0], path.points[:, None, 1] - wall[None, :, 1])
+    assert np.all(d >= wall[None, :, 4] + params.r_auv - path.cell)
+    ring = np.array([(1.0 * math.cos(a), 1.0 * math.sin(a), 0.0, 0.0, 0.25)
+                     for a in np.linspace(0, 2 * math.pi, 14, endpoint=False)])
+    assert search_guide(np.array([-3.0, 0.0]), np.array([0.0, 0.0]), ring, params) is None
+
+
+def test_guide_parameters_are_validated_naming_the_field():
+    with pytest.raises(ValueError, match="guide_max_cells"):
+        PlannerParams(guide_max_cells=10)
+    with pytest.raises(ValueError, match="guide_lookahead"):
+        PlannerParams(guide_lookahead=-1.0)
+    with pytest.raises(ValueError, match="guidance"):
+        PlannerParams(guidance="yes")  # type: ignore[arg-type]
+
+
+def test_hard_scenes_are_reproducible_and_the_check_tells_a_narrow_gap_from_a_closed_one():
+    for kind in KINDS:
+        assert hard_scene(kind, 5) == hard_scene(kind, 5)
+    gaps = {}
+    for seed in range(20):
+        scene = hard_scene("narrow", seed)
+        a, b = scene.obstacles[0], scene.obstacles[-1]  # the two circles either side of the gap
+        gaps[seed] = (math.dist(a.center, b.center) - a.radius - b.radius, way_exists(scene, 0.17))
+    assert all(ok == (gap >= 0.34) for gap, ok in gaps.values()), gaps
+    assert any(ok for _, ok in gaps.values()) and not all(ok for _, ok in gaps.values())
+    with pytest.raises(ValueError, match="kind"):
+        hard_scene("maze", 0)
