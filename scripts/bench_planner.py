@@ -6,7 +6,9 @@ Same states: on fig7 (10 obstacles, 3 moving) the vehicle follows the chosen sol
 kinematically; the (t, pose, obstacles) of every step are recorded, and a fresh planner per solver is
 stepped through them (each warm-started from its own previous plan) — the same OCP at the same states,
 one solver at a time. Time-triggered (a solve every step) and event-triggered. Rows: all steps, and the
-solve steps only (what the target is about).
+solve steps only (what the target is about). Every solver runs with the planner's default (the global
+guide on, issue 13); the row ``<solver>/noguide`` is the chosen solver with ``guidance`` false (the
+paper's method) through the same states, and the guide's own search times are printed apart.
 """
 
 from __future__ import annotations
@@ -21,10 +23,18 @@ import numpy as np
 from auv_core.planner import EventTriggeredPlanner, PlannerParams
 from auv_core.scene import load_scene, obstacles_at
 
+NOGUIDE = "/noguide"
+
+
+def params_for(solver: str, event: bool) -> PlannerParams:
+    """``solver`` with the default guide, or ``<solver>/noguide`` without it."""
+    return PlannerParams(solver=solver.removesuffix(NOGUIDE), event_triggered=event,
+                         guidance=not solver.endswith(NOGUIDE))
+
 
 def drive(scene, solver: str, event: bool) -> list[tuple]:
     """The (t, pose, obstacles) of every step while the vehicle follows ``solver``'s commands."""
-    planner = EventTriggeredPlanner(PlannerParams(solver=solver, event_triggered=event),
+    planner = EventTriggeredPlanner(params_for(solver, event),
                                     fixed_point=scene.fixed_point_or_centre)
     planner.set_goal(scene.target)
     pose = np.array(scene.start, float)
@@ -40,20 +50,25 @@ def drive(scene, solver: str, event: bool) -> list[tuple]:
     return states
 
 
+SEARCHES: dict[tuple[str, bool], list[float]] = {}  # the guide's search wall times [s] per replay
+
+
 def replay(scene, states: list[tuple], solver: str, event: bool,
            repeat: int) -> tuple[np.ndarray, np.ndarray]:
     """(step wall times [s], solved flags) of a fresh planner stepped through ``states``, ``repeat``
     times (pooled). Each solver runs alone, so no solver pollutes another's caches."""
-    times, solved = [], []
+    times, solved, searches = [], [], []
     for _ in range(repeat):
-        planner = EventTriggeredPlanner(PlannerParams(solver=solver, event_triggered=event),
-                                        fixed_point=scene.fixed_point_or_centre)
+        planner = EventTriggeredPlanner(params_for(solver, event), fixed_point=scene.fixed_point_or_centre)
         planner.set_goal(scene.target)
         for t, pose, obs in states:
             t0 = time.perf_counter()
             res = planner.step(t, pose, obs)
             times.append(time.perf_counter() - t0)
             solved.append(res.solved)
+            if res.guide_search_time > 0.0:
+                searches.append(res.guide_search_time)
+    SEARCHES[(solver, event)] = searches
     return np.array(times), np.array(solved)
 
 
@@ -75,7 +90,8 @@ def main() -> None:
     args = ap.parse_args()
     ratios: dict[str, float] = {}
     scene = load_scene(args.scene)
-    solvers = [args.solver] + [s for s in args.also if s not in (args.solver, "ipopt")] + ["ipopt"]
+    also = [s for s in args.also if s not in (args.solver, "ipopt")]
+    solvers = [args.solver, args.solver + NOGUIDE, *also, "ipopt"]
     print(f"scene {args.scene}, whole EventTriggeredPlanner.step wall time [ms] on the states of the "
           f"trajectory driven by {args.solver}, {args.repeat} replays each")
     print(f"{'mode':6} {'solver':9} {'steps':>5} {'solves':>6} | {'solve steps: median':>19} {'p95':>8} "
@@ -89,6 +105,14 @@ def main() -> None:
         for solver in solvers:
             t, s = res[solver]
             print(f"{mode:6} {solver:9} {t.size:5d} {int(s.sum()):6d} | {ms(t[s]):>37} | {ms(t):>35}")
+        tg, sg = res[args.solver]
+        tn, sn = res[args.solver + NOGUIDE]
+        found = SEARCHES[(args.solver, event)]
+        print(f"  {mode}: {args.solver} with/without the guide: solve-step median "
+              f"{np.median(tg[sg]) / np.median(tn[sn]):4.2f}x, all-step median "
+              f"{np.median(tg) / np.median(tn):4.2f}x;"
+              f" guide searches {len(found)} over {args.repeat} replays"
+              + (f", {1e3 * np.median(found):.2f} ms median, {1e3 * max(found):.2f} ms max" if found else ""))
         ti, si = res["ipopt"]
         for solver in solvers[:-1]:
             tc, sc = res[solver]

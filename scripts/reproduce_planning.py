@@ -5,6 +5,10 @@ Planner-only: the vehicle follows the planner's (v, ω) kinematically (SPEC §1)
 ``--json FILE`` and PNG plots (Fig. 4/6/7-like paths with each solve's predicted sequence dashed, and the
 Fig. 5 velocity profile) into ``--out DIR``. Reached = within PlannerParams.goal_tolerance (0.1 m) of the
 target position. Clearance = hull (r_auv) to obstacle surface, sampled and between samples.
+
+The first table is the paper's method (``guidance`` off: Table 1, on the paper's scenes). The second runs
+the same planner with the global guide (issue 13, docs/PLANNING.md) on those scenes and on the shipped
+``wall`` (a wall across the straight line with a way round), where the paper's method parks.
 """
 
 from __future__ import annotations
@@ -21,10 +25,12 @@ import numpy as np  # noqa: E402
 
 from auv_core.planner import PlannerParams  # noqa: E402
 from auv_core.planning_run import planning_mission, run_scene  # noqa: E402
-from auv_core.scene import load_scene, obstacles_at, shipped_scenes  # noqa: E402
+from auv_core.scene import load_scene, obstacles_at  # noqa: E402
+
+PAPER_SCENES = ["fig4", "fig6", "fig7"]
 
 
-def plot_run(scene, run, out: Path) -> None:
+def plot_run(scene, run, out: Path, suffix: str = "") -> None:
     fig, ax = plt.subplots(figsize=(6, 6))
     for o in obstacles_at(scene, 0.0):
         ax.add_patch(plt.Circle(o.center, o.radius, fill=False, color="k", ls=":"))
@@ -46,7 +52,7 @@ def plot_run(scene, run, out: Path) -> None:
     ax.set_ylabel("y (north) [m]")
     ax.set_title(f"{scene.name}, trigger {'on' if run.event_triggered else 'off'}: {run.solves} solves")
     ax.legend(loc="upper left", fontsize=7)
-    fig.savefig(out / f"{scene.name}_{'event' if run.event_triggered else 'every'}_path.png", dpi=120)
+    fig.savefig(out / f"{scene.name}_{'event' if run.event_triggered else 'every'}{suffix}_path.png", dpi=120)
     plt.close(fig)
     fig, axes = plt.subplots(2, 1, figsize=(6, 4), sharex=True)
     axes[0].step(run.times, run.commands[:, 0], where="post")
@@ -54,13 +60,16 @@ def plot_run(scene, run, out: Path) -> None:
     axes[1].step(run.times, run.commands[:, 1], where="post")
     axes[1].set_ylabel("ω [rad/s]")
     axes[1].set_xlabel("t [s]")
-    fig.savefig(out / f"{scene.name}_{'event' if run.event_triggered else 'every'}_velocity.png", dpi=120)
+    fig.savefig(out / f"{scene.name}_{'event' if run.event_triggered else 'every'}{suffix}_velocity.png",
+                dpi=120)
     plt.close(fig)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--scenes", nargs="*", default=shipped_scenes())
+    ap.add_argument("--scenes", nargs="*", default=PAPER_SCENES, help="Table 1: the paper's method")
+    ap.add_argument("--guided-scenes", nargs="*", default=[*PAPER_SCENES, "wall"],
+                    help="the second table: with the global guide")
     ap.add_argument("--json", type=Path)
     ap.add_argument("--out", type=Path, default=Path("out/planning"))
     ap.add_argument("--solver", default=PlannerParams().solver)
@@ -69,21 +78,25 @@ def main() -> None:
     rows = []
     header = (f"{'scene':6} {'trigger':7} {'steps':>5} {'solves':>6} {'reached':>7} {'clr_s[m]':>8} "
               f"{'clr_b[m]':>8} {'len[m]':>6} {'t_tar[s]':>8} {'med[ms]':>7} {'p95[ms]':>7}  causes")
-    print(header)
-    for name in args.scenes:
-        scene = load_scene(name)
-        for trig in (False, True):
-            mission = planning_mission(scene, solver=args.solver, event_triggered=trig)
-            params = mission.planner_params
-            run = run_scene(mission)
-            s = run.summary()
-            rows.append(s)
-            on = 'on' if trig else 'off'
-            print(f"{name:6} {on:7} {s['steps']:5d} {s['solves']:6d} {str(s['reached']):>7} "
-                  f"{s['min_clearance_sampled_m']:8.3f} {s['min_clearance_between_m']:8.3f} "
-                  f"{s['path_length_m']:6.2f} {s['time_to_target_s'] or float('nan'):8.1f} "
-                  f"{s['solve_ms_median']:7.2f} {s['solve_ms_p95']:7.2f}  {s['solves_by_cause']}")
-            plot_run(scene, run, args.out)
+    for guidance, names in ((False, args.scenes), (True, args.guided_scenes)):
+        print("Table 1, the paper's method (no guide)" if not guidance else
+              "\nwith the global guide (issue 13)")
+        print(header)
+        for name in names:
+            scene = load_scene(name)
+            for trig in (False, True):
+                mission = planning_mission(scene, solver=args.solver, event_triggered=trig, guidance=guidance)
+                params = mission.planner_params
+                run = run_scene(mission)
+                s = run.summary() | {"guidance": guidance}
+                rows.append(s)
+                on = 'on' if trig else 'off'
+                t_tar = s['time_to_target_s']
+                print(f"{name:6} {on:7} {s['steps']:5d} {s['solves']:6d} {str(s['reached']):>7} "
+                      f"{s['min_clearance_sampled_m']:8.3f} {s['min_clearance_between_m']:8.3f} "
+                      f"{s['path_length_m']:6.2f} {float('nan') if t_tar is None else t_tar:8.1f} "
+                      f"{s['solve_ms_median']:7.2f} {s['solve_ms_p95']:7.2f}  {s['solves_by_cause']}")
+                plot_run(scene, run, args.out, "_guided" if guidance else "")
     if args.json:
         meta = {"solver": params.solver, "T": params.T, "N_p": params.N_p,
                 "goal_tolerance_m": params.goal_tolerance}

@@ -32,6 +32,7 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
+from auv_core.guidance import GUIDE_NO_WAY
 from auv_core.planner import (
     STATUS_EVASIVE,
     STATUS_FALLBACK,
@@ -210,6 +211,8 @@ class PlannerNode(Node):
             self._stop(t, x, f"no_feasible_plan at t = {t:.2f} s")
         level = {STATUS_NO_PLAN: diag.ERROR, STATUS_EVASIVE: diag.WARN, STATUS_FALLBACK: diag.WARN}.get(
             result.status, diag.OK)
+        if (result.stalled or result.guide == GUIDE_NO_WAY) and level == diag.OK:
+            level = diag.WARN  # the global guide finds no way, or no progress along it after its re-plans
         return level, result.status, {
             "t": t,
             "solved": result.solved,
@@ -222,6 +225,10 @@ class PlannerNode(Node):
             "solve_ms": result.solve_time * 1e3,
             "solver_status": result.solver_status,
             "reached": result.reached,
+            "guide": result.guide,
+            "progress_m": result.progress,
+            "stalled": result.stalled,
+            "guide_search_ms": result.guide_search_time * 1e3,
         }
 
     def _stop(self, t, x, why: str):

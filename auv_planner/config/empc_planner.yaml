@@ -16,3 +16,8 @@ empc_planner:
     v_max: 0.8
     r_auv: 0.1
     event_triggered: true      # false: solve every step (time-triggered comparison)
+    guidance: true             # global guide beside the EMPC (docs/PLANNING.md); false: the paper's method
+    guide_max_cells: 20000     # the guide's grid has at most this many cells (its cost per search)
+    guide_lookahead: 3.0       # the aim: farthest visible guide point within this along the guide [m]
+    guide_stall_time: 6.0      # no progress along the guide this long: re-plan it [s]
+    guide_stall_replans: 2     # re-plans without progress before the planner reports stalled
