@@ -19,6 +19,14 @@ ordered: the simulator first, then the recorder is drained (it holds the simulat
 and diagnostics, and the planner's and tracker's answers to them; ``--drain-timeout``), then planner
 and tracker, then the recorder closes the bag; summary.json is computed from the bag streaming.
 
+Real water: ``--profile NAME|PATH`` (auv_core/profiles, e.g. ``realistic``; docs/WATER.md) runs the
+mission on that plant: the simulator gets the current, the mismatched plant model (its ``falcon.*``),
+thruster lag and sensing noise; the tracker the profile's settings. The controllers then see measured
+odometry; reached, collisions, clearance, the tracking RMSE and the path length stay judged on the
+simulator's TRUE state (its outcome file and its ``true_state`` diagnostics; ``judged_on`` in the
+summary). summary.json gains ``profile``, ``current`` (settings, source, the speed seen over the run) and,
+when the tracker publishes its ``disturbance_estimate`` diagnostics key, its statistics.
+
 Outcomes (``outcome`` in summary.json) and exit status:
     reached            0  within --goal-tolerance, no collision
     collision          1  (the summary then has collisions >= 1)
@@ -55,6 +63,7 @@ from auv_core.config import Timing
 from auv_core.metrics import distance_to_plan_in_force, summary_stats
 from auv_core.mission import Mission
 from auv_core.plan import Plan
+from auv_core.plant_profile import current_summary, load_profile, shipped_profiles
 from auv_core.scene import SceneError, load_scene, scene_to_dict
 from auv_msgs_py import bag_io, topics
 from auv_msgs_py import conversions as cv
@@ -113,6 +122,10 @@ def parse_args(argv=None):
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     ap.add_argument("--domain-id", type=int, help="use this ROS_DOMAIN_ID (default: a free one)")
+    ap.add_argument("--profile", metavar="NAME|PATH",
+                    help="plant profile (shipped: " + ", ".join(shipped_profiles()) + "; or a YAML path): "
+                         "current, model mismatch, thruster lag, sensor noise (docs/WATER.md); none: the "
+                         "SPEC's ideal plant")
     return ap.parse_args(argv)
 
 
@@ -224,10 +237,34 @@ class LogWatch:
 
 
 def build_mission(args, scene) -> Mission:
-    """The run's Mission from the command line: every node's shared values are derived from it."""
-    return Mission(scene, timing=Timing(period=args.period), tracking_margin=args.tracking_margin,
-                   goal_tolerance=args.goal_tolerance,
-                   planner={"event_triggered": False} if args.no_trigger else {})
+    """The run's Mission from the command line: every node's shared values are derived from it (on the
+    ``--profile`` plant when given; raises ProfileError, a ValueError, for a bad one)."""
+    kwargs = dict(timing=Timing(period=args.period), tracking_margin=args.tracking_margin,
+                  goal_tolerance=args.goal_tolerance,
+                  planner={"event_triggered": False} if args.no_trigger else {})
+    if args.profile:
+        return load_profile(args.profile).mission(scene, **kwargs)
+    return Mission(scene, **kwargs)
+
+
+def water_summary(args, mission: Mission, water: dict) -> dict:
+    """summary.json's ``profile``, ``current`` and ``judged_on``: what the plant was and how the outcome
+    was judged; ``water`` the bag's current speeds and disturbance estimates (:func:`_bag_statistics`)."""
+    profile = load_profile(args.profile) if args.profile else None
+    current = mission.sim_params.current
+    source = ("scene" if mission.scene.current is not None else
+              "profile" if profile is not None and profile.current is not None else "none (still water)")
+    out = {
+        "profile": profile.summary() if profile else None,
+        "current": {"source": source, **current_summary(current),
+                    "speed_mps": water.get("current_speed_mps")},
+        "judged_on": "true state (the simulator's outcome file and true_state diagnostics); the "
+                     "controllers saw " + ("the measured state (profile sensing)"
+                                           if not mission.sim_params.sensing.is_ideal else "the true state"),
+    }
+    if water.get("disturbance_estimate"):
+        out["disturbance_estimate"] = water["disturbance_estimate"]
+    return out
 
 
 def derived_in_params_file(path: Path) -> list[str]:
@@ -314,6 +351,7 @@ class Run:
     planner_respawns: int = 0
     drain: dict = field(default_factory=dict)
     sim_final: dict | None = None
+    mission: Mission | None = None
 
     def start(self, name: str, log_name: str | None = None) -> NodeProcess:
         # The recorder gets SIGTERM if we die (it closes the bag); the nodes SIGKILL.
@@ -373,7 +411,7 @@ def run(args) -> int:
         commands = node_commands(args, mission, scene_path, bag_dir, out / "params", sim_state,
                                  recorder_status)
         monitor = Monitor(did)
-        r = Run(args, scene, out, commands, env, sim_state, recorder_status)
+        r = Run(args, scene, out, commands, env, sim_state, recorder_status, mission=mission)
         started = time.monotonic()
         try:
             for name in ("recorder", "planner", "tracker"):
@@ -573,6 +611,8 @@ def _finish(r: Run, monitor: Monitor, bag_dir: Path, did: int) -> int:
             print(f"run_mission: {name} exited with {child.proc.returncode}:\n{child.tail()}",
                   file=sys.stderr)
     summary = mission_summary(r.scene, bag_dir, r, args.goal_tolerance)
+    if r.mission is not None:
+        summary.update(water_summary(args, r.mission, summary.pop("water", {})))
     summary["domain_id"] = did
     summary["mode"] = "realtime" if args.realtime else "lockstep"
     summary["trigger"] = not args.no_trigger
@@ -717,6 +757,10 @@ def _bag_statistics(bag_dir: Path, final: dict | None) -> dict:
     count = 0
     odom_n, last_t, prev_xy, length = 0, -math.inf, None, 0.0
     tracking = _Tracking()
+    # The simulator's true state (diagnostics key true_state): what tracking and path are judged on;
+    # /odom is what the controllers saw (noisy under a profile), kept as tracking_rmse_measured_m.
+    truth = _Truth()
+    current_speed, estimates = Samples(), []  # type: Samples, list[list[float]]
     paths = 0
     wrench_n, wrench_steps, wrench_max = 0, 0, -1
     last_diag: dict[str, dict] = {}
@@ -743,6 +787,7 @@ def _bag_statistics(bag_dir: Path, final: dict | None) -> dict:
                 continue
             paths += 1
             tracking.plan_starts(start, plan)
+            truth.tracking.plan_starts(start, plan)
         elif topic == "/cmd_wrench":
             wrench_n += 1
             # Steps answered: distinct wrench stamps (after the end the watchdog repeats a zero wrench).
@@ -754,6 +799,10 @@ def _bag_statistics(bag_dir: Path, final: dict | None) -> dict:
                 values = {kv.key: kv.value for kv in status.values}
                 node = status.name.lstrip("/")
                 last_diag.setdefault(node, {}).update(values)
+                if node == NODES["sim"].node_name and "true_state" in values:
+                    _true_state(truth, current_speed, msg, values, t_end)
+                elif node == NODES["tracker"].node_name and "disturbance_estimate" in values:
+                    _estimate(estimates, values["disturbance_estimate"])
                 try:
                     if node == NODES["planner"].node_name and values.get("solved") == "True":
                         planner_ms.add(float(values["solve_ms"]))
@@ -767,6 +816,12 @@ def _bag_statistics(bag_dir: Path, final: dict | None) -> dict:
         "path_length_m": length if odom_n else math.nan, "tracking_rmse_m": tracking.rmse(),
         "planner_solve_ms": planner_ms.stats(), "tracker_solve_ms": tracker_ms.stats(),
     }
+    if truth.n:
+        stats.update(tracking_rmse_measured_m=stats["tracking_rmse_m"],
+                     path_length_measured_m=stats["path_length_m"],
+                     tracking_rmse_m=truth.tracking.rmse(), path_length_m=truth.length)
+    stats["water"] = {"current_speed_mps": current_speed.stats() if current_speed.seen else None,
+                      "disturbance_estimate": _estimate_stats(estimates)}
     planner = last_diag.get(NODES["planner"].node_name, {})
     tracker = last_diag.get(NODES["tracker"].node_name, {})
     if "solves" in planner:
@@ -782,6 +837,68 @@ def _bag_statistics(bag_dir: Path, final: dict | None) -> dict:
         for node, values in last_diag.items() if any(k.endswith("_rejected") for k in values)
     }
     return stats
+
+
+@dataclass
+class _Truth:
+    """The simulator's true states from its diagnostics, streamed: count, last stamp [s], last position,
+    path length [m], distance to the plan in force."""
+
+    n: int = 0
+    last_t: float = -math.inf
+    prev: tuple[float, float] | None = None
+    length: float = 0.0
+    tracking: _Tracking = field(default_factory=_Tracking)
+
+
+def _true_state(truth: _Truth, current_speed: Samples, msg, values: dict, t_end: float) -> None:
+    """One sim diagnostics sample: its true state into the truth's tracking and path length, its
+    current into the speed statistics (malformed values skipped, as a node would)."""
+    try:
+        t = cv.time_to_sec(msg.header.stamp)
+        x = [float(v) for v in values["true_state"].split(",")]
+        if "current" in values:
+            current_speed.add(math.hypot(*[float(v) for v in values["current"].split(",")]))
+    except (ValueError, TypeError):
+        return
+    if len(x) != 6 or not all(math.isfinite(v) for v in x) or t <= truth.last_t or t > t_end:
+        return
+    truth.last_t = t
+    truth.n += 1
+    if truth.prev is not None:
+        truth.length += math.hypot(x[0] - truth.prev[0], x[1] - truth.prev[1])
+    truth.prev = (x[0], x[1])
+    truth.tracking.odom(t, x[:2])
+
+
+#: At most this many disturbance estimates kept for the statistics (a long run is subsampled evenly).
+MAX_ESTIMATES = 100_000
+
+
+def _estimate(estimates: list, text: str) -> None:
+    """The tracker's ``disturbance_estimate`` = "fx,fy,mz" (body FLU, N, N, N m), malformed skipped."""
+    try:
+        d = [float(v) for v in text.split(",")]
+    except ValueError:
+        return
+    if len(d) == 3 and all(math.isfinite(v) for v in d) and len(estimates) < MAX_ESTIMATES:
+        estimates.append(d)
+
+
+def _estimate_stats(estimates: list) -> dict | None:
+    """Statistics of the tracker's disturbance estimates per axis (fx [N], fy [N], mz [N m], body FLU);
+    the last quarter's mean is the settled estimate."""
+    if not estimates:
+        return None
+    d = np.asarray(estimates, dtype=float)
+    tail = d[-max(1, len(d) // 4):]
+
+    def axes(v) -> list[float]:
+        return [round(float(a), 6) for a in v]
+
+    return {"samples": len(d), "frame": "base_link (FLU)", "units": ["N", "N", "N m"],
+            "mean": axes(d.mean(axis=0)), "std": axes(d.std(axis=0)), "max_abs": axes(np.abs(d).max(axis=0)),
+            "last_quarter_mean": axes(tail.mean(axis=0)), "final": axes(d[-1])}
 
 
 def _timed_plan(msg) -> tuple[float, Plan]:

@@ -180,10 +180,38 @@ def quaternion_from_yaw(psi: float) -> Quaternion:
 # --- state <-> Odometry -------------------------------------------------------------------------
 
 
-def state_to_odometry(x, t: float, world_frame=WORLD_FRAME, body_frame=BODY_FRAME) -> Odometry:
-    """Core state (x, y, psi, u, v, r) at time t [s] -> nav_msgs/Odometry (non-finite refused)."""
+#: Variance reported for the dimensions a planar navigation solution does not estimate (z, roll, pitch
+#: and their rates) when the odometry is noisy: "unknown" as robot_localization reads a large variance
+#: (REP-145 leaves it open). Units m², rad², (m/s)², (rad/s)².
+UNMEASURED_VARIANCE = 1e6
+
+
+def odometry_covariance(pose_sigma, twist_sigma) -> tuple[list[float], list[float]]:
+    """The row-major 6 x 6 pose and twist covariances of nav_msgs/Odometry for a navigation solution
+    with standard deviations ``pose_sigma`` (x [m], y [m], ψ [rad]) and ``twist_sigma`` (u, v [m/s],
+    r [rad/s]) (white, uncorrelated): σ² on (x, y, yaw) and (vx, vy, wz); the rest of the diagonal
+    :data:`UNMEASURED_VARIANCE`. All zeros when every σ is zero (the ideal plant: the state is exact)."""
+    pose_sigma, twist_sigma = [float(v) for v in pose_sigma], [float(v) for v in twist_sigma]
+    if not any(pose_sigma) and not any(twist_sigma):
+        return [0.0] * 36, [0.0] * 36
+
+    def matrix(sigma_a, sigma_b, sigma_c):
+        diagonal = [sigma_a**2, sigma_b**2, UNMEASURED_VARIANCE, UNMEASURED_VARIANCE, UNMEASURED_VARIANCE,
+                    sigma_c**2]
+        return [diagonal[i // 6] if i % 7 == 0 else 0.0 for i in range(36)]
+
+    return matrix(*pose_sigma), matrix(*twist_sigma)
+
+
+def state_to_odometry(x, t: float, world_frame=WORLD_FRAME, body_frame=BODY_FRAME,
+                      covariance: tuple[list[float], list[float]] | None = None) -> Odometry:
+    """Core state (x, y, psi, u, v, r) at time t [s] -> nav_msgs/Odometry (non-finite refused);
+    ``covariance`` (pose, twist: 36 each, :func:`odometry_covariance`) or None for zeros."""
     _outgoing_finite("state", x)
     msg = Odometry()
+    if covariance is not None:
+        msg.pose.covariance = [float(v) for v in covariance[0]]
+        msg.twist.covariance = [float(v) for v in covariance[1]]
     msg.header.stamp = sec_to_time(t)
     msg.header.frame_id = world_frame
     msg.child_frame_id = body_frame

@@ -148,7 +148,14 @@ def mission_parameters(mission) -> dict[str, dict]:
     sim = mission.sim_params
 
     def overrides(part):
-        return {k: _flatten_default(v)[0] for k, v in part.items()}
+        out = {}
+        for k, v in part.items():  # a dataclass override (the sim's current, sensing) as its dotted names
+            out.update(parameter_values(v, prefix=f"{k}.") if dataclasses.is_dataclass(v)
+                       else {k: _flatten_default(v)[0]})
+        return out
+
+    # A mismatched plant (Mission.plant_model) is the simulator's falcon.*; the controllers keep theirs.
+    plant = {} if mission.plant_model is None else parameter_values(mission.plant_model, prefix="falcon.")
 
     return {
         "empc_planner": {
@@ -164,6 +171,7 @@ def mission_parameters(mission) -> dict[str, dict]:
         },
         "auv_sim": {
             "dt": sim.dt, "substeps": sim.substeps, "auv_radius": sim.auv_radius, **overrides(mission.sim),
+            **plant,
         },
     }
 

@@ -11,6 +11,13 @@ Modes
   older than ``stale_command_s`` of sim time is replaced by zero thrust (the vehicle coasts, and
   the diagnostics say so at WARN level).
 
+Real water (issue 11, docs/WATER.md): ``current.*`` (a scene's own ``current`` field wins over these),
+``thruster_time_constant``, ``thruster_saturation``, ``sensing.*`` and the plant's model ``falcon.*``
+(the mission sets it to the mismatched plant when a profile asks) are validated parameters. ``odom``
+carries what the controllers see — the state through the sensing model, a dropout holding the last
+report, with the covariance filled from the σ — while the outcome file and the diagnostics carry the
+true state, by which a mission's reach and clearance are judged.
+
 The wrench input goes through ``auv_msgs_py.inbox``: its stamp is checked against the simulated time
 (``max_stamp_age_s``, ``max_stamp_future_s``), only the first tracker is listened to
 (``single_source``), rejections are counted in ``/diagnostics`` (detail: ``auv_sim/inputs``). An
@@ -85,11 +92,17 @@ class SimNode(Node):
         declared = declare_dataclass(self, SimParams)
         self.scene = load_scene(self.cfg.scene)
         # Through the Mission, so a scene's auv_radius overrides the vehicle's exactly as everywhere else.
+        # The node's falcon.* is the plant's model (the controllers have their own parameters).
         mission = Mission(self.scene, vehicle=Vehicle(declared.falcon, declared.auv_radius),
                           timing=Timing(period=declared.dt, plant_substeps=declared.substeps),
-                          sim={"thruster_saturation": declared.thruster_saturation})
+                          sim={"thruster_saturation": declared.thruster_saturation,
+                               "thruster_time_constant": declared.thruster_time_constant,
+                               "current": declared.current, "sensing": declared.sensing})
         self.plant_params = mission.sim_params
+        self.current_source = "scene" if self.scene.current is not None else "parameters"
         self.sim = Simulator(self.scene, self.plant_params)
+        sensing = self.plant_params.sensing
+        self.odom_covariance = cv.odometry_covariance(sensing.pose_sigma, sensing.twist_sigma)
 
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, 10)
         self.odom_pub = self.create_publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
@@ -118,9 +131,13 @@ class SimNode(Node):
                               callback_group=self.groups.control)
         self.create_timer(1.0, self._report_inputs, clock=steady_clock(), callback_group=self.groups.watchdog)
         refuse_undeclared(self)
+        water = self.plant_params.current
         self.get_logger().info(
             f"scene {self.scene.name!r} ({len(self.scene.obstacles)} obstacles), mode {self.cfg.mode}, "
-            f"dt {self.plant_params.dt} s x {self.plant_params.substeps} substeps"
+            f"dt {self.plant_params.dt} s x {self.plant_params.substeps} substeps, current "
+            f"{list(water.velocity)} m/s (sigma {water.sigma}, from the {self.current_source}), thruster lag "
+            f"{self.plant_params.thruster_time_constant} s, sensing "
+            f"{'ideal' if sensing.is_ideal else 'noisy'}"
         )
 
     # --- publishing -----------------------------------------------------------------------------
@@ -128,8 +145,11 @@ class SimNode(Node):
     def _publish_state(self):
         t = self.sim.t
         self.clock_pub.publish(Clock(clock=cv.sec_to_time(t)))
-        self.obstacle_pub.publish(cv.obstacles_to_markers(self.sim.obstacles(), t))
-        self.odom_pub.publish(cv.state_to_odometry(self.sim.x, t))
+        # What the controllers see (noise, delay; a dropout holds the last report), not the truth.
+        self.obstacle_pub.publish(cv.obstacles_to_markers(self.sim.measured_obstacles(), t))
+        self.odom_pub.publish(cv.state_to_odometry(self.sim.measure_held(), t,
+                                                   covariance=self.odom_covariance))
+        current = self.sim.current_velocity
         level, message = diag.OK, "finished" if self.finished else "running"
         if self.coasting:
             level, message = diag.WARN, "no fresh wrench: thrusters off, coasting"
@@ -145,6 +165,9 @@ class SimNode(Node):
                     "min_clearance_m": self.sim.min_clearance,
                     "collided": self.sim.collided,
                     "commands_missed": self.commands_missed,
+                    "current": f"{current[0]:.6g},{current[1]:.6g}",
+                    "true_state": ",".join(repr(float(v)) for v in self.sim.x),  # exact, for scoring
+                    "odom_dropouts": self.sim.sensor.dropouts,
                     **self.inputs.values(),
                     "mode": self.cfg.mode,
                     "finished": self.finished,
@@ -179,7 +202,8 @@ class SimNode(Node):
         published and the outcome so far, as JSON: ``t`` [s] and ``stamp_ns`` (the published stamp),
         ``steps``, ``state`` [x, y, psi, u, v, r], ``target``, ``distance_to_target_m``, ``clearance_m``,
         ``min_clearance_m``, ``collided`` (also between samples), ``collisions`` (entries into collision
-        at published steps, >= 1 when collided), ``finished`` and ``finish_reason`` ("goal", "duration"
+        at published steps, >= 1 when collided), ``current_velocity`` [m/s ENU] and ``current_source``
+        ("scene" or "parameters"), ``odom_dropouts``, ``finished`` and ``finish_reason`` ("goal", "duration"
         or ""), ``mode``, ``pid``. A mission reads its result here, never from what is on the wire; the
         file survives a killed simulator with its last published step.
         """
@@ -205,6 +229,8 @@ class SimNode(Node):
             "target": [float(v) for v in self.scene.target], "distance_to_target_m": distance,
             "clearance_m": clearance, "min_clearance_m": float(self.sim.min_clearance),
             "collided": bool(self.sim.collided),
+            "current_velocity": [float(v) for v in self.sim.current_velocity],
+            "current_source": self.current_source, "odom_dropouts": int(self.sim.sensor.dropouts),
             "collisions": max(track["entries"], 1 if self.sim.collided else 0),
             "finished": bool(self.finished), "finish_reason": reason, "mode": self.cfg.mode,
             "pid": os.getpid(),

@@ -19,3 +19,20 @@ auv_sim:
     thruster_saturation: false # true: pass commands through f = B+ tau clipped at +-thrust_max
     falcon:
       thrust_max: 500.0        # N per thruster
+    thruster_time_constant: 0.0  # s, per-thruster first-order lag through the allocation (0: instant)
+    current:                   # the ocean current (docs/WATER.md); a scene's own `current` field wins
+      velocity: [0.0, 0.0]     # mean, m/s ENU
+      sigma: 0.0               # Gauss-Markov speed std [m/s] (0: constant)
+      direction_sigma: 0.0     # Gauss-Markov direction std [rad]
+      time_constant: 60.0      # correlation time [s]
+      speed_min: 0.0           # m/s
+      speed_max: 5.0           # m/s
+      seed: 0
+    sensing:                   # what odom / obstacles carry (all zero: the true state)
+      pose_sigma: [0.0, 0.0, 0.0]    # x [m], y [m], yaw [rad]; also the Odometry pose covariance
+      twist_sigma: [0.0, 0.0, 0.0]   # u, v [m/s], r [rad/s]; also the twist covariance
+      delay_steps: 0           # control steps between sampling and publishing
+      dropout_probability: 0.0 # per step; a dropout republishes the last report
+      obstacle_position_sigma: 0.0   # m, per axis
+      obstacle_velocity_sigma: 0.0   # m/s, per axis
+      seed: 0
