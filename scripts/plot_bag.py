@@ -3,7 +3,10 @@
     scripts/ros_env.sh .venv/bin/python scripts/plot_bag.py out/mission/bag [--out DIR]
 
 Works on any bag with the suite's topics (odom, obstacles, plan, cmd_wrench): the scene is read
-from the recorded obstacle markers, so no scene file is needed.
+from the recorded obstacle markers, so no scene file is needed. Real water (issue 11): when the
+simulator's diagnostics carry its ``true_state`` the path plot shows the true path and the measured
+odometry apart, and ``water.png`` plots the ocean current (the sim's ``current`` key, ENU m/s) and,
+when the tracker publishes it, its ``disturbance_estimate`` (body FLU, N, N, N m).
 """
 
 from __future__ import annotations
@@ -34,6 +37,11 @@ class _Series:
         self.first: dict[int, tuple] = {}
         self.last: dict[int, tuple] = {}
         self.track: dict[int, list] = {}
+        self.true_xy: list[tuple[float, float]] = []
+        self.current_t: list[float] = []
+        self.current: list[tuple[float, float]] = []
+        self.estimate_t: list[float] = []
+        self.estimate: list[tuple[float, float, float]] = []
 
     def add(self, topic: str, msg) -> None:
         try:
@@ -52,15 +60,37 @@ class _Series:
                     self.first.setdefault(ob.id, entry)
                     self.last[ob.id] = entry
                     self.track.setdefault(ob.id, []).append(entry[0])
+            elif topic == "/diagnostics":
+                self._diagnostics(msg)
         except cv.MessageRejected:
             pass  # a rejected message in the bag is not part of the run
+
+    def _diagnostics(self, msg) -> None:
+        t = cv.time_to_sec(msg.header.stamp)
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            try:
+                if "true_state" in values:
+                    x = [float(v) for v in values["true_state"].split(",")]
+                    self.true_xy.append((x[0], x[1]))
+                if "current" in values:
+                    vx, vy = (float(v) for v in values["current"].split(","))
+                    self.current_t.append(t)
+                    self.current.append((vx, vy))
+                if "disturbance_estimate" in values:
+                    fx, fy, mz = (float(v) for v in values["disturbance_estimate"].split(","))
+                    self.estimate_t.append(t)
+                    self.estimate.append((fx, fy, mz))
+            except ValueError:
+                continue  # a malformed value is not part of the run
 
 
 def plot_mission(bag: Path, out_dir: Path, scene=None) -> list[Path]:
     """Write path.png and inputs.png for ``bag`` into ``out_dir``; return their paths. The bag is read
     once, one message at a time."""
     series = _Series()
-    for topic, _t, msg in bag_io.iter_messages(bag, ["/odom", "/plan", "/cmd_wrench", "/obstacles"]):
+    for topic, _t, msg in bag_io.iter_messages(bag, ["/odom", "/plan", "/cmd_wrench", "/obstacles",
+                                                     "/diagnostics"]):
         series.add(topic, msg)
     out_dir.mkdir(parents=True, exist_ok=True)
 
@@ -77,8 +107,18 @@ def plot_mission(bag: Path, out_dir: Path, scene=None) -> list[Path]:
         ax.plot(poses[:, 0], poses[:, 1], "r--", lw=1.0, zorder=3, label=label)
     if series.odom_xy:
         xy = np.array(series.odom_xy)
-        ax.plot(xy[:, 0], xy[:, 1], "b-", lw=1.6, label="vehicle")
+        if series.true_xy:
+            true_xy = np.array(series.true_xy)
+            ax.plot(true_xy[:, 0], true_xy[:, 1], "b-", lw=1.6, label="vehicle (true)")
+            ax.plot(xy[:, 0], xy[:, 1], ".", color="0.3", ms=3, zorder=4, label="odometry (measured)")
+        else:
+            ax.plot(xy[:, 0], xy[:, 1], "b-", lw=1.6, label="vehicle")
         ax.plot(*xy[0], "r^", ms=9, label="start")
+    if series.current and np.any(series.current):
+        mean = np.mean(series.current, axis=0)
+        x0, y0 = ax.get_xlim()[0], ax.get_ylim()[1]
+        ax.quiver([x0 + 0.6], [y0 - 0.6], [mean[0]], [mean[1]], color="tab:cyan", angles="xy",
+                  scale_units="xy", scale=0.4, label=f"mean current {np.hypot(*mean):.2f} m/s")
     if scene is not None:
         ax.plot(scene.target[0], scene.target[1], "g^", ms=10, label="target")
     ax.set_aspect("equal")
@@ -104,7 +144,38 @@ def plot_mission(bag: Path, out_dir: Path, scene=None) -> list[Path]:
     inputs_png = out_dir / "inputs.png"
     fig.savefig(inputs_png, dpi=120, bbox_inches="tight")
     plt.close(fig)
-    return [path_png, inputs_png]
+    pngs = [path_png, inputs_png]
+    if (series.current and np.any(series.current)) or series.estimate:
+        pngs.append(_plot_water(series, out_dir / "water.png"))
+    return pngs
+
+
+def _plot_water(series: _Series, png: Path) -> Path:
+    """The current (ENU, m/s) and the tracker's disturbance estimate (body FLU) over time."""
+    rows = 1 + (3 if series.estimate else 0)
+    fig, axes = plt.subplots(rows, 1, figsize=(8, 2.2 * rows), sharex=True, squeeze=False)
+    ax = axes[0, 0]
+    if series.current:
+        t, c = np.array(series.current_t), np.array(series.current)
+        ax.plot(t, c[:, 0], label="v_c,x (east)")
+        ax.plot(t, c[:, 1], label="v_c,y (north)")
+        ax.plot(t, np.hypot(c[:, 0], c[:, 1]), "k--", lw=1, label="speed")
+        ax.legend(fontsize=8, loc="best")
+    ax.set_ylabel("current [m/s]")
+    ax.set_title("ocean current (world ENU, the plant's truth)")
+    ax.grid(alpha=0.3)
+    if series.estimate:
+        t, d = np.array(series.estimate_t), np.array(series.estimate)
+        for k, label in enumerate(["d̂_u [N]", "d̂_v [N]", "d̂_r [N m]"]):
+            a = axes[k + 1, 0]
+            a.plot(t, d[:, k], color="tab:purple", lw=1)
+            a.set_ylabel(label)
+            a.grid(alpha=0.3)
+        axes[1, 0].set_title("tracker's disturbance estimate (body FLU)")
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.savefig(png, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return png
 
 
 def main(argv=None) -> int:
