@@ -2,8 +2,10 @@
 """Benchmark the tracker step (SPEC §8, §12): chosen solver vs IPOPT vs do-mpc on the identical OCP.
 
 All in one process and one run, on the Section 5.2 closed loop (sine reference, 120 steps of 0.2 s,
-plant RK4 x10). Per-step wall time of the *whole* tracker step — reference sampling and parameter
-building included — median / p95 / max, the ratios to the chosen solver, and the tracking RMSE against a
+plant RK4 x10), on the paper's OCP (TrackerParams with PAPER_SETTINGS) and, in two more rows, this
+project's defaults (input-rate weight R_Δ; with the disturbance observer). Per-step wall time of the
+*whole* tracker step — reference sampling and parameter building included — median / p95 / max, the
+ratios to the chosen solver, and the tracking RMSE against a
 fully converged solution (IPOPT at tol 1e-10 on the same OCP).
 
 do-mpc gets the identical problem: discrete model x⁺ = RK4(x, τ) from auv_core.models, the same stage
@@ -35,7 +37,7 @@ from auv_core.config import Timing
 from auv_core.ismc import IsmcController, IsmcGains
 from auv_core.models import FalconParams, falcon_rhs, rk4_step
 from auv_core.reference import SineReference
-from auv_core.tracker import LmpcTracker, TrackerParams
+from auv_core.tracker import PAPER_SETTINGS, LmpcTracker, TrackerParams
 from auv_core.tracking_loop import run_tracking_loop
 
 X0 = (0.0, 0.0, np.pi / 3, 0.0, 0.0, 0.0)
@@ -160,12 +162,16 @@ def main(argv=None):
     rows = {}
     build = {}
     for name, params in [
-        ("daqp RTI (chosen)", TrackerParams(solver="rti-daqp", sqp_iterations=1)),
-        ("daqp 2 GN-SQP", TrackerParams(solver="rti-daqp", sqp_iterations=2)),
-        ("qrqp RTI", TrackerParams(solver="rti-qrqp", sqp_iterations=1)),
-        ("ipopt", TrackerParams(solver="ipopt")),
-        ("converged (ipopt 1e-10)", TrackerParams(solver="ipopt", ipopt_tol=1e-10, max_nlp_iterations=3000,
-                                                  max_solve_time=10.0)),
+        ("daqp RTI (chosen)", TrackerParams(**PAPER_SETTINGS, solver="rti-daqp", sqp_iterations=1)),
+        ("daqp 2 GN-SQP", TrackerParams(**PAPER_SETTINGS, solver="rti-daqp", sqp_iterations=2)),
+        ("qrqp RTI", TrackerParams(**PAPER_SETTINGS, solver="rti-qrqp", sqp_iterations=1)),
+        ("ipopt", TrackerParams(**PAPER_SETTINGS, solver="ipopt")),
+        ("converged (ipopt 1e-10)", TrackerParams(**PAPER_SETTINGS, solver="ipopt", ipopt_tol=1e-10,
+                                                  max_nlp_iterations=3000, max_solve_time=10.0)),
+        # this project's defaults (issue 11): the step-time cost of R_Δ and of the observer; their RMSE
+        # columns compare another OCP with the paper's converged one
+        ("daqp RTI R_Δ (default)", TrackerParams(solver="rti-daqp")),
+        ("daqp RTI R_Δ + observer", TrackerParams(solver="rti-daqp", disturbance_estimation=True)),
     ]:
         started = time.perf_counter()
         tracker = LmpcTracker(params, model, gains)
@@ -175,7 +181,7 @@ def main(argv=None):
         rows[name] = (run, ms, tracker.fallback_count)
     if not args.skip_dompc:
         started = time.perf_counter()
-        dompc = DoMpcTracker(TrackerParams(), reference, model, gains)
+        dompc = DoMpcTracker(TrackerParams(**PAPER_SETTINGS), reference, model, gains)
         build["do-mpc"] = time.perf_counter() - started
         run, ms = closed_loop(dompc)
         rows["do-mpc"] = (run, ms, None)

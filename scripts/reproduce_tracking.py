@@ -6,6 +6,10 @@ plant is the Falcon model integrated with 10 RK4 substeps per control period (fi
 controller's own one-step RK4 prediction). Prints a table, optionally writes JSON, and draws the paper's
 Fig. 8-10 analogues (path, states vs reference, inputs) as PNG.
 
+The first five rows are the paper's method (TrackerParams with PAPER_SETTINGS: no input-rate weight);
+the rows marked R_Δ are this project's chatter-free LMPC (issue 11, docs/TRACKING.md "Chattering"): the
+default input-rate weight, and that with a tanh boundary layer φ in τ_h and the contraction.
+
     scripts/ros_env.sh .venv/bin/python scripts/reproduce_tracking.py [--json FILE] [--out DIR]
 """
 
@@ -22,7 +26,7 @@ from auv_core.geometry import wrap_angle
 from auv_core.ismc import IsmcGains, evaluate
 from auv_core.models import FalconParams
 from auv_core.reference import SineReference
-from auv_core.tracker import LmpcTracker, TrackerParams
+from auv_core.tracker import PAPER_SETTINGS, SMOOTH_INPUT_RATE_WEIGHTS, LmpcTracker, TrackerParams
 from auv_core.tracking_loop import SaturatedIsmc, run_tracking_loop
 
 X0 = (0.0, 0.0, np.pi / 3, 0.0, 0.0, 0.0)
@@ -174,11 +178,16 @@ def main(argv=None):
     parser.add_argument("--boundary-layer", type=float, default=0.05, help="φ of the tanh τ_h row")
     parser.add_argument("--tau-max", type=float, nargs=3, default=(1000.0, 1000.0, 500.0))
     parser.add_argument("--solver", default="rti-daqp")
+    parser.add_argument("--smooth-boundary-layer", type=float, default=0.2,
+                        help="φ of the R_Δ + tanh LMPC row")
     args = parser.parse_args(argv)
 
     model, reference = FalconParams(), SineReference()
     gains = IsmcGains()
-    base = {"sample_time": args.T, "tau_max": tuple(args.tau_max), "solver": args.solver}
+    smooth = {"sample_time": args.T, "tau_max": tuple(args.tau_max), "solver": args.solver,
+              "input_rate_weights": SMOOTH_INPUT_RATE_WEIGHTS}
+    base = smooth | PAPER_SETTINGS
+    smooth_gains = IsmcGains(boundary_layer=args.smooth_boundary_layer)
     rows_spec = [
         ("tau_h (sgn)", SaturatedIsmc(reference, args.tau_max, gains, model), gains),
         ("tau_h (tanh)", SaturatedIsmc(reference, args.tau_max, IsmcGains(boundary_layer=args.boundary_layer),
@@ -188,6 +197,9 @@ def main(argv=None):
          LmpcTracker(TrackerParams(**base, rho=args.small_rho), model, gains), gains),
         ("MPC no contraction",
          LmpcTracker(TrackerParams(**base, use_contraction=False), model, gains), gains),
+        ("LMPC rho=1 R_Δ", LmpcTracker(TrackerParams(**smooth, rho=1.0), model, gains), gains),
+        (f"LMPC rho=1 R_Δ φ={args.smooth_boundary_layer:g}",
+         LmpcTracker(TrackerParams(**smooth, rho=1.0), model, smooth_gains), smooth_gains),
     ]
     rows, runs = [], {}
     for name, controller, row_gains in rows_spec:

@@ -102,22 +102,28 @@ def tracking_errors(x: Any, terms: Any, ops: Ops) -> tuple[list[Any], list[Any]]
 
 
 def evaluate(x: Any, terms: Any, integral: Any, gains: IsmcGains, params: FalconParams,
-             ops: Ops | None = None, *, errors: tuple[list[Any], list[Any]] | None = None) -> IsmcTerms:
+             ops: Ops | None = None, *, errors: tuple[list[Any], list[Any]] | None = None,
+             disturbance: Any = None) -> IsmcTerms:
     """The law at state x (6) [world ENU pose, body FLU velocities], reference ``terms`` (9) and integral
     state z = ``integral`` (3) [m s, m s, rad s], in the order of SPEC §7 (see :class:`IsmcTerms`).
 
     ``errors``: (e, ė) from :func:`tracking_errors` at the same (x, terms), when the caller needed e
     already (the integral is advanced with this step's e before s is formed); otherwise computed here.
+    ``disturbance``: an estimated lumped body wrench d̂ (3) [N, N, N m, FLU] acting beside τ
+    (:mod:`auv_core.disturbance`), or None (the SPEC's law): the drift becomes a + G d̂ (the model's
+    acceleration at τ = d̂), so τ_h compensates d̂ and the contraction row sees it (docs/TRACKING.md).
     """
     ops = ops or ops_for(x)
     e, edot = errors if errors is not None else tracking_errors(x, terms, ops)
     psi, u, v, r = x[2], x[3], x[4], x[5]
     s = [gains.c[i] * e[i] + edot[i] + gains.lam[i] * integral[i] for i in range(3)]
     # a = c ė + ë|_{τ=0} + λ e, with ë = Ṙ(ψ)ν + R(ψ)ν̇ − η̈_D and ν̇ the model's acceleration at τ = 0
+    # (at τ = d̂ with a disturbance estimate: ν̇ = M⁻¹(τ + d̂ − n(ν)), so a grows by G d̂)
     # (the τ part of ë is G τ): ë_x = u̇ c − u r s − v̇ s − v r c − ẍ_D, ë_y = u̇ s + u r c + v̇ c − v r s − ÿ_D,
     # ë_ψ = ṙ − ṙ_D. Written in components, in this order, so the numbers match the paper's expansion.
     c, sn = ops.cos(psi), ops.sin(psi)
-    du0, dv0, dr0 = falcon_accel([u, v, r], [0.0, 0.0, 0.0], params, ops)
+    drift_wrench = [0.0, 0.0, 0.0] if disturbance is None else [disturbance[i] for i in range(3)]
+    du0, dv0, dr0 = falcon_accel([u, v, r], drift_wrench, params, ops)
     eddot = [
         du0 * c - u * r * sn - dv0 * sn - v * r * c - terms[5],
         du0 * sn + u * r * c + dv0 * c - v * r * sn - terms[6],

@@ -24,6 +24,7 @@ numpy) and calls them. All SX; the per-step QP data is compiled to C once and ca
 
 from __future__ import annotations
 
+import math
 import time
 from collections import Counter
 from collections.abc import Sequence
@@ -36,6 +37,7 @@ import numpy as np
 from .backend import CASADI, NUMPY
 from .casadi_runtime import BufferedCall, compiled
 from .config import Timing
+from .disturbance import DisturbanceObserver, ObserverParams
 from .geometry import wrap_angle
 from .ismc import IsmcController, IsmcGains, evaluate
 from .models import DEFAULT_FALCON, FalconParams, falcon_rhs, falcon_step, rk4_step
@@ -60,6 +62,13 @@ MAX_TAU = 1e6
 MAX_ITERATIONS = {"sqp_iterations": 100, "max_qp_iterations": 1_000_000, "max_nlp_iterations": 100_000}
 MAX_SOLVE_TIME_S = 60.0
 MAX_TOLERANCE = 1.0
+MAX_THRUSTER_TIME_CONSTANT_S = 10.0
+
+#: R_Δ of the chatter-free LMPC (issue 11, docs/TRACKING.md "Chattering"): the wrench-increment weights
+#: [1/N², 1/N², 1/(N m)²] that remove the period-2 oscillation of the binding contraction at ρ = 1.
+SMOOTH_INPUT_RATE_WEIGHTS = (3e-6, 3e-6, 3e-5)
+#: The TrackerParams overrides that give the paper's OCP exactly (Section 5.2, SPEC §8): no R_Δ.
+PAPER_SETTINGS: dict[str, Any] = {"input_rate_weights": (0.0, 0.0, 0.0)}
 
 
 @dataclass(frozen=True)
@@ -74,6 +83,18 @@ class TrackerParams:
     Tolerances:
     ``contraction_tol`` relative (to 1 + |sᵀa| + |bound|), ``bound_tol`` relative to τ_max. ``compile``
     the QP-data function to C once, cached in ``cache_dir`` ("": ``<repo>/.cache/auv_core``).
+
+    Beyond the paper (issue 11, docs/TRACKING.md; every other default is the paper's method):
+    ``input_rate_weights`` diag R_Δ [1/N², 1/N², 1/(N m)²] on the wrench increments τ_0 − τ_applied,
+    τ_i − τ_{i−1}: default :data:`SMOOTH_INPUT_RATE_WEIGHTS`, which removes the period-2 chattering of
+    the binding contraction (0 = the paper's OCP, :data:`PAPER_SETTINGS`);
+    ``disturbance_estimation`` a lumped body wrench d̂ estimated each step (:mod:`auv_core.disturbance`)
+    enters the prediction model, τ_D, τ_h and the contraction row (offset-free under current and model
+    mismatch); ``observer`` its settings and those of the state filter that comes with it (x̂ instead of
+    the raw measurement; only with estimation); ``thruster_time_constant`` T_f [s] (≤ 10 s, 0 = instant
+    thrust, the SPEC's) of a first-order lag between the commanded and the delivered wrench, in the
+    prediction model and the observer (the Simulator's per-thruster lag through the allocation is this
+    lag on τ).
     """
 
     horizon: int = Timing.tracker_horizon  # the spine's defaults: N and T are declared once, in config
@@ -93,6 +114,10 @@ class TrackerParams:
     ipopt_tol: float = 1e-8
     compile: bool = True
     cache_dir: str = ""
+    input_rate_weights: tuple[float, float, float] = SMOOTH_INPUT_RATE_WEIGHTS
+    disturbance_estimation: bool = False
+    observer: ObserverParams = field(default_factory=ObserverParams)
+    thruster_time_constant: float = 0.0
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -103,7 +128,9 @@ class TrackerParams:
                                                    maximum=MAX_WEIGHT))
         set_(self, "input_weights", require_vector("TrackerParams.input_weights", self.input_weights, 3,
                                                    maximum=MAX_WEIGHT))
-        for name in ("state_weights", "input_weights"):
+        set_(self, "input_rate_weights", require_vector("TrackerParams.input_rate_weights",
+                                                        self.input_rate_weights, 3, maximum=MAX_WEIGHT))
+        for name in ("state_weights", "input_weights", "input_rate_weights"):
             for i, w in enumerate(getattr(self, name)):
                 require_non_negative(f"TrackerParams.{name}[{i}]", w)
         if min(self.input_weights) <= 0.0 and min(self.state_weights) <= 0.0:
@@ -116,6 +143,15 @@ class TrackerParams:
         set_(self, "rho", rho)
         if not isinstance(self.use_contraction, bool):
             raise ValueError(f"TrackerParams.use_contraction must be a bool, got {self.use_contraction!r}")
+        if not isinstance(self.disturbance_estimation, bool):
+            raise ValueError(f"TrackerParams.disturbance_estimation must be a bool, got "
+                             f"{self.disturbance_estimation!r}")
+        set_(self, "thruster_time_constant", require_non_negative(
+            "TrackerParams.thruster_time_constant", self.thruster_time_constant,
+            maximum=MAX_THRUSTER_TIME_CONSTANT_S))
+        if not isinstance(self.observer, ObserverParams):
+            raise ValueError(f"TrackerParams.observer must be an ObserverParams, got "
+                             f"{type(self.observer).__name__}")
         if self.solver not in SOLVERS:
             raise ValueError(f"TrackerParams.solver must be one of {SOLVERS}, got {self.solver!r}")
         for name, low in (("sqp_iterations", 1), ("max_qp_iterations", 0), ("max_nlp_iterations", 0)):
@@ -137,7 +173,9 @@ class TrackerStep:
     sat(τ_h) at this step; ``lyapunov`` V = ½‖s‖²; ``vdot`` sᵀṡ under ``tau``; ``vdot_bound``
     max(ρV̇_h, V̇_h); ``contraction_ok`` vdot ≤ bound within tolerance; ``solve_time`` [s] solver calls;
     ``step_time`` [s] the whole step; ``iterations`` solver iterations; ``tau_sequence`` (N, 3) the
-    accepted horizon (or the τ_h rollout on fallback).
+    accepted horizon (or the τ_h rollout on fallback); ``disturbance`` d̂ (3) [N, N, N m, body FLU] the
+    step used (zeros without estimation); ``state`` (6) the state the step used (the measurement, or the
+    observer's x̂ when it runs).
     """
 
     tau: np.ndarray
@@ -152,6 +190,8 @@ class TrackerStep:
     step_time: float
     iterations: int
     tau_sequence: np.ndarray = field(repr=False)
+    disturbance: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    state: np.ndarray = field(default_factory=lambda: np.zeros(6), repr=False)
 
 
 class LmpcTracker:
@@ -178,10 +218,21 @@ class LmpcTracker:
         n = self.params.horizon
         self._offsets = np.arange(n) * self.params.sample_time
         self._tau_scale_seq = np.tile(self._tau_max, n)
+        self._estimating = self.params.disturbance_estimation
+        self._rate_penalty = max(self.params.input_rate_weights) > 0.0
+        self._lag = self.params.thruster_time_constant
         self._build_problem()
         self._ismc = IsmcController(self.gains, self.model)
+        self._observer: DisturbanceObserver | None = None
+        if self._estimating:
+            self._observer = DisturbanceObserver(
+                self.params.observer, self.model, sample_time=self.params.sample_time,
+                tau_max=self._tau_max, estimate_disturbance=self._estimating)
         self._reference: Reference | None = None
         self._warm: np.ndarray | None = None
+        self._last_tau = np.zeros(3)  # the wrench handed out last (the observer's τ_{k−1}, R_Δ's τ_{−1})
+        self._delivered = np.zeros(3)  # with a thruster lag: the wrench the thrusters deliver now
+        self._last_time: float | None = None
         self.step_count = 0
         self.fallback_count = 0
         self.fallback_reasons: Counter[str] = Counter()
@@ -198,11 +249,26 @@ class LmpcTracker:
         xref = ca.SX.sym("xref", 6, n)
         tauref = ca.SX.sym("tauref", 3, n)
         rho = ca.SX.sym("rho")  # a parameter, not a constant: one compiled function serves every ρ
-        par = ca.vertcat(x0, z, terms0, ca.vec(xref), ca.vec(tauref), rho)
+        dist = ca.SX.sym("dist", 3)  # d̂, body FLU [N, N, N m] (in the graph only when estimating)
+        tau_prev = ca.SX.sym("tau_prev", 3)  # the wrench applied last (only with R_Δ > 0)
+        delivered = ca.SX.sym("delivered", 3)  # the wrench the thrusters deliver now (only with a lag)
+        extra = (([dist] if self._estimating else []) + ([tau_prev] if self._rate_penalty else [])
+                 + ([delivered] if self._lag > 0.0 else []))
+        par = ca.vertcat(x0, z, terms0, ca.vec(xref), ca.vec(tauref), rho, *extra)
         self._n_par = par.numel()
 
         tau_max = ca.DM(self._tau_max)
         taus = [u[3 * i: 3 * i + 3] * tau_max for i in range(n)]
+        # The model the prediction runs: the thrust (its mean over each step behind the lag) plus d̂
+        # (held over the horizon, body frame).
+        thrust = taus
+        if self._lag > 0.0:
+            decay, mean_weight = _lag_weights(T, self._lag)
+            thrust, now = [], delivered
+            for t_i in taus:
+                thrust.append(t_i + (now - t_i) * mean_weight)
+                now = t_i + (now - t_i) * decay
+        forces = [t_i + dist for t_i in thrust] if self._estimating else thrust
 
         def rhs(xx: Any, tt: Any) -> Any:
             return falcon_rhs(xx, tt, self.model, CASADI)
@@ -212,12 +278,18 @@ class LmpcTracker:
         residuals = []
         xi = x0
         for i in range(n - 1):  # x_0 is measured: its cost term is a constant
-            xi = rk4_step(rhs, xi, taus[i], T)
+            xi = rk4_step(rhs, xi, forces[i], T)
             err = xi - xref[:, i + 1]
             # heading error wrapped inside the model (derivative 1): ψ_D needs no unwrapping per step
             err = ca.vertcat(err[:2], wrap_angle(err[2], CASADI), err[3:])
             residuals.append(sq_q * err)
-        residuals += [sq_r * (taus[i] - tauref[:, i]) for i in range(n)]
+        # τ_D is the wrench the reference needs; with d̂ acting, the thrusters owe τ_D − d̂ of it.
+        thrust_ref = tauref - ca.repmat(dist, 1, n) if self._estimating else tauref
+        residuals += [sq_r * (taus[i] - thrust_ref[:, i]) for i in range(n)]
+        if self._rate_penalty:
+            sq_d = ca.DM(np.sqrt(p.input_rate_weights))
+            residuals += [sq_d * (taus[0] - tau_prev)]
+            residuals += [sq_d * (taus[i] - taus[i - 1]) for i in range(1, n)]
         res = ca.vertcat(*residuals)
         # Gauss-Newton (SPEC §12: the exact Hessian is indefinite): the compiled function returns the
         # residual and its Jacobian; H = 2JᵀJ is one small numpy product (far cheaper than in SX).
@@ -225,7 +297,8 @@ class LmpcTracker:
         hess_sparsity = ca.Sparsity.dense(nu, nu)
 
         # Contraction row (SPEC §8, §11): x₀ is a parameter, so everything but τ₀ is a number.
-        law = evaluate(x0, terms0, z, self.gains, self.model, CASADI)
+        law = evaluate(x0, terms0, z, self.gains, self.model, CASADI,
+                       disturbance=dist if self._estimating else None)
         s, a, tau_h = ca.vertcat(*law.s), ca.vertcat(*law.a), ca.vertcat(*law.tau_h)
         g_mat = ca.vertcat(*[ca.horzcat(*row) for row in law.G])
         tau_h_sat = ca.fmin(ca.fmax(tau_h, -tau_max), tau_max)
@@ -287,9 +360,15 @@ class LmpcTracker:
         self.set_reference(station_reference(pose, self.model))
 
     def reset(self) -> None:
-        """Forget the integral state, the warm start and the counters (keeps the reference)."""
+        """Forget the integral state, the warm start, the counters, the observer's state and estimate and
+        the last wrench (keeps the reference): a new run."""
         self._ismc.reset()
         self._warm = None
+        if self._observer is not None:
+            self._observer.reset()
+        self._last_tau = np.zeros(3)
+        self._delivered = np.zeros(3)
+        self._last_time = None
         self.step_count = 0
         self.fallback_count = 0
         self.fallback_reasons = Counter()
@@ -298,6 +377,18 @@ class LmpcTracker:
     def integral(self) -> np.ndarray:
         """z = ∫e (3,) of the sliding surface [m s, m s, rad s]."""
         return self._ismc.integral.copy()
+
+    @property
+    def disturbance(self) -> np.ndarray:
+        """d̂ (3,) [N, N, N m, body FLU], the current disturbance estimate (zeros without estimation)."""
+        if self._observer is None or not self._estimating:
+            return np.zeros(3)
+        return self._observer.disturbance.copy()
+
+    @property
+    def observer(self) -> DisturbanceObserver | None:
+        """The disturbance observer / state filter, when one runs (its counters: rejected, resyncs)."""
+        return self._observer
 
     def recover(self, t: float, x: Sequence[float] | np.ndarray) -> tuple[np.ndarray, str]:
         """After a :meth:`step` that raised: the wrench to apply at (t [s], x) and what it is.
@@ -312,7 +403,7 @@ class LmpcTracker:
                 if self._reference is not None:
                     terms = self._reference.sample([t]).terms[0]
                     law = evaluate(np.asarray(x, dtype=float).reshape(6), terms, self._ismc.integral,
-                                   self.gains, self.model, NUMPY)
+                                   self.gains, self.model, NUMPY, disturbance=self._disturbance_or_none())
                     sat = np.clip(np.asarray(law.tau_h, dtype=float).reshape(3), -self._tau_max,
                                   self._tau_max)
                     if np.all(np.isfinite(sat)):
@@ -321,7 +412,14 @@ class LmpcTracker:
             pass  # a state the law cannot take: zero thrust
         self._ismc.reset()
         self._warm = None
+        if self._observer is not None:
+            self._observer.reset()  # the failed step may have fed it the same absurd state
+        self._last_tau = tau.copy()
         return tau, applied
+
+    def _disturbance_or_none(self) -> np.ndarray | None:
+        """d̂ for the law, or None without estimation (the SPEC's law, the same arithmetic bit for bit)."""
+        return self._observer.disturbance.copy() if self._observer is not None and self._estimating else None
 
     # ---------------------------------------------------------------- one control step
     def step(self, t: float, x: Sequence[float] | np.ndarray,
@@ -336,6 +434,9 @@ class LmpcTracker:
         if x.shape != (6,) or not np.all(np.isfinite(x)):
             raise ValueError(f"measured state must be 6 finite numbers, got {x!r}")
         t = float(t)
+        applied = self._advance_thrust(t)
+        if self._observer is not None:
+            x = self._observer.update(t, x, applied).state
         sample = self._reference.sample(t + self._offsets)
         terms0 = sample.terms[0]
         self._ismc.advance(t, x, terms0)
@@ -375,7 +476,9 @@ class LmpcTracker:
             self.fallback_count += 1
             self.fallback_reasons[failure.split(" (")[0].split(" by ")[0]] += 1
         self.step_count += 1
+        self._last_tau = tau.copy()
         vdot = s_a + float(s_g @ tau)
+        disturbance = self._disturbance_or_none()
         return TrackerStep(
             tau=tau,
             fallback=failure is not None,
@@ -389,13 +492,35 @@ class LmpcTracker:
             step_time=time.perf_counter() - started,
             iterations=iterations,
             tau_sequence=seq.reshape(-1, 3),
+            disturbance=np.zeros(3) if disturbance is None else disturbance,
+            state=x.copy(),
         )
 
     def _parameter_vector(self, x: np.ndarray, terms0: np.ndarray, sample: ReferenceSample) -> np.ndarray:
-        """[x₀, z, terms₀, vec x_D, vec τ_D, ρ] (vectorised; ψ_D as sampled, the OCP wraps the error)."""
-        return np.concatenate(
-            [x, self._ismc.integral, terms0, sample.state.ravel(), sample.wrench.ravel(), [self.params.rho]]
-        )
+        """[x₀, z, terms₀, vec x_D, vec τ_D, ρ(, d̂)(, τ_applied)] (vectorised; ψ_D as sampled, the OCP
+        wraps the error; d̂ with estimation, the last wrench with R_Δ > 0)."""
+        parts: list[np.ndarray] = [x, self._ismc.integral, terms0, sample.state.ravel(),
+                                   sample.wrench.ravel(), np.array([self.params.rho])]
+        if self._estimating:
+            parts.append(self.disturbance)
+        if self._rate_penalty:
+            parts.append(self._last_tau)
+        if self._lag > 0.0:
+            parts.append(self._delivered)
+        return np.concatenate(parts)
+
+    def _advance_thrust(self, t: float) -> np.ndarray:
+        """Bring the delivered wrench to time t [s] under the last command; return the mean wrench
+        the plant got since the previous step (the command itself without a lag)."""
+        dt = 0.0 if self._last_time is None else t - self._last_time
+        self._last_time = t
+        if self._lag <= 0.0 or dt <= 0.0:
+            self._delivered = self._last_tau.copy()
+            return self._last_tau.copy()
+        decay, mean_weight = _lag_weights(dt, self._lag)
+        mean = self._last_tau + (self._delivered - self._last_tau) * mean_weight
+        self._delivered = self._last_tau + (self._delivered - self._last_tau) * decay
+        return mean
 
     def _evaluate_step_data(self, u: np.ndarray, par: np.ndarray) -> list[np.ndarray]:
         """The compiled step data at linearisation point u: [res, vec J, row, upper, sat τ_h, V, sᵀG, sᵀa,
@@ -442,14 +567,23 @@ class LmpcTracker:
     def _tau_h_rollout(self, x: np.ndarray, sample: ReferenceSample) -> np.ndarray:
         """sat(τ_h) along the predicted horizon (the first warm start, SPEC §8), stacked (3N,)."""
         p, z = self.params, self._ismc.integral.copy()
+        d = self._disturbance_or_none()
         xi, out = x.copy(), []
         for i in range(p.horizon):
-            law = evaluate(xi, sample.terms[i], z, self.gains, self.model, NUMPY)
+            law = evaluate(xi, sample.terms[i], z, self.gains, self.model, NUMPY, disturbance=d)
             tau = np.clip(law.tau_h, -self._tau_max, self._tau_max)
             out.append(tau)
             z = z + p.sample_time * np.array(law.e)  # forward Euler (the controller is trapezoidal): a guess
-            xi = falcon_step(xi, tau, p.sample_time, self.model)
+            xi = falcon_step(xi, tau if d is None else tau + d, p.sample_time, self.model)
         return np.concatenate(out)
 
 
-__all__ = ["SOLVERS", "LmpcTracker", "TrackerParams", "TrackerStep"]
+def _lag_weights(dt: float, time_constant: float) -> tuple[float, float]:
+    """First-order lag of time constant T_f over dt [s] towards a held command c from f₀:
+    f(dt) = c + (f₀ − c)·decay and mean f over [0, dt] = c + (f₀ − c)·mean_weight."""
+    decay = math.exp(-dt / time_constant)
+    return decay, (time_constant / dt) * (1.0 - decay)
+
+
+__all__ = ["PAPER_SETTINGS", "SMOOTH_INPUT_RATE_WEIGHTS", "SOLVERS", "LmpcTracker", "TrackerParams",
+           "TrackerStep"]

@@ -3,6 +3,10 @@
 The plant is the Falcon model of :mod:`auv_core.models` integrated by RK4 with ``substeps`` steps per
 control period (finer than the controller's own single-step prediction); the wrench is held constant
 over each period (zero-order hold). States: world ENU pose, body FLU velocities.
+
+Or the plant is a :class:`auv_core.simulator.Simulator` (``plant=``, with an obstacle-free scene): the one
+plant of the missions, with its current, model mismatch, thruster lag and sensing (issue 11); the
+controller then sees ``plant.measure()`` and, on a dropout (None), the previous wrench stays applied.
 """
 
 from __future__ import annotations
@@ -24,13 +28,26 @@ if TYPE_CHECKING:  # types only: this module does not import these at run time
 @dataclass(frozen=True)
 class TrackingRun:
     """One closed-loop run: ``times`` (K,) [s], ``states`` (K+1, 6) incl. the final one, ``taus`` (K, 3),
-    ``references`` (K+1, 6) x_D at the state times, and for the LMPC the per-step results (else empty)."""
+    ``references`` (K+1, 6) x_D at the state times, and for the LMPC the per-step results (else empty).
+    ``states`` are the true states; ``dropouts`` the steps without a measurement (the wrench was held)."""
 
     times: np.ndarray
     states: np.ndarray
     taus: np.ndarray
     references: np.ndarray
     steps: list[TrackerStep]
+    dropouts: int = 0
+
+
+class Plant(Protocol):
+    """What :func:`run_tracking_loop` can step instead of its own model (a Simulator): the true state
+    ``x`` (6,), ``measure()`` what the controller sees this step (None: nothing), ``step(τ)``."""
+
+    x: np.ndarray
+
+    def measure(self) -> np.ndarray | None: ...
+
+    def step(self, tau: Sequence[float] | np.ndarray) -> np.ndarray: ...
 
 
 class Controller(Protocol):
@@ -63,25 +80,34 @@ class SaturatedIsmc:
 
 def run_tracking_loop(controller: Controller, reference: Reference, x0: Sequence[float] | np.ndarray,
                       steps: int, sample_time: float, substeps: int = 10,
-                      model: FalconParams = DEFAULT_FALCON) -> TrackingRun:
+                      model: FalconParams = DEFAULT_FALCON, plant: Plant | None = None) -> TrackingRun:
     """Run ``steps`` control periods of T = ``sample_time`` [s] of ``controller.step(t, x)`` (an
     LmpcTracker or SaturatedIsmc) against the plant, from x0 (6,) at t = 0; ``reference`` only labels
     the run (its x_D at the state times). The tracker alone, on a given reference; for the loop through
     the planner as well see :func:`auv_core.closed_loop.run_closed_loop`.
 
+    ``plant`` None: the model ``model`` integrated with ``substeps`` RK4 steps, the controller sees the
+    true state. A Simulator (its ``dt`` must be ``sample_time``; ``x0``, ``model`` and ``substeps`` are
+    then its own, x0 is ignored): the controller sees ``plant.measure()``; without one (a dropout) no
+    controller step runs and the last wrench is held (zero before the first).
+
     Time is accumulated by repeated addition like the reference data (SPEC §8, ref_sine.csv).
     """
-    x = np.asarray(x0, dtype=float).copy()
+    x = np.asarray(x0 if plant is None else plant.x, dtype=float).copy()
     times, states, taus, results = [], [x.copy()], [], []
-    t = 0.0
+    t, dropouts, tau = 0.0, 0, np.zeros(3)
     for _ in range(steps):
-        out: Any = controller.step(t, x)  # duck-typed: a result with .tau, or the wrench itself
-        tau = getattr(out, "tau", out)
-        if hasattr(out, "tau"):
-            results.append(out)
+        seen = x if plant is None else plant.measure()
+        if seen is None:
+            dropouts += 1
+        else:
+            out: Any = controller.step(t, seen)  # duck-typed: a result with .tau, or the wrench itself
+            tau = np.asarray(getattr(out, "tau", out), dtype=float)
+            if hasattr(out, "tau"):
+                results.append(out)
         times.append(t)
-        taus.append(np.asarray(tau, dtype=float))
-        x = falcon_step(x, tau, sample_time, model, substeps)
+        taus.append(tau.copy())
+        x = falcon_step(x, tau, sample_time, model, substeps) if plant is None else plant.step(tau).copy()
         states.append(x.copy())
         t += sample_time
     all_times = np.array(times + [t])
@@ -91,7 +117,8 @@ def run_tracking_loop(controller: Controller, reference: Reference, x0: Sequence
         taus=np.array(taus),
         references=reference.sample(all_times).state,
         steps=results,
+        dropouts=dropouts,
     )
 
 
-__all__ = ["SaturatedIsmc", "TrackingRun", "run_tracking_loop"]
+__all__ = ["Plant", "SaturatedIsmc", "TrackingRun", "run_tracking_loop"]
