@@ -119,6 +119,7 @@ class EventTriggeredPlanner:
                                     time_triggered=not params.event_triggered,
                                     off_plan_distance=params.off_plan_distance)
         self.kappa_switch = KappaSwitch(params.A_delta or 1.0, params.beta_ratio)
+        self.guide = GlobalGuide(params)
         self.target: np.ndarray | None = None
         if target is not None:
             self.set_goal(target)
@@ -128,7 +129,6 @@ class EventTriggeredPlanner:
         self._max_speed: dict[int, float] = {}
         self._last_command = (0.0, 0.0)
         self._retry = False
-        self.guide = GlobalGuide(params)
 
     # -- goal --------------------------------------------------------------------------------------
     def goal_problem(self, target: Sequence[float], obstacles: Sequence[ObstacleState] = ()) -> str | None:

@@ -13,7 +13,8 @@ from auv_core.mission import Mission
 from auv_core.scene import load_scene, random_scene
 from auv_core.tracker import LmpcTracker
 
-EXPLICIT_OUTCOMES = {"reached", "no_feasible_plan", "stalled", "timeout", "goal_refused", "appeared_on_vehicle"}
+EXPLICIT_OUTCOMES = {"reached", "no_feasible_plan", "stalled", "timeout", "goal_refused",
+                     "appeared_on_vehicle"}
 
 
 @pytest.fixture(scope="module")

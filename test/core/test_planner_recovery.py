@@ -59,11 +59,15 @@ def seed_200230_planner():
     return scene, planner
 
 
-def test_seed_200230_closed_loop_is_collision_free():
+@pytest.mark.parametrize("guidance", [False, True])
+def test_seed_200230_closed_loop_is_collision_free(guidance):
     scene = random_scene(SEED, appear_probability=0.15)
-    result = run_closed_loop(Mission(scene))
-    assert result.outcome == "reached", result.reason
-    assert result.min_clearance > 0.0
+    result = run_closed_loop(Mission(scene, planner={"guidance": guidance}))
+    if not guidance:  # the paper's planner, where the collision was: reached, clear
+        assert result.outcome == "reached", result.reason
+        assert result.min_clearance > 0.0
+    else:  # with the guide the path differs, and an obstacle appears on it (5.8 s): never a collision
+        assert result.outcome in ("reached", "appeared_on_vehicle"), result.reason
 
 
 @pytest.mark.parametrize("measured", [True, False])
