@@ -14,6 +14,9 @@ Conventions
   with the same id and ``points = [center, center + velocity * 1 s]``. A cylinder without an
   arrow is a static obstacle.
 - Wrench: ``force.x = τ_u``, ``force.y = τ_v``, ``torque.z = τ_r`` in ``base_link``.
+- Thruster commands (``thrust_cmd``): std_msgs/Float64MultiArray, one dimension labelled
+  :data:`THRUST_LABEL` of size n (stride n, data_offset 0), ``data[j]`` = force of thruster j [N] in
+  the column order of the thrust matrix (τ = B f).
 
 Bounds: besides finiteness, every incoming magnitude is checked against an :class:`InputLimits`
 (positions inside the work area, speeds, yaw rates, wrenches, obstacle radii and speeds); the default
@@ -30,7 +33,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, PoseStamped, Quaternion, WrenchStamped
 from nav_msgs.msg import Odometry, Path
-from std_msgs.msg import Header
+from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension
 from visualization_msgs.msg import Marker, MarkerArray
 
 from auv_core.backend import NUMPY
@@ -429,6 +432,45 @@ def tau_from_wrench(msg: WrenchStamped, body_frame: str | None = BODY_FRAME, *,
             _at_most("wrench.torque.z", w.torque.z, limits.max_torque, "N m", "max_torque"),
         ]
     )
+
+
+# --- thruster forces <-> thrust_cmd --------------------------------------------------------------
+
+#: The label of a thrust_cmd's one layout dimension: entries are thruster forces in newtons.
+THRUST_LABEL = "thruster_force_N"
+
+
+def thrust_to_msg(forces) -> Float64MultiArray:
+    """Per-thruster forces f [N] (thrust-matrix column order) -> Float64MultiArray with the labelled
+    layout (non-finite refused)."""
+    values = _outgoing_finite("thrust", forces)
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=THRUST_LABEL, size=len(values), stride=len(values))]
+    msg.layout.data_offset = 0
+    msg.data = values
+    return msg
+
+
+def thrust_from_msg(msg: Float64MultiArray, n_thrusters: int, *,
+                    limits: InputLimits = DEFAULT_INPUT_LIMITS) -> np.ndarray:
+    """Float64MultiArray in the thrust_cmd layout -> forces f [N] of the ``n_thrusters`` thrusters;
+    rejects another layout (label, size, stride, offset), another number of entries, a non-finite force or
+    one beyond ``limits.max_force`` (a thruster force, same unit and parameter as a wrench's)."""
+    dims = list(msg.layout.dim)
+    if len(dims) != 1:
+        raise MessageRejected("layout.dim", len(dims), f"thrust_cmd has one dimension ({THRUST_LABEL!r})")
+    dim = dims[0]
+    if dim.label != THRUST_LABEL:
+        raise MessageRejected("layout.dim[0].label", dim.label, f"expected {THRUST_LABEL!r} (newtons)")
+    if dim.size != n_thrusters or dim.stride != n_thrusters:
+        raise MessageRejected("layout.dim[0].size", (dim.size, dim.stride),
+                              f"expected size = stride = {n_thrusters} thrusters")
+    if msg.layout.data_offset != 0:
+        raise MessageRejected("layout.data_offset", msg.layout.data_offset, "expected 0")
+    if len(msg.data) != n_thrusters:
+        raise MessageRejected("data", len(msg.data), f"expected {n_thrusters} entries, one per thruster")
+    return np.array([_at_most(f"data[{j}]", float(v), limits.max_force, "N", "max_force")
+                     for j, v in enumerate(msg.data)])
 
 
 def pose_from_pose_stamped(msg: PoseStamped, world_frame: str | None = WORLD_FRAME, *,

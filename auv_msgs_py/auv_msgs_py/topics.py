@@ -15,6 +15,7 @@ ODOM = "odom"  # nav_msgs/Odometry: vehicle state, twist in the body frame (REP-
 OBSTACLES = "obstacles"  # visualization_msgs/MarkerArray: circles + velocity arrows
 PLAN = "plan"  # nav_msgs/Path: published by the planner only when it re-solves
 WRENCH = "cmd_wrench"  # geometry_msgs/WrenchStamped: body-frame thrust command
+THRUST_CMD = "thrust_cmd"  # std_msgs/Float64MultiArray: per-thruster forces [N] (conversions.thrust_to_msg)
 PLANNER_STEP = "planner_step"  # std_msgs/Header: the planner finished step `stamp` (lock-step sync)
 GOAL = "goal_pose"  # geometry_msgs/PoseStamped: planner goal (Nav2's name)
 DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray (absolute, the ROS convention)
@@ -28,7 +29,7 @@ VELOCITY_NS = "obstacle_velocities"  # ARROW markers, same id, points = [c, c + 
 
 #: Control topics with one legitimate producer each: a node reports a second publisher on them, and
 #: with ``single_source`` reads only the first (auv_msgs_py.inbox).
-SINGLE_SOURCE_TOPICS = (ODOM, PLAN, OBSTACLES, WRENCH, PLANNER_STEP, CLOCK)
+SINGLE_SOURCE_TOPICS = (ODOM, PLAN, OBSTACLES, WRENCH, THRUST_CMD, PLANNER_STEP, CLOCK)
 
 #: Sensor data, which drivers publish best effort (SensorDataQoS: DVL, USBL, localisation filters):
 #: read by a reliable and a best-effort reader alike, each message once (auv_msgs_py.inbox).
@@ -45,7 +46,8 @@ def _reliable(depth: int, latched: bool) -> QoSProfile:
     )
 
 
-#: Control-loop data: every message matters in lock-step, so reliable and a short queue.
+#: Control-loop data (odom, obstacles, cmd_wrench, thrust_cmd): every message matters in lock-step, so
+#: reliable and a short queue.
 CONTROL_QOS = _reliable(10, latched=False)
 
 #: Latched data (the current plan, the goal) is *published* transient-local, so a late subscriber
