@@ -3,7 +3,9 @@
 Subscribes ``plan`` (nav_msgs/Path, any producer: stamps all zero are re-timed at a nominal speed)
 and ``odom`` (nav_msgs/Odometry); on every odometry message runs one LMPC step and publishes
 ``cmd_wrench`` (geometry_msgs/WrenchStamped, body frame, stamped with the odometry's stamp) and
-``/diagnostics`` (solve time, fallbacks, V, watchdog state, rejected inputs).
+``/diagnostics`` (solve time, fallbacks, V, watchdog state, rejected inputs; with
+``disturbance_estimation`` the estimate ``disturbance_estimate`` = "fx,fy,mz" [N, N, N m, body FLU] and
+the observer's rejected measurements).
 
 Without a path it holds station at the first good pose. With ``wait_for_planner`` (lock-step
 runs) it computes step k only after the planner's ``planner_step`` note for step k and the plan
@@ -247,22 +249,27 @@ class TrackerNode(Node):
         self._publish(result.tau, t)
         level = diag.WARN if result.fallback else diag.OK
         message = f"fallback to tau_h: {result.reason}" if result.fallback else "tracking"
+        step_values = {
+            "t": t,
+            "solve_ms": result.solve_time * 1e3,
+            "step_ms": result.step_time * 1e3,
+            "fallback": result.fallback,
+            "lyapunov_V": result.lyapunov,
+            "vdot": result.vdot,
+            "vdot_bound": result.vdot_bound,
+            "contraction_ok": result.contraction_ok,
+            "tau": ",".join(f"{v:.6g}" for v in result.tau),
+        }
+        observer = self.tracker.observer
+        if observer is not None:
+            # issue 11 contract: the lumped disturbance estimate d̂ = (fx [N], fy [N], mz [N m]), body FLU
+            step_values["disturbance_estimate"] = ",".join(f"{v:.6g}" for v in result.disturbance)
+            step_values["observer_rejected"] = observer.rejected
+            step_values["observer_resyncs"] = observer.resyncs
         self.diag_pub.publish(
             diag.diagnostic_array(
                 self, level, message,
-                self._status_values(
-                    {
-                        "t": t,
-                        "solve_ms": result.solve_time * 1e3,
-                        "step_ms": result.step_time * 1e3,
-                        "fallback": result.fallback,
-                        "lyapunov_V": result.lyapunov,
-                        "vdot": result.vdot,
-                        "vdot_bound": result.vdot_bound,
-                        "contraction_ok": result.contraction_ok,
-                        "tau": ",".join(f"{v:.6g}" for v in result.tau),
-                    }
-                ),
+                self._status_values(step_values),
                 stamp=cv.sec_to_time(t),
             )
         )

@@ -16,5 +16,14 @@ lmpc_tracker:
     tau_max: [1000.0, 1000.0, 500.0]
     rho: 1.0                   # relaxed contraction (SPEC §11), (0, 1]
     solver: rti-daqp           # rti-daqp | rti-qrqp | ipopt
+    # issue 11 (docs/TRACKING.md): R_Δ on the wrench increments (removes the period-2 chattering at rho = 1;
+    # [0.0, 0.0, 0.0] is the paper's OCP), the disturbance observer and the thrusters' first-order lag [s]
+    input_rate_weights: [3.0e-06, 3.0e-06, 3.0e-05]
+    disturbance_estimation: false   # true: d̂ (published as disturbance_estimate) in the model, τ_D, τ_h, contraction
+    thruster_time_constant: 0.0     # s; set it to the thrusters' (0.1 in the realistic profile): an unmodelled lag destabilises the LMPC
+    observer:
+      time_constant: 1.0            # s, of the disturbance estimate
+      bound: [300.0, 300.0, 100.0]  # N, N, N m: |d̂| never beyond
+      state_gains: [0.1, 0.1, 0.2, 1.0, 1.0, 1.0]  # weight of a measurement vs the prediction (x, y, ψ, u, v, r)
     ismc:
       boundary_layer: 0.0      # 0: exact sgn (SPEC); e.g. 0.05: tanh layer, far less thruster chatter
