@@ -19,8 +19,10 @@ Rows: τ_h (sgn), τ_h (tanh, φ = 0.05), the paper's LMPC at ρ = 1 and ρ = 0.
 contraction (all three with the paper's OCP), and this project's LMPC (ρ = 1, docs/TRACKING.md):
 ``LMPC R_Δ`` (the default input-rate weight that removes the period-2 chattering), ``LMPC R_Δ+DOB``
 (with the disturbance observer and its state filter, and told the thrusters' time constant — 0 or 0.1 s,
-the plant's, as from a datasheet), and ``LMPC R_Δ+DOB T_f=0`` (the same, never told of a lag: what an
-unmodelled thruster lag does). Every number is a measurement of this run; errors against the true state.
+the plant's, as from a datasheet), ``LMPC R_Δ+DOB T_f=0`` (the same, never told of a lag: what an
+unmodelled thruster lag does) and ``LMPC 10R_Δ+DOB T_f=.05`` (a lag known only roughly: 0.05 s assumed
+for plants of 0 and 0.1 s, with ten times R_Δ). Every number is a measurement of this run; errors are
+against the true state.
 
 JSON keys per row: controller, condition, rmse_m (t ≥ 2 s), max_error_m (t ≥ 2 s), steady_state_error_m
 (mean over the last quarter), mean_abs_dtau (3: surge [N], sway [N], yaw [N m]), fallbacks,
@@ -81,6 +83,8 @@ CONDITIONS: dict[str, dict[str, Any]] = {
 
 #: A row setting replaced by the condition's thruster time constant (the controller knows its thrusters).
 PLANT_LAG = "plant"
+#: The row for a lag known only roughly (0.05 s assumed, plants of 0 and 0.1 s): ten times R_Δ.
+ROBUST_INPUT_RATE_WEIGHTS = tuple(10.0 * w for w in SMOOTH_INPUT_RATE_WEIGHTS)
 
 #: controller name -> (kind, TrackerParams overrides or IsmcGains boundary layer)
 CONTROLLERS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -95,6 +99,9 @@ CONTROLLERS: dict[str, tuple[str, dict[str, Any]]] = {
                               "thruster_time_constant": PLANT_LAG}),
     "LMPC R_Δ+DOB T_f=0": ("lmpc", {"rho": 1.0, "input_rate_weights": SMOOTH_INPUT_RATE_WEIGHTS,
                                     "disturbance_estimation": True, "observer": ObserverParams()}),
+    "LMPC 10R_Δ+DOB T_f=.05": ("lmpc", {"rho": 1.0, "input_rate_weights": ROBUST_INPUT_RATE_WEIGHTS,
+                                        "disturbance_estimation": True, "observer": ObserverParams(),
+                                        "thruster_time_constant": 0.05}),
 }
 #: The paper's LMPC (tracker.PAPER_SETTINGS), under every row's own settings.
 PAPER = PAPER_SETTINGS | {"disturbance_estimation": False}
@@ -159,13 +166,13 @@ def run_row(name: str, condition: str, steps: int, sample_time: float,
 
 
 def format_table(rows: list[dict[str, Any]]) -> str:
-    head = (f"{'condition':<13} {'controller':<20} {'RMSE[mm]':>9} {'max[mm]':>8} {'ss[mm]':>8} "
+    head = (f"{'condition':<13} {'controller':<23} {'RMSE[mm]':>9} {'max[mm]':>8} {'ss[mm]':>8} "
             f"{'mean|Δτ| u,v,r':>20} {'fallb.':>6} {'viol.':>5}")
     lines = [head, "-" * len(head)]
     for r in rows:
         dtau = ",".join(f"{v:.1f}" for v in r["mean_abs_dtau"])
         viol = "-" if r["contraction_violations"] is None else str(r["contraction_violations"])
-        lines.append(f"{r['condition']:<13} {r['controller']:<20} {r['rmse_m'] * 1e3:>9.2f} "
+        lines.append(f"{r['condition']:<13} {r['controller']:<23} {r['rmse_m'] * 1e3:>9.2f} "
                      f"{r['max_error_m'] * 1e3:>8.1f} {r['steady_state_error_m'] * 1e3:>8.2f} {dtau:>20} "
                      f"{r['fallbacks']:>6} {viol:>5}")
     return "\n".join(lines)
