@@ -76,6 +76,7 @@ def run_row(name, controller, reference, args, gains, model):
     v_vals, vdots = lyapunov_trace(run, controller, reference, gains, model, rec.integrals)
     lmpc = isinstance(controller, LmpcTracker)
     row = {
+        "_integrals": rec.integrals,
         "controller": name,
         "rmse_m": float(np.sqrt(np.mean(dist[after] ** 2))),
         "settle_5cm_s": settle_time(times, dist),
@@ -92,6 +93,52 @@ def run_row(name, controller, reference, args, gains, model):
         row["contraction_active_steps"] = int(sum(active))
         row["median_step_ms"] = float(np.median([s.step_time for s in run.steps]) * 1e3)
     return row, run
+
+
+def chattering_analysis(args, model, reference):
+    """The measurements behind docs/TRACKING.md "Chattering": per LMPC variant, after the first 10 steps
+    (the start transient), mean |Δτ|, how often Δτ changes sign (1 = a period-2 oscillation), the planned
+    |τ₁ − τ₀| of the accepted horizon (is the oscillation in the optimum itself?), how often the sliding
+    surfaces s change sign and how often |s_i| < 2 T W_i (the band where the contraction's W|s| decrease
+    over one period exceeds what V holds)."""
+    variants = [
+        ("paper RTI (1 QP)", PAPER_SETTINGS, IsmcGains()),
+        ("paper 5 GN-SQP", PAPER_SETTINGS | {"sqp_iterations": 5}, IsmcGains()),
+        ("paper IPOPT (converged)", PAPER_SETTINGS | {"solver": "ipopt"}, IsmcGains()),
+        ("paper, no contraction", PAPER_SETTINGS | {"use_contraction": False}, IsmcGains()),
+        ("paper, R_t = 1e-4", PAPER_SETTINGS | {"input_weights": (1e-4,) * 3}, IsmcGains()),
+        ("paper, φ = 0.05", PAPER_SETTINGS, IsmcGains(boundary_layer=0.05)),
+        ("paper, φ = 0.2", PAPER_SETTINGS, IsmcGains(boundary_layer=0.2)),
+        ("R_Δ (default)", {}, IsmcGains()),
+        ("R_Δ, φ = 0.2", {}, IsmcGains(boundary_layer=0.2)),
+    ]
+    skip = 10
+    head = (f"{'LMPC rho=1 variant':<24} {'RMSE[mm]':>8} {'mean|Δτ| k≥10':>18} {'Δτ sign flips':>15} "
+            f"{'plan |τ1−τ0|':>17} {'s sign flips':>15} {'|s|<2TW':>15}")
+    lines = [head, "-" * len(head)]
+    for name, settings, gains in variants:
+        tracker = LmpcTracker(TrackerParams(sample_time=args.T, tau_max=tuple(args.tau_max), **settings),
+                              model, gains)
+        tracker.set_reference(reference)
+        row, run = run_row(name, tracker, reference, args, gains, model)
+        taus = run.taus[skip:]
+        dtau = np.diff(taus, axis=0)
+        flips = np.mean(np.sign(dtau[1:]) != np.sign(dtau[:-1]), axis=0)
+        planned = np.mean([np.abs(s.tau_sequence[1] - s.tau_sequence[0]) for s in run.steps[skip:]], axis=0)
+        surfaces = np.array([evaluate(run.states[k], reference.sample([t]).terms[0], z, gains, model).s
+                             for k, (t, z) in enumerate(zip(run.times, row.pop("_integrals"), strict=True))],
+                            dtype=float)[skip:]
+        s_flips = np.mean(np.sign(surfaces[1:]) != np.sign(surfaces[:-1]), axis=0)
+        band = np.mean(np.abs(surfaces) < 2.0 * args.T * np.asarray(gains.W), axis=0)
+
+        def fmt(v, spec):
+            return ",".join(format(x, spec) for x in v)
+
+        mean_dtau = np.mean(np.abs(dtau), axis=0)
+        lines.append(f"{name:<24} {row['rmse_m'] * 1e3:>8.4f} {fmt(mean_dtau, '.1f'):>18} "
+                     f"{fmt(flips, '.2f'):>15} {fmt(planned, '.1f'):>17} {fmt(s_flips, '.2f'):>15} "
+                     f"{fmt(band, '.2f'):>15}")
+    return "\n".join(lines)
 
 
 def format_table(rows):
@@ -180,6 +227,8 @@ def main(argv=None):
     parser.add_argument("--solver", default="rti-daqp")
     parser.add_argument("--smooth-boundary-layer", type=float, default=0.2,
                         help="φ of the R_Δ + tanh LMPC row")
+    parser.add_argument("--chattering", action="store_true",
+                        help="also print the chattering analysis (docs/TRACKING.md \"Chattering\")")
     args = parser.parse_args(argv)
 
     model, reference = FalconParams(), SineReference()
@@ -206,6 +255,7 @@ def main(argv=None):
         if isinstance(controller, LmpcTracker):
             controller.set_reference(reference)
         row, run = run_row(name, controller, reference, args, row_gains, model)
+        row.pop("_integrals")
         rows.append(row)
         runs[name] = run
     print(f"Section 5.2 reproduction: sine reference, {args.steps} steps of {args.T} s, "
@@ -215,6 +265,9 @@ def main(argv=None):
     print("columns: mean|Δτ| = chattering per axis [N, N, N m]; viol. = contraction violations; "
           "active = steps with the contraction active; V̇≤0 = sᵀṡ ≤ 0 at every step; "
           "V↑ = steps where V = ½‖s‖² rose")
+    if args.chattering:
+        print("\nChattering analysis (LMPC rho=1; per axis u, v, r):")
+        print(chattering_analysis(args, model, reference))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"config": {k: v for k, v in vars(args).items() if k != "json"} |
