@@ -54,6 +54,12 @@ class _RecordingNode:
     def get_parameter(self, name):
         return SimpleNamespace(name=name, value=self.defaults[name])
 
+    def describe_parameter(self, name):
+        return SimpleNamespace(name=name, type=0, dynamic_typing=name in self.dynamic)
+
+    def set_descriptor(self, name, descriptor):  # declare_dataclass adds ranges / read-only after validation
+        assert name in self.defaults, f"descriptor for undeclared parameter {name!r}"
+
 
 def _node_name(module: ModuleType) -> str:
     """The name the module's node passes to ``super().__init__(...)``."""

@@ -4,6 +4,9 @@
 the dataclass default, reads what the user set (command line or ``--params-file``), and builds the
 dataclass, whose own validation names the field and the bad value. Nested dataclasses become
 dotted names (``falcon.M_x``); tuples and arrays become double arrays (matrices flattened row-major).
+Each gets a descriptor (description with units, range where the dataclass bounds it, read-only when
+the node says so: ``READ_ONLY_PARAMETERS``); ``build_dataclass`` rebuilds the instance from parameter
+values (live changes: auv_msgs_py.live_params).
 
 Bad configuration is refused before anything moves, naming the file or the parameter:
 ``check_params_file`` reads a ``--params-file`` the way rcl will and refuses what rcl accepts silently or
@@ -17,21 +20,22 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import fnmatch
 import sys
-import typing
-from collections.abc import Sequence
+from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
 
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+
+from .param_docs import INT64_MAX, INT64_MIN, field_bounds, field_docs
 
 
 class ParameterError(ValueError):
     """A parameter that cannot be used; the message names it and its value."""
 
 
-#: rcl's integer parameters are int64; a params file is at most this large [bytes].
-INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
+#: A params file is at most this large [bytes] (rcl's integers are int64: param_docs.INT64_MIN/MAX).
 MAX_PARAMS_FILE_BYTES = 1 << 20
 #: The key under a node section that holds its parameters (rcl's params-file format).
 PARAMS_KEY = "ros__parameters"
@@ -69,6 +73,13 @@ def _restore(name, raw, default, shape):
         values = list(raw) if raw is not None else []
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
             raise ParameterError(f"parameter {name} must be a list of numbers, got {raw!r}")
+        if shape is not None and len(shape) == 2:
+            # A matrix keeps its rows and takes as many columns as the list gives (the thrust matrix:
+            # 3 rows, one column per thruster); the dataclass checks the column count.
+            if len(values) == 0 or len(values) % shape[0]:
+                raise ParameterError(f"parameter {name} must be a {shape[0]} x n matrix, row-major: a "
+                                     f"multiple of {shape[0]} numbers, got {len(values)}: {raw!r}")
+            shape = (shape[0], len(values) // shape[0])
         expected = int(np.prod(shape)) if shape is not None else len(default)
         if len(values) != expected:
             raise ParameterError(f"parameter {name} must have {expected} numbers, got {len(values)}: {raw!r}")
@@ -81,13 +92,58 @@ def _restore(name, raw, default, shape):
     return raw
 
 
-def declare_dataclass(node, cls, prefix: str = "", overrides: dict | None = None):
+def declare_dataclass(node, cls, prefix: str = "", overrides: dict | None = None,
+                      read_only: Collection[str] = ()):
     """Declare one ROS parameter per field of ``cls`` and return the validated instance.
 
     ``overrides`` replaces a field's default (e.g. a node-specific default) before declaring.
     Raises ``ParameterError`` (a ``ValueError``) naming the parameter on a bad value.
+
+    Every parameter gets a descriptor (:func:`describe`): the field's description with its units, a
+    numeric range where the dataclass bounds it, and ``read_only`` when its full name matches one of the
+    ``read_only`` patterns (fnmatch, e.g. ``"horizon"``, ``"falcon.*"``). The range and read-only flag
+    are set once the values are validated, so a bad start-up value is refused by the dataclass's own
+    message, not rclpy's range check.
     """
-    hints = typing.get_type_hints(cls)
+    names = _declare(node, cls, prefix, overrides)
+    obj = build_dataclass(cls, lambda name: node.get_parameter(name).value, prefix, overrides)
+    for name, (owner, field_name) in names.items():
+        node.set_descriptor(name, describe(owner, field_name, name, node.describe_parameter(name).type,
+                                           read_only=any(fnmatch.fnmatchcase(name, p) for p in read_only),
+                                           dynamic=node.describe_parameter(name).dynamic_typing))
+    return obj
+
+
+def _declare(node, cls, prefix: str, overrides: dict | None) -> dict[str, tuple[type, str]]:
+    """Declare the parameters of ``cls`` (nested dataclasses as dotted names); {name: (class, field)}."""
+    defaults = cls()
+    names: dict[str, tuple[type, str]] = {}
+    docs = field_docs(cls)
+    for f in dataclasses.fields(cls):
+        if not f.init:
+            continue
+        name = f"{prefix}{f.name}"
+        default = (overrides or {}).get(f.name, getattr(defaults, f.name))
+        if dataclasses.is_dataclass(default):
+            names.update(_declare(node, type(default), f"{name}.", None))
+            continue
+        description = docs.get(f.name, f"{cls.__name__}.{f.name}")
+        if default is None:
+            # Optional fields (e.g. "no fixed point: use the scene centre") take any type.
+            node.declare_parameter(name, None, ParameterDescriptor(description=description,
+                                                                    dynamic_typing=True))
+        else:
+            node.declare_parameter(name, _flatten_default(default)[0],
+                                   ParameterDescriptor(description=description))
+        names[name] = (cls, f.name)
+    return names
+
+
+def build_dataclass(cls, value_of: Callable[[str], object], prefix: str = "", overrides: dict | None = None):
+    """The ``cls`` instance the parameter values give (``value_of(name)``: the raw ROS value of the
+    parameter ``name``, as ``declare_dataclass`` declared it): what a node holds at start-up, and what a
+    live change would make it (:class:`auv_msgs_py.live_params.LiveParameters`). Raises
+    ``ParameterError`` with the dataclass's own message."""
     defaults = cls()
     kwargs = {}
     for f in dataclasses.fields(cls):
@@ -96,22 +152,39 @@ def declare_dataclass(node, cls, prefix: str = "", overrides: dict | None = None
         name = f"{prefix}{f.name}"
         default = (overrides or {}).get(f.name, getattr(defaults, f.name))
         if dataclasses.is_dataclass(default):
-            kwargs[f.name] = declare_dataclass(node, type(default), prefix=f"{name}.")
+            kwargs[f.name] = build_dataclass(type(default), value_of, f"{name}.")
             continue
+        raw = value_of(name)
         if default is None:
-            # Optional fields (e.g. "no fixed point: use the scene centre") take any type.
-            node.declare_parameter(name, None, ParameterDescriptor(dynamic_typing=True))
-            raw = node.get_parameter(name).value
             kwargs[f.name] = None if raw is None else (tuple(raw) if isinstance(raw, list) else raw)
             continue
-        flat, shape = _flatten_default(default)
-        descriptor = ParameterDescriptor(description=f"{cls.__name__}.{f.name} ({hints.get(f.name)})")
-        node.declare_parameter(name, flat, descriptor)
-        kwargs[f.name] = _restore(name, node.get_parameter(name).value, default, shape)
+        kwargs[f.name] = _restore(name, raw, default, _flatten_default(default)[1])
     try:
         return cls(**kwargs)
     except (TypeError, ValueError) as err:
         raise ParameterError(f"invalid parameters ({prefix or cls.__name__}): {err}") from None
+
+
+def describe(cls, field_name: str, name: str, parameter_type: int, *, read_only: bool = False,
+             dynamic: bool = False) -> ParameterDescriptor:
+    """The descriptor of parameter ``name`` (field ``field_name`` of ``cls``, ROS type
+    ``parameter_type``): description with units and, for a scalar the dataclass bounds, its range
+    (auv_msgs_py.param_docs)."""
+    description = field_docs(cls).get(field_name, f"{cls.__name__}.{field_name}")
+    descriptor = ParameterDescriptor(name=name, type=parameter_type, read_only=read_only,
+                                     dynamic_typing=dynamic, description=description)
+    bounds = field_bounds(cls).get(field_name)
+    if bounds is not None and not dynamic:
+        low, high = bounds
+        if parameter_type == ParameterType.PARAMETER_DOUBLE:
+            descriptor.floating_point_range = [FloatingPointRange(
+                from_value=-sys.float_info.max if low is None else float(low),
+                to_value=sys.float_info.max if high is None else float(high), step=0.0)]
+        elif parameter_type == ParameterType.PARAMETER_INTEGER:
+            descriptor.integer_range = [IntegerRange(
+                from_value=INT64_MIN if low is None else int(low),
+                to_value=INT64_MAX if high is None else int(high), step=1)]
+    return descriptor
 
 
 def parameter_values(obj, prefix: str = "") -> dict:
@@ -135,6 +208,23 @@ DERIVED_PARAMETERS = {
     "empc_planner": ("T", "N_p", "r_auv", "goal_tolerance", "fixed_point", "goal"),
     "lmpc_tracker": ("horizon", "sample_time", "plan_extension_s"),
     "auv_sim": ("dt", "substeps", "auv_radius", "scene"),
+}
+
+
+#: Node name -> the parameters (fnmatch patterns) that cannot change while the node runs: what its
+#: solvers are built around (horizon, sample time, solver, sizes, compiled code), the vehicle model's
+#: structure and the frames. A node passes its set as ``read_only=`` to ``declare_dataclass`` /
+#: ``LiveParameters.declare``; the others (weights, ρ, τ_max, v_max, ω_max, gains, margins, tolerances,
+#: input limits) are live (auv_msgs_py.live_params).
+READ_ONLY_PARAMETERS: dict[str, tuple[str, ...]] = {
+    "empc_planner": ("T", "N_p", "solver", "n_obstacle_slots", "qp_sizes", "check_substeps", "jit",
+                     "world_frame", "body_frame", "frame_prefix", "frames_follow_namespace"),
+    "lmpc_tracker": ("horizon", "sample_time", "solver", "compile", "cache_dir", "use_contraction",
+                     "disturbance_estimation", "thruster_time_constant", "falcon.*", "plan_extension_s",
+                     "allocation.priority", "world_frame", "body_frame", "frame_prefix",
+                     "frames_follow_namespace"),
+    "auv_sim": ("dt", "substeps", "scene", "falcon.*", "world_frame", "body_frame", "frame_prefix",
+                "frames_follow_namespace"),
 }
 
 
