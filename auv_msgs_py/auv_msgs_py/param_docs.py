@@ -211,17 +211,17 @@ def _bound(probe: _Probe, name: str, default, far, message: str) -> float | int:
             return candidate  # exclusive: reported closed (the dataclass refuses it itself)
     # Bisection between the accepted default and the refused far value.
     if integer:
-        good, bad = int(default), int(far)
-        while abs(bad - good) > 1:
-            mid = (good + bad) // 2
-            good, bad = (mid, bad) if probe.refusal(name, mid) is None else (good, mid)
-        return good
+        low_i, high_i = int(default), int(far)
+        while abs(high_i - low_i) > 1:
+            mid = (low_i + high_i) // 2
+            low_i, high_i = (mid, high_i) if probe.refusal(name, mid) is None else (low_i, mid)
+        return low_i
     good_k, bad_k = _key(float(default)), _key(float(far))
     while abs(bad_k - good_k) > 1:
         mid = (good_k + bad_k) // 2
         good_k, bad_k = (mid, bad_k) if probe.refusal(name, _float(mid)) is None else (good_k, mid)
-    bad = _float(bad_k)
-    return bad if bad == float(f"{bad:.12g}") else _float(good_k)  # a round exclusive bound: itself
+    refused = _float(bad_k)
+    return refused if refused == float(f"{refused:.12g}") else _float(good_k)  # a round exclusive bound: itself
 
 
 @functools.cache
