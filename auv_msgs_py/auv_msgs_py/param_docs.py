@@ -221,7 +221,8 @@ def _bound(probe: _Probe, name: str, default, far, message: str) -> float | int:
         mid = (good_k + bad_k) // 2
         good_k, bad_k = (mid, bad_k) if probe.refusal(name, _float(mid)) is None else (good_k, mid)
     refused = _float(bad_k)
-    return refused if refused == float(f"{refused:.12g}") else _float(good_k)  # a round exclusive bound: itself
+    # a round exclusive bound is reported as itself
+    return refused if refused == float(f"{refused:.12g}") else _float(good_k)
 
 
 @functools.cache
