@@ -12,6 +12,8 @@
   <!-- processes.resolve_executable: executables found as `ros2 run` finds them -->
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <!-- lifecycle.py: managed nodes' change_state / get_state services -->
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

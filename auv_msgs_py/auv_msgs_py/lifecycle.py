@@ -1,0 +1,211 @@
+"""Managed (lifecycle) nodes: the base class a node derives from, and a client that drives transitions.
+
+:class:`ManagedNode` is an ``rclpy.lifecycle.LifecycleNode`` whose transitions call the node's own
+hooks, each optional, in the order the REP-2002 state machine runs them:
+
+- ``configure_node()``: unconfigured → inactive. Read the (validated) parameters, build the solvers,
+  create the publishers (``create_lifecycle_publisher``: they publish only while active). A
+  ``ValueError`` (e.g. ``params.ParameterError``) or rclpy ``ParameterException`` refuses the transition:
+  logged, kept in ``last_error``, the node stays unconfigured. Any other exception is an error (the
+  node goes through on_error back to unconfigured).
+- ``activate_node()``: inactive → active, after the lifecycle publishers are activated (it may
+  publish).
+- ``deactivate_node()``: active → inactive, *before* the publishers are deactivated, so it can publish
+  a last message (zero thrust, a station-keeping plan) that still goes out.
+- ``cleanup_node()``: inactive → unconfigured (drop the solvers and publishers).
+- ``shutdown_node()``: any primary state → finalized (release what the node holds).
+
+``autostart`` (a read-only bool parameter, default true): the node configures and activates itself
+when its constructor calls :meth:`ManagedNode.start` (last line of the constructor), so ``ros2 run``
+alone still gives a working node; a refused configure then raises ``ValueError`` from the constructor,
+which ``node_runtime.run_node`` reports as a bad configuration (exit 2), as today. With
+``autostart:=false`` the node waits unconfigured for a lifecycle manager (``ros2 lifecycle set``,
+nav2_lifecycle_manager, :class:`LifecycleClient`).
+
+:class:`LifecycleClient` drives another node's transitions over its ``<node>/change_state`` and
+``<node>/get_state`` services (run_mission, tests).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+
+import rclpy
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import ParameterException
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+
+#: The parameter that makes a managed node bring itself up.
+AUTOSTART = "autostart"
+#: Transition labels a client may ask for (REP-2002).
+TRANSITIONS = ("configure", "activate", "deactivate", "cleanup", "shutdown")
+#: Primary state labels.
+UNCONFIGURED, INACTIVE, ACTIVE, FINALIZED = "unconfigured", "inactive", "active", "finalized"
+
+
+class LifecycleError(RuntimeError):
+    """A transition that was refused, failed or not answered; the message names node and transition."""
+
+
+class ManagedNode(LifecycleNode):
+    """A lifecycle node calling ``configure_node`` … ``shutdown_node`` (module docstring)."""
+
+    def __init__(self, node_name: str, **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        self.autostart: bool = self.declare_parameter(AUTOSTART, True, ParameterDescriptor(
+            description="configure and activate at start-up (false: wait for a lifecycle manager)",
+            read_only=True)).value
+        if not isinstance(self.autostart, bool):
+            raise ValueError(f"parameter {AUTOSTART} must be true or false, got {self.autostart!r}")
+        #: why the last transition was refused ("" when it succeeded)
+        self.last_error = ""
+
+    # hooks a node overrides (each optional)
+    def configure_node(self) -> None:
+        """unconfigured → inactive: parameters, solvers, publishers."""
+
+    def activate_node(self) -> None:
+        """inactive → active (the lifecycle publishers are already active)."""
+
+    def deactivate_node(self) -> None:
+        """active → inactive (the lifecycle publishers are still active)."""
+
+    def cleanup_node(self) -> None:
+        """inactive → unconfigured."""
+
+    def shutdown_node(self) -> None:
+        """→ finalized."""
+
+    def start(self) -> None:
+        """With ``autostart``: configure and activate now; a refused configure raises ``ValueError``
+        naming why. Call it as the last line of the subclass's constructor."""
+        if not self.autostart:
+            self.get_logger().info("autostart false: unconfigured, waiting for a lifecycle manager")
+            return
+        for name, trigger in (("configure", self.trigger_configure), ("activate", self.trigger_activate)):
+            if trigger() != TransitionCallbackReturn.SUCCESS:
+                raise ValueError(f"{name} refused: {self.last_error or 'see the log'}")
+
+    @property
+    def lifecycle_state(self) -> str:
+        """The current state's label (``unconfigured``, ``inactive``, ``active``, ``finalized``, ...)."""
+        return self._state_machine.current_state[1]
+
+    # rclpy's transition callbacks
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        result = self._run("configure", self.configure_node)
+        return result if result != TransitionCallbackReturn.SUCCESS else super().on_configure(state)
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        result = super().on_activate(state)  # activates the lifecycle publishers
+        if result != TransitionCallbackReturn.SUCCESS:
+            return result
+        return self._run("activate", self.activate_node)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        result = self._run("deactivate", self.deactivate_node)
+        if result != TransitionCallbackReturn.SUCCESS:
+            return result
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        result = self._run("cleanup", self.cleanup_node)
+        return result if result != TransitionCallbackReturn.SUCCESS else super().on_cleanup(state)
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        if state.label == ACTIVE:  # shutting down from active: deactivate first (zero thrust goes out)
+            self._run("deactivate", self.deactivate_node)
+        result = self._run("shutdown", self.shutdown_node)
+        return result if result != TransitionCallbackReturn.SUCCESS else super().on_shutdown(state)
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.get_logger().error(f"lifecycle error while {state.label}: {self.last_error}")
+        return TransitionCallbackReturn.SUCCESS  # back to unconfigured
+
+    def _run(self, name: str, hook: Callable[[], None]) -> TransitionCallbackReturn:
+        try:
+            hook()
+        except (ValueError, ParameterException) as err:
+            self.last_error = f"{err}"
+            self.get_logger().error(f"{name} refused: {err}")
+            return TransitionCallbackReturn.FAILURE
+        except Exception as err:  # noqa: BLE001 - reported, and the state machine's error path taken
+            self.last_error = f"{type(err).__name__}: {err}"
+            self.get_logger().error(f"{name} failed: {self.last_error}")
+            return TransitionCallbackReturn.ERROR
+        self.last_error = ""
+        return TransitionCallbackReturn.SUCCESS
+
+
+class LifecycleClient:
+    """Drives the transitions of the managed node ``target`` (its fully qualified name, e.g.
+    ``/falcon/lmpc_tracker``) from ``node``.
+
+    ``spin=True``: each call spins ``node`` itself until the answer (a script's own node, not spun
+    elsewhere); ``spin=False`` (default): ``node`` is spun by an executor in another thread and the call
+    waits for the answer. Each call raises :class:`LifecycleError` naming the node and the transition
+    when the service does not appear or answer within ``timeout`` [s], or the transition is refused."""
+
+    def __init__(self, node, target: str, *, spin: bool = False, timeout: float = 10.0) -> None:
+        self.node = node
+        self.target = target.rstrip("/")
+        self.spin = spin
+        self.timeout = timeout
+        self._change = node.create_client(ChangeState, f"{self.target}/change_state")
+        self._get = node.create_client(GetState, f"{self.target}/get_state")
+
+    def state(self) -> str:
+        """The target's current state label."""
+        return self._call(self._get, GetState.Request(), "get_state").current_state.label
+
+    def transition(self, label: str) -> str:
+        """Ask for the transition ``label`` (one of :data:`TRANSITIONS`); the state reached."""
+        if label not in TRANSITIONS:
+            raise ValueError(f"transition must be one of {', '.join(TRANSITIONS)}, got {label!r}")
+        request = ChangeState.Request(transition=Transition(label=label))
+        if not self._call(self._change, request, label).success:
+            raise LifecycleError(f"{self.target}: {label} refused or failed (now {self.state()})")
+        return self.state()
+
+    def configure(self) -> str:
+        return self.transition("configure")
+
+    def activate(self) -> str:
+        return self.transition("activate")
+
+    def deactivate(self) -> str:
+        return self.transition("deactivate")
+
+    def cleanup(self) -> str:
+        return self.transition("cleanup")
+
+    def shutdown(self) -> str:
+        return self.transition("shutdown")
+
+    def bring_up(self) -> str:
+        """configure then activate, from unconfigured (or only activate from inactive)."""
+        if self.state() == UNCONFIGURED:
+            self.configure()
+        return self.activate() if self.state() == INACTIVE else self.state()
+
+    def close(self) -> None:
+        self.node.destroy_client(self._change)
+        self.node.destroy_client(self._get)
+
+    def _call(self, client, request, what: str):
+        if not client.wait_for_service(timeout_sec=self.timeout):
+            raise LifecycleError(f"{self.target}: no lifecycle service for {what} within {self.timeout:g} s "
+                                 f"(not a managed node, or not running)")
+        future = client.call_async(request)
+        if self.spin:
+            rclpy.spin_until_future_complete(self.node, future, timeout_sec=self.timeout)
+        else:
+            done = threading.Event()
+            future.add_done_callback(lambda _: done.set())
+            done.wait(self.timeout)
+        if not future.done() or future.result() is None:
+            raise LifecycleError(f"{self.target}: {what} not answered within {self.timeout:g} s")
+        return future.result()
