@@ -78,14 +78,18 @@ def main() -> None:
     rows = []
     header = (f"{'scene':6} {'trigger':7} {'steps':>5} {'solves':>6} {'reached':>7} {'clr_s[m]':>8} "
               f"{'clr_b[m]':>8} {'len[m]':>6} {'t_tar[s]':>8} {'med[ms]':>7} {'p95[ms]':>7}  causes")
+    defaults = PlannerParams()
+    issue13 = {"guidance": defaults.guidance, "event_rti_iterations": defaults.event_rti_iterations}
     for guidance, names in ((False, args.scenes), (True, args.guided_scenes)):
-        print("Table 1, the paper's method (no guide)" if not guidance else
-              "\nwith the global guide (issue 13)")
+        print("Table 1, the paper's method (no guide, one Gauss-Newton QP per solve)" if not guidance else
+              f"\nthe planner's defaults (issue 13): the global guide, event-triggered solves with up to "
+              f"{defaults.event_rti_iterations} Gauss-Newton QPs")
         print(header)
         for name in names:
             scene = load_scene(name)
             for trig in (False, True):
-                mission = planning_mission(scene, solver=args.solver, event_triggered=trig, guidance=guidance)
+                mission = planning_mission(scene, solver=args.solver, event_triggered=trig,
+                                           **(issue13 if guidance else {}))
                 params = mission.planner_params
                 run = run_scene(mission)
                 s = run.summary() | {"guidance": guidance}

@@ -22,6 +22,7 @@ from collections import Counter
 from pathlib import Path
 
 import campaign_plots
+import yaml
 
 from auv_core.closed_loop import run_closed_loop
 from auv_core.config import Vehicle
@@ -45,6 +46,8 @@ def main(argv=None) -> int:
                     help="shipped: scene.random_scene; hard: hard_scenes.hard_scene, --scenes per kind")
     ap.add_argument("--guidance", choices=("on", "off"), default="on",
                     help="the planner's global guide (off: the paper's method alone)")
+    ap.add_argument("--planner-set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="PlannerParams overrides, values as YAML (e.g. event_rti_iterations=6)")
     ap.add_argument("--kinds", nargs="*", choices=KINDS, default=list(KINDS), help="hard generator kinds")
     ap.add_argument("--profile", metavar="NAME|PATH",
                     help="plant profile (auv_core/profiles, e.g. realistic: current, model mismatch, "
@@ -53,6 +56,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", help="write per-scene results here")
     args = ap.parse_args(argv)
     profile = load_profile(args.profile) if args.profile else None
+    overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.planner_set)}
     if args.generator == "hard":
         jobs = [(kind, args.seed + i) for kind in args.kinds for i in range(args.scenes)]
     else:
@@ -70,7 +74,7 @@ def main(argv=None) -> int:
         scene = (random_scene(seed, appear_probability=args.appearing) if kind == "shipped"
                  else hard_scene(kind, seed, r_auv))
         mission = _mission(profile, scene, seed, tracking_margin=args.tracking_margin,
-                          planner={"guidance": args.guidance == "on"})
+                          planner={"guidance": args.guidance == "on", **overrides})
         feasible = way_exists(scene, mission.planner_params.r_auv + mission.planner_params.collision_margin)
         tracker = tracker or LmpcTracker(mission.tracker_params, mission.vehicle.model, mission.gains)
         r = run_closed_loop(mission, tracker)

@@ -329,9 +329,15 @@ class GlobalGuide:
         if not pr.guidance:
             return target
         radii = inflated_radii(o, pr.r_auv)
-        forced = self.replans > 0 and self._need_search  # a stall: search even if the target is in sight
-        if not forced and segment_clear(pose[:2], target[None, :2], o, radii)[0]:
+        if segment_clear(pose[:2], target[None, :2], o, radii)[0]:
             self._set_direct()
+            if self.replans > 0:
+                # Stalled with the target in sight: not the route but the OCP's own minimum — typically
+                # short of the target, where turning to reach it costs more heading error than the
+                # remaining distance. The heading is not part of "reached": aim with the bearing to it.
+                bearing = math.atan2(target[1] - pose[1], target[0] - pose[0])
+                self.aim_point = np.array([target[0], target[1], bearing])
+                return self.aim_point
             return target
         if self.path is None or recompute or self._need_search:
             path = search_guide(pose[:2], target[:2], o, pr, self.penalties)

@@ -120,6 +120,9 @@ class EventTriggeredPlanner:
                                     off_plan_distance=params.off_plan_distance)
         self.kappa_switch = KappaSwitch(params.A_delta or 1.0, params.beta_ratio)
         self.guide = GlobalGuide(params)
+        # Gauss-Newton QPs of the fast path (None: the solver's own count).
+        self._fast_iterations = (params.event_rti_iterations if params.event_triggered
+                                 and params.solver == "rti-daqp" else None)
         self.target: np.ndarray | None = None
         if target is not None:
             self.set_goal(target)
@@ -276,7 +279,8 @@ class EventTriggeredPlanner:
         iterations = 0
         status = "no_warm_start"
         if warm is not None and cause != CAUSE_INITIAL:
-            sol = self.ocp.solve(pose, aim, kappa, obstacles, warm, is_clear=check, param=param)
+            sol = self.ocp.solve(pose, aim, kappa, obstacles, warm, is_clear=check, param=param,
+                                 max_iter=self._fast_iterations)
             iterations, status = sol.iterations, sol.status
             if sol.success and (sol.clear if sol.clear is not None else check(sol.dense)):
                 return _Found(self._make_plan(t, sol.poses, sol.inputs), STATUS_SOLVED, sol.status,

@@ -348,8 +348,9 @@ class PlannerOCP:
                    iterations: int, is_clear: Callable[[np.ndarray], bool] | None,
                    bounds: tuple[np.ndarray, np.ndarray] | None = None,
                    ) -> tuple[bool, str, np.ndarray, int, tuple[np.ndarray, np.ndarray] | None]:
-        """Real-time iteration: ``iterations`` full Gauss-Newton steps; when the caller's check rejects
-        the result, the same last step halved (then a quarter) before giving up.
+        """Real-time iteration: ``iterations`` full Gauss-Newton steps (fewer when a step moves no input
+        by ``sqp_tol``); when the caller's check rejects the result, the same last step halved (then a
+        quarter) before giving up.
         Returns (success, status, w, iterations, (samples, dense) at w)."""
         lb, ub = bounds if bounds is not None else (self.lbw, self.ubw)
         row_active = np.tile(active, self.params.N_p)
@@ -360,6 +361,9 @@ class PlannerOCP:
             if step is None:
                 return False, "qp_failed", w, it + 1, None
             w = np.clip(w + step, lb, ub)
+            if it + 1 < iterations and np.max(np.abs(step)) < self.params.sqp_tol:
+                iterations = it + 1  # converged: the further QPs would not move it
+                break
         paths = self.paths(p0, w)
         if is_clear is None or is_clear(paths[1]):
             return True, STATUS_RTI, w, iterations, paths

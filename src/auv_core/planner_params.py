@@ -76,6 +76,10 @@ class PlannerParams:
     n_obstacle_slots: int = 12      # obstacles the OCP sees (nearest first); the plan check sees all
     solver: str = "rti-daqp"
     rti_iterations: int = 1         # Gauss-Newton QPs per warm-started rti solve
+    event_rti_iterations: int | None = 2  # with the trigger on: Gauss-Newton QPs per rti solve instead,
+                                    # fewer once converged (issue 13: one QP from a warm start up to 2 s
+                                    # old leaves the plan, followed to its end, far from the optimum and
+                                    # the path longer; None: rti_iterations, as Table 1)
     rti_trust: bool = False         # box the rti steps like the sqp steps (sqp_trust)
     warm_pad: str = "steer"         # warm start beyond the stored sequence: "steer" (to target) or "hold"
     sqp_max_iter: int = 10          # per warm-started sqp solve (stops earlier at sqp_tol)
@@ -143,6 +147,8 @@ class PlannerParams:
         require_non_negative("PlannerParams.trigger_abs_tol", self.trigger_abs_tol)
         require_int_at_least("PlannerParams.n_obstacle_slots", self.n_obstacle_slots, 1)
         require_int_at_least("PlannerParams.rti_iterations", self.rti_iterations, 1)
+        if self.event_rti_iterations is not None:
+            require_int_at_least("PlannerParams.event_rti_iterations", self.event_rti_iterations, 1, 100)
         require_int_at_least("PlannerParams.recovery_iterations", self.recovery_iterations, 1)
         for name in ("guide_cell", "guide_padding", "guide_clearance_scale", "guide_lookahead",
                      "guide_waypoint_radius", "guide_stall_time", "guide_stall_progress",

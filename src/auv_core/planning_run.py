@@ -69,8 +69,10 @@ class PlanningRun:
 def planning_mission(scene: Scene, **planner_overrides: Any) -> Mission:
     """The mission of a planner-only run: the vehicle follows the plan exactly (kinematically), so it
     plans for the vehicle's own radius (no tracking margin). Section 5.1 is the paper's method: the
-    global guide is off unless ``guidance=True`` is passed."""
+    global guide off and one Gauss-Newton QP per event-triggered solve (as Table 1 was measured), unless
+    ``guidance`` / ``event_rti_iterations`` are passed."""
     planner_overrides.setdefault("guidance", False)
+    planner_overrides.setdefault("event_rti_iterations", None)
     return Mission(scene, tracking_margin=0.0, planner=planner_overrides)
 
 

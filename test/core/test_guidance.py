@@ -112,3 +112,23 @@ def test_hard_scenes_are_reproducible_and_the_check_tells_a_narrow_gap_from_a_cl
     assert any(ok for _, ok in gaps.values()) and not all(ok for _, ok in gaps.values())
     with pytest.raises(ValueError, match="kind"):
         hard_scene("maze", 0)
+
+
+@pytest.mark.parametrize("name", ["fig4", "fig6", "fig7"])
+def test_with_the_defaults_the_trigger_costs_no_path_length_and_saves_solves(name):
+    """Issue 13's path-quality target on the Table 1 scenes: the planner's defaults (guide on, event
+    solves with event_rti_iterations Gauss-Newton QPs), trigger on vs off."""
+    defaults = PlannerParams()
+    scene = load_scene(name)
+    kw = {"guidance": True, "event_rti_iterations": defaults.event_rti_iterations}
+    off = run_scene(planning_mission(scene, event_triggered=False, **kw))
+    on = run_scene(planning_mission(scene, event_triggered=True, **kw))
+    assert on.reached and off.reached
+    assert on.path_length <= 1.05 * off.path_length, (on.path_length, off.path_length)
+    assert off.solves >= 7 * on.solves, (off.solves, on.solves)
+    assert on.min_clearance_between > 0.0
+
+
+def test_event_iterations_are_validated():
+    with pytest.raises(ValueError, match="event_rti_iterations"):
+        PlannerParams(event_rti_iterations=0)
