@@ -109,6 +109,8 @@ def chattering_analysis(args, model, reference):
         ("paper, R_t = 1e-4", PAPER_SETTINGS | {"input_weights": (1e-4,) * 3}, IsmcGains()),
         ("paper, φ = 0.05", PAPER_SETTINGS, IsmcGains(boundary_layer=0.05)),
         ("paper, φ = 0.2", PAPER_SETTINGS, IsmcGains(boundary_layer=0.2)),
+        *[(f"R_Δ = {w:g} (all axes)", {"input_rate_weights": (w, w, w)}, IsmcGains())
+          for w in (1e-7, 1e-6, 1e-5, 1e-4)],
         ("R_Δ (default)", {}, IsmcGains()),
         ("R_Δ, φ = 0.2", {}, IsmcGains(boundary_layer=0.2)),
     ]
