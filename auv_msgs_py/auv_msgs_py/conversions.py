@@ -5,7 +5,9 @@ naming the field and the value, so a node can drop the message, warn once and ke
 state. Only standard message types are used, which keeps the suite pluggable into any stack.
 
 Conventions
-- World frame ``map`` (ENU), body frame ``base_link`` (FLU), REP-103.
+- World frame ``map`` (ENU), body frame ``base_link`` (FLU), REP-103, by default: every function takes the
+  frames as arguments (a node passes its configured ones, auv_msgs_py.frames.declare_frames) and refuses
+  a message in another frame with a reason naming both.
 - Odometry: pose in ``header.frame_id`` (world), twist in ``child_frame_id`` (body), REP-105:
   ``twist.linear.x = u`` (surge), ``twist.linear.y = v`` (sway), ``twist.angular.z = r``.
 - Path: ``poses[i].header.stamp`` is the planned time of pose i (sim time when ``use_sim_time``).
@@ -149,11 +151,15 @@ def _position(prefix: str, x: float, y: float, limits: InputLimits) -> tuple[flo
     return x, y
 
 
-def _frame(field: str, frame_id: str, expected: str | None):
+def _frame(field: str, frame_id: str, expected: str | None, role: str = "world_frame"):
+    """``frame_id`` of ``field`` must be non-empty and, unless ``expected`` is None, the configured
+    frame ``expected`` (``role``: world_frame or body_frame, auv_msgs_py.frames); a leading "/" is
+    tolerated (ROS 1 style)."""
     if not frame_id:
         raise MessageRejected(field, frame_id, "empty frame_id")
     if expected is not None and frame_id.lstrip("/") != expected:
-        raise MessageRejected(field, frame_id, f"expected frame {expected!r}")
+        raise MessageRejected(field, frame_id, f"expected frame {expected!r} (the configured {role}), "
+                                               f"got frame {frame_id!r}")
 
 
 def _outgoing_finite(field: str, values) -> list[float]:
@@ -228,11 +234,13 @@ def state_to_odometry(x, t: float, world_frame=WORLD_FRAME, body_frame=BODY_FRAM
 
 
 def state_from_odometry(msg: Odometry, world_frame: str | None = WORLD_FRAME, *,
-                        limits: InputLimits = DEFAULT_INPUT_LIMITS) -> np.ndarray:
-    """nav_msgs/Odometry -> core state (x, y, psi, u, v, r); rejects non-finite, framed wrongly, outside
+                        limits: InputLimits = DEFAULT_INPUT_LIMITS,
+                        body_frame: str | None = None) -> np.ndarray:
+    """nav_msgs/Odometry -> core state (x, y, psi, u, v, r); rejects non-finite, framed wrongly (header in
+    another frame than ``world_frame``; child_frame_id empty, or not ``body_frame`` when given), outside
     the work area, or faster than ``limits``."""
     _frame("header.frame_id", msg.header.frame_id, world_frame)
-    _frame("child_frame_id", msg.child_frame_id, None)
+    _frame("child_frame_id", msg.child_frame_id, body_frame, "body_frame")
     p = msg.pose.pose.position
     tw = msg.twist.twist
     x, y = _position("pose.pose.position", p.x, p.y, limits)
@@ -423,7 +431,7 @@ def tau_from_wrench(msg: WrenchStamped, body_frame: str | None = BODY_FRAME, *,
                     limits: InputLimits = DEFAULT_INPUT_LIMITS) -> np.ndarray:
     """WrenchStamped -> (τ_u, τ_v, τ_r); the out-of-plane components are ignored (3-DOF model); a
     component beyond ``limits`` is refused."""
-    _frame("header.frame_id", msg.header.frame_id, body_frame)
+    _frame("header.frame_id", msg.header.frame_id, body_frame, "body_frame")
     w = msg.wrench
     return np.array(
         [
