@@ -17,7 +17,8 @@ attack is about the stamp, and waits until its publishers are matched before a o
 At the end it reads ``OUT/<group>/summary.json`` (outcome, reached, collisions: the simulator's own
 state), the tracker's watchdog trips while the plant ran (its log: "thrust cut" lines before the
 simulator's "plant stopped"; the summary's ``tracker_watchdog_trips`` also counts trips after the plant
-stopped, expected then) and the nodes' input diagnostics from the bag (``<node>/inputs``: rejected,
+stopped, expected then) and the nodes' input diagnostics from the bag (``<node>/inputs`` or
+``<node>: inputs``, auv_msgs_py.diagnostics.status_owner: rejected,
 foreign and rejected-by-field counters per topic, as deltas over each attack's time window). One line
 per attack: what was sent (count, rate), the mission's outcome, reached, collisions, watchdog trips and
 the rejections it caused at the nodes; one line per mission (peak RSS of the mission's process tree, the
@@ -609,6 +610,7 @@ def _input_series(bag: Path) -> tuple[dict, dict]:
     """From the bag's /diagnostics: (node, inbox) -> [(wall s, rejected, foreign, rejected_by Counter)]
     from each ``<node>/inputs`` status, and node -> its last own status values."""
     from auv_msgs_py import bag_io
+    from auv_msgs_py.diagnostics import INPUTS_TASK, status_owner
 
     series: dict = {}
     last: dict = {}
@@ -617,18 +619,17 @@ def _input_series(bag: Path) -> tuple[dict, dict]:
     inboxes = {inbox for targets in TARGETS.values() for _node, inbox in targets}
     for _topic, t_ns, msg in bag_io.iter_messages(bag, ["/diagnostics"]):
         for status in getattr(msg, "status", ()):
-            name = status.name.lstrip("/")
+            node, task = status_owner(status.name)  # either naming (auv_msgs_py.diagnostics)
             values = {kv.key: kv.value for kv in status.values}
-            if name.endswith("/inputs"):
-                node = name[: -len("/inputs")]
+            if task == INPUTS_TASK:
                 for inbox in inboxes:
                     if f"{inbox}.rejected" in values:
                         series.setdefault((node, inbox), []).append((
                             t_ns * 1e-9, int(values[f"{inbox}.rejected"]),
                             int(values.get(f"{inbox}.foreign", 0) or 0),
                             _parse_fields(values.get(f"{inbox}.rejected_by", ""))))
-            else:
-                last.setdefault(name, {}).update(values)
+            else:  # the node's own statuses (legacy: its one status; task naming: every other task)
+                last.setdefault(node, {}).update(values)
     return series, last
 
 

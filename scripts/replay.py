@@ -592,6 +592,8 @@ def _diagnostics(entries: list[tuple[int, Any]], clock: Clock, vehicles: dict[st
                  ns_list: list[str], by_ns: dict[str, Vehicle], panels: dict[str, list[Series]],
                  events_of: dict[str, list[dict[str, Any]]], limits: Limits) -> None:
     """Planner / tracker / simulator statuses (recognised by their keys) -> plot series and events."""
+    from auv_msgs_py.diagnostics import status_namespace, status_owner
+
     rows: dict[tuple[str, str], dict[str, list[float]]] = {}  # (status name, key) -> t, y
 
     def add(name: str, key: str, t: float, value: float | None) -> None:
@@ -655,8 +657,8 @@ def _diagnostics(entries: list[tuple[int, Any]], clock: Clock, vehicles: dict[st
         for kind, k, panel, text in plan:
             if kinds.get(name) != kind or k != key:
                 continue
-            v = by_ns.get(_owner(_ns_and_name(name)[0], ns_list) or "") if multi else None
-            group = v.label if v is not None else (name.lstrip("/") if multi else "")
+            v = by_ns.get(_owner(status_namespace(name), ns_list) or "") if multi else None
+            group = v.label if v is not None else (status_owner(name)[0] if multi else "")
             mode = "points" if kind == "planner" and key == "solve_ms" else modes.get(key, "line")
             order = np.argsort(data["t"], kind="stable")
             panels[panel].append(Series(f"{group} {text}".strip(), [data["t"][i] for i in order],
@@ -666,7 +668,9 @@ def _diagnostics(entries: list[tuple[int, Any]], clock: Clock, vehicles: dict[st
 def _event(events_of: dict[str, list[dict[str, Any]]], status_name: str, ns_list: list[str],
            by_ns: dict[str, Vehicle], vehicles: dict[str, Vehicle], event: dict[str, Any]) -> None:
     """Attach an event to the vehicle of the node's namespace (the only vehicle, if just one)."""
-    o = _owner(_ns_and_name(status_name)[0], ns_list)
+    from auv_msgs_py.diagnostics import status_namespace
+
+    o = _owner(status_namespace(status_name), ns_list)
     v = by_ns.get(o) if o is not None else None
     if v is None and len(vehicles) == 1:
         v = next(iter(vehicles.values()))

@@ -1,8 +1,26 @@
-"""diagnostic_msgs helpers: every node reports its state on /diagnostics, the ROS convention."""
+"""diagnostic_msgs helpers: every node reports its state on /diagnostics, the ROS convention.
+
+Status names come in two forms, both parsed by :func:`status_owner`:
+
+- legacy (what the nodes publish today): ``/<ns>/<node>`` for the node's own status and
+  ``/<ns>/<node>/inputs`` for its inputs;
+- ``node: task`` (diagnostic_updater's style, :func:`status_name`): ``<ns>/<node>: <task>``, the node's
+  fully qualified name without the leading "/" (unique across vehicles) and the task, e.g.
+  ``falcon/lmpc_tracker: tracking``, ``falcon/lmpc_tracker: inputs``.
+
+``hardware_id`` names the vehicle (:func:`hardware_id`: the ``hardware_id`` parameter, else the
+namespace, else ``auv-mpc`` as today), and :class:`DiagnosticsRate` bounds how often a node publishes
+(``DiagnosticsParams.period``): at most once per period, at once when the level changes.
+"""
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+from auv_core.validation import require_non_negative
 
 OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
                           DiagnosticStatus.STALE)
@@ -14,16 +32,106 @@ def _text(value) -> str:
     return str(value)
 
 
+#: The hardware_id of every status today, and of a node with no namespace and no hardware_id parameter.
+DEFAULT_HARDWARE_ID = "auv-mpc"
+#: The legacy name's suffix of a node's input status.
+INPUTS_TASK = "inputs"
+
+
+def status_name(node, task: str) -> str:
+    """``<ns>/<node>: <task>`` for the rclpy ``node`` (its fully qualified name without the leading
+    "/"), diagnostic_updater's ``node: task`` style."""
+    if not task or ": " in task:
+        raise ValueError(f"diagnostics task must be non-empty without ': ', got {task!r}")
+    return f"{node.get_fully_qualified_name().lstrip('/')}: {task}"
+
+
+def status_owner(name: str) -> tuple[str, str]:
+    """(node, task) of a status name in either form: ``falcon/lmpc_tracker: inputs`` and the legacy
+    ``/falcon/lmpc_tracker/inputs`` both give ("falcon/lmpc_tracker", "inputs"); the legacy node status
+    ``/falcon/lmpc_tracker`` gives ("falcon/lmpc_tracker", ""). The node is its fully qualified name
+    without the leading "/"."""
+    node, sep, task = name.partition(": ")
+    if sep:
+        return node.strip().lstrip("/"), task.strip()
+    bare = name.lstrip("/")
+    if bare.endswith(f"/{INPUTS_TASK}"):
+        return bare[: -len(INPUTS_TASK) - 1], INPUTS_TASK
+    return bare, ""
+
+
+def status_namespace(name: str) -> str:
+    """The namespace of the node a status name belongs to (``/falcon``; "" for the root)."""
+    node = status_owner(name)[0]
+    head = node.rpartition("/")[0]
+    return f"/{head}" if head else ""
+
+
+def hardware_id(node, configured: str = "") -> str:
+    """The vehicle a node's statuses are about: ``configured`` (the ``hardware_id`` parameter) if set,
+    else the node's namespace without the leading "/" (``falcon``), else :data:`DEFAULT_HARDWARE_ID`."""
+    if configured:
+        return configured
+    return node.get_namespace().strip("/") or DEFAULT_HARDWARE_ID
+
+
+#: Longest diagnostics period [s].
+MAX_DIAGNOSTICS_PERIOD_S = 3600.0
+
+
+@dataclass(frozen=True)
+class DiagnosticsParams:
+    """Diagnostics settings (ROS parameters ``diagnostics.*``).
+
+    - ``hardware_id``: the vehicle named in every status ("" = the namespace, else ``auv-mpc``).
+    - ``period`` [s]: a node publishes its statuses at most once per period (≤ 3600 s), and at once
+      when a status's level changes; 0 = every step.
+    - ``naming``: ``"legacy"`` (``/<ns>/<node>``, ``/<ns>/<node>/inputs``, today's) or ``"task"``
+      (``<ns>/<node>: <task>``).
+    """
+
+    hardware_id: str = ""
+    period: float = 1.0
+    naming: str = "legacy"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.hardware_id, str) or len(self.hardware_id) > 256:
+            raise ValueError(f"DiagnosticsParams.hardware_id must be a string of at most 256 characters, "
+                             f"got {self.hardware_id!r}")
+        object.__setattr__(self, "period", require_non_negative(
+            "DiagnosticsParams.period", self.period, maximum=MAX_DIAGNOSTICS_PERIOD_S))
+        if self.naming not in ("legacy", "task"):
+            raise ValueError(f"DiagnosticsParams.naming must be legacy or task, got {self.naming!r}")
+
+
+class DiagnosticsRate:
+    """At most one publication per ``period`` [s] of the caller's clock, and one at once whenever the
+    level changes (a fault is reported when it happens, not up to a period later); period 0: always."""
+
+    def __init__(self, period: float) -> None:
+        self.period = require_non_negative("DiagnosticsRate.period", period, maximum=MAX_DIAGNOSTICS_PERIOD_S)
+        self._last = -math.inf
+        self._level: int | None = None
+
+    def due(self, now: float, level: int) -> bool:
+        """Whether to publish at time ``now`` [s] a status of ``level``; if so it counts as published."""
+        if self.period > 0.0 and level == self._level and now - self._last < self.period:
+            return False
+        self._last, self._level = now, level
+        return True
+
+
 def diagnostic_array(node, level: int, message: str, values: dict, stamp=None,
-                     part: str = "") -> DiagnosticArray:
-    """One DiagnosticArray with one status named after ``node`` (``<node>/<part>`` for a part of it,
-    e.g. its inputs) carrying ``values`` as key/values."""
+                     part: str = "", task: str = "", hardware: str = DEFAULT_HARDWARE_ID) -> DiagnosticArray:
+    """One DiagnosticArray with one status carrying ``values`` as key/values, named in the legacy form
+    after ``node`` (``<node>/<part>`` for a part of it, e.g. its inputs), or, with ``task``, in the
+    ``node: task`` form (:func:`status_name`); ``hardware`` its hardware_id (:func:`hardware_id`)."""
     name = node.get_fully_qualified_name()
     status = DiagnosticStatus(
         level=level,
-        name=f"{name}/{part}" if part else name,
+        name=status_name(node, task) if task else (f"{name}/{part}" if part else name),
         message=message,
-        hardware_id="auv-mpc",
+        hardware_id=hardware,
         values=[KeyValue(key=k, value=_text(v)) for k, v in values.items()],
     )
     array = DiagnosticArray(status=[status])
@@ -31,12 +139,15 @@ def diagnostic_array(node, level: int, message: str, values: dict, stamp=None,
     return array
 
 
-def input_status(node, inputs) -> DiagnosticArray:
-    """The node's input status (``<node>/inputs``, see ``auv_msgs_py.inbox.Inputs.status``): per topic
-    accepted, rejected (count, rate, by field), its publishers and source; ERROR while a control topic
-    has a second publisher, naming it."""
+def input_status(node, inputs, naming: str = "legacy",
+                 hardware: str = DEFAULT_HARDWARE_ID) -> DiagnosticArray:
+    """The node's input status (``<node>/inputs``, or ``<node>: inputs`` with ``naming="task"``; see
+    ``auv_msgs_py.inbox.Inputs.status``): per topic accepted, rejected (count, rate, by field), its
+    publishers and source; ERROR while a control topic has a second publisher, naming it."""
     level, message, values = inputs.status()
-    return diagnostic_array(node, level, message, values, part="inputs")
+    if naming == "task":
+        return diagnostic_array(node, level, message, values, task=INPUTS_TASK, hardware=hardware)
+    return diagnostic_array(node, level, message, values, part=INPUTS_TASK, hardware=hardware)
 
 
 def publisher(node):
