@@ -20,6 +20,7 @@ def test_the_realistic_profile_sets_the_issues_plant_and_the_trackers_estimator(
     assert sim.thruster_time_constant == 0.1
     assert sim.sensing.pose_sigma == (0.05, 0.05, 0.0175) and sim.sensing.obstacle_position_sigma > 0
     assert m.tracker_params.disturbance_estimation is True
+    assert m.tracker_params.thruster_time_constant == sim.thruster_time_constant  # the tracker knows the lag
     assert profile.summary()["plant_model"] == {"added_mass": 1.2, "damping": 0.8}
 
 

@@ -29,6 +29,8 @@ sensing:
   obstacle_position_sigma: 0.05
   obstacle_velocity_sigma: 0.02
   seed: 11
-# The controllers' side: the tracker estimates the lumped disturbance (TrackerParams).
+# The controllers' side (TrackerParams, docs/TRACKING.md): the tracker estimates the lumped disturbance
+# and knows the thrusters' lag (an unmodelled 0.1 s lag destabilises the near-deadbeat LMPC).
 tracker:
   disturbance_estimation: true
+  thruster_time_constant: 0.1
