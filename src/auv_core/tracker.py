@@ -514,9 +514,11 @@ class LmpcTracker:
         the plant got since the previous step (the command itself without a lag)."""
         dt = 0.0 if self._last_time is None else t - self._last_time
         self._last_time = t
-        if self._lag <= 0.0 or dt <= 0.0:
+        if self._lag <= 0.0:
             self._delivered = self._last_tau.copy()
             return self._last_tau.copy()
+        if dt <= 0.0:  # no time has passed: the thrusters deliver what they did
+            return self._delivered.copy()
         decay, mean_weight = _lag_weights(dt, self._lag)
         mean = self._last_tau + (self._delivered - self._last_tau) * mean_weight
         self._delivered = self._last_tau + (self._delivered - self._last_tau) * decay

@@ -197,3 +197,19 @@ def test_bad_observer_parameters_are_refused_naming_the_field(kwargs, field):
 def test_bad_tracker_parameters_are_refused_naming_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         TrackerParams(**kwargs)
+
+
+def test_a_modelled_thruster_lag_keeps_the_lmpc_on_the_path_an_unmodelled_one_does_not():
+    scene = Scene("lag", start=X0[:3], target=(100.0, 0.0, 0.0), obstacles=(), duration=100.0)
+
+    def rmse(time_constant):
+        plant = Simulator(scene, SimParams(dt=T, thruster_time_constant=0.1), x0=X0)
+        t = tracker(thruster_time_constant=time_constant)
+        run = run_tracking_loop(t, REFERENCE, X0, 100, T, plant=plant)
+        d, _ = errors(run)
+        return float(np.sqrt(np.mean(d[run.times >= 2.0 - 1e-9] ** 2))), t.fallback_count
+
+    told, fallbacks = rmse(0.1)
+    untold, _ = rmse(0.0)
+    assert told < 0.005 and fallbacks == 0, told
+    assert untold > 5.0 * told, (told, untold)
