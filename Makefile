@@ -11,12 +11,21 @@ RUN := scripts/ros_env.sh
 # colcon itself needs no ROS prefixes; without this it warns that the venv has no local_setup.
 COLCON := env AMENT_PREFIX_PATH= colcon
 PACKAGES := src auv_msgs_py auv_sim auv_planner auv_tracker
+# tf2_msgs/TFMessage (/tf) from its definition: built only when no tf2_msgs is installed (the PyPI wheels
+# lack it); a ROS install on AMENT_PREFIX_PATH (other than this workspace's install/) uses its own.
+INTERFACES := interfaces/tf2_msgs
+TF2_MSGS_INSTALLED := $(firstword $(foreach p,$(subst :, ,$(AMENT_PREFIX_PATH)),$(if $(filter \
+	$(CURDIR)/install%,$(p)),,$(wildcard $(p)/share/tf2_msgs/package.xml))))
+COLCON_SKIP := $(if $(TF2_MSGS_INSTALLED),--packages-skip tf2_msgs)
+CMAKE_PACKAGES := $(if $(TF2_MSGS_INSTALLED),0,1)
 VENV_STAMP := $(VENV)/.requirements.stamp
 BUILD_STAMP := install/.build.stamp
 # With --symlink-install the Python sources are used in place; only the manifests, entry
 # points and resource markers need a rebuild.
 BUILD_INPUTS := $(wildcard $(addsuffix /package.xml,$(PACKAGES)) $(addsuffix /setup.py,$(PACKAGES)) \
-	$(addsuffix /setup.cfg,$(PACKAGES)) $(addsuffix /resource/*,$(PACKAGES))) colcon_defaults.yaml colcon.meta
+	$(addsuffix /setup.cfg,$(PACKAGES)) $(addsuffix /resource/*,$(PACKAGES)) \
+	$(addsuffix /package.xml,$(INTERFACES)) $(addsuffix /CMakeLists.txt,$(INTERFACES)) \
+	$(addsuffix /msg/*.msg,$(INTERFACES))) colcon_defaults.yaml colcon.meta
 
 MISSION_ARGS ?=
 PYTEST_ARGS ?=
@@ -40,8 +49,13 @@ $(BUILD_STAMP): $(VENV_STAMP) $(BUILD_INPUTS)
 	@# A malformed package.xml makes colcon fall back to plain Python silently: refuse that.
 	@n=$$($(RUN) $(COLCON) list | grep -c "(ros.ament_python)"); [ "$$n" -eq 5 ] || \
 	  { $(RUN) $(COLCON) list; echo "expected 5 ros.ament_python packages, colcon sees $$n"; exit 1; }
-	$(RUN) $(COLCON) build --event-handlers console_cohesion- summary+ > log-build.txt || \
-	  { cat log-build.txt; exit 1; }
+	@n=$$($(RUN) $(COLCON) list $(COLCON_SKIP) | grep -c "(ros.ament_cmake)" || true); \
+	  [ "$$n" -eq $(CMAKE_PACKAGES) ] || { $(RUN) $(COLCON) list; echo "expected $(CMAKE_PACKAGES) \
+	  ros.ament_cmake package (tf2_msgs) to build, colcon sees $$n"; exit 1; }
+	@# The build keeps AMENT_PREFIX_PATH (the venv): CMake's ament index finds the wheels' typesupports
+	@# there; colcon's one warning about the venv (no local_setup.*, it is not a colcon prefix) is dropped.
+	$(RUN) colcon build $(COLCON_SKIP) --event-handlers console_cohesion- summary+ > log-build.txt \
+	  2> >(grep -v "AMENT_PREFIX_PATH doesn't contain any 'local_setup" >&2) || { cat log-build.txt; exit 1; }
 	@rm -f log-build.txt
 	@touch $@
 

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, PoseStamped, Quaternion, WrenchStamped
+from geometry_msgs.msg import Point, PoseStamped, Quaternion, TransformStamped, WrenchStamped
 from nav_msgs.msg import Odometry, Path
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension
 from visualization_msgs.msg import Marker, MarkerArray
@@ -230,6 +230,21 @@ def state_to_odometry(x, t: float, world_frame=WORLD_FRAME, body_frame=BODY_FRAM
     msg.twist.twist.linear.x = float(x[3])
     msg.twist.twist.linear.y = float(x[4])
     msg.twist.twist.angular.z = float(x[5])
+    return msg
+
+
+def state_to_transform(x, t: float, world_frame=WORLD_FRAME, body_frame=BODY_FRAME) -> TransformStamped:
+    """Core state (x, y, psi, ...) at time t [s] -> geometry_msgs/TransformStamped ``world_frame`` ->
+    ``body_frame`` (the vehicle's pose in the world: translation (x, y, 0), rotation yaw psi), as a
+    localisation or a simulator bridge puts on /tf (non-finite refused)."""
+    _outgoing_finite("state", x[:3])
+    msg = TransformStamped()
+    msg.header.stamp = sec_to_time(t)
+    msg.header.frame_id = world_frame
+    msg.child_frame_id = body_frame
+    msg.transform.translation.x = float(x[0])
+    msg.transform.translation.y = float(x[1])
+    msg.transform.rotation = quaternion_from_yaw(float(x[2]))
     return msg
 
 

@@ -20,6 +20,7 @@ PLANNER_STEP = "planner_step"  # std_msgs/Header: the planner finished step `sta
 GOAL = "goal_pose"  # geometry_msgs/PoseStamped: planner goal (Nav2's name)
 DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray (absolute, the ROS convention)
 CLOCK = "/clock"  # rosgraph_msgs/Clock from the simulator
+TF = "/tf"  # tf2_msgs/TFMessage: world_frame -> body_frame (absolute, as tf2 listens)
 
 WORLD_FRAME = "map"  # ENU, REP-103
 BODY_FRAME = "base_link"  # FLU, REP-103
@@ -59,6 +60,9 @@ LATCHED_QOS = _reliable(1, latched=True)
 #: planner_step notes: a tracker whose reader matches late (start-up) still gets the recent notes,
 #: so no step of a lock-step run waits on a note lost to discovery.
 STEP_QOS = _reliable(10, latched=True)
+
+#: /tf as tf2's TransformBroadcaster publishes it (reliable, volatile, keep last 100).
+TF_QOS = _reliable(100, latched=False)
 
 #: /diagnostics as diagnostic_updater publishes it.
 DIAGNOSTICS_QOS = _reliable(10, latched=False)
