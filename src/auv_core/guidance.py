@@ -298,6 +298,11 @@ class GlobalGuide:
             return None
         ahead = self._ahead(pose)
         pts = self.path.points[ahead]
+        if math.dist(pose[:2], self.path.points[self._k]) > pr.guide_off_path:
+            # The vehicle left the path (it took a shortcut to an aim, or an escape): the stored path's
+            # visible points may now lie behind an obstacle it passed on the other side. Search again
+            # from where it is at the next solve (no solve of its own).
+            self._need_search = True
         if o.shape[0] and pts.shape[0]:
             d = np.hypot(pts[:, 0:1] - o[None, :, 0], pts[:, 1:2] - o[None, :, 1])
             if np.any(d < inflated_radii(o, pr.r_auv)[None, :] - 0.5 * self.path.cell):
@@ -360,7 +365,9 @@ class GlobalGuide:
         if candidates.size == 0:
             self._set_direct()
             return target
-        seen = segment_clear(pose[:2], p.points[candidates], o, radii)
+        # An intermediate aim must be in sight with a margin: a straight line grazing an inflated circle
+        # makes the OCP's plan graze it too, with no room left if that obstacle starts to move.
+        seen = segment_clear(pose[:2], p.points[candidates], o, radii + pr.guide_sight_margin)
         k = int(candidates[np.flatnonzero(seen)[-1]]) if seen.any() else int(candidates[0])
         if k == p.points.shape[0] - 1:
             self.aim_point, self.aim_is_target = target, True

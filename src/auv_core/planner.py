@@ -282,7 +282,11 @@ class EventTriggeredPlanner:
             sol = self.ocp.solve(pose, aim, kappa, obstacles, warm, is_clear=check, param=param,
                                  max_iter=self._fast_iterations)
             iterations, status = sol.iterations, sol.status
-            if sol.success and (sol.clear if sol.clear is not None else check(sol.dense)):
+            followable = (reachable is None or not pr.fast_path_followable
+                          or reachable[0] - 1e-9 <= sol.inputs[0, 0] <= reachable[1] + 1e-9)
+            if not followable:
+                status = "rti_first_speed_unreachable"
+            if followable and sol.success and (sol.clear if sol.clear is not None else check(sol.dense)):
                 return _Found(self._make_plan(t, sol.poses, sol.inputs), STATUS_SOLVED, sol.status,
                               sol.iterations, time.perf_counter() - started)
             if not pr.recovery:

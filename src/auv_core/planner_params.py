@@ -36,7 +36,9 @@ _MAXIMA: dict[str, float] = {
     "P": 1e12, "S": 1e12, "slack_penalty": 1e12, "tail_check": 60.0, "threat_horizon": 60.0,
     "guide_cell": 10.0, "guide_max_cells": 1_000_000, "guide_padding": 1000.0, "guide_span": 10.0,
     "guide_sweep": 60.0, "guide_clearance_weight": 1e3, "guide_clearance_scale": 100.0,
-    "guide_lookahead": 1000.0, "guide_waypoint_radius": 100.0, "guide_stall_time": 3600.0,
+    "guide_lookahead": 1000.0, "guide_waypoint_radius": 100.0, "guide_off_path": 100.0,
+    "guide_sight_margin": 100.0,
+    "guide_stall_time": 3600.0,
     "guide_stall_progress": 100.0, "guide_stall_replans": 100, "guide_stall_penalty": 1e6,
     "guide_stall_radius": 100.0,
     "n_obstacle_slots": 64, "rti_iterations": 100, "recovery_iterations": 100, "sqp_max_iter": 1000,
@@ -102,6 +104,11 @@ class PlannerParams:
                                     # surge speed, its guesses ramping from it at a_max; when nothing is
                                     # clear, the least intruding of those, not a stop (None: the
                                     # kinematic model's instant speed changes)
+    fast_path_followable: bool = True  # with a measured velocity and surge_accel_max: a fast-path (rti)
+                                    # result whose first speed the vehicle cannot reach within one sample
+                                    # goes to the (bounded) recovery instead of being followed (issue 13:
+                                    # soak seed 424309, an instant reversal beside an obstacle that
+                                    # started moving)
     off_plan_distance: float | None = 0.1  # d_off [m]: re-solve (cause off_plan) when the measured
                                     # position is farther than this from the stored plan's (None: off)
     guidance: bool = True           # global guide beside the EMPC (guidance.py, issue 13); False: the
@@ -114,7 +121,11 @@ class PlannerParams:
     guide_clearance_weight: float = 2.0  # w: edge cost factor 1 + w·exp(-clearance/σ) [1]
     guide_clearance_scale: float = 0.3   # σ [m]
     guide_lookahead: float = 3.0    # the aim: the farthest visible guide point within this along it [m]
+    guide_sight_margin: float = 0.15  # an intermediate aim is in sight when the segment to it keeps
+                                    # R_j + this from every obstacle [m]
     guide_waypoint_radius: float = 0.4  # re-solve (guide_waypoint) within this of an intermediate aim [m]
+    guide_off_path: float = 0.5     # the vehicle this far from the guide path: search again at the next
+                                    # solve, from where it is [m]
     guide_stall_time: float = 6.0   # no progress along the guide for this long: re-plan it [s]
     guide_stall_progress: float = 0.1  # progress = the guide's cost-to-go shrinking by this [m]
     guide_stall_replans: int = 2    # re-plans without progress before the planner reports stalled
@@ -151,14 +162,15 @@ class PlannerParams:
             require_int_at_least("PlannerParams.event_rti_iterations", self.event_rti_iterations, 1, 100)
         require_int_at_least("PlannerParams.recovery_iterations", self.recovery_iterations, 1)
         for name in ("guide_cell", "guide_padding", "guide_clearance_scale", "guide_lookahead",
-                     "guide_waypoint_radius", "guide_stall_time", "guide_stall_progress",
+                     "guide_waypoint_radius", "guide_off_path", "guide_stall_time", "guide_stall_progress",
                      "guide_stall_radius"):
             require_positive(f"PlannerParams.{name}", getattr(self, name))
-        for name in ("guide_span", "guide_sweep", "guide_clearance_weight", "guide_stall_penalty"):
+        for name in ("guide_span", "guide_sweep", "guide_clearance_weight", "guide_stall_penalty",
+                     "guide_sight_margin"):
             require_non_negative(f"PlannerParams.{name}", getattr(self, name))
         require_int_at_least("PlannerParams.guide_max_cells", self.guide_max_cells, 100)
         require_int_at_least("PlannerParams.guide_stall_replans", self.guide_stall_replans, 0)
-        for name in ("recovery", "rti_trust", "event_triggered", "jit", "guidance"):
+        for name in ("recovery", "rti_trust", "event_triggered", "jit", "guidance", "fast_path_followable"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"PlannerParams.{name} must be true or false, got {getattr(self, name)!r}")
         require_int_at_least("PlannerParams.sqp_max_iter", self.sqp_max_iter, 1)

@@ -14,7 +14,7 @@ from auv_core.hard_scenes import KINDS, hard_scene, way_exists
 from auv_core.mission import Mission
 from auv_core.planner_params import PlannerParams
 from auv_core.planning_run import planning_mission, run_scene
-from auv_core.scene import load_scene, parse_scene
+from auv_core.scene import load_scene, parse_scene, random_scene
 from auv_core.tracker import LmpcTracker
 
 AHEAD = {"name": "ahead", "start": [-3, 0, 0], "target": [3, 0, 0], "duration": 40,
@@ -132,3 +132,12 @@ def test_with_the_defaults_the_trigger_costs_no_path_length_and_saves_solves(nam
 def test_event_iterations_are_validated():
     with pytest.raises(ValueError, match="event_rti_iterations"):
         PlannerParams(event_rti_iterations=0)
+
+
+def test_soak_seed_424309_an_obstacle_starting_to_move_beside_a_guided_pass_is_not_hit(tracker):
+    """The guide once aimed along a line grazing a resting obstacle, which then moved into the vehicle
+    (−0.005 m): intermediate aims now need guide_sight_margin, the fast path must be followable."""
+    scene = random_scene(424309, appear_probability=0.0)
+    r = run_closed_loop(Mission(scene), tracker)
+    assert r.outcome == "reached", r.reason
+    assert r.min_clearance > 0.02
