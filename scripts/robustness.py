@@ -107,9 +107,13 @@ CONTROLLERS: dict[str, tuple[str, dict[str, Any]]] = {
 PAPER = PAPER_SETTINGS | {"disturbance_estimation": False}
 
 
-def sim_params(condition: str, sample_time: float) -> SimParams:
-    """The plant of ``condition``."""
-    return SimParams(dt=sample_time, substeps=Timing.plant_substeps, **CONDITIONS[condition])
+def sim_params(condition: str, sample_time: float, seed: int = SEED) -> SimParams:
+    """The plant of ``condition``, its current's and sensor's random streams seeded by ``seed``."""
+    fields = dict(CONDITIONS[condition])
+    for name in ("current", "sensing"):
+        if name in fields:
+            fields[name] = replace(fields[name], seed=seed)
+    return SimParams(dt=sample_time, substeps=Timing.plant_substeps, **fields)
 
 
 def build_controller(name: str, reference: SineReference, sample_time: float, thruster_lag: float,
@@ -131,14 +135,14 @@ def build_controller(name: str, reference: SineReference, sample_time: float, th
 
 
 def run_row(name: str, condition: str, steps: int, sample_time: float,
-            cache: dict[tuple[tuple[str, str], ...], LmpcTracker]) -> dict[str, Any]:
+            cache: dict[tuple[tuple[str, str], ...], LmpcTracker], seed: int = SEED) -> dict[str, Any]:
     """One controller under one condition: the row of the table."""
     reference = SineReference()
     controller = build_controller(name, reference, sample_time,
                                   CONDITIONS[condition].get("thruster_time_constant", 0.0), cache)
     scene = Scene("robustness", start=(X0[0], X0[1], X0[2]), target=(1e3, 0.0, 0.0), obstacles=(),
                   duration=steps * sample_time + 1.0)
-    plant = Simulator(scene, sim_params(condition, sample_time), x0=X0)
+    plant = Simulator(scene, sim_params(condition, sample_time, seed), x0=X0)
     run = run_tracking_loop(controller, reference, X0, steps, sample_time, plant=plant)
     states, refs, times = run.states[:-1], run.references[:-1], run.times
     dist = np.hypot(states[:, 0] - refs[:, 0], states[:, 1] - refs[:, 1])
@@ -186,12 +190,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--T", type=float, default=Timing.period, help="control period [s]")
     parser.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS))
     parser.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=list(CONTROLLERS))
+    parser.add_argument("--seed", type=int, default=SEED, help="seed of the current and the sensor noise")
     args = parser.parse_args(argv)
     if args.steps < 20:
         parser.error("--steps must be >= 20 (the metrics start at t = 2 s)")
     started = time.perf_counter()
     cache: dict[tuple[tuple[str, str], ...], LmpcTracker] = {}
-    rows = [run_row(name, condition, args.steps, args.T, cache)
+    rows = [run_row(name, condition, args.steps, args.T, cache, args.seed)
             for condition in args.conditions for name in args.controllers]
     print(f"Robustness: sine reference, {args.steps} steps of {args.T} s, core Simulator (RK4 x"
           f"{Timing.plant_substeps}); RMSE and max error over t >= 2 s, ss = mean error over the last "
@@ -200,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
     bad = [r for r in rows if r.get("non_finite")]
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        config = {"steps": args.steps, "T": args.T, "x0": X0, "seed": SEED,
+        config = {"steps": args.steps, "T": args.T, "x0": X0, "seed": args.seed,
                   "conditions": {c: {k: repr(v) for k, v in CONDITIONS[c].items()} for c in args.conditions},
                   "controllers": {n: {k: repr(v) for k, v in CONTROLLERS[n][1].items()}
                                   for n in args.controllers}}
