@@ -2,14 +2,14 @@
 yaw [N m], FLU), as small QPs solved by daqp through CasADi (docs/INTEGRATION.md, "Thruster output").
 
 For a 3 × n thrust matrix B (τ = B f, n ≥ 3, :attr:`auv_core.models.FalconParams.thrust_matrix`) and
-per-thruster bounds |f_j| ≤ l_j, in that order:
+per-thruster bounds −r_j ≤ f_j ≤ l_j (forward l_j, reverse r_j; r = l unless set), in that order:
 
-1. **exact** — min ½ Σ_j (f_j / l_j)²  s.t.  B f = τ,  |f_j| ≤ l_j. When τ is deliverable this is the
+1. **exact** — min ½ Σ_j (f_j / l_j)²  s.t.  B f = τ,  −r_j ≤ f_j ≤ l_j. When τ is deliverable this is the
    answer: the wrench met exactly with the least normalised effort (one QP per step).
 2. when it is not (daqp reports the QP infeasible), the deliverable wrench closest to τ:
 
    - ``priority="weighted"`` (default): min ½ Σ_i w_i (s_i / c_i)² + ½ μ Σ_j (f_j / l_j)²  s.t.
-     B f + s = τ, with c_i = Σ_j |B_ij| l_j the axis capacity (so the weights are dimensionless) and
+     B f + s = τ, with c_i = Σ_j |B_ij| max(l_j, r_j) the axis capacity (so the weights are dimensionless) and
      ``error_weights`` w = (1, 1, 100) by default: yaw error weighs 100 times surge or sway error, so the
      heading is held first and surge/sway give way.
    - ``priority="direction"``: max α ∈ [0, 1]  s.t.  B f = α τ (as min ½ (1 − α)² + ½ μ Σ (f_j / l_j)²):
@@ -69,14 +69,17 @@ class AllocationParams:
       error, ``error_weights``) or ``"direction"`` (the demand scaled down, direction kept).
     - ``error_weights`` (surge, sway, yaw): dimensionless weights on the wrench error normalised by
       each axis's capacity, each in (0, 1e6]; default (1, 1, 100), heading first.
-    - ``thrust_limits`` [N]: |f_j| ≤ l_j. None (default): the vehicle's ``FalconParams.thrust_max``
-      for every thruster; one number: the same for every thruster; n numbers: one per thruster (each
-      in (0, 1e6] N).
+    - ``thrust_limits`` [N]: f_j ≤ l_j (forward). None (default): the vehicle's
+      ``FalconParams.thrust_max`` for every thruster; one number: the same for every thruster; n
+      numbers: one per thruster (each in (0, 1e6] N).
+    - ``reverse_thrust_limits`` [N]: f_j ≥ −r_j (most propellers push less astern). None (default):
+      r = l (symmetric); one number or n numbers as above.
     """
 
     priority: str = "weighted"
     error_weights: tuple[float, float, float] = (1.0, 1.0, 100.0)
     thrust_limits: tuple[float, ...] | None = None
+    reverse_thrust_limits: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.priority not in PRIORITIES:
@@ -84,27 +87,39 @@ class AllocationParams:
                              f"got {self.priority!r}")
         object.__setattr__(self, "error_weights", require_vector(
             "AllocationParams.error_weights", self.error_weights, 3, positive=True, maximum=MAX_ERROR_WEIGHT))
-        if self.thrust_limits is not None:
-            raw = self.thrust_limits
+        for name in ("thrust_limits", "reverse_thrust_limits"):
+            raw = getattr(self, name)
+            if raw is None:
+                continue
             items = [raw] if isinstance(raw, (int, float)) and not isinstance(raw, bool) else raw
             if isinstance(items, (str, bytes)) or not hasattr(items, "__len__") or len(items) == 0:
-                raise ValueError(f"AllocationParams.thrust_limits must be one number or one per thruster "
-                                 f"[N], got {raw!r}")
-            object.__setattr__(self, "thrust_limits", tuple(
-                require_positive(f"AllocationParams.thrust_limits[{j}]", v, maximum=FALCON_THRUST_MAX_N)
+                raise ValueError(f"AllocationParams.{name} must be one number or one per thruster [N], "
+                                 f"got {raw!r}")
+            object.__setattr__(self, name, tuple(
+                require_positive(f"AllocationParams.{name}[{j}]", v, maximum=FALCON_THRUST_MAX_N)
                 for j, v in enumerate(items)))
 
     def limits(self, falcon: FalconParams) -> FloatArray:
-        """Per-thruster bounds l [N] for the vehicle ``falcon`` (its n thrusters)."""
+        """Per-thruster forward bounds l [N] for the vehicle ``falcon`` (its n thrusters)."""
+        return self._per_thruster("thrust_limits", self.thrust_limits, falcon, None)
+
+    def reverse_limits(self, falcon: FalconParams) -> FloatArray:
+        """Per-thruster reverse bounds r [N] (f_j ≥ −r_j); the forward ones unless set."""
+        return self._per_thruster("reverse_thrust_limits", self.reverse_thrust_limits, falcon,
+                                  self.limits(falcon))
+
+    @staticmethod
+    def _per_thruster(name: str, values: tuple[float, ...] | None, falcon: FalconParams,
+                      unset: FloatArray | None) -> FloatArray:
         n = np.asarray(falcon.thrust_matrix).shape[1]
-        if self.thrust_limits is None:
-            return np.full(n, float(falcon.thrust_max))
-        if len(self.thrust_limits) == 1:
-            return np.full(n, self.thrust_limits[0])
-        if len(self.thrust_limits) != n:
-            raise ValueError(f"AllocationParams.thrust_limits has {len(self.thrust_limits)} values, the "
-                             f"thrust matrix {n} thrusters (give one value or one per thruster)")
-        return np.array(self.thrust_limits, dtype=float)
+        if values is None:
+            return unset if unset is not None else np.full(n, float(falcon.thrust_max))
+        if len(values) == 1:
+            return np.full(n, values[0])
+        if len(values) != n:
+            raise ValueError(f"AllocationParams.{name} has {len(values)} values, the thrust matrix {n} "
+                             f"thrusters (give one value or one per thruster)")
+        return np.array(values, dtype=float)
 
 
 @dataclass(frozen=True)
@@ -150,21 +165,25 @@ class ThrustAllocator:
     def __init__(self, falcon: FalconParams = DEFAULT_FALCON, params: AllocationParams | None = None) -> None:
         self.params = params or AllocationParams()
         self.matrix = np.array(falcon.thrust_matrix, dtype=float)
-        self.limits = self.params.limits(falcon)
+        self.limits = self.params.limits(falcon)  # forward bounds l [N]
+        self.reverse_limits = self.params.reverse_limits(falcon)  # reverse bounds r [N]: f ≥ −r
         n = self.matrix.shape[1]
         self.n_thrusters = n
-        #: per axis, the most the thrusters give on that axis alone: Σ_j |B_ij| l_j [N, N, N m]
-        self.capacity = np.abs(self.matrix) @ self.limits
+        #: per axis, at most what the thrusters give on that axis alone: Σ_j |B_ij| max(l_j, r_j)
+        #: [N, N, N m] (the normalisation of the wrench error)
+        self.capacity = np.abs(self.matrix) @ np.maximum(self.limits, self.reverse_limits)
+        #: the normalised lower bounds −r_j / l_j of f̂ = f / l (the upper ones are 1)
+        self._lower = -self.reverse_limits / self.limits
         self._pinv = np.linalg.pinv(self.matrix)
         # The QPs run in normalised units, so daqp sees entries of order one whatever the vehicle:
-        # f = l ∘ f̂ with |f̂_j| ≤ 1, s = c ∘ ŝ, and row i of the wrench equation divided by c_i:
+        # f = l ∘ f̂ with −r_j/l_j ≤ f̂_j ≤ 1, s = c ∘ ŝ, and row i of the wrench equation divided by c_i:
         # B̂ f̂ (+ ŝ) = τ / c with B̂ = diag(1/c) B diag(l) (each row's |entries| sum to 1).
         normalised = self.matrix * self.limits[None, :] / self.capacity[:, None]
 
         self._exact = _Qp("allocation_exact", n, 3)
         self._exact.hess[:] = np.eye(n)
         self._exact.a_t[:] = normalised.T
-        self._exact.lbx[:], self._exact.ubx[:] = -1.0, 1.0
+        self._exact.lbx[:], self._exact.ubx[:] = self._lower, 1.0
 
         effort = np.full(n, _EFFORT_REGULARISATION)
         if self.params.priority == "weighted":
@@ -173,7 +192,7 @@ class ThrustAllocator:
             self._error.hess[:] = np.diag(np.concatenate([effort, self.params.error_weights]))
             self._error.a_t[:n] = normalised.T
             self._error.a_t[n:] = np.eye(3)
-            self._error.lbx[:n], self._error.ubx[:n] = -1.0, 1.0
+            self._error.lbx[:n], self._error.ubx[:n] = self._lower, 1.0
             self._error.lbx[n:], self._error.ubx[n:] = -(MAX_DEMAND + 1.0), MAX_DEMAND + 1.0
         else:
             # variables (f̂, α): B̂ f̂ − α τ / c = 0, 0 ≤ α ≤ 1; the τ column is written per call
@@ -182,7 +201,7 @@ class ThrustAllocator:
             self._error.grad[n] = -1.0  # ½ (1 − α)² up to a constant
             self._error.a_t[:n] = normalised.T
             self._error.lba[:], self._error.uba[:] = 0.0, 0.0
-            self._error.lbx[:n], self._error.ubx[:n] = -1.0, 1.0
+            self._error.lbx[:n], self._error.ubx[:n] = self._lower, 1.0
             self._error.lbx[n], self._error.ubx[n] = 0.0, 1.0
         self.fallbacks = 0  # steps a QP failed on (pinv + clip used instead)
 
@@ -212,7 +231,8 @@ class ThrustAllocator:
     def pinv_clip(self, tau: Any) -> FloatArray:
         """The baseline: f = B⁺ τ with each f_j clipped to ±l_j (what :func:`auv_core.models.allocate_thrust`
         does for a scalar bound), for comparison; τ unchecked."""
-        clipped: FloatArray = np.clip(self._pinv @ np.asarray(tau, dtype=float), -self.limits, self.limits)
+        clipped: FloatArray = np.clip(self._pinv @ np.asarray(tau, dtype=float), -self.reverse_limits,
+                                      self.limits)
         return clipped
 
     def _met(self, demand: FloatArray) -> FloatArray | None:
@@ -221,7 +241,7 @@ class ThrustAllocator:
         qp.lba[:] = demand
         qp.uba[:] = demand
         x = qp.solve()
-        return None if x is None else _bounded(x)
+        return None if x is None else self._bounded(x)
 
     def _closest(self, demand: FloatArray) -> FloatArray | None:
         qp, n = self._error, self.n_thrusters
@@ -234,14 +254,14 @@ class ThrustAllocator:
         # Its tiny effort weight leaves this QP ill-conditioned in f̂, and daqp may end a little outside a
         # bound; clipped, the forces still give a wrench near the closest one, and the effort QP then
         # meets that wrench exactly.
-        return None if x is None else _bounded(x[:n], _ERROR_QP_BOUND_TOLERANCE)
+        return None if x is None else self._bounded(x[:n], _ERROR_QP_BOUND_TOLERANCE)
 
-
-def _bounded(normalised: FloatArray, tolerance: float = _BOUND_TOLERANCE) -> FloatArray | None:
-    """Normalised forces clipped onto [−1, 1] when within ``tolerance`` of it, else None."""
-    if np.any(np.abs(normalised) > 1.0 + tolerance):
-        return None
-    return np.clip(normalised, -1.0, 1.0)
+    def _bounded(self, normalised: FloatArray, tolerance: float = _BOUND_TOLERANCE) -> FloatArray | None:
+        """Normalised forces clipped onto [−r/l, 1] when within ``tolerance`` (relative) of it, else None."""
+        if np.any(normalised > 1.0 + tolerance) or np.any(normalised < self._lower * (1.0 + tolerance)):
+            return None
+        clipped: FloatArray = np.clip(normalised, self._lower, 1.0)
+        return clipped
 
 
 def thrust_matrix(positions: Any, headings: Any) -> tuple[tuple[float, ...], ...]:

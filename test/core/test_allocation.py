@@ -13,7 +13,8 @@ FALCON = ThrustAllocator()
 
 
 def _within_bounds(allocator, forces):
-    return bool(np.all(np.abs(forces) <= allocator.limits + 1e-9))
+    return bool(np.all(forces <= allocator.limits + 1e-9)
+                and np.all(forces >= -allocator.reverse_limits - 1e-9))
 
 
 def test_deliverable_wrench_met_exactly_with_the_least_effort_inside_the_bounds():
@@ -91,6 +92,27 @@ def test_six_horizontal_thrusters_per_thruster_limits():
     saturated = allocator.allocate(3.0 * allocator.capacity)
     assert saturated.status == "saturated" and _within_bounds(allocator, saturated.forces)
     assert np.all(np.isfinite(saturated.forces))
+
+
+def test_reverse_thrust_weaker_than_forward():
+    # propellers that push 500 N ahead and 200 N astern: Falcon's surge row is all positive, so astern
+    # surge is at most 200 N x sum of the row (~660 N)
+    allocator = ThrustAllocator(params=AllocationParams(thrust_limits=500.0, reverse_thrust_limits=200.0))
+    np.testing.assert_allclose(allocator.reverse_limits, 200.0)
+    astern = allocator.allocate((-500.0, 0.0, 0.0))
+    assert astern.status == "exact" and _within_bounds(allocator, astern.forces)
+    assert astern.forces.min() >= -200.0 - 1e-9
+    np.testing.assert_allclose(astern.wrench, (-500.0, 0.0, 0.0), atol=1e-3)
+    ahead = allocator.allocate((1500.0, 0.0, 0.0))  # ahead the full 500 N are there
+    assert ahead.status == "exact" and ahead.forces.max() > 200.0
+    direction = ThrustAllocator(params=AllocationParams(priority="direction", thrust_limits=500.0,
+                                                        reverse_thrust_limits=200.0))
+    too_much = direction.allocate((-1000.0, 0.0, 0.0))
+    assert too_much.status == "saturated" and _within_bounds(direction, too_much.forces)
+    assert -0.2 * 1000 > too_much.wrench[0] > -700.0  # as far astern as 200 N per thruster goes
+    assert wrench_angle((-1000.0, 0.0, 0.0), too_much.wrench, direction.capacity) < 1e-6
+    with pytest.raises(ValueError, match=r"reverse_thrust_limits\[0\]"):
+        AllocationParams(reverse_thrust_limits=(0.0,))
 
 
 def test_thrust_matrix_from_geometry():
