@@ -8,7 +8,8 @@ all of them alike), each call timed with ``perf_counter_ns``:
 
 - ``qp``: ``ThrustAllocator.allocate`` (daqp, exact QP; error QP + effort QP when saturated);
 - ``pinv+clip`` (cached): f = B⁺τ clipped, B⁺ computed once;
-- ``models.allocate_thrust``: the simulator's pinv + clip today (B⁺ recomputed per call).
+- ``models.allocate_thrust``: the simulator's pinv + clip today (B⁺ recomputed per call; symmetric
+  bounds only, so not with ``--reverse``).
 
 Printed per case and method: median and p99 time per allocation [µs], the ratio of the medians to the
 cached pinv + clip, the mean wrench error |B f − τ| / capacity (per axis, normalised), the mean weighted
@@ -16,7 +17,9 @@ error Σ w_i ((B f − τ)_i / c_i)² with the default weights (1, 1, 100) — w
 minimises — and the mean direction error [deg] of the delivered wrench (what ``direction`` keeps at 0).
 
     scripts/ros_env.sh nice -n 10 .venv/bin/python scripts/bench_allocation.py [--steps 2000] [--seed 0]
-        [--priority weighted|direction] [--matrix falcon|six]
+        [--priority weighted|direction] [--matrix falcon|six] [--reverse FRACTION]
+
+``--reverse`` sets the reverse thrust limits to FRACTION of the forward ones (default 1: symmetric).
 """
 
 from __future__ import annotations
@@ -43,9 +46,10 @@ def vehicle(name: str) -> FalconParams:
     return FalconParams(thrust_matrix=thrust_matrix(SIX_POSITIONS, SIX_HEADINGS), thrust_max=300.0)
 
 
-def run(steps: int, seed: int, priority: str, matrix: str) -> None:
+def run(steps: int, seed: int, priority: str, matrix: str, reverse: float = 1.0) -> None:
     falcon = vehicle(matrix)
-    allocator = ThrustAllocator(falcon, AllocationParams(priority=priority))
+    params = AllocationParams(priority=priority, reverse_thrust_limits=(reverse * falcon.thrust_max,))
+    allocator = ThrustAllocator(falcon, params)
     b = allocator.matrix
     statuses: list[str] = []
 
@@ -54,14 +58,13 @@ def run(steps: int, seed: int, priority: str, matrix: str) -> None:
         statuses.append(result.status)
         return result.forces
 
-    methods: dict[str, Callable[[Any], np.ndarray]] = {
-        "qp": qp,
-        "pinv+clip (cached)": allocator.pinv_clip,
-        "models.allocate_thrust": lambda tau: allocate_thrust(tau, falcon),
-    }
+    methods: dict[str, Callable[[Any], np.ndarray]] = {"qp": qp, "pinv+clip (cached)": allocator.pinv_clip}
+    if reverse == 1.0:  # models.allocate_thrust knows only the symmetric ±thrust_max
+        methods["models.allocate_thrust"] = lambda tau: allocate_thrust(tau, falcon)
     weights = np.asarray(AllocationParams().error_weights)
     rng = np.random.default_rng(seed)
-    print(f"matrix {matrix} (3 x {allocator.n_thrusters}), priority {priority}, {steps} wrenches per case, "
+    print(f"matrix {matrix} (3 x {allocator.n_thrusters}), priority {priority}, reverse limits "
+          f"{reverse:g} x forward, {steps} wrenches per case, "
           f"capacity {np.round(allocator.capacity, 1).tolist()}")
     print(f"{'case':<12}{'method':<24}{'median us':>10}{'p99 us':>9}{'ratio':>8}{'|err|/cap':>11}"
           f"{'weighted':>10}{'dir err deg':>12}{'exact':>7}")
@@ -100,10 +103,13 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--priority", choices=PRIORITIES, default="weighted")
     parser.add_argument("--matrix", choices=("falcon", "six"), default="falcon")
+    parser.add_argument("--reverse", type=float, default=1.0, help="reverse / forward thrust limit (0, 1]")
     args = parser.parse_args()
     if not 1 <= args.steps <= 1_000_000:
         parser.error(f"--steps must be in [1, 1000000], got {args.steps}")
-    run(args.steps, args.seed, args.priority, args.matrix)
+    if not 0.0 < args.reverse <= 1.0:
+        parser.error(f"--reverse must be in (0, 1], got {args.reverse}")
+    run(args.steps, args.seed, args.priority, args.matrix, args.reverse)
 
 
 if __name__ == "__main__":
