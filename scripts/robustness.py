@@ -13,16 +13,17 @@ run against the core :class:`auv_core.simulator.Simulator` (the missions' plant,
 - ``noise``         odometry noise of a DVL/USBL-aided navigation solution (the realistic profile's):
                     pose σ (0.05 m, 0.05 m, 0.0175 rad), twist σ (0.01 m/s, 0.01 m/s, 0.005 rad/s);
 - ``thruster_lag``  first-order thruster lag, T_f = 0.1 s;
-- ``all``           all of them at once.
+- ``all``           all of them at once;
+- ``delay``         (beyond the issue's list) the navigation solution 1 step (0.2 s) late, nothing else.
 
 Rows: τ_h (sgn), τ_h (tanh, φ = 0.05), the paper's LMPC at ρ = 1 and ρ = 0.1, MPC without the
 contraction (all three with the paper's OCP), and this project's LMPC (ρ = 1, docs/TRACKING.md):
 ``LMPC R_Δ`` (the default input-rate weight that removes the period-2 chattering), ``LMPC R_Δ+DOB``
-(with the disturbance observer and its state filter, and told the thrusters' time constant — 0 or 0.1 s,
-the plant's, as from a datasheet), ``LMPC R_Δ+DOB T_f=0`` (the same, never told of a lag: what an
-unmodelled thruster lag does) and ``LMPC 10R_Δ+DOB T_f=.05`` (a lag known only roughly: 0.05 s assumed
-for plants of 0 and 0.1 s, with ten times R_Δ). Every number is a measurement of this run; errors are
-against the true state.
+(with the disturbance observer and its state filter, told the thrusters' time constant — 0 or 0.1 s,
+the plant's, as from a datasheet — and the navigation solution's latency), ``LMPC R_Δ+DOB T_f=0`` (the
+same, never told of a lag: what an unmodelled thruster lag does) and ``LMPC 10R_Δ+DOB T_f=.05`` (a lag
+known only roughly: 0.05 s assumed for plants of 0 and 0.1 s, with ten times R_Δ). Every number is a
+measurement of this run; errors are against the true state.
 
 JSON keys per row: controller, condition, rmse_m (t ≥ 2 s), max_error_m (t ≥ 2 s), steady_state_error_m
 (mean over the last quarter), mean_abs_dtau (3: surge [N], sway [N], yaw [N m]), fallbacks,
@@ -79,10 +80,14 @@ CONDITIONS: dict[str, dict[str, Any]] = {
     "thruster_lag": {"thruster_time_constant": THRUSTER_LAG_S},
     "all": {"current": GAUSS_MARKOV, "falcon": MISMATCH, "sensing": NOISE,
             "thruster_time_constant": THRUSTER_LAG_S},
+    "delay": {"sensing": SensingParams(delay_steps=1)},
 }
 
 #: A row setting replaced by the condition's thruster time constant (the controller knows its thrusters).
 PLANT_LAG = "plant"
+#: A row setting replaced by ObserverParams() with the condition's measurement delay (the latency of the
+#: navigation solution is known).
+PLANT_OBSERVER = "plant observer"
 #: The row for a lag known only roughly (0.05 s assumed, plants of 0 and 0.1 s): ten times R_Δ.
 ROBUST_INPUT_RATE_WEIGHTS = tuple(10.0 * w for w in SMOOTH_INPUT_RATE_WEIGHTS)
 
@@ -95,7 +100,7 @@ CONTROLLERS: dict[str, tuple[str, dict[str, Any]]] = {
     "MPC no contraction": ("lmpc", {"use_contraction": False}),
     "LMPC R_Δ": ("lmpc", {"rho": 1.0, "input_rate_weights": SMOOTH_INPUT_RATE_WEIGHTS}),
     "LMPC R_Δ+DOB": ("lmpc", {"rho": 1.0, "input_rate_weights": SMOOTH_INPUT_RATE_WEIGHTS,
-                              "disturbance_estimation": True, "observer": ObserverParams(),
+                              "disturbance_estimation": True, "observer": PLANT_OBSERVER,
                               "thruster_time_constant": PLANT_LAG}),
     "LMPC R_Δ+DOB T_f=0": ("lmpc", {"rho": 1.0, "input_rate_weights": SMOOTH_INPUT_RATE_WEIGHTS,
                                     "disturbance_estimation": True, "observer": ObserverParams()}),
@@ -116,12 +121,17 @@ def sim_params(condition: str, sample_time: float, seed: int = SEED) -> SimParam
     return SimParams(dt=sample_time, substeps=Timing.plant_substeps, **fields)
 
 
-def build_controller(name: str, reference: SineReference, sample_time: float, thruster_lag: float,
+def build_controller(name: str, reference: SineReference, sample_time: float, condition: str,
                      cache: dict[tuple[tuple[str, str], ...], LmpcTracker]) -> SaturatedIsmc | LmpcTracker:
     """A fresh controller of row ``name`` (LMPC solvers are built once per parameter set and reset);
-    ``thruster_lag`` [s] the plant's thruster time constant, for the rows that are told it."""
+    the rows that are told the plant's thruster time constant and measurement delay get those of
+    ``condition``."""
     kind, settings = CONTROLLERS[name]
-    settings = {k: thruster_lag if v == PLANT_LAG else v for k, v in settings.items()}
+    plant = CONDITIONS[condition]
+    delay = plant["sensing"].delay_steps if "sensing" in plant else 0
+    told = {PLANT_LAG: plant.get("thruster_time_constant", 0.0),
+            PLANT_OBSERVER: ObserverParams(delay_steps=delay)}
+    settings = {k: told[v] if isinstance(v, str) and v in told else v for k, v in settings.items()}
     if kind == "ismc":
         return SaturatedIsmc(reference, TAU_MAX, IsmcGains(**settings), DEFAULT_FALCON)
     params = TrackerParams(sample_time=sample_time, **(PAPER | settings))
@@ -138,8 +148,7 @@ def run_row(name: str, condition: str, steps: int, sample_time: float,
             cache: dict[tuple[tuple[str, str], ...], LmpcTracker], seed: int = SEED) -> dict[str, Any]:
     """One controller under one condition: the row of the table."""
     reference = SineReference()
-    controller = build_controller(name, reference, sample_time,
-                                  CONDITIONS[condition].get("thruster_time_constant", 0.0), cache)
+    controller = build_controller(name, reference, sample_time, condition, cache)
     scene = Scene("robustness", start=(X0[0], X0[1], X0[2]), target=(1e3, 0.0, 0.0), obstacles=(),
                   duration=steps * sample_time + 1.0)
     plant = Simulator(scene, sim_params(condition, sample_time, seed), x0=X0)

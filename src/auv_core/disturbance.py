@@ -37,6 +37,7 @@ docs/TRACKING.md ("Disturbance estimation") has how d̂ enters the LMPC and τ_h
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -49,11 +50,12 @@ from .models import DEFAULT_FALCON, FalconParams, body_to_world_rate, falcon_ste
 from .validation import require_int_at_least, require_positive, require_vector
 
 #: Sane maxima: observer time constant [s], bound on d̂ (N, N, N m), innovation gates (m, m, rad,
-#: m/s, m/s, rad/s), consecutive rejections.
+#: m/s, m/s, rad/s), consecutive rejections, measurement delay [steps].
 MAX_TIME_CONSTANT_S = 3600.0
 MAX_BOUND = 1e5
 MAX_GATE = 1e3
 MAX_REJECTIONS = 10_000
+MAX_DELAY_STEPS = 100
 
 
 @dataclass(frozen=True)
@@ -66,7 +68,8 @@ class ObserverParams:
     on ψ, time constants ≈ 1.8 s and 0.8 s at Δt = 0.2 s, the twist used as measured — a K_ν < 1 biases
     x̂ by the lag of d̂, measured in docs/TRACKING.md); ``innovation_gate`` (m, m, rad, m/s, m/s, rad/s)
     the largest innovation accepted per component; ``max_rejections`` consecutive rejected measurements
-    before re-synchronising to the measurement.
+    before re-synchronising to the measurement; ``delay_steps`` (≤ 100) control steps by which the
+    measurement is late (the navigation solution's latency; 0: current).
     """
 
     time_constant: float = 1.0
@@ -74,6 +77,7 @@ class ObserverParams:
     state_gains: tuple[float, ...] = (0.1, 0.1, 0.2, 1.0, 1.0, 1.0)
     innovation_gate: tuple[float, ...] = (1.0, 1.0, 0.5, 0.5, 0.5, 1.0)
     max_rejections: int = 5
+    delay_steps: int = 0
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -90,6 +94,8 @@ class ObserverParams:
                                                      6, positive=True, maximum=MAX_GATE))
         set_(self, "max_rejections", require_int_at_least("ObserverParams.max_rejections",
                                                           self.max_rejections, 0, MAX_REJECTIONS))
+        set_(self, "delay_steps", require_int_at_least("ObserverParams.delay_steps", self.delay_steps, 0,
+                                                       MAX_DELAY_STEPS))
 
 
 class Estimate(NamedTuple):
@@ -126,11 +132,17 @@ class DisturbanceObserver:
         self.rejected = 0  # measurements rejected by the gate, in total
         self.resyncs = 0
         self._consecutive = 0
+        self._pending: deque[tuple[float, np.ndarray]] = deque()  # (dt [s], τ) since the measured time
 
     def update(self, t: float, measured: Sequence[float] | np.ndarray,
                tau_applied: Sequence[float] | np.ndarray) -> Estimate:
-        """Take the measurement y (6) at time t [s], ``tau_applied`` (3) being the wrench commanded since
-        the previous update; return (x̂, d̂, accepted). A non-finite y or τ is refused (ValueError)."""
+        """Take the measurement y (6) at time t [s], ``tau_applied`` (3) being the wrench delivered since
+        the previous update; return (x̂, d̂, accepted). A non-finite y or τ is refused (ValueError).
+
+        With ``delay_steps`` d the measurement is taken as the state d updates ago: the filter corrects
+        the estimate of that time with it and predicts it forward over the d intervals since (the model
+        with their wrenches and d̂) to now (a dropout makes one interval two steps long; the alignment is
+        then approximate)."""
         y = np.asarray(measured, dtype=float).reshape(6)
         tau = np.asarray(tau_applied, dtype=float).reshape(3)
         if not (np.all(np.isfinite(y)) and np.all(np.isfinite(tau))):
@@ -139,8 +151,32 @@ class DisturbanceObserver:
         if self._state is None or not dt > 0.0:
             # first measurement (or none elapsed): nothing to predict from
             self._state, self._time = y.copy(), float(t)
+            self._pending.clear()
             return Estimate(y.copy(), self.disturbance.copy(), True)
-        substeps = max(1, min(1000, int(math.ceil(dt / self.sample_time - 1e-9))))
+        self._time = float(t)
+        self._pending.append((dt, tau))
+        accepted = True
+        if len(self._pending) > self.params.delay_steps:
+            interval, delivered = self._pending.popleft()
+            accepted = self._correct(y, delivered, interval)
+        # (before d updates have passed the sensor still reports the first sample: nothing to correct)
+        now = self._state
+        assert now is not None
+        for interval, delivered in self._pending:
+            now = falcon_step(now, delivered + self.disturbance, interval, self.model,
+                              self._substeps(interval))
+            now[2] = wrap_angle(now[2])
+        return Estimate(now.copy(), self.disturbance.copy(), accepted)
+
+    def _substeps(self, dt: float) -> int:
+        """RK4 steps for an interval of dt [s]: one per sample time (a dropout spans two)."""
+        return max(1, min(1000, int(math.ceil(dt / self.sample_time - 1e-9))))
+
+    def _correct(self, y: np.ndarray, tau: np.ndarray, dt: float) -> bool:
+        """Predict the estimate over dt [s] under ``tau`` + d̂ and correct it with y (the update of the
+        module docstring); return whether y was accepted by the gate."""
+        assert self._state is not None
+        substeps = self._substeps(dt)
         previous = self._state
         nu_bar = falcon_step(previous, tau + self.disturbance, dt, self.model, substeps)[3:]
         nu_innovation = y[3:] - nu_bar
@@ -149,7 +185,6 @@ class DisturbanceObserver:
         pose_innovation = y[:3] - pose_bar
         pose_innovation[2] = wrap_angle(pose_innovation[2])
         innovation = np.concatenate([pose_innovation, nu_innovation])
-        self._time = float(t)
         if not (np.all(np.isfinite(innovation)) and np.all(np.abs(innovation) <= self._gate)):
             self.rejected += 1
             self._consecutive += 1
@@ -159,7 +194,7 @@ class DisturbanceObserver:
                 self.resyncs += 1
             else:
                 self._state = predicted
-            return Estimate(self._state.copy(), self.disturbance.copy(), False)
+            return False
         self._consecutive = 0
         state = np.concatenate([pose_bar + self._gains[:3] * pose_innovation, nu_hat])
         state[2] = wrap_angle(state[2])
@@ -172,7 +207,7 @@ class DisturbanceObserver:
             at_lower = tau <= -self._tau_max * (1.0 - 1e-9)
             step[(at_upper & (step < 0.0)) | (at_lower & (step > 0.0))] = 0.0
             self.disturbance = np.clip(self.disturbance + step, -self._bound, self._bound)
-        return Estimate(state.copy(), self.disturbance.copy(), True)
+        return True
 
     @staticmethod
     def _dead_reckon(previous: np.ndarray, nu: np.ndarray, dt: float) -> np.ndarray:

@@ -180,6 +180,7 @@ def test_state_filter_attenuates_position_noise():
     ({"state_gains": (1.0, 1.0, 0.0, 1.0, 1.0, 1.0)}, "ObserverParams.state_gains"),
     ({"innovation_gate": (1.0,) * 5}, "ObserverParams.innovation_gate"),
     ({"max_rejections": -1}, "ObserverParams.max_rejections"),
+    ({"delay_steps": 101}, "ObserverParams.delay_steps"),
 ])
 def test_bad_observer_parameters_are_refused_naming_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
@@ -213,3 +214,22 @@ def test_a_modelled_thruster_lag_keeps_the_lmpc_on_the_path_an_unmodelled_one_do
     untold, _ = rmse(0.0)
     assert told < 0.005 and fallbacks == 0, told
     assert untold > 5.0 * told, (told, untold)
+
+
+def test_observer_compensates_a_known_measurement_delay():
+    from auv_core.disturbance import ObserverParams as Observer
+    from auv_core.sensing import SensingParams
+
+    scene = Scene("late", start=X0[:3], target=(100.0, 0.0, 0.0), obstacles=(), duration=100.0)
+
+    def rmse(delay_steps):
+        plant = Simulator(scene, SimParams(dt=T, sensing=SensingParams(delay_steps=2)), x0=X0)
+        t = tracker(disturbance_estimation=True, observer=Observer(delay_steps=delay_steps))
+        run = run_tracking_loop(t, REFERENCE, X0, 100, T, plant=plant)
+        d, _ = errors(run)
+        return float(np.sqrt(np.mean(d[run.times >= 2.0 - 1e-9] ** 2)))
+
+    told, untold = rmse(2), rmse(0)
+    assert told < 0.005, told  # 0.4 s late odometry, predicted forward over the two steps
+    assert untold > 20.0 * told, (told, untold)
+
