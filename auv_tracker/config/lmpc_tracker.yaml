@@ -25,5 +25,6 @@ lmpc_tracker:
       time_constant: 1.0            # s, of the disturbance estimate
       bound: [300.0, 300.0, 100.0]  # N, N, N m: |d̂| never beyond
       state_gains: [0.1, 0.1, 0.2, 1.0, 1.0, 1.0]  # weight of a measurement vs the prediction (x, y, ψ, u, v, r)
+      delay_steps: 0                # control steps by which odometry is late (predicted forward)
     ismc:
       boundary_layer: 0.0      # 0: exact sgn (SPEC); e.g. 0.05: tanh layer, far less thruster chatter
