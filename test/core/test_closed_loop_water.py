@@ -13,8 +13,10 @@ from auv_core.water import CurrentParams
 def test_fig4_in_a_current_with_noisy_delayed_odometry_and_dropouts_reaches_without_collision():
     sensing = SensingParams(pose_sigma=(0.02, 0.02, 0.01), twist_sigma=(0.01, 0.01, 0.005), delay_steps=1,
                             dropout_probability=0.1, seed=3)
-    mission = Mission(load_scene("fig4"), sim={"current": CurrentParams(velocity=(0.0, -0.15)),
-                                               "sensing": sensing, "thruster_time_constant": 0.1})
+    # The planner's margin covers the navigation noise (docs/WATER.md: 0.07 m is the ideal plant's).
+    mission = Mission(load_scene("fig4"), tracking_margin=0.2,
+                      sim={"current": CurrentParams(velocity=(0.0, -0.15)), "sensing": sensing,
+                           "thruster_time_constant": 0.1}, tracker={"thruster_time_constant": 0.1})
     result = run_closed_loop(mission)
     assert result.outcome == "reached", result.reason
     assert result.min_clearance > 0.0
