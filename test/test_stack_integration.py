@@ -1,0 +1,160 @@
+"""The phase-1 pieces of issue 12 composed in one managed node process (test/peers/stack_peer.py), in a
+namespace with frames that follow it and `odom` as the world frame: driven through its lifecycle, fed
+body-frame wrenches over DDS, read back as thrust_cmd (B f = tau within the bounds), changed live
+(thrust limits: the effect is seen; an invalid weight and a read-only priority refused with reasons),
+and its diagnostics named `node: task` with the vehicle as hardware_id."""
+
+from __future__ import annotations
+
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.srv import SetParameters
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import Float64MultiArray
+
+from auv_core.allocation import ThrustAllocator
+from auv_msgs_py import conversions as cv
+from auv_msgs_py import topics
+from auv_msgs_py.diagnostics import status_owner
+from auv_msgs_py.lifecycle import ACTIVE, INACTIVE, LifecycleClient
+
+PEER = Path(__file__).resolve().parent / "peers" / "stack_peer.py"
+NODE = "/falcon/stack_peer"
+TIMEOUT_S = 30.0
+TAU = np.array([400.0, -150.0, 60.0])  # N, N, N m: deliverable by Falcon's four 500 N thrusters
+
+
+class Seen:
+    """Messages received on one topic, with a wait for a condition on them."""
+
+    def __init__(self):
+        self.items: list = []
+        self._cv = threading.Condition()
+
+    def __call__(self, msg):
+        with self._cv:
+            self.items.append(msg)
+            self._cv.notify_all()
+
+    def mark(self) -> int:
+        with self._cv:
+            return len(self.items)
+
+    def wait_for(self, predicate, timeout=TIMEOUT_S, since: int | None = None):
+        """The first message received after ``since`` (a ``mark()``; default: from now on) for which
+        ``predicate`` holds, or None."""
+        with self._cv:
+            start = len(self.items) if since is None else since
+            found: list = []
+
+            def check():
+                found[:] = [m for m in self.items[start:] if predicate(m)]
+                return bool(found)
+
+            return found[0] if self._cv.wait_for(check, timeout) else None
+
+
+@pytest.fixture
+def harness(ros_domain):
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=ros_domain, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("stack_test", context=context)
+    thrust, diags = Seen(), Seen()
+    node.create_subscription(Float64MultiArray, "/falcon/thrust_cmd", thrust, topics.INPUT_QOS)
+    node.create_subscription(DiagnosticArray, "/diagnostics", diags, topics.INPUT_QOS)
+    wrench_pub = node.create_publisher(WrenchStamped, "/falcon/cmd_wrench", topics.CONTROL_QOS)
+    feed = {"tau": TAU, "frame": "falcon/base_link", "t": 0.0}
+
+    def tick():  # a tracker's wrench, 20 Hz (a message lost to discovery is simply sent again)
+        feed["t"] += 0.05
+        wrench_pub.publish(cv.tau_to_wrench(feed["tau"], feed["t"], feed["frame"]))
+
+    node.create_timer(0.05, tick)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    yield node, thrust, diags, feed
+    executor.shutdown()
+    thread.join(timeout=5.0)
+    node.destroy_node()
+    rclpy.try_shutdown(context=context)
+
+
+def _set(node, name, value):
+    cli = node.create_client(SetParameters, f"{NODE}/set_parameters")
+    assert cli.wait_for_service(timeout_sec=TIMEOUT_S)
+    request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+    future = cli.call_async(request)
+    done = threading.Event()
+    future.add_done_callback(lambda _: done.set())
+    assert done.wait(TIMEOUT_S), f"set {name}: no answer"
+    node.destroy_client(cli)
+    return future.result().results[0]
+
+
+def _forces(msg):
+    return cv.thrust_from_msg(msg, 4)
+
+
+@pytest.mark.ros
+def test_phase1_pieces_compose_in_a_namespaced_managed_node(launch, harness):
+    node, thrust, diags, feed = harness
+    peer = launch([sys.executable, PEER, "--ros-args", "-r", "__ns:=/falcon", "-p", "autostart:=false",
+                   "-p", "frames_follow_namespace:=true", "-p", "world_frame:=odom",
+                   "-p", "diagnostics.period:=0.0"], "stack_peer")
+    lifecycle = LifecycleClient(node, NODE, timeout=TIMEOUT_S)
+    assert lifecycle.configure() == INACTIVE
+    assert lifecycle.activate() == ACTIVE
+
+    # the wrench in falcon/base_link, allocated: B f = tau within the bounds
+    allocator = ThrustAllocator()
+    msg = thrust.wait_for(lambda m: True)
+    assert msg is not None, "no thrust_cmd"
+    forces = _forces(msg)
+    np.testing.assert_allclose(allocator.matrix @ forces, TAU, atol=1e-3)
+    assert np.all(np.abs(forces) <= 500.0 + 1e-9)
+    status = diags.wait_for(lambda a: any(status_owner(s.name) == ("falcon/stack_peer", "allocation")
+                                          for s in a.status))
+    assert status is not None and status.status[0].hardware_id == "falcon"
+    assert status.status[0].message == "exact"
+
+    # a live change with a visible effect: 100 N thrusters cannot give tau, the forces stay within 100 N
+    result = _set(node, "allocation.thrust_limits", [100.0])
+    assert result.successful, result.reason
+    limited = thrust.wait_for(lambda m: np.max(np.abs(_forces(m))) <= 100.0 + 1e-9)
+    assert limited is not None, "the new limits never took effect"
+    assert diags.wait_for(lambda a: a.status[0].message == "saturated") is not None
+    # invalid and read-only changes are refused with the reason, and nothing changes
+    result = _set(node, "allocation.error_weights", [1.0, -1.0, 1.0])
+    assert not result.successful and "AllocationParams.error_weights[1] must be > 0" in result.reason
+    result = _set(node, "allocation.priority", "direction")
+    assert not result.successful and "read-only" in result.reason
+    result = _set(node, "world_frame", "map")
+    assert not result.successful and "read-only" in result.reason
+
+    # a wrench in another frame is refused, the reason naming both frames, reported in diagnostics
+    feed["frame"] = "base_link"
+    warned = diags.wait_for(lambda a: "rejected" in a.status[0].message)
+    assert warned is not None
+    assert "expected frame 'falcon/base_link' (the configured body_frame), got frame 'base_link'" in (
+        warned.status[0].message)
+    feed["frame"] = "falcon/base_link"
+
+    # deactivate: one zero thrust command goes out
+    before = thrust.mark()
+    assert lifecycle.deactivate() == INACTIVE
+    assert thrust.wait_for(lambda m: not np.any(_forces(m)), since=before) is not None, (
+        "no zero thrust on deactivate")
+    assert lifecycle.shutdown() == "finalized"
+    assert peer.alive()
+    lifecycle.close()
