@@ -162,8 +162,15 @@ class _Probe:
     def __init__(self, cls) -> None:
         self.cls = cls
         self.names = [f.name for f in dataclasses.fields(cls) if f.init]
+        self._seen: dict[tuple[str, type, object], str | None] = {}
 
     def refusal(self, name: str, value) -> str | None:
+        key = (name, type(value), value)
+        if key not in self._seen:
+            self._seen[key] = self._build(name, value)
+        return self._seen[key]
+
+    def _build(self, name: str, value) -> str | None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
