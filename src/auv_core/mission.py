@@ -8,8 +8,13 @@ copied (the acados pattern: the plant integrator is made from the controller's o
 derived                from
 =====================  =========================================================================
 planner ``T``, ``N_p``  ``timing.period``, ``timing.planner_horizon``
-planner ``r_auv``       ``vehicle.radius + tracking_margin``: the tracker follows a plan to within a
-                        few cm, and the plant must still keep clear
+planner ``r_auv``       ``vehicle.radius + tracking_margin + navigation_margin``: the tracker follows a
+                        plan to within a few cm, and the plant must still keep clear; the navigation
+                        margin k·√(σ_p² + σ_o²) covers the error of the relative position the planner
+                        sees (k = ``uncertainty_sigmas``, σ_p the larger of the plant's odometry σ_x,
+                        σ_y, σ_o its obstacle position σ; 0 for the ideal sensor)
+tracker ``thruster_``   the plant's ``thruster_time_constant`` unless the tracker override sets it (a
+``time_constant``       lag known only roughly)
 planner / sim goal      ``goal_tolerance`` (the planner's "reached", the plant's last step, the
                         mission's outcome)
 tracker ``horizon``,    ``timing.tracker_horizon``, ``timing.period``
@@ -32,6 +37,7 @@ field is refused, naming the field and where to set it instead.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
@@ -49,7 +55,8 @@ from .validation import require_non_negative, require_positive
 #: Fields of the component parameters that a Mission derives: overriding them is refused.
 _DERIVED = {
     "planner": {"T": "timing.period", "N_p": "timing.planner_horizon",
-                "r_auv": "vehicle.radius + tracking_margin", "goal_tolerance": "goal_tolerance"},
+                "r_auv": "vehicle.radius + tracking_margin + navigation_margin",
+                "goal_tolerance": "goal_tolerance"},
     "tracker": {"horizon": "timing.tracker_horizon", "sample_time": "timing.period"},
     "sim": {"dt": "timing.period", "substeps": "timing.plant_substeps",
             "falcon": "Mission.plant_model (or vehicle.model)", "auv_radius": "vehicle.radius"},
@@ -63,7 +70,10 @@ class Mission:
     ``goal_tolerance`` [m] planar distance at which the target counts as reached; ``plan_extension``
     [s] or None for N·T (see the module table). ``plant_model`` the plant's vehicle model when it
     differs from the controllers' ``vehicle.model`` (model mismatch, e.g.
-    :func:`auv_core.models.scaled_falcon`); None: the same model (the SPEC's ideal plant)."""
+    :func:`auv_core.models.scaled_falcon`); None: the same model (the SPEC's ideal plant).
+    ``uncertainty_sigmas`` k [1] of the navigation margin (module table): the 500-scene soak under the
+    realistic profile (5 cm odometry and obstacle noise) collided 13 times with the tracking margin alone;
+    k = 2 (≈ 0.14 m there) covers 95 % of one axis' relative-position error per sample."""
 
     scene: Scene
     vehicle: Vehicle = field(default_factory=Vehicle)
@@ -76,6 +86,7 @@ class Mission:
     tracker: Mapping[str, Any] = field(default_factory=dict)
     sim: Mapping[str, Any] = field(default_factory=dict)
     plant_model: FalconParams | None = None
+    uncertainty_sigmas: float = 2.0
     #: The derived component parameters (built at construction, so a bad combination is refused there).
     planner_params: PlannerParams = field(init=False, repr=False, compare=False)
     tracker_params: TrackerParams = field(init=False, repr=False, compare=False)
@@ -99,12 +110,8 @@ class Mission:
                 if key not in names:
                     raise ValueError(f"Mission.{part}: {cls.__name__} has no field {key!r}")
             set_(self, part, MappingProxyType(overrides))
-        set_(self, "planner_params", PlannerParams(
-            T=self.timing.period, N_p=self.timing.planner_horizon,
-            r_auv=self.vehicle.radius + self.tracking_margin, goal_tolerance=self.goal_tolerance,
-            **self.planner))
-        set_(self, "tracker_params", TrackerParams(
-            horizon=self.timing.tracker_horizon, sample_time=self.timing.period, **self.tracker))
+        set_(self, "uncertainty_sigmas",
+             require_non_negative("Mission.uncertainty_sigmas", self.uncertainty_sigmas, maximum=10.0))
         if self.plant_model is not None and not isinstance(self.plant_model, FalconParams):
             raise ValueError(f"Mission.plant_model must be FalconParams or None, got "
                              f"{type(self.plant_model).__name__}")
@@ -114,6 +121,21 @@ class Mission:
         set_(self, "sim_params", SimParams(
             dt=self.timing.period, substeps=self.timing.plant_substeps, falcon=self.plant_falcon,
             auv_radius=self.vehicle.radius, **sim))
+        set_(self, "planner_params", PlannerParams(
+            T=self.timing.period, N_p=self.timing.planner_horizon,
+            r_auv=self.vehicle.radius + self.tracking_margin + self.navigation_margin,
+            goal_tolerance=self.goal_tolerance, **self.planner))
+        tracker = {"thruster_time_constant": self.sim_params.thruster_time_constant, **self.tracker}
+        set_(self, "tracker_params", TrackerParams(
+            horizon=self.timing.tracker_horizon, sample_time=self.timing.period, **tracker))
+
+    @property
+    def navigation_margin(self) -> float:
+        """k·√(σ_p² + σ_o²) [m]: what the planner adds to its hull for the error of the vehicle–obstacle
+        position it sees (see the module table); 0 with the ideal sensor."""
+        sensing = self.sim_params.sensing
+        sigma_p = max(sensing.pose_sigma[0], sensing.pose_sigma[1])
+        return self.uncertainty_sigmas * math.hypot(sigma_p, sensing.obstacle_position_sigma)
 
     @property
     def plant_falcon(self) -> FalconParams:

@@ -107,3 +107,44 @@ def test_a_scenes_current_wins_over_a_sim_override():
     assert Mission(with_current, sim={"current": override}).sim_params.current.velocity == (0.2, 0.0)
     assert Mission(parse_scene(BARE), sim={"current": override}).sim_params.current == override
     assert Mission(parse_scene(BARE)).sim_params.current.is_still_water
+
+
+def test_the_planner_adds_the_navigation_uncertainty_to_its_hull():
+    """Under 5 cm odometry and obstacle noise the planner keeps 2σ of the relative position's error
+    more clearance (the realistic soak collided 13 times in 500 scenes with the tracking margin alone);
+    the ideal sensor changes nothing."""
+    import math
+
+    from auv_core.sensing import SensingParams
+
+    ideal = Mission(parse_scene(BARE))
+    assert ideal.navigation_margin == 0.0
+    assert ideal.planner_params.r_auv == Vehicle.radius + ideal.tracking_margin
+    noisy = Mission(parse_scene(BARE), sim={"sensing": SensingParams(pose_sigma=(0.05, 0.03, 0.02),
+                                                                     obstacle_position_sigma=0.05)})
+    assert noisy.navigation_margin == pytest.approx(2.0 * math.hypot(0.05, 0.05))
+    assert noisy.planner_params.r_auv == pytest.approx(Vehicle.radius + 0.07 + 2.0 * math.hypot(0.05, 0.05))
+    assert Mission(noisy.scene, sim=noisy.sim, uncertainty_sigmas=0.0).planner_params.r_auv == \
+        ideal.planner_params.r_auv
+    with pytest.raises(ValueError, match="Mission.uncertainty_sigmas"):
+        Mission(parse_scene(BARE), uncertainty_sigmas=-1.0)
+    with pytest.raises(ValueError, match="r_auv.*navigation_margin"):
+        Mission(parse_scene(BARE), planner={"r_auv": 0.5})
+
+
+def test_the_tracker_predicts_with_the_plants_thruster_lag_unless_told_otherwise():
+    lagged = Mission(parse_scene(BARE), sim={"thruster_time_constant": 0.1})
+    assert lagged.tracker_params.thruster_time_constant == 0.1
+    rough = Mission(parse_scene(BARE), sim={"thruster_time_constant": 0.1},
+                    tracker={"thruster_time_constant": 0.05})
+    assert rough.tracker_params.thruster_time_constant == 0.05
+    assert Mission(parse_scene(BARE)).tracker_params.thruster_time_constant == 0.0
+
+
+def test_the_realistic_profile_gives_planner_margin_and_tracker_lag_from_the_plant():
+    from auv_core.plant_profile import load_profile
+
+    m = load_profile("realistic").mission(parse_scene(BARE))
+    assert m.tracker_params.thruster_time_constant == m.sim_params.thruster_time_constant == 0.1
+    assert m.navigation_margin > 0.1
+    assert m.tracker_params.disturbance_estimation

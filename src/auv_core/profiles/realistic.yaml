@@ -29,8 +29,9 @@ sensing:
   obstacle_position_sigma: 0.05
   obstacle_velocity_sigma: 0.02
   seed: 11
-# The controllers' side (TrackerParams, docs/TRACKING.md): the tracker estimates the lumped disturbance
-# and knows the thrusters' lag (an unmodelled 0.1 s lag destabilises the near-deadbeat LMPC).
+# The controllers' side (TrackerParams, docs/TRACKING.md): the tracker estimates the lumped disturbance.
+# It predicts with the thrusters' lag above (Mission gives it the plant's time constant unless this
+# section sets another: an unmodelled 0.1 s lag destabilises the near-deadbeat LMPC), and the planner
+# adds 2σ of the odometry and obstacle noise to its hull (Mission.uncertainty_sigmas).
 tracker:
   disturbance_estimation: true
-  thruster_time_constant: 0.1
