@@ -152,10 +152,16 @@ def test_tracker_odometry_of_1e300_falls_back_instead_of_a_casadi_error(tracker)
     assert level == diag.ERROR and "step failed" in message and values["step_exceptions"] == "1"
     # The absurd error the failed step integrated is gone: the next good state is tracked normally.
     assert np.all(tracker.tracker.integral == 0.0)
-    tracker._control(1.4, np.zeros(6))
-    level, _message, _values = status_of(tracker.diag_pub[-1])
-    assert level != diag.ERROR
-    assert np.allclose(cv.tau_from_wrench(tracker.wrench_pub[-1]), 0.0, atol=1e-6), "at the station"
+    # The default LMPC penalises changes of τ (R_Δ, docs/TRACKING.md): from the fallback's full thrust it
+    # comes back to the station's zero within a few steps, never through another error.
+    sizes = [float(np.max(np.abs(tau)))]
+    for k in range(4):
+        tracker._control(1.4 + 0.2 * k, np.zeros(6))
+        level, _message, _values = status_of(tracker.diag_pub[-1])
+        assert level != diag.ERROR
+        sizes.append(float(np.max(np.abs(cv.tau_from_wrench(tracker.wrench_pub[-1])))))
+    assert all(b < 0.1 * a for a, b in zip(sizes, sizes[1:], strict=False)), sizes
+    assert sizes[-1] < 1e-3, f"at the station after 4 steps: {sizes}"
 
 
 def test_tracker_fallback_is_zero_thrust_when_tau_h_is_not_finite(tracker):
