@@ -367,8 +367,15 @@ class GlobalGuide:
             return target
         # An intermediate aim must be in sight with a margin: a straight line grazing an inflated circle
         # makes the OCP's plan graze it too, with no room left if that obstacle starts to move.
-        seen = segment_clear(pose[:2], p.points[candidates], o, radii + pr.guide_sight_margin)
+        # Where that aim would be less than half as far along as the farthest point in sight at all (a
+        # dense field, a narrow gap: the margin would hide every way through), the latter.
+        seen = segment_clear(pose[:2], p.points[candidates], o, radii)
         k = int(candidates[np.flatnonzero(seen)[-1]]) if seen.any() else int(candidates[0])
+        wide = segment_clear(pose[:2], p.points[candidates], o, radii + pr.guide_sight_margin)
+        if wide.any():
+            k_wide = int(candidates[np.flatnonzero(wide)[-1]])
+            if p.arc[k_wide] - p.arc[self._k] >= 0.5 * (p.arc[k] - p.arc[self._k]):
+                k = k_wide
         if k == p.points.shape[0] - 1:
             self.aim_point, self.aim_is_target = target, True
             return target

@@ -104,11 +104,11 @@ class PlannerParams:
                                     # surge speed, its guesses ramping from it at a_max; when nothing is
                                     # clear, the least intruding of those, not a stop (None: the
                                     # kinematic model's instant speed changes)
-    fast_path_followable: bool = True  # with a measured velocity and surge_accel_max: a fast-path (rti)
+    fast_path_followable: bool = False  # with a measured velocity and surge_accel_max: a fast-path (rti)
                                     # result whose first speed the vehicle cannot reach within one sample
-                                    # goes to the (bounded) recovery instead of being followed (issue 13:
-                                    # soak seed 424309, an instant reversal beside an obstacle that
-                                    # started moving)
+                                    # goes to the (bounded) recovery instead of being followed. Off: it
+                                    # made the vehicle too slow to dodge obstacles at 0.4-0.8 m/s (hard
+                                    # soak, kind fast: 2 collisions in 20; docs/PLANNING.md)
     off_plan_distance: float | None = 0.1  # d_off [m]: re-solve (cause off_plan) when the measured
                                     # position is farther than this from the stored plan's (None: off)
     guidance: bool = True           # global guide beside the EMPC (guidance.py, issue 13); False: the
@@ -121,7 +121,7 @@ class PlannerParams:
     guide_clearance_weight: float = 2.0  # w: edge cost factor 1 + w·exp(-clearance/σ) [1]
     guide_clearance_scale: float = 0.3   # σ [m]
     guide_lookahead: float = 3.0    # the aim: the farthest visible guide point within this along it [m]
-    guide_sight_margin: float = 0.15  # an intermediate aim is in sight when the segment to it keeps
+    guide_sight_margin: float = 0.05  # an intermediate aim is in sight when the segment to it keeps
                                     # R_j + this from every obstacle [m]
     guide_waypoint_radius: float = 0.4  # re-solve (guide_waypoint) within this of an intermediate aim [m]
     guide_off_path: float = 0.5     # the vehicle this far from the guide path: search again at the next
