@@ -67,6 +67,8 @@ from auv_core.plant_profile import current_summary, load_profile, shipped_profil
 from auv_core.scene import SceneError, load_scene, scene_to_dict
 from auv_msgs_py import bag_io, topics
 from auv_msgs_py import conversions as cv
+from auv_msgs_py.diagnostics import INPUTS_TASK, status_owner
+from auv_msgs_py.lifecycle import AUTOSTART, LifecycleClient, LifecycleError
 from auv_msgs_py.params import DERIVED_PARAMETERS, mission_parameters, params_file_text
 from auv_msgs_py.processes import NODES, GraphProbe, NodeProcess, read_json, shm_clean
 
@@ -170,7 +172,7 @@ class Monitor(GraphProbe):
 
     def _on_diag(self, msg):
         for status in msg.status:
-            name = status.name.lstrip("/")
+            name = status_key(status.name)
             values = {kv.key: kv.value for kv in status.values}
             values["_message"] = status.message
             self.diag[name] = values
@@ -282,6 +284,20 @@ def derived_in_params_file(path: Path) -> list[str]:
     return found
 
 
+#: The roles whose nodes are managed (lifecycle): started with autostart false and brought up in this
+#: order once all are on the graph (the simulator first: it waits for the controllers' topics).
+MANAGED = ("sim", "tracker")
+#: Wall s a node may take to configure (the tracker compiles its solver on a cold cache).
+CONFIGURE_TIMEOUT_S = 120.0
+
+
+def status_key(name: str) -> str:
+    """A /diagnostics status name in either form (``diagnostics.status_owner``) as this script keys it:
+    the node's name for its own status, ``<node>/inputs`` for its input status."""
+    node, task = status_owner(name)
+    return f"{node}/{INPUTS_TASK}" if task == INPUTS_TASK else node
+
+
 def node_parameters(args, mission: Mission, scene_path: str, sim_state: Path) -> dict[str, dict]:
     """Each node's parameters for this run: the mission's derived values plus how the run is wired."""
     lockstep = not args.realtime
@@ -296,7 +312,49 @@ def node_parameters(args, mission: Mission, scene_path: str, sim_state: Path) ->
         outcome_file=str(sim_state),
         expected_subscribers=3,  # planner, tracker, recorder
         expected_obstacle_subscribers=2)  # planner, recorder
+    for role in MANAGED:
+        # Brought up by this script in order; every step's status (the summary reads per-step times).
+        params[NODES[role].node_name].update({AUTOSTART: False, "diagnostics.period": 0.0})
     return params
+
+
+#: Topics the recorder must have subscribed to before the simulator is activated (its first step's
+#: messages on each of them are in the bag).
+RECORDED_FROM_START = (topics.ODOM, topics.PLAN, topics.PLANNER_STEP, topics.WRENCH, topics.OBSTACLES)
+
+
+def _recording_all(status_path: Path) -> bool:
+    """Whether the recorder's status file lists every topic of :data:`RECORDED_FROM_START`."""
+    topics_seen = set((read_json(status_path) or {}).get("topics", {}))
+    return {f"/{name}" for name in RECORDED_FROM_START} <= topics_seen
+
+
+def bring_up(r: Run, monitor, timeout: float = CONFIGURE_TIMEOUT_S) -> bool:
+    """Configure the managed nodes in :data:`MANAGED` order, wait until the recorder has subscribed to
+    every topic of :data:`RECORDED_FROM_START` (their publishers exist once configured), then activate
+    them in the same order; False (outcome set) if one refuses or does not answer."""
+    clients = [LifecycleClient(monitor.node, f"/{NODES[role].node_name}", spin=True,
+                               executor=monitor.executor, timeout=timeout) for role in MANAGED]
+    try:
+        for phase in ("configure", "activate"):
+            for role, client in zip(MANAGED, clients, strict=True):
+                try:
+                    client.transition(phase)
+                except LifecycleError as err:
+                    child = r.children[role]
+                    if not child.alive():
+                        r.outcome, r.reason = _exit_outcome(child)
+                    else:
+                        r.outcome = CONFIG_ERROR if "refused" in str(err) else STARTUP_FAILED
+                        r.reason = f"lifecycle: {err}"
+                    print(f"run_mission: {r.reason}", file=sys.stderr)
+                    return False
+            if phase == "configure":
+                monitor.wait_until(lambda: _recording_all(r.recorder_status_path), timeout)
+    finally:
+        for client in clients:
+            client.close()
+    return True
 
 
 def node_commands(args, mission: Mission, scene_path: str, bag_dir: Path, params_dir: Path,
@@ -414,11 +472,11 @@ def run(args) -> int:
         r = Run(args, scene, out, commands, env, sim_state, recorder_status, mission=mission)
         started = time.monotonic()
         try:
-            for name in ("recorder", "planner", "tracker"):
+            for name in ("recorder", "planner", "tracker", "sim"):
                 r.start(name)
-            if _wait_for_nodes(r, monitor, {RECORDER_NODE, NODES["planner"].node_name,
-                                            NODES["tracker"].node_name}, 120.0, stop_reason):
-                r.start("sim")
+            if _wait_for_nodes(r, monitor, {RECORDER_NODE, *(NODES[k].node_name for k in
+                                                             ("planner", "tracker", "sim"))},
+                               120.0, stop_reason) and bring_up(r, monitor):
                 _supervise(r, monitor, stop_reason, started)
         finally:
             try:
@@ -797,7 +855,7 @@ def _bag_statistics(bag_dir: Path, final: dict | None) -> dict:
         elif topic == "/diagnostics":
             for status in msg.status:
                 values = {kv.key: kv.value for kv in status.values}
-                node = status.name.lstrip("/")
+                node = status_key(status.name)
                 last_diag.setdefault(node, {}).update(values)
                 if node == NODES["sim"].node_name and "true_state" in values:
                     _true_state(truth, current_speed, msg, values, t_end)

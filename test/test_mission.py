@@ -12,6 +12,7 @@ import pytest
 
 from auv_msgs_py import bag_io
 from auv_msgs_py import conversions as cv
+from auv_msgs_py.diagnostics import status_owner
 
 REPO = Path(__file__).resolve().parents[1]
 MISSION = REPO / "scripts" / "run_mission.py"
@@ -134,7 +135,7 @@ def test_summary_agrees_with_the_simulator_and_the_bag(fig4_runs):
         assert np.allclose(cv.state_from_odometry(last), truth["state"])
         final_diags = [m for _, m in odom["/diagnostics"]
                        if bag_io.stamp_ns(m.header.stamp) == truth["stamp_ns"]]
-        assert {s.name.lstrip("/") for m in final_diags for s in m.status} >= {
+        assert {status_owner(s.name)[0] for m in final_diags for s in m.status} >= {
             "auv_sim", "empc_planner", "lmpc_tracker"}, "the final step's diagnostics of all three nodes"
 
 

@@ -23,6 +23,8 @@ from rclpy.parameter import Parameter
 from rclpy.time_source import USE_SIM_TIME_NAME
 from rclpy.type_description_service import START_TYPE_DESCRIPTION_SERVICE_PARAM
 
+from auv_msgs_py import frames, lifecycle
+
 ROOT = Path(__file__).resolve().parents[1]
 
 # Each shipped parameter file and the module of the node that reads it.
@@ -84,9 +86,21 @@ def declared_parameters(module_name: str) -> _RecordingNode:
     recorder = _RecordingNode()
     for k, v in RCLPY_BUILTINS.items():
         recorder.declare_parameter(k, v)
+    tree = ast.parse(inspect.getsource(module))
+    if any(isinstance(c, ast.ClassDef) and any(ast.unparse(b) == "ManagedNode" for b in c.bases)
+           for c in ast.walk(tree)):
+        recorder.declare_parameter(lifecycle.AUTOSTART, True)  # ManagedNode declares it
+    if any(isinstance(c, ast.Call) and isinstance(c.func, ast.Name) and c.func.id == "declare_frames"
+           for c in ast.walk(tree)):
+        frames.declare_dataclass(recorder, frames.FrameParams)  # what declare_frames(node) declares
+    # declare_dataclass(node, Cls, prefix, overrides, ...) and LiveParameters.declare(key, Cls, prefix,
+    # overrides, ...): the class is the second argument of both.
     calls = [
-        c for c in ast.walk(ast.parse(inspect.getsource(module)))
-        if isinstance(c, ast.Call) and isinstance(c.func, ast.Name) and c.func.id == "declare_dataclass"
+        c for c in ast.walk(tree)
+        if isinstance(c, ast.Call) and (
+            (isinstance(c.func, ast.Name) and c.func.id == "declare_dataclass")
+            or (isinstance(c.func, ast.Attribute) and c.func.attr == "declare"
+                and ast.unparse(c.func.value).endswith("live")))
     ]
     assert calls, f"{module_name}: no declare_dataclass(...) call found; teach this test how it declares"
     for call in calls:

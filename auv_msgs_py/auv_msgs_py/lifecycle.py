@@ -145,12 +145,16 @@ class LifecycleClient:
     ``/falcon/lmpc_tracker``) from ``node``.
 
     ``spin=True``: each call spins ``node`` itself until the answer (a script's own node, not spun
-    elsewhere); ``spin=False`` (default): ``node`` is spun by an executor in another thread and the call
-    waits for the answer. Each call raises :class:`LifecycleError` naming the node and the transition
-    when the service does not appear or answer within ``timeout`` [s], or the transition is refused."""
+    elsewhere; ``executor``: spin with that executor, e.g. the one of a node on its own Context, as
+    ``processes.GraphProbe``'s); ``spin=False`` (default): ``node`` is spun by an executor in another
+    thread and the call waits for the answer. Each call raises :class:`LifecycleError` naming the node
+    and the transition when the service does not appear or answer within ``timeout`` [s], or the
+    transition is refused."""
 
-    def __init__(self, node, target: str, *, spin: bool = False, timeout: float = 10.0) -> None:
+    def __init__(self, node, target: str, *, spin: bool = False, timeout: float = 10.0,
+                 executor=None) -> None:
         self.node = node
+        self.executor = executor
         self.target = target.rstrip("/")
         self.spin = spin
         self.timeout = timeout
@@ -201,7 +205,8 @@ class LifecycleClient:
                                  f"(not a managed node, or not running)")
         future = client.call_async(request)
         if self.spin:
-            rclpy.spin_until_future_complete(self.node, future, timeout_sec=self.timeout)
+            rclpy.spin_until_future_complete(self.node, future, executor=self.executor,
+                                             timeout_sec=self.timeout)
         else:
             done = threading.Event()
             future.add_done_callback(lambda _: done.set())

@@ -23,6 +23,15 @@ The wrench input goes through ``auv_msgs_py.inbox``: its stamp is checked agains
 (``single_source``), rejections are counted in ``/diagnostics`` (detail: ``auv_sim/inputs``). An
 unexpected exception in a step ends the node (status 3) naming it: a plant must not go on from a state
 it could not compute.
+
+Stack integration (issue 12, docs/INTEGRATION.md): a managed node (configure loads the scene and builds
+the plant, activate starts stepping, deactivate stops it; ``autostart`` true by default); odometry,
+obstacles and ``/tf`` (``world_frame`` → ``body_frame``, each step) in the configured frames; with
+``command_input: thrusters`` the plant takes the per-thruster forces of ``thrust_cmd`` (τ = B f through
+the plant's thrust matrix) instead of ``cmd_wrench`` — in lock-step a step then needs both this step's
+wrench (its stamp says which step, ``thrust_cmd`` has none) and a ``thrust_cmd`` received since the
+last step. Statuses ``<ns>/auv_sim: simulation`` / ``: inputs``, at most every ``diagnostics.period``
+[s] of sim time unless the level changes.
 """
 
 from __future__ import annotations
@@ -32,24 +41,35 @@ from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from auv_core.config import Timing, Vehicle
 from auv_core.mission import Mission
+from auv_core.models import thrust_to_wrench
 from auv_core.scene import load_scene
 from auv_core.simulator import SimParams, Simulator
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
 from auv_msgs_py.conversions import InputLimits
+from auv_msgs_py.diagnostics import DiagnosticsParams
+from auv_msgs_py.frames import declare_frames
 from auv_msgs_py.inbox import InboxParams, Inputs
+from auv_msgs_py.lifecycle import ManagedNode
 from auv_msgs_py.node_runtime import ControlLoop, FatalNodeError, NodeGroups, main_for, steady_clock
-from auv_msgs_py.params import declare_dataclass, refuse_undeclared
+from auv_msgs_py.params import READ_ONLY_PARAMETERS, declare_dataclass, refuse_undeclared
+from auv_msgs_py.tf import tf_message, tf_publisher
+
+#: The diagnostics task of the simulator's own status.
+TASK = "simulation"
+#: The simulator's parameters are all read-only: a plant does not change under a running mission.
+READ_ONLY = READ_ONLY_PARAMETERS["auv_sim"] + ("*",)
 
 
 @dataclass(frozen=True)
@@ -67,10 +87,13 @@ class SimNodeParams:
     stop_at_duration: bool = True  # stop stepping at the scene's duration
     stop_at_goal_m: float = 0.0  # > 0: stop stepping once this close to the scene's target [m]
     outcome_file: str = ""  # non-empty: after each published step, the sim's own state and outcome (JSON)
+    command_input: str = "wrench"  # "wrench" (cmd_wrench) or "thrusters" (thrust_cmd forces, tau = B f)
 
     def __post_init__(self):
         if self.mode not in ("lockstep", "realtime"):
             raise ValueError(f"mode must be 'lockstep' or 'realtime', got {self.mode!r}")
+        if self.command_input not in ("wrench", "thrusters"):
+            raise ValueError(f"command_input must be 'wrench' or 'thrusters', got {self.command_input!r}")
         for name in ("real_time_factor", "command_timeout_s", "stale_command_s", "startup_timeout_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
@@ -81,15 +104,65 @@ class SimNodeParams:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
 
 
-class SimNode(Node):
+class SimNode(ManagedNode):
     def __init__(self):
         super().__init__(
             "auv_sim", parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, False)]
         )
-        self.cfg = declare_dataclass(self, SimNodeParams)
-        self.limits = declare_dataclass(self, InboxParams)
-        self.input_limits = declare_dataclass(self, InputLimits, prefix="input_limits.")
-        declared = declare_dataclass(self, SimParams)
+        self.frames = declare_frames(self)
+        self.cfg = declare_dataclass(self, SimNodeParams, read_only=READ_ONLY)
+        self.limits = declare_dataclass(self, InboxParams, read_only=READ_ONLY)
+        self.input_limits = declare_dataclass(self, InputLimits, prefix="input_limits.", read_only=READ_ONLY)
+        self.declared = declare_dataclass(self, SimParams, read_only=READ_ONLY)
+        diag_cfg = declare_dataclass(self, DiagnosticsParams, prefix="diagnostics.",
+                                     overrides={"naming": "task"}, read_only=READ_ONLY)
+        self.naming = diag_cfg.naming
+        self.hardware = diag.hardware_id(self, diag_cfg.hardware_id)
+        self.rate = diag.DiagnosticsRate(diag_cfg.period)
+        self.sim = None
+        self.active = False
+        self.clock_pub = self.odom_pub = self.obstacle_pub = self.diag_pub = self.tf_pub = None
+        self.groups = NodeGroups()
+        self.loop = ControlLoop(self, self.groups.control, on_error=self._step_error)
+        # The wrench's stamp is checked against the simulated time, the one clock the plant has.
+        self.inputs = Inputs(self, self.limits, self.loop, self.groups.inputs,
+                             now=lambda: self.sim.t if self.sim is not None else 0.0)
+        self.wrench = self.inputs.inbox(
+            WrenchStamped, topics.WRENCH,
+            partial(cv.tau_from_wrench, body_frame=self.frames.body, limits=self.input_limits),
+            topics.INPUT_QOS, name="wrench", on_value=self._on_wrench,
+        )
+        self.thrust = None
+        if self.cfg.command_input == "thrusters":
+            n = np.asarray(self.declared.falcon.thrust_matrix).shape[1]
+            self.thrust = self.inputs.inbox(
+                Float64MultiArray, topics.THRUST_CMD,
+                partial(cv.thrust_from_msg, n_thrusters=n, limits=self.input_limits),
+                topics.INPUT_QOS, name="thrust_cmd", on_value=self._on_thrust, stamp_of=None,
+            )
+        self.fresh_thrust = False  # a thrust_cmd received since the last step (lock-step, thrusters)
+        self.started = False
+        self.finished = False
+        self.wait_since = time.monotonic()
+        self.commands_missed = 0
+        self.coasting = False
+        # Stepping is the control group's (a flood of wrenches is checked in the input thread meanwhile).
+        if self.cfg.mode == "lockstep":
+            self.create_timer(0.05, self._fatal_on_error(self._lockstep_watch), clock=steady_clock(),
+                              callback_group=self.groups.control)
+        else:
+            period = self.declared.dt / self.cfg.real_time_factor
+            self.create_timer(period, self._fatal_on_error(self._realtime_tick), clock=steady_clock(),
+                              callback_group=self.groups.control)
+        self.create_timer(1.0, self._report_inputs, clock=steady_clock(), callback_group=self.groups.watchdog)
+        refuse_undeclared(self)
+        self.start()
+
+    # --- lifecycle ------------------------------------------------------------------------------
+
+    def configure_node(self):
+        """Load the scene and build the plant; create the (lifecycle) publishers."""
+        declared = self.declared
         self.scene = load_scene(self.cfg.scene)
         # Through the Mission, so a scene's auv_radius overrides the vehicle's exactly as everywhere else.
         # The node's falcon.* is the plant's model (the controllers have their own parameters).
@@ -103,42 +176,41 @@ class SimNode(Node):
         self.sim = Simulator(self.scene, self.plant_params)
         sensing = self.plant_params.sensing
         self.odom_covariance = cv.odometry_covariance(sensing.pose_sigma, sensing.twist_sigma)
+        self.started = self.finished = False
+        self.__dict__.pop("_outcome_track", None)
 
-        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, 10)
-        self.odom_pub = self.create_publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
-        self.obstacle_pub = self.create_publisher(MarkerArray, topics.OBSTACLES, topics.CONTROL_QOS)
-        self.diag_pub = diag.publisher(self)
-        self.groups = NodeGroups()
-        self.loop = ControlLoop(self, self.groups.control, on_error=self._step_error)
-        # The wrench's stamp is checked against the simulated time, the one clock the plant has.
-        self.inputs = Inputs(self, self.limits, self.loop, self.groups.inputs, now=lambda: self.sim.t)
-        self.wrench = self.inputs.inbox(
-            WrenchStamped, topics.WRENCH, partial(cv.tau_from_wrench, limits=self.input_limits),
-            topics.INPUT_QOS, name="wrench", on_value=self._on_wrench,
-        )
-        self.started = False
-        self.finished = False
-        self.wait_since = time.monotonic()
-        self.commands_missed = 0
-        self.coasting = False
-        # Stepping is the control group's (a flood of wrenches is checked in the input thread meanwhile).
-        if self.cfg.mode == "lockstep":
-            self.create_timer(0.05, self._fatal_on_error(self._lockstep_watch), clock=steady_clock(),
-                              callback_group=self.groups.control)
-        else:
-            period = self.plant_params.dt / self.cfg.real_time_factor
-            self.create_timer(period, self._fatal_on_error(self._realtime_tick), clock=steady_clock(),
-                              callback_group=self.groups.control)
-        self.create_timer(1.0, self._report_inputs, clock=steady_clock(), callback_group=self.groups.watchdog)
-        refuse_undeclared(self)
+        self.clock_pub = self.create_lifecycle_publisher(Clock, topics.CLOCK, 10)
+        self.odom_pub = self.create_lifecycle_publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
+        self.obstacle_pub = self.create_lifecycle_publisher(MarkerArray, topics.OBSTACLES, topics.CONTROL_QOS)
+        self.tf_pub = tf_publisher(self)
+        self.diag_pub = self.create_lifecycle_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                                        topics.DIAGNOSTICS_QOS)
         water = self.plant_params.current
         self.get_logger().info(
             f"scene {self.scene.name!r} ({len(self.scene.obstacles)} obstacles), mode {self.cfg.mode}, "
             f"dt {self.plant_params.dt} s x {self.plant_params.substeps} substeps, current "
             f"{list(water.velocity)} m/s (sigma {water.sigma}, from the {self.current_source}), thruster lag "
             f"{self.plant_params.thruster_time_constant} s, sensing "
-            f"{'ideal' if sensing.is_ideal else 'noisy'}"
+            f"{'ideal' if sensing.is_ideal else 'noisy'}, input {self.cfg.command_input}, frames "
+            f"{self.frames.world} -> {self.frames.body}"
         )
+
+    def activate_node(self):
+        self.wait_since = time.monotonic()
+        self.active = True
+
+    def deactivate_node(self):
+        self.active = False  # stepping stops; the vehicle stays where it is
+
+    def cleanup_node(self):
+        for pub in (self.clock_pub, self.odom_pub, self.obstacle_pub, self.diag_pub):
+            self.destroy_lifecycle_publisher(pub)
+        self.destroy_publisher(self.tf_pub)
+        self.clock_pub = self.odom_pub = self.obstacle_pub = self.diag_pub = self.tf_pub = None
+        self.sim = None
+
+    def shutdown_node(self):
+        self.active = False
 
     # --- publishing -----------------------------------------------------------------------------
 
@@ -146,17 +218,20 @@ class SimNode(Node):
         t = self.sim.t
         self.clock_pub.publish(Clock(clock=cv.sec_to_time(t)))
         # What the controllers see (noise, delay; a dropout holds the last report), not the truth.
-        self.obstacle_pub.publish(cv.obstacles_to_markers(self.sim.measured_obstacles(), t))
-        self.odom_pub.publish(cv.state_to_odometry(self.sim.measure_held(), t,
-                                                   covariance=self.odom_covariance))
+        self.obstacle_pub.publish(cv.obstacles_to_markers(self.sim.measured_obstacles(), t,
+                                                          self.frames.world))
+        self.odom_pub.publish(cv.state_to_odometry(self.sim.measure_held(), t, self.frames.world,
+                                                   self.frames.body, covariance=self.odom_covariance))
+        self.tf_pub.publish(tf_message(self.sim.measure_held(), t, self.frames))
         current = self.sim.current_velocity
         level, message = diag.OK, "finished" if self.finished else "running"
         if self.coasting:
             level, message = diag.WARN, "no fresh wrench: thrusters off, coasting"
         if self.sim.collided:
             level, message = diag.ERROR, "collision"
-        self.diag_pub.publish(
-            diag.diagnostic_array(
+        # The last step is always reported (run_mission's summary reads it).
+        if self.rate.due(t, level) or self.finished:
+            self.diag_pub.publish(diag.diagnostic_array(
                 self, level, message,
                 {
                     "sim_time_s": t,
@@ -170,11 +245,10 @@ class SimNode(Node):
                     "odom_dropouts": self.sim.sensor.dropouts,
                     **self.inputs.values(),
                     "mode": self.cfg.mode,
+                    "command_input": self.cfg.command_input,
                     "finished": self.finished,
                 },
-                stamp=cv.sec_to_time(t),
-            )
-        )
+                stamp=cv.sec_to_time(t), task=TASK if self.naming == "task" else "", hardware=self.hardware))
         self.wait_since = time.monotonic()
         self._write_outcome_file()
 
@@ -246,6 +320,8 @@ class SimNode(Node):
     # --- lock-step ------------------------------------------------------------------------------
 
     def _ready(self) -> bool:
+        if not self.active:
+            return False
         """Start (publish step 0) once the expected odometry subscribers and a wrench publisher are
         matched: before that, messages would go nowhere and the first seconds would be unobserved."""
         # Matched counts from the publishers themselves (DDS matching), not the graph: a reader the
@@ -276,13 +352,30 @@ class SimNode(Node):
             )
 
     def _on_wrench(self, tau):
-        if self.cfg.mode != "lockstep":
+        if self.cfg.mode != "lockstep" or not self.active:
             return
         if not self.started or self.finished:
             return
         if abs(self.wrench.stamp - self.sim.t) > 1e-6:
             return  # a command for another step (late or early): not this step's
-        self._advance(tau)
+        if self.thrust is None:
+            self._advance(tau)
+        elif self.fresh_thrust:
+            self._advance(self._thrust_wrench())
+        # else: this step's thrust_cmd has not come yet; _on_thrust steps
+
+    def _on_thrust(self, forces):
+        self.fresh_thrust = True
+        if self.cfg.mode != "lockstep" or not self.active or not self.started or self.finished:
+            return
+        stamp = self.wrench.stamp
+        if stamp is not None and abs(stamp - self.sim.t) <= 1e-6:
+            self._advance(self._thrust_wrench())  # this step's wrench came first
+
+    def _thrust_wrench(self):
+        """The wrench the latest thrust_cmd forces give, τ = B f [N, N, N m] (the plant's matrix)."""
+        self.fresh_thrust = False
+        return thrust_to_wrench(self.thrust.value, self.plant_params.falcon)
 
     def _step_error(self, err: BaseException):
         """An exception in a step (a callback of the control group): the plant cannot go on."""
@@ -301,8 +394,11 @@ class SimNode(Node):
         return guarded
 
     def _report_inputs(self):
+        if self.diag_pub is None:
+            return
         self.inputs.check_graph()
-        self.diag_pub.publish(diag.input_status(self, self.inputs))
+        self.diag_pub.publish(diag.input_status(self, self.inputs, naming=self.naming,
+                                                hardware=self.hardware))
 
     def close(self):
         self.inputs.close()
@@ -314,6 +410,10 @@ class SimNode(Node):
             return
         tau = self.wrench.value
         fresh = self.wrench.stamp is not None and self.sim.t - self.wrench.stamp <= self.cfg.stale_command_s
+        if self.thrust is not None and tau is not None:
+            # thrust_cmd has no stamp: it is as fresh as the wrench published with it
+            fresh = fresh and self.thrust.value is not None
+            tau = thrust_to_wrench(self.thrust.value, self.plant_params.falcon) if fresh else tau
         self.coasting = tau is None or not fresh
         if self.coasting:
             self.commands_missed += 1

@@ -1,8 +1,20 @@
 # auv_sim parameters (defaults shown). ros2 run auv_sim auv_sim_node --ros-args --params-file this.yaml
 # Every field of SimNodeParams (auv_sim/sim_node.py) and SimParams / FalconParams (auv_core) is a parameter.
 # test/test_shipped_params.py checks that every value here is the declared default and every name is declared.
-auv_sim:
+/**:  # any namespace (-r __ns:=/falcon)
   ros__parameters:
+    # issue 12 (docs/INTEGRATION.md): managed node, frames, diagnostics
+    autostart: true            # configure + activate at start-up; false: wait for a lifecycle manager
+    world_frame: map           # ENU world frame id (e.g. odom)
+    body_frame: base_link      # FLU body frame id
+    frame_prefix: ""           # prepended to both frames (e.g. falcon/)
+    frames_follow_namespace: false  # the namespace goes first (/falcon -> falcon/base_link)
+    world_frame_shared: false  # the world frame is not prefixed (one map for every vehicle)
+    diagnostics:
+      hardware_id: ""          # "" = the namespace (falcon), else auv-mpc
+      period: 1.0              # s (sim time): at most one status per period unless the level changes; 0 = every step
+      naming: task             # task: "<ns>/<node>: <task>"; legacy: "/<ns>/<node>"
+    command_input: wrench      # wrench (cmd_wrench) | thrusters (thrust_cmd forces, tau = B f)
     scene: fig4                # shipped scene name or path to a scene YAML
     mode: lockstep             # lockstep | realtime
     real_time_factor: 1.0      # realtime: sim s per wall s

@@ -20,6 +20,16 @@ Inputs go through ``auv_msgs_py.inbox`` (stamp window, size limit ``max_path_pos
 topic, counters and rates in ``/diagnostics``, detail in the ``lmpc_tracker/inputs`` status); the
 control step runs in the control thread. No exception leaves a step: one in the tracker's step
 applies sat(τ_h) (zero thrust if τ_h is not finite), counted (``step_exceptions``, ERROR).
+
+Stack integration (issue 12, docs/INTEGRATION.md): a managed node (configure builds the tracker and the
+thrust allocator, activate starts control, deactivate sends one zero wrench and zero ``thrust_cmd``;
+``autostart`` true by default); frames from ``world_frame`` / ``body_frame`` / ``frame_prefix``; each
+wrench is also allocated to the thrusters (``auv_core.allocation``, ``allocation.*`` and the
+``falcon.thrust_matrix``) and published on ``thrust_cmd`` (allocation time ``allocation_ms`` in the
+diagnostics); ``TrackerParams``, ``allocation.*`` and the node's timeouts change live (applied whole at
+the next step, ``retunes`` counts them); statuses ``<ns>/lmpc_tracker: tracking`` / ``: inputs`` at
+most every ``diagnostics.period`` [s] (sim time) unless the level changes, and also while every
+odometry message is rejected.
 """
 
 from __future__ import annotations
@@ -29,11 +39,12 @@ from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry, Path
-from rclpy.node import Node
-from std_msgs.msg import Header
+from std_msgs.msg import Float64MultiArray, Header
 
+from auv_core.allocation import AllocationParams, ThrustAllocator
 from auv_core.ismc import IsmcGains
 from auv_core.models import FalconParams
 from auv_core.reference import PlanReference, extend_plan, has_own_timing, plan_from_stamped_poses
@@ -42,12 +53,22 @@ from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
 from auv_msgs_py.conversions import InputLimits
+from auv_msgs_py.diagnostics import DiagnosticsParams
+from auv_msgs_py.frames import declare_frames
 from auv_msgs_py.inbox import HEADER_MAX_BYTES, PER_POSE_MAX_BYTES, InboxParams, Inputs, path_pose_count
+from auv_msgs_py.lifecycle import ManagedNode
+from auv_msgs_py.live_params import LiveParameters
 from auv_msgs_py.node_runtime import ControlLoop, LockstepPeriodGuard, NodeGroups, main_for, steady_clock
-from auv_msgs_py.params import declare_dataclass, refuse_undeclared
+from auv_msgs_py.params import READ_ONLY_PARAMETERS, declare_dataclass, refuse_undeclared
 
 #: planner_step notes kept while waiting for their step (older ones are dropped first).
 MAX_ACKS = 64
+#: Read-only beyond the suite's set: what the subscriptions' QoS and the inbox limits were built from,
+#: the ISMC gains (the surface and its integral), the input limits and the diagnostics settings.
+NODE_READ_ONLY = READ_ONLY_PARAMETERS["lmpc_tracker"] + (
+    "wait_for_planner", "max_path_poses", "ismc.*", "input_limits.*", "diagnostics.*")
+#: The diagnostics task of the tracker's own status (its inputs: ``diagnostics.INPUTS_TASK``).
+TASK = "tracking"
 
 
 @dataclass(frozen=True)
@@ -79,39 +100,49 @@ class TrackerNodeParams:
             raise ValueError(f"max_path_poses must be an integer in [1, 1000000], got {n!r}")
 
 
-class TrackerNode(Node):
+class TrackerNode(ManagedNode):
     def __init__(self):
         super().__init__("lmpc_tracker")
-        self.cfg = declare_dataclass(self, TrackerNodeParams)
-        self.limits = declare_dataclass(self, InboxParams)
-        self.input_limits = declare_dataclass(self, InputLimits, prefix="input_limits.")
-        self.model = declare_dataclass(self, FalconParams, prefix="falcon.")
-        self.gains = declare_dataclass(self, IsmcGains, prefix="ismc.")
-        self.tracker = LmpcTracker(declare_dataclass(self, TrackerParams), model=self.model, gains=self.gains)
+        self.frames = declare_frames(self)
+        self.live = LiveParameters(self)
+        self.cfg = self.live.declare("node", TrackerNodeParams, read_only=NODE_READ_ONLY)
+        self.limits = declare_dataclass(self, InboxParams, read_only=("*",))
+        self.input_limits = declare_dataclass(self, InputLimits, prefix="input_limits.", read_only=("*",))
+        self.model = declare_dataclass(self, FalconParams, prefix="falcon.", read_only=("*",))
+        self.gains = declare_dataclass(self, IsmcGains, prefix="ismc.", read_only=("*",))
+        self.tracker_params = self.live.declare("tracker", TrackerParams, read_only=NODE_READ_ONLY)
+        self.allocation_params = self.live.declare("allocation", AllocationParams, prefix="allocation.",
+                                                   read_only=NODE_READ_ONLY)
+        diag_cfg = declare_dataclass(self, DiagnosticsParams, prefix="diagnostics.",
+                                     overrides={"naming": "task"}, read_only=("*",))
+        self.naming = diag_cfg.naming
+        self.hardware = diag.hardware_id(self, diag_cfg.hardware_id)
+        self.rate = diag.DiagnosticsRate(diag_cfg.period)  # sim-time steps
+        self.trip_rate = diag.DiagnosticsRate(diag_cfg.period)  # steady-clock watchdog reports
+        self.tracker: LmpcTracker | None = None
+        self.allocator: ThrustAllocator | None = None
+        self.active = False
+        self.wrench_pub = self.thrust_pub = self.diag_pub = None
         # Only lock-step (waiting for the planner's note each step) couples the periods.
         self.period_guard = LockstepPeriodGuard(
-            self.get_name(), "sample_time", self.tracker.params.sample_time,
+            self.get_name(), "sample_time", self.tracker_params.sample_time,
             enabled=self.cfg.wait_for_planner)
-        self.reference_kind = "none"
-        self.plan_key = ""  # header stamp key of the plan being tracked
-        self.pending: tuple[float, np.ndarray] | None = None  # odometry waiting for the planner
-        self.pending_since = 0.0
-        self.planner_silent = False
-        self.acks: dict[float, str] = {}  # step [s] -> plan key of the planner's note (<= MAX_ACKS)
-        self.watchdog_tripped = False
+        self._reset_run_state()
         self.watchdog_trips = 0
-        self.last_step_wall = 0.0
         self.non_finite_refused = 0
         self.step_exceptions = 0
         self.last_step_error = ""
+        self.retunes = 0
+        self.allocation_ms = float("nan")
+        self.last_rejected = 0  # odometry rejections seen at the last report
 
         self.groups = NodeGroups()
         self.loop = ControlLoop(self, self.groups.control)
-        self.wrench_pub = self.create_publisher(WrenchStamped, topics.WRENCH, topics.CONTROL_QOS)
-        self.diag_pub = diag.publisher(self)
         self.inputs = Inputs(self, self.limits, self.loop, self.groups.inputs)
         self.odom = self.inputs.inbox(
-            Odometry, topics.ODOM, partial(cv.state_from_odometry, limits=self.input_limits),
+            Odometry, topics.ODOM,
+            partial(cv.state_from_odometry, world_frame=self.frames.world, body_frame=self.frames.body,
+                    limits=self.input_limits),
             topics.INPUT_QOS, name="odom", on_value=self._on_odom,
         )
         # Waiting for our own planner (lock-step), read its latched plan transient-local: a plan sent
@@ -119,7 +150,8 @@ class TrackerNode(Node):
         path_qos = topics.LATCHED_INPUT_QOS if self.cfg.wait_for_planner else topics.INPUT_QOS
         self.path = self.inputs.inbox(
             Path, topics.PLAN,
-            lambda m: (cv.stamp_key(m.header.stamp), cv.path_poses_from_msg(m, limits=self.input_limits)),
+            lambda m: (cv.stamp_key(m.header.stamp),
+                       cv.path_poses_from_msg(m, self.frames.world, limits=self.input_limits)),
             path_qos, name="path", on_value=self._on_path, ordered=False, unstamped_ok=True,
             count=("poses", "max_path_poses", path_pose_count, self.cfg.max_path_poses),
             max_bytes=HEADER_MAX_BYTES + self.cfg.max_path_poses * PER_POSE_MAX_BYTES,
@@ -131,14 +163,71 @@ class TrackerNode(Node):
         self.create_timer(0.05, self._watch, clock=steady_clock(), callback_group=self.groups.watchdog)
         self.create_timer(1.0, self._report_inputs, clock=steady_clock(), callback_group=self.groups.watchdog)
         refuse_undeclared(self)
+        self.start()
+
+    def _reset_run_state(self):
+        self.reference_kind = "none"
+        self.plan_key = ""  # header stamp key of the plan being tracked
+        self.pending: tuple[float, np.ndarray] | None = None  # odometry waiting for the planner
+        self.pending_since = 0.0
+        self.planner_silent = False
+        self.acks: dict[float, str] = {}  # step [s] -> plan key of the planner's note (<= MAX_ACKS)
+        self.watchdog_tripped = False
+        self.last_step_wall = 0.0
+        self.held: np.ndarray | None = None  # lock-step odometry received while inactive
+
+    # --- lifecycle ------------------------------------------------------------------------------
+
+    def configure_node(self):
+        """Build the tracker (its solver compiled or loaded from the cache) and the allocator."""
+        self.tracker = LmpcTracker(self.tracker_params, model=self.model, gains=self.gains)
+        self.allocator = ThrustAllocator(self.model, self.allocation_params)
+        self.wrench_pub = self.create_lifecycle_publisher(WrenchStamped, topics.WRENCH, topics.CONTROL_QOS)
+        self.thrust_pub = self.create_lifecycle_publisher(Float64MultiArray, topics.THRUST_CMD,
+                                                          topics.CONTROL_QOS)
+        self.diag_pub = self.create_lifecycle_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                                        topics.DIAGNOSTICS_QOS)
         self.get_logger().info(
-            f"LMPC tracker up: solver {self.tracker.params.solver}, N = {self.tracker.params.horizon}, "
-            f"rho = {self.tracker.params.rho}, wait_for_planner = {self.cfg.wait_for_planner}"
+            f"LMPC tracker configured: solver {self.tracker.params.solver}, "
+            f"N = {self.tracker.params.horizon}, "
+            f"rho = {self.tracker.params.rho}, wait_for_planner = {self.cfg.wait_for_planner}, frames "
+            f"{self.frames.world} -> {self.frames.body}, {self.allocator.n_thrusters} thrusters"
         )
+
+    def activate_node(self):
+        self.loop.post("activate", self._activate)
+
+    def _activate(self):
+        if self.tracker.step_count:
+            self.tracker.reset()  # re-activated: no integral, warm start or observer state from before
+        self.watchdog_tripped = False
+        self.last_step_wall = time.monotonic()
+        self.active = True
+        held, self.held = self.held, None
+        if held is not None:
+            self._on_odom(held)
+
+    def deactivate_node(self):
+        """Stop control: one zero wrench and zero thruster forces go out while still active."""
+        self.active = False
+        self.pending = None
+        self._publish(np.zeros(3), self.inputs.clock.now())
+
+    def cleanup_node(self):
+        for pub in (self.wrench_pub, self.thrust_pub, self.diag_pub):
+            self.destroy_lifecycle_publisher(pub)
+        self.wrench_pub = self.thrust_pub = self.diag_pub = None
+        self.tracker = self.allocator = None
+        self._reset_run_state()
+
+    def shutdown_node(self):
+        self.active = False
 
     # --- inputs (control thread) ----------------------------------------------------------------
 
     def _on_path(self, value):
+        if self.tracker is None:
+            return  # not configured: nothing to track with
         key, (stamps, poses) = value
         start = self.odom.stamp if self.odom.stamp is not None else 0.0
         plan = plan_from_stamped_poses(
@@ -161,6 +250,13 @@ class TrackerNode(Node):
         self._try_pending()
 
     def _on_odom(self, x):
+        if not self.active:
+            # Inactive: no control, no commands. In lock-step the simulator waits for this step's
+            # wrench, so the latest odometry is kept for the activation (run_mission brings the tracker
+            # up last, after the simulator may have published step 0).
+            self.held = x if self.cfg.wait_for_planner and self.tracker is not None else None
+            return
+        self._apply_live_changes()
         t = self.odom.stamp
         self.period_guard.observe(t)
         if self.watchdog_tripped:
@@ -204,6 +300,8 @@ class TrackerNode(Node):
     # --- watchdog (its own thread) --------------------------------------------------------------
 
     def _watch(self):
+        if not self.active:
+            return
         now = time.monotonic()
         if self.pending is not None and now - self.pending_since > self.cfg.planner_wait_timeout_s:
             self.loop.post("planner_timeout", self._planner_timeout)
@@ -226,29 +324,64 @@ class TrackerNode(Node):
         self.watchdog_tripped = True
         # Stamped from the validated clock (/clock's source under use_sim_time), never a forged one.
         self._publish(np.zeros(3), self.inputs.clock.now())
-        self.diag_pub.publish(
-            diag.diagnostic_array(
-                self, diag.ERROR, "odometry timeout: zero thrust",
-                self._status_values({"odom_age_s": age, "watchdog_reason": why}),
-            )
-        )
+        if self.trip_rate.due(time.monotonic(), diag.ERROR):
+            self._report(diag.ERROR, "odometry timeout: zero thrust",
+                         self._status_values({"odom_age_s": age, "watchdog_reason": why}))
+
+    def _report(self, level: int, message: str, values: dict, stamp=None):
+        """Publish the tracker's own status (``<ns>/lmpc_tracker: tracking``, or the legacy name)."""
+        if self.diag_pub is None:
+            return
+        task = TASK if self.naming == "task" else ""
+        self.diag_pub.publish(diag.diagnostic_array(self, level, message, values, stamp=stamp, task=task,
+                                                    hardware=self.hardware))
 
     def _report_inputs(self):
+        if self.diag_pub is None:
+            return
         self.inputs.check_graph()
-        self.diag_pub.publish(diag.input_status(self, self.inputs))
+        self.diag_pub.publish(diag.input_status(self, self.inputs, naming=self.naming,
+                                                hardware=self.hardware))
+        # Every odometry message rejected since the last report and no step for a second: say so here
+        # (the status would otherwise fall silent exactly when something is wrong).
+        rejected = int(self.inputs.values().get("odom_rejected", 0))
+        quiet = time.monotonic() - max(self.odom.arrival_wall or 0.0, self.last_step_wall) > 1.0
+        if self.active and rejected > self.last_rejected and quiet:
+            self._report(diag.WARN, "every odometry message rejected: not tracking",
+                         self._status_values({"odom_rejected_last_s": rejected - self.last_rejected}))
+        self.last_rejected = rejected
+
+    def _apply_live_changes(self):
+        """Swap in the parameter groups changed live since the last step, each whole (control thread)."""
+        for key, new in self.live.take().items():
+            if key == "tracker":
+                how = self.tracker.retune(new)
+                self.tracker_params = new
+                self.get_logger().info(f"tracker parameters changed live ({how}): rho = {new.rho}")
+            elif key == "allocation":
+                self.allocator = ThrustAllocator(self.model, new)
+                self.allocation_params = new
+            elif key == "node":
+                self.cfg = new
+            self.retunes += 1
 
     # --- control --------------------------------------------------------------------------------
 
     def _control(self, t: float, x):
+        tracker = self.tracker
+        if not self.active or tracker is None:
+            return
         self.last_step_wall = time.monotonic()
         try:
-            result = self.tracker.step(t, x)
+            result = tracker.step(t, x)
         except Exception as err:  # nothing escapes a step: sat(τ_h), or zero thrust
             self._step_failed(t, x, err)
             return
         self._publish(result.tau, t)
         level = diag.WARN if result.fallback else diag.OK
         message = f"fallback to tau_h: {result.reason}" if result.fallback else "tracking"
+        if not self.rate.due(t, level):
+            return
         step_values = {
             "t": t,
             "solve_ms": result.solve_time * 1e3,
@@ -259,53 +392,58 @@ class TrackerNode(Node):
             "vdot_bound": result.vdot_bound,
             "contraction_ok": result.contraction_ok,
             "tau": ",".join(f"{v:.6g}" for v in result.tau),
+            "rho": tracker.params.rho,
+            "allocation_ms": self.allocation_ms,
         }
-        observer = self.tracker.observer
+        observer = tracker.observer
         if observer is not None:
             # issue 11 contract: the lumped disturbance estimate d̂ = (fx [N], fy [N], mz [N m]), body FLU
             step_values["disturbance_estimate"] = ",".join(f"{v:.6g}" for v in result.disturbance)
             step_values["observer_rejected"] = observer.rejected
             step_values["observer_resyncs"] = observer.resyncs
-        self.diag_pub.publish(
-            diag.diagnostic_array(
-                self, level, message,
-                self._status_values(step_values),
-                stamp=cv.sec_to_time(t),
-            )
-        )
+        self._report(level, message, self._status_values(step_values), stamp=cv.sec_to_time(t))
 
     def _step_failed(self, t: float, x, err: Exception):
         """The tracker's step raised: apply sat(τ_h) at (t, x), or zero thrust if it is not finite."""
         self.step_exceptions += 1
         self.last_step_error = f"{type(err).__name__}: {err}"[:300]
-        tau, applied = self.tracker.recover(t, x)
+        tracker = self.tracker
+        assert tracker is not None  # only a step (configured) fails
+        tau, applied = tracker.recover(t, x)
         self.get_logger().error(
             f"tracker step at t = {t:.3f} s raised {self.last_step_error}: applying {applied} "
             f"({self.step_exceptions} so far)", throttle_duration_sec=5.0)
         self._publish(tau, t)
-        self.diag_pub.publish(
-            diag.diagnostic_array(
-                self, diag.ERROR, f"step failed ({type(err).__name__}): {applied}",
-                self._status_values({"t": t, "fallback": True, "applied": applied,
-                                     "step_error": self.last_step_error,
-                                     "tau": ",".join(f"{v:.6g}" for v in tau)}),
-                stamp=cv.sec_to_time(t),
-            )
-        )
+        if self.rate.due(t, diag.ERROR):
+            self._report(diag.ERROR, f"step failed ({type(err).__name__}): {applied}",
+                         self._status_values({"t": t, "fallback": True, "applied": applied,
+                                              "step_error": self.last_step_error,
+                                              "tau": ",".join(f"{v:.6g}" for v in tau)}),
+                         stamp=cv.sec_to_time(t))
 
     def _publish(self, tau, t: float):
+        """The wrench on ``cmd_wrench`` and its allocation to the thrusters on ``thrust_cmd``."""
+        allocator = self.allocator
+        if self.wrench_pub is None or allocator is None:
+            return
         try:
-            self.wrench_pub.publish(cv.tau_to_wrench(tau, t))
+            msg = cv.tau_to_wrench(tau, t, self.frames.body)
         except cv.MessageRejected as err:
             # Last line of defence: never a NaN on the wire; cut thrust instead and count it.
             self.non_finite_refused += 1
             self.get_logger().error(f"refused to publish {err}; publishing zero thrust")
-            self.wrench_pub.publish(cv.tau_to_wrench(np.zeros(3), t))
+            tau = np.zeros(3)
+            msg = cv.tau_to_wrench(tau, t, self.frames.body)
+        self.wrench_pub.publish(msg)
+        start = time.perf_counter()
+        forces = allocator.allocate(tau).forces
+        self.allocation_ms = (time.perf_counter() - start) * 1e3
+        self.thrust_pub.publish(cv.thrust_to_msg(forces))
 
     def _status_values(self, extra: dict) -> dict:
         values = {
-            "steps": self.tracker.step_count,
-            "fallbacks": self.tracker.fallback_count,
+            "steps": self.tracker.step_count if self.tracker is not None else 0,
+            "fallbacks": self.tracker.fallback_count if self.tracker is not None else 0,
             "step_exceptions": self.step_exceptions,
             "callback_exceptions": self.loop.exceptions,
             "inputs_superseded": self.loop.superseded,  # accepted inputs a newer one replaced unhandled
@@ -313,6 +451,9 @@ class TrackerNode(Node):
             "watchdog_trips": self.watchdog_trips,
             "non_finite_refused": self.non_finite_refused,
             "planner_silent": self.planner_silent,
+            "allocation_fallbacks": self.allocator.fallbacks if self.allocator is not None else 0,
+            "retunes": self.retunes,
+            "live_refused": self.live.refused,
             **self.inputs.values(),
         }
         values.update(extra)

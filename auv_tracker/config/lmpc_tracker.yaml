@@ -1,8 +1,22 @@
 # lmpc_tracker parameters (defaults shown, SPEC §7-§8, §11). ros2 run auv_tracker lmpc_tracker --ros-args --params-file this.yaml
 # Every field of TrackerNodeParams (auv_tracker/tracker_node.py), TrackerParams, IsmcGains and FalconParams is a parameter.
 # test/test_shipped_params.py checks that every value here is the declared default and every name is declared.
-lmpc_tracker:
+/**:  # any namespace (-r __ns:=/falcon)
   ros__parameters:
+    # issue 12 (docs/INTEGRATION.md): managed node, frames, diagnostics
+    autostart: true            # configure + activate at start-up; false: wait for a lifecycle manager
+    world_frame: map           # ENU world frame id (e.g. odom)
+    body_frame: base_link      # FLU body frame id
+    frame_prefix: ""           # prepended to both frames (e.g. falcon/)
+    frames_follow_namespace: false  # the namespace goes first (/falcon -> falcon/base_link)
+    world_frame_shared: false  # the world frame is not prefixed (one map for every vehicle)
+    diagnostics:
+      hardware_id: ""          # "" = the namespace (falcon), else auv-mpc
+      period: 1.0              # s (sim time): at most one status per period unless the level changes; 0 = every step
+      naming: task             # task: "<ns>/<node>: <task>"; legacy: "/<ns>/<node>"
+    allocation:                # thrust_cmd: constrained allocation of the wrench (auv_core.allocation)
+      priority: weighted       # weighted (yaw first) | direction (the wrench scaled, its direction kept)
+      error_weights: [1.0, 1.0, 100.0]  # surge, sway, yaw weights of the capacity-normalised wrench error
     wait_for_planner: false    # lock-step: wait for the planner's step note
     odom_timeout_s: 1.0        # watchdog: wall s without odometry before thrust is cut
     nominal_speed: 0.3         # m/s, for paths without timing

@@ -28,7 +28,7 @@ import math
 import time
 from collections import Counter
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import casadi as ca
@@ -340,6 +340,45 @@ class LmpcTracker:
                 "ipopt.max_cpu_time": p.max_solve_time, "error_on_fail": False,
             }
             self._nlp = ca.nlpsol("lmpc_nlp", "ipopt", nlp, opts)
+
+    #: TrackerParams fields a change of which needs a new tracker (the problem's structure, the solver
+    #: and its compilation): :meth:`retune` refuses them.
+    STRUCTURE_FIELDS = ("horizon", "sample_time", "solver", "compile", "cache_dir", "use_contraction",
+                        "disturbance_estimation", "thruster_time_constant")
+    #: Fields read at each step: a change to them alone rebuilds nothing (ρ is a parameter of the
+    #: compiled function).
+    STEP_FIELDS = ("rho", "contraction_tol", "bound_tol", "max_solve_time")
+
+    def retune(self, params: TrackerParams) -> str:
+        """Use ``params`` from the next step on (live parameter changes); returns what it did.
+
+        Only :data:`STEP_FIELDS` changed: swapped, nothing rebuilt ("swapped"). Any other field (weights,
+        τ_max, R_Δ, budgets, observer tuning): the OCP and the QP solver are rebuilt around it — a new
+        compiled function when ``compile`` (cached in ``cache_dir``, seconds on the first build of those
+        values) — the warm start restarts from a τ_h rollout, and with a new τ_max or observer tuning the
+        observer restarts ("rebuilt"). The reference and the ISMC integral are kept. A change to a
+        :data:`STRUCTURE_FIELDS` field raises ``ValueError`` naming it (build a new tracker instead)."""
+        if not isinstance(params, TrackerParams):
+            raise ValueError(f"LmpcTracker.retune needs TrackerParams, got {type(params).__name__}")
+        old = self.params
+        for name in self.STRUCTURE_FIELDS:
+            if getattr(params, name) != getattr(old, name):
+                raise ValueError(f"TrackerParams.{name} cannot change on a built tracker "
+                                 f"({getattr(old, name)!r} -> {getattr(params, name)!r})")
+        changed = {f.name for f in fields(TrackerParams) if getattr(params, f.name) != getattr(old, f.name)}
+        self.params = params
+        if changed <= set(self.STEP_FIELDS):
+            return "swapped"
+        self._tau_max = np.asarray(params.tau_max, dtype=float)
+        self._tau_scale_seq = np.tile(self._tau_max, params.horizon)
+        self._rate_penalty = max(params.input_rate_weights) > 0.0
+        self._build_problem()
+        self._warm = None
+        if self._observer is not None and changed & {"tau_max", "observer"}:
+            self._observer = DisturbanceObserver(
+                params.observer, self.model, sample_time=params.sample_time,
+                tau_max=self._tau_max, estimate_disturbance=self._estimating)
+        return "rebuilt"
 
     # ---------------------------------------------------------------- reference and state
     def set_reference(self, reference: Reference, *, reset_integral: bool = True) -> None:
