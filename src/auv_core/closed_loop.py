@@ -60,9 +60,9 @@ def run_closed_loop(mission: Mission, tracker: LmpcTracker | None = None,
     """Run ``mission`` until the goal is reached (within its ``goal_tolerance`` [m]), a collision, the
     scene's duration, ``stop_on_no_plan_s`` of uninterrupted ``no_feasible_plan`` (or of the guide
     finding no way to the goal: outcome ``no_feasible_plan``), or a stall (outcome ``stalled``): the
-    planner reports it (no progress along its guide after its re-plans), or the distance left (the
-    guide's cost-to-go, else straight) has not shrunk by ``stall_progress_m`` in ``stall_timeout_s``
-    (the mission's rule, scripts/run_mission.py) — never a silent timeout when the vehicle is stuck.
+    planner reports it (no progress along its guide after its re-plans), or the distance to the goal has
+    not shrunk below its least so far by ``stall_progress_m`` in ``stall_timeout_s`` (the mission's rule,
+    scripts/run_mission.py) — never a silent timeout when the vehicle is stuck.
 
     Planner, tracker and plant take their parameters from the mission, as the nodes do; each plan is
     continued ``mission.plan_extension_s`` past its end (``reference.extend_plan``). A fresh planner
@@ -84,7 +84,7 @@ def run_closed_loop(mission: Mission, tracker: LmpcTracker | None = None,
     outcome, reason = "timeout", f"scene duration {scene.duration} s reached"
     solves = no_plan_steps = non_finite = 0
     no_plan_since = no_way_since = None
-    best_left, best_left_t, guide_state = float("inf"), 0.0, ""
+    best_left, best_left_t = float("inf"), 0.0
     positions = [sim.x[:2].copy()]
     try:
         planner.set_goal(scene.target, sim.measured_obstacles())
@@ -107,10 +107,11 @@ def run_closed_loop(mission: Mission, tracker: LmpcTracker | None = None,
         step = planner.step(sim.t, measured[:3], sim.measured_obstacles(),
                             velocity=(float(rates[0]), float(rates[1])))
         solves += int(step.solved)
-        left = step.progress if np.isfinite(step.progress) else sim.distance_to(scene.target)
-        if step.guide != guide_state:  # the measure changed meaning (guided <-> straight): the clock runs on
-            guide_state, best_left = step.guide, left
-        elif left < best_left - stall_progress_m:
+        # The loop's own rule measures straight to the goal, as the mission does: the guide's cost-to-go
+        # changes meaning when the guide flips between a way and none (a gap judged passable from one
+        # cell and not from the next), which would restart any clock on it.
+        left = sim.distance_to(scene.target)
+        if left < best_left - stall_progress_m:
             best_left, best_left_t = left, sim.t
         if step.stalled or sim.t - best_left_t >= stall_timeout_s:
             outcome = "stalled"

@@ -257,7 +257,10 @@ class GlobalGuide:
         self.aim_point: np.ndarray | None = None
         self.aim_is_target = True
         self._k = 0                      # index of the path point nearest the vehicle (never decreases)
-        self._best: float | None = None  # least progress measure seen since the last real progress [m]
+        # Least progress measure [m] per guide state since the last real progress: one per state, so
+        # flipping between states (a gap judged passable from one cell and not from the next) is never
+        # counted as progress; the guided one restarts with each new path (a new cost-to-go).
+        self._best: dict[str, float] = {}
         self._best_t: float | None = None  # when it was seen [s]
         self.replans = 0                 # stall re-plans since the last real progress
         self.stalled = False             # re-plans exhausted without progress
@@ -282,10 +285,11 @@ class GlobalGuide:
         measure = self.progress_measure(pose)
         if self._best_t is None:
             self._best_t = t
-        if self._best is None:
-            self._best = measure  # a new measure (first step, or guided <-> direct): the clock runs on
-        elif measure < self._best - pr.guide_stall_progress:
-            self._best, self._best_t = measure, t
+        best = self._best.get(self.state)
+        if best is None:
+            self._best[self.state] = measure  # a new measure: the clock runs on
+        elif measure < best - pr.guide_stall_progress:
+            self._best[self.state], self._best_t = measure, t
             self.replans, self.stalled = 0, False
         elif t - self._best_t >= pr.guide_stall_time:
             self.replans += 1
@@ -354,8 +358,7 @@ class GlobalGuide:
                 self.state = GUIDE_NO_WAY
                 self.aim_point, self.aim_is_target = target, True
                 return target
-            if self.state != GUIDE_PATH:
-                self._best = None  # the measure changes meaning: progress counts from here
+            self._best.pop(GUIDE_PATH, None)  # a new path: its cost-to-go counts from here
             self.state = GUIDE_PATH
         assert self.path is not None, "searched above"
         p = self.path
@@ -386,8 +389,6 @@ class GlobalGuide:
         return self.aim_point
 
     def _set_direct(self) -> None:
-        if self.state == GUIDE_PATH:
-            self._best = None
         self.state = GUIDE_DIRECT
         self.aim_point, self.aim_is_target = self.target, True
 
