@@ -9,7 +9,7 @@
 
   <exec_depend>auv_core</exec_depend>
   <exec_depend>auv_msgs_py</exec_depend>
-  <exec_depend>rclpy</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>

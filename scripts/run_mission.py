@@ -51,6 +51,7 @@ import signal
 import sys
 import time
 from array import array
+from collections import deque
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -286,7 +287,7 @@ def derived_in_params_file(path: Path) -> list[str]:
 
 #: The roles whose nodes are managed (lifecycle): started with autostart false and brought up in this
 #: order once all are on the graph (the simulator first: it waits for the controllers' topics).
-MANAGED = ("sim", "tracker")
+MANAGED = ("sim", "planner", "tracker")
 #: Wall s a node may take to configure (the tracker compiles its solver on a cold cache).
 CONFIGURE_TIMEOUT_S = 120.0
 
@@ -411,11 +412,12 @@ class Run:
     sim_final: dict | None = None
     mission: Mission | None = None
 
-    def start(self, name: str, log_name: str | None = None) -> NodeProcess:
+    def start(self, name: str, log_name: str | None = None, extra: tuple[str, ...] = ()) -> NodeProcess:
         # The recorder gets SIGTERM if we die (it closes the bag); the nodes SIGKILL.
         die = signal.SIGTERM if name == "recorder" else signal.SIGKILL
         log = self.out / "logs" / f"{log_name or name}.log"
-        self.children[name] = NodeProcess(self.commands[name], self.env, name, log, die_signal=die)
+        self.children[name] = NodeProcess([*self.commands[name], *extra], self.env, name, log,
+                                          die_signal=die)
         return self.children[name]
 
 
@@ -594,7 +596,9 @@ def _supervise(r: Run, monitor: Monitor, stop_reason, started: float) -> None:
                 print(f"run_mission: planner exited with status {code}; starting a new one "
                       f"({r.planner_respawns} of at most {args.planner_respawns})", file=sys.stderr,
                       flush=True)
-                planner_log = LogWatch(r.start("planner", f"planner-{r.planner_respawns}").log_path)
+                # Nobody drives a respawned planner's lifecycle: it brings itself up.
+                planner_log = LogWatch(r.start("planner", f"planner-{r.planner_respawns}",
+                                               extra=("-p", f"{AUTOSTART}:=true")).log_path)
                 continue
             r.outcome, r.reason = _exit_outcome(child)
             return
@@ -732,13 +736,14 @@ class Samples:
 
 
 class _Tracking:
-    """Distance to the plan in force, streamed: odometry samples wait until no later plan can still
-    take effect before them (a plan for step k is logged after step k's odometry), at most ``lag``
-    samples; only the newest plan is kept."""
+    """Distance to the plan in force, streamed: each odometry sample is judged against the last plan
+    that took effect at or before its stamp, whatever order the bag holds them in (the recorder may
+    log a plan before odometry of earlier steps when its queues lag). Samples wait in a buffer of at
+    most ``lag``; the last ``lag`` plans are kept."""
 
     def __init__(self, lag: int = 500):
         self.lag = lag
-        self.plan: tuple[float, Plan] | None = None
+        self.plans: deque[tuple[float, Plan]] = deque(maxlen=lag)
         self.times: list[float] = []
         self.xy: list[tuple[float, float]] = []
         self.sq_sum = 0.0
@@ -751,17 +756,16 @@ class _Tracking:
             self._flush(len(self.times) - self.lag)
 
     def plan_starts(self, start: float, plan: Plan) -> None:
-        self._flush(sum(1 for t in self.times if t < start))
-        self.plan = (start, plan)
+        self.plans.append((start, plan))
 
     def _flush(self, k: int) -> None:
         if k <= 0:
             return
         times, xy = self.times[:k], self.xy[:k]
         del self.times[:k], self.xy[:k]
-        if self.plan is None:
+        if not self.plans:
             return
-        errors = distance_to_plan_in_force(times, xy, [self.plan])
+        errors = distance_to_plan_in_force(times, xy, sorted(self.plans, key=lambda p: p[0]))
         errors = errors[np.isfinite(errors)]
         self.sq_sum += float(np.sum(errors**2))
         self.n += int(errors.size)

@@ -34,7 +34,13 @@ UP_LINE = {"sim": "mode lockstep", "planner": "EMPC planner up", "tracker": "LMP
 
 
 def statuses(diags: list, node: str) -> list:
-    return [s for array in diags for s in array.status if s.name.lstrip("/") == node]
+    # Either naming (diagnostics.status_owner): "<node>" for its own status, "<node>/inputs" for its inputs.
+    return [s for array in diags for s in array.status if _key(s.name) == node]
+
+
+def _key(status_name: str) -> str:
+    node, task = diag.status_owner(status_name)
+    return f"{node}/{task}" if task == diag.INPUTS_TASK else node
 
 
 def values(status) -> dict:

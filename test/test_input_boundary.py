@@ -36,7 +36,13 @@ GOAL = "goal:=[2.5, 2.0, 0.0]"
 
 
 def statuses(diags: list, name: str) -> list:
-    return [s for array in diags for s in array.status if s.name.lstrip("/") == name]
+    # Either naming (diagnostics.status_owner): "<node>" for its own status, "<node>/inputs" for its inputs.
+    return [s for array in diags for s in array.status if _key(s.name) == name]
+
+
+def _key(status_name: str) -> str:
+    node, task = diag.status_owner(status_name)
+    return f"{node}/{task}" if task == diag.INPUTS_TASK else node
 
 
 def values(status) -> dict:

@@ -16,6 +16,14 @@ per control topic, counters and rates in ``/diagnostics``, detail in the ``empc_
 status); the step runs in the control thread. No exception leaves a step: the last plan is kept while
 it is still clear, else the planner stops (the one-pose hold path); ERROR, counted
 (``step_exceptions``), and the step's ``planner_step`` note is published either way.
+
+Stack integration (issue 12, docs/INTEGRATION.md): a managed node (configure builds the planner,
+activate starts planning, deactivate stops it: no plans, no notes; ``autostart`` true by default);
+odometry, obstacles, goals and plans in the configured ``world_frame``; ``PlannerParams`` change live
+(v_max, ω_max, margins, tolerances, guidance tuning; not ``READ_ONLY_PARAMETERS["empc_planner"]``):
+the planner is rebuilt with them at the next step (≈ 0.4 s, goal kept, the next step re-plans);
+statuses ``<ns>/empc_planner: planning`` / ``: inputs`` at most every ``diagnostics.period`` [s] (sim
+time) unless the level changes.
 """
 
 from __future__ import annotations
@@ -26,9 +34,9 @@ from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
-from rclpy.node import Node
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
@@ -45,7 +53,11 @@ from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
 from auv_msgs_py.conversions import InputLimits
+from auv_msgs_py.diagnostics import DiagnosticsParams
+from auv_msgs_py.frames import declare_frames
 from auv_msgs_py.inbox import HEADER_MAX_BYTES, PER_MARKER_MAX_BYTES, InboxParams, Inputs, marker_count
+from auv_msgs_py.lifecycle import ManagedNode
+from auv_msgs_py.live_params import LiveParameters
 from auv_msgs_py.node_runtime import (
     ControlLoop,
     FatalNodeError,
@@ -54,7 +66,10 @@ from auv_msgs_py.node_runtime import (
     main_for,
     steady_clock,
 )
-from auv_msgs_py.params import declare_dataclass, refuse_undeclared
+from auv_msgs_py.params import READ_ONLY_PARAMETERS, declare_dataclass, refuse_undeclared
+
+#: The diagnostics task of the planner's own status.
+TASK = "planning"
 
 
 @dataclass(frozen=True)
@@ -83,15 +98,26 @@ class PlannerNodeParams:
             raise ValueError(f"max_obstacle_markers must be an integer in [1, 1000000], got {n!r}")
 
 
-class PlannerNode(Node):
+class PlannerNode(ManagedNode):
     def __init__(self):
         super().__init__("empc_planner")
-        self.cfg = declare_dataclass(self, PlannerNodeParams)
-        self.limits = declare_dataclass(self, InboxParams)
-        self.input_limits = declare_dataclass(self, InputLimits, prefix="input_limits.")
-        self.planner = EventTriggeredPlanner(
-            declare_dataclass(self, PlannerParams), fixed_point=self.cfg.fixed_point
-        )
+        self.frames = declare_frames(self)
+        # Node settings, inbox and input limits: read-only (the subscriptions and timers are built on them).
+        self.cfg = declare_dataclass(self, PlannerNodeParams, read_only=("*",))
+        self.limits = declare_dataclass(self, InboxParams, read_only=("*",))
+        self.input_limits = declare_dataclass(self, InputLimits, prefix="input_limits.", read_only=("*",))
+        self.live = LiveParameters(self)
+        self.planner_params = self.live.declare("planner", PlannerParams,
+                                                read_only=READ_ONLY_PARAMETERS["empc_planner"])
+        diag_cfg = declare_dataclass(self, DiagnosticsParams, prefix="diagnostics.",
+                                     overrides={"naming": "task"}, read_only=("*",))
+        self.naming = diag_cfg.naming
+        self.hardware = diag.hardware_id(self, diag_cfg.hardware_id)
+        self.rate = diag.DiagnosticsRate(diag_cfg.period)
+        self.planner: EventTriggeredPlanner | None = None
+        self.active = False
+        self.path_pub = self.step_pub = self.diag_pub = None
+        self.retunes = 0
         self.solves = 0
         self.solves_by_cause: Counter = Counter()
         self.paths_published = 0
@@ -101,21 +127,22 @@ class PlannerNode(Node):
         self.goal_refusal = ""
         self.step_exceptions = 0
         self.last_step_error = ""
-        self.period_guard = LockstepPeriodGuard(self.get_name(), "T", self.planner.params.T,
+        self.period_guard = LockstepPeriodGuard(self.get_name(), "T", self.planner_params.T,
                                                 enabled=self.cfg.obstacle_sync == "exact")
 
         self.groups = NodeGroups()
         self.loop = ControlLoop(self, self.groups.control)
-        self.path_pub = self.create_publisher(Path, topics.PLAN, topics.LATCHED_QOS)
-        self.step_pub = self.create_publisher(Header, topics.PLANNER_STEP, topics.STEP_QOS)
-        self.diag_pub = diag.publisher(self)
         self.inputs = Inputs(self, self.limits, self.loop, self.groups.inputs)
+        world = self.frames.world
         self.odom = self.inputs.inbox(
-            Odometry, topics.ODOM, partial(cv.state_from_odometry, limits=self.input_limits),
+            Odometry, topics.ODOM,
+            partial(cv.state_from_odometry, world_frame=world, body_frame=self.frames.body,
+                    limits=self.input_limits),
             topics.INPUT_QOS, name="odom", on_value=lambda _x: self._try_step(),
         )
         self.obstacles = self.inputs.inbox(
-            MarkerArray, topics.OBSTACLES, partial(cv.obstacles_from_markers, limits=self.input_limits),
+            MarkerArray, topics.OBSTACLES,
+            partial(cv.obstacles_from_markers, world_frame=world, limits=self.input_limits),
             topics.INPUT_QOS, name="obstacles",
             on_value=self._on_obstacles, stamp_of=cv.obstacles_stamp, require_stamp=True,
             count=("markers", "max_obstacle_markers", marker_count, self.cfg.max_obstacle_markers),
@@ -124,7 +151,8 @@ class PlannerNode(Node):
         # Goals come from any tool (RViz, Nav2, a script), several of them: no single source; an
         # unstamped goal (stamp 0) is fine.
         self.goal_in = self.inputs.inbox(
-            PoseStamped, topics.GOAL, partial(cv.pose_from_pose_stamped, limits=self.input_limits),
+            PoseStamped, topics.GOAL,
+            partial(cv.pose_from_pose_stamped, world_frame=world, limits=self.input_limits),
             topics.INPUT_QOS, name="goal",
             on_value=self._on_goal, single_source=False, unstamped_ok=True,
         )
@@ -136,19 +164,67 @@ class PlannerNode(Node):
                           callback_group=self.groups.watchdog)
         self.create_timer(1.0, self._report_inputs, clock=steady_clock(), callback_group=self.groups.watchdog)
         refuse_undeclared(self)
+        self.start()
+
+    # --- lifecycle ------------------------------------------------------------------------------
+
+    def configure_node(self):
+        """Build the planner (its OCP) and the (lifecycle) publishers."""
+        self.planner = EventTriggeredPlanner(self.planner_params, fixed_point=self.cfg.fixed_point)
+        self.path_pub = self.create_lifecycle_publisher(Path, topics.PLAN, topics.LATCHED_QOS)
+        self.step_pub = self.create_lifecycle_publisher(Header, topics.PLANNER_STEP, topics.STEP_QOS)
+        self.diag_pub = self.create_lifecycle_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                                        topics.DIAGNOSTICS_QOS)
         p = self.planner.params
         self.get_logger().info(
-            f"EMPC planner up: solver {p.solver}, N_p = {p.N_p}, T = {p.T} s, "
-            f"{'event' if p.event_triggered else 'time'}-triggered, A = {tuple(self.cfg.fixed_point)}"
+            f"EMPC planner up (configured): solver {p.solver}, N_p = {p.N_p}, T = {p.T} s, "
+            f"{'event' if p.event_triggered else 'time'}-triggered, A = {tuple(self.cfg.fixed_point)}, "
+            f"world frame {self.frames.world}"
         )
+
+    def activate_node(self):
+        self.active = True
+        self.loop.post("activate", self._try_step)  # odometry that came while inactive
+
+    def deactivate_node(self):
+        self.active = False  # no plans, no step notes
+
+    def cleanup_node(self):
+        for pub in (self.path_pub, self.step_pub, self.diag_pub):
+            self.destroy_lifecycle_publisher(pub)
+        self.path_pub = self.step_pub = self.diag_pub = None
+        self.planner = None
+        self.last_done = None
+
+    def shutdown_node(self):
+        self.active = False
+
+    def _apply_live_changes(self):
+        """A live PlannerParams change: a new planner with it, the goal kept (control thread)."""
+        new = self.live.take().get("planner")
+        if new is None or self.planner is None:
+            return
+        target = self.planner.target
+        self.planner = EventTriggeredPlanner(new, fixed_point=self.cfg.fixed_point)
+        self.planner_params = new
+        self.retunes += 1
+        if target is not None:
+            self._set_goal(target)
+        self.get_logger().info(f"planner parameters changed live: v_max = {new.v_max} m/s, "
+                               f"omega_max = {new.omega_max} rad/s")
 
     # --- goal (control thread) ------------------------------------------------------------------
 
     def _on_goal(self, pose):
+        if self.planner is None:
+            self.pending_goal = pose  # set once configured
+            return
         self.pending_goal = None
         self._set_goal(pose)
 
     def _on_obstacles(self, _obstacles):
+        if self.planner is None:
+            return
         if self.pending_goal is not None:
             goal, self.pending_goal = self.pending_goal, None
             self._set_goal(goal)
@@ -169,6 +245,12 @@ class PlannerNode(Node):
     # --- one step (control thread) --------------------------------------------------------------
 
     def _try_step(self):
+        if not self.active or self.planner is None:
+            return
+        if self.pending_goal is not None and self.obstacles.value is not None:
+            goal, self.pending_goal = self.pending_goal, None
+            self._set_goal(goal)
+        self._apply_live_changes()
         if self.odom.value is None or self.obstacles.value is None or self.planner.target is None:
             return
         t = self.odom.stamp
@@ -195,17 +277,29 @@ class PlannerNode(Node):
         except Exception as err:  # nothing escapes a step: keep the last plan while clear, or stop
             level, message, values = self._step_failed(t, x, obstacles, err)
         self.step_pub.publish(cv.planner_step_to_msg(t, self.last_path_stamp))
-        values.update(self._counters())
-        self.diag_pub.publish(diag.diagnostic_array(self, level, message, values, stamp=cv.sec_to_time(t)))
+        if self.rate.due(t, level):
+            values.update(self._counters())
+            values["v_max"] = self.planner.params.v_max
+            self._report(level, message, values, stamp=cv.sec_to_time(t))
+
+    def _report(self, level: int, message: str, values: dict, stamp=None):
+        """Publish the planner's own status (``<ns>/empc_planner: planning``, or the legacy name)."""
+        if self.diag_pub is None:
+            return
+        task = TASK if self.naming == "task" else ""
+        self.diag_pub.publish(diag.diagnostic_array(self, level, message, values, stamp=stamp, task=task,
+                                                    hardware=self.hardware))
 
     def _plan(self, t, x, obstacles) -> tuple[int, str, dict]:
         world_velocity = cv.world_velocity(x)
-        result = self.planner.step(t, x[:3], obstacles, velocity=world_velocity)
+        planner = self.planner
+        assert planner is not None  # a step runs only while configured and active
+        result = planner.step(t, x[:3], obstacles, velocity=world_velocity)
         if result.solved:
             self.solves += 1
             self.solves_by_cause[result.cause] += 1
         if result.plan is not None:
-            self._publish_path(cv.plan_to_path(result.plan))
+            self._publish_path(cv.plan_to_path(result.plan, self.frames.world))
             self.stopped_for_no_plan = False
         elif result.status == STATUS_NO_PLAN and not self.stopped_for_no_plan:
             self._stop(t, x, f"no_feasible_plan at t = {t:.2f} s")
@@ -234,7 +328,7 @@ class PlannerNode(Node):
     def _stop(self, t, x, why: str):
         """Hand the tracker a one-pose path that holds the vehicle where it is."""
         self.get_logger().error(f"{why}: stopping at the current pose")
-        self._publish_path(cv.station_path(x[:3], t))
+        self._publish_path(cv.station_path(x[:3], t, self.frames.world))
         self.stopped_for_no_plan = True
 
     def _step_failed(self, t, x, obstacles, err: Exception) -> tuple[int, str, dict]:
@@ -242,14 +336,16 @@ class PlannerNode(Node):
         self.last_step_error = f"{type(err).__name__}: {err}"[:300]
         self.get_logger().error(f"planner step at t = {t:.3f} s raised {self.last_step_error} "
                                 f"({self.step_exceptions} so far)", throttle_duration_sec=5.0)
-        if self.planner.stored_plan_is_clear(t, x[:3], obstacles):
+        planner = self.planner
+        assert planner is not None  # a step runs only while configured and active
+        if planner.stored_plan_is_clear(t, x[:3], obstacles):
             action = "keeping the last plan (still clear)"
         else:
             action = "stopped (hold path)"
             if not self.stopped_for_no_plan:
                 self._stop(t, x, f"step failed at t = {t:.2f} s")
                 try:
-                    self.planner.trigger.invalidate()  # the next step that works plans afresh
+                    planner.trigger.invalidate()  # the next step that works plans afresh
                 except Exception as inner:
                     self.get_logger().error(f"could not reset the trigger: {inner}")
         return diag.ERROR, f"step failed ({type(err).__name__}): {action}", {
@@ -262,6 +358,8 @@ class PlannerNode(Node):
             "paths_published": self.paths_published,
             "solves_by_cause": ",".join(f"{k}={v}" for k, v in sorted(self.solves_by_cause.items())),
             "step_exceptions": self.step_exceptions,
+            "retunes": self.retunes,
+            "live_refused": self.live.refused,
             "callback_exceptions": self.loop.exceptions,
             "inputs_superseded": self.loop.superseded,  # accepted inputs a newer one replaced unhandled
             **self.inputs.values(),
@@ -276,6 +374,8 @@ class PlannerNode(Node):
 
     def _report_idle(self):
         """Say why nothing is planned, so a silent planner is never a mystery."""
+        if not self.active or self.planner is None:
+            return
         reasons = []
         if self.odom.value is None:
             reasons.append(f"no valid odometry on {self.resolve_topic_name(topics.ODOM)}")
@@ -287,13 +387,14 @@ class PlannerNode(Node):
             return
         message = "idle: " + "; ".join(reasons)
         self.get_logger().warning(message, throttle_duration_sec=5.0)
-        self.diag_pub.publish(
-            diag.diagnostic_array(self, diag.WARN, message, {"solves": self.solves, **self.inputs.values()})
-        )
+        self._report(diag.WARN, message, {"solves": self.solves, **self.inputs.values()})
 
     def _report_inputs(self):
+        if self.diag_pub is None:
+            return
         self.inputs.check_graph()
-        self.diag_pub.publish(diag.input_status(self, self.inputs))
+        self.diag_pub.publish(diag.input_status(self, self.inputs, naming=self.naming,
+                                                hardware=self.hardware))
 
     def close(self):
         self.inputs.close()

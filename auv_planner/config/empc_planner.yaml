@@ -1,8 +1,19 @@
 # empc_planner parameters (defaults shown, SPEC §3-§4). ros2 run auv_planner empc_planner --ros-args --params-file this.yaml
 # Every field of PlannerNodeParams (auv_planner/planner_node.py) and PlannerParams (auv_core) is a parameter.
 # test/test_shipped_params.py checks that every value here is the declared default and every name is declared.
-empc_planner:
+/**:  # any namespace (-r __ns:=/falcon)
   ros__parameters:
+    # issue 12 (docs/INTEGRATION.md): managed node, frames, diagnostics
+    autostart: true            # configure + activate at start-up; false: wait for a lifecycle manager
+    world_frame: map           # ENU world frame id (e.g. odom)
+    body_frame: base_link      # FLU body frame id
+    frame_prefix: ""           # prepended to both frames (e.g. falcon/)
+    frames_follow_namespace: false  # the namespace goes first (/falcon -> falcon/base_link)
+    world_frame_shared: false  # the world frame is not prefixed (one map for every vehicle)
+    diagnostics:
+      hardware_id: ""          # "" = the namespace (falcon), else auv-mpc
+      period: 1.0              # s (sim time): at most one status per period unless the level changes; 0 = every step
+      naming: task             # task: "<ns>/<node>: <task>"; legacy: "/<ns>/<node>"
     # goal: [2.5, 2.0, 0.0]   # x, y, psi [m, m, rad]; unset: wait for a goal on goal_pose
     fixed_point: [0.0, 0.0]    # the trigger's fixed point A [m]
     obstacle_sync: latest      # latest (any source) | exact (the simulator, lock-step)

@@ -188,7 +188,7 @@ class TrackerNode(ManagedNode):
         self.diag_pub = self.create_lifecycle_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                         topics.DIAGNOSTICS_QOS)
         self.get_logger().info(
-            f"LMPC tracker configured: solver {self.tracker.params.solver}, "
+            f"LMPC tracker up (configured): solver {self.tracker.params.solver}, "
             f"N = {self.tracker.params.horizon}, "
             f"rho = {self.tracker.params.rho}, wait_for_planner = {self.cfg.wait_for_planner}, frames "
             f"{self.frames.world} -> {self.frames.body}, {self.allocator.n_thrusters} thrusters"
