@@ -22,8 +22,14 @@ from visualization_msgs.msg import MarkerArray
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
-from auv_msgs_py.processes import NODES, pids_in_domain
-from auv_msgs_py.processes import node_argv as argv
+from auv_msgs_py.processes import NODES, node_argv, pids_in_domain
+
+
+def argv(role: str, *params: str) -> list:
+    """The node's argv asking for a status every step (diagnostics.period 0, as run_mission does):
+    these tests read the status of each step they feed."""
+    return node_argv(role, "diagnostics.period:=0.0", *params)
+
 
 pytestmark = pytest.mark.ros
 
@@ -88,7 +94,12 @@ def test_planner_killed_tracker_holds_then_new_planner_finishes(launch, graph_pr
     tracker = launch(argv("tracker", "use_sim_time:=true"), "tracker")
     # Real time at 1x: the tracker must keep up with the plant even on a loaded 2-core machine.
     sim = launch(argv("sim", "mode:=realtime", "real_time_factor:=1.0"), "sim")
-    assert graph_probe.wait_until(lambda: paths and odom_t(odom) >= 2.0, 90, [tracker, sim]), "no start"
+    start = (-2.5, -2.0)
+
+    def under_way():  # (a cold tracker compiles its solver first while the real-time plant waits)
+        return paths and odom_t(odom) >= 2.0 and math.dist(cv.state_from_odometry(odom[-1])[:2], start) > 0.2
+
+    assert graph_probe.wait_until(under_way, 120, [tracker, sim]), "no start"
     planner.kill()
     killed_at = odom_t(odom)
     # The tracker finishes the path it has (2 s of plan at most), then holds station at its end.

@@ -26,7 +26,14 @@ from auv_core.obstacles import ObstacleState
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
-from auv_msgs_py.processes import node_argv as argv
+from auv_msgs_py.processes import node_argv
+
+
+def argv(role: str, *params: str) -> list:
+    """The node's argv asking for a status every step (diagnostics.period 0, as run_mission does):
+    these tests read the status of each step they feed."""
+    return node_argv(role, "diagnostics.period:=0.0", *params)
+
 
 pytestmark = pytest.mark.ros
 
@@ -232,7 +239,9 @@ def test_second_odometry_publisher_is_named_and_ignored(launch, graph_probe, att
     assert np.all(np.abs(last) < 1e-6), last
 
     def reported():
+        # The status is published once a second: wait for one that has counted every forged message.
         return any(s.level == diag.ERROR and "/attacker" in s.message and topics.ODOM in s.message
+                   and int(values(s)["odom.foreign"]) >= len(times) - 3
                    for s in statuses(diags, "lmpc_tracker/inputs"))
 
     assert graph_probe.wait_until(reported, 10, [tracker]), "no ERROR naming the second publisher"
