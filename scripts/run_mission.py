@@ -785,7 +785,8 @@ def mission_summary(scene, bag_dir: Path, r: Run, goal_tolerance: float) -> dict
         "collisions": 0, "min_clearance_m": math.nan, "final_distance_m": math.nan, "sim_time_s": 0.0,
         "wall_time_s": round(r.wall_time_s, 3), "startup_s": round(r.startup_s, 3),
         "steps": 0, "planner_solves": 0, "path_messages": 0, "tracker_fallbacks": 0,
-        "tracker_solve_ms": empty, "planner_solve_ms": empty, "tracking_rmse_m": math.nan,
+        "tracker_solve_ms": empty, "planner_solve_ms": empty, "tracker_allocation_ms": empty,
+        "tracking_rmse_m": math.nan,
         "path_length_m": math.nan, "bag": str(bag_dir), "bag_messages": 0, "goal_tolerance_m": goal_tolerance,
         "planner_respawns": r.planner_respawns, "sim_state": "missing", "bag_drained": r.drain.get("drained"),
     }
@@ -826,7 +827,7 @@ def _bag_statistics(bag_dir: Path, final: dict | None) -> dict:
     paths = 0
     wrench_n, wrench_steps, wrench_max = 0, 0, -1
     last_diag: dict[str, dict] = {}
-    planner_ms, tracker_ms = Samples(), Samples()
+    planner_ms, tracker_ms, allocation_ms = Samples(), Samples(), Samples()
     for topic, _t_ns, msg in bag_io.iter_messages(bag_dir):
         count += 1
         if topic == "/odom":
@@ -870,6 +871,8 @@ def _bag_statistics(bag_dir: Path, final: dict | None) -> dict:
                         planner_ms.add(float(values["solve_ms"]))
                     elif node == NODES["tracker"].node_name and "solve_ms" in values:
                         tracker_ms.add(float(values["solve_ms"]))
+                        if math.isfinite(float(values.get("allocation_ms", "nan"))):
+                            allocation_ms.add(float(values["allocation_ms"]))  # thrust_cmd's QPs
                 except ValueError:
                     continue
     stats: dict = {
@@ -877,6 +880,7 @@ def _bag_statistics(bag_dir: Path, final: dict | None) -> dict:
         "wrench_messages": wrench_n, "wrench_steps": wrench_steps,
         "path_length_m": length if odom_n else math.nan, "tracking_rmse_m": tracking.rmse(),
         "planner_solve_ms": planner_ms.stats(), "tracker_solve_ms": tracker_ms.stats(),
+        "tracker_allocation_ms": allocation_ms.stats(),
     }
     if truth.n:
         stats.update(tracking_rmse_measured_m=stats["tracking_rmse_m"],

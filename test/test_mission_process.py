@@ -197,3 +197,39 @@ def test_a_killed_planner_is_replaced_and_the_mission_reaches(launch, graph_prob
     assert summary["outcome"] == "reached" and summary["planner_respawns"] == 1, summary
     assert "starting a new one (1 of at most 3)" in mission.output()
     assert (out / "logs" / "planner-1.log").exists()
+
+
+def test_tracking_rmse_does_not_depend_on_the_bag_order(run_mission_module):
+    """The recorder may log step k's plan before the odometry of earlier steps (its queues lag under
+    load): each sample is still judged against the plan in force at its stamp."""
+    from auv_core.plan import Plan
+
+    def plan(start: float, x: float) -> Plan:
+        return Plan(times=np.array([start, start + 10.0]), poses=np.array([[x, 0.0, 0.0], [x, 0.0, 0.0]]))
+
+    odom = [(0.2 * k, (0.1 * k, 0.0)) for k in range(10)]
+    first, second = (0.0, plan(0.0, 0.0)), (1.0, plan(1.0, 1.0))
+
+    def rmse(events) -> float:
+        tracking = run_mission_module._Tracking(lag=4)  # a small lag: samples flushed along the way
+        for kind, value in events:
+            if kind == "odom":
+                tracking.odom(*value)
+            else:
+                tracking.plan_starts(*value)
+        return tracking.rmse()
+
+    in_order = [("plan", first)] + [("odom", o) for o in odom[:5]] + [("plan", second)] + [
+        ("odom", o) for o in odom[5:]]
+    late_odom = [("plan", first), ("odom", odom[0]), ("plan", second)] + [("odom", o) for o in odom[1:]]
+    in_force = [0.0 if 0.2 * k < 1.0 - 1e-9 else 1.0 for k in range(10)]  # the plan's x at each sample
+    expected = math.sqrt(np.mean([(0.1 * k - in_force[k]) ** 2 for k in range(10)]))
+    assert rmse(in_order) == pytest.approx(expected)
+    assert rmse(late_odom) == pytest.approx(expected)
+
+
+def test_status_names_of_either_form_are_keyed_alike(run_mission_module):
+    """run_mission reads statuses named "<ns>/<node>: <task>" (the nodes' default) and legacy ones."""
+    key = run_mission_module.status_key
+    assert key("empc_planner: planning") == key("/empc_planner") == "empc_planner"
+    assert key("lmpc_tracker: inputs") == key("/lmpc_tracker/inputs") == "lmpc_tracker/inputs"

@@ -237,3 +237,45 @@ def test_recover_after_a_failed_step_is_sat_tau_h_or_zero_and_restarts_the_integ
     assert np.all(tracker.integral == 0.0)
     tau, applied = tracker.recover(0.6, np.full(6, 1e300))
     assert applied == "zero thrust" and np.all(tau == 0.0)
+
+
+def _bound_of(tracker, reference, t, x, rho):
+    """max(ρ V̇_h, V̇_h) at (t, x) from the numpy law (the tracker's integral), SPEC §11."""
+    law = evaluate(x, reference.sample([t]).terms[0], tracker.integral, GAINS, MODEL)
+    s, a, g = np.array(law.s), np.array(law.a), np.array(law.G, dtype=float)
+    tau_max = np.array(tracker.params.tau_max)
+    vdot_h = s @ (a + g @ np.clip(law.tau_h, -tau_max, tau_max))
+    return max(rho * vdot_h, vdot_h)
+
+
+def test_retune_swaps_rho_at_the_next_step_and_rebuilds_for_tau_max():
+    """Live parameter changes (issue 12): ρ is swapped without a rebuild and the next step's contraction
+    bound is the new ρ's; a new τ_max rebuilds the problem and bounds the next wrenches; a structural
+    field is refused naming it."""
+    params = TrackerParams(compile=False)
+    tracker = LmpcTracker(params)
+    reference = SineReference()
+    tracker.set_reference(reference)
+    x, t = X0.copy(), 0.0
+    for _ in range(10):
+        x = falcon_step(x, tracker.step(t, x).tau, params.sample_time, MODEL, substeps=10)
+        t += params.sample_time
+    assert tracker.retune(TrackerParams(compile=False, rho=0.3)) == "swapped"
+    relaxed = 0
+    for _ in range(20):
+        result = tracker.step(t, x)  # the bound uses the integral after the step's advance
+        bound = _bound_of(tracker, reference, t, x, 0.3)
+        assert result.vdot_bound == pytest.approx(bound, rel=1e-6, abs=1e-9)
+        relaxed += bound > _bound_of(tracker, reference, t, x, 1.0) + 1e-9  # looser than at ρ = 1
+        x = falcon_step(x, result.tau, params.sample_time, MODEL, substeps=10)
+        t += params.sample_time
+    assert relaxed >= 10, "the new rho never changed the bound"
+    small = (200.0, 200.0, 100.0)
+    assert tracker.retune(TrackerParams(compile=False, rho=0.3, tau_max=small)) == "rebuilt"
+    for _ in range(10):
+        result = tracker.step(t, x)
+        assert np.all(np.abs(result.tau) <= np.array(small) * (1 + 1e-9))
+        x = falcon_step(x, result.tau, params.sample_time, MODEL, substeps=10)
+        t += params.sample_time
+    with pytest.raises(ValueError, match="TrackerParams.horizon cannot change"):
+        tracker.retune(TrackerParams(compile=False, horizon=12))
