@@ -658,33 +658,31 @@ class Inbox:
 
     def drain(self) -> None:
         """Take and handle what is waiting (at most MAX_PER_WAKE messages; the rest on the next wake)."""
-        for _ in range(MAX_PER_WAKE):
-            try:
-                taken = self._take.take()
-            except (RuntimeError, MemoryError) as err:
-                self._reject(MessageRejected("<take>", type(err).__name__, str(err)))
-                return
-            if taken is None:
-                return
-            self.handle(*taken)
+        self._drain(self._take, self.handle)
 
     def _drain_best_effort(self) -> None:
-        """The best-effort reader: hand on what best-effort publishers sent; drop, unread, the copies
-        of what reliable ones sent (those are taken from the reliable reader)."""
         assert self._be_take is not None
+        self._drain(self._be_take, self._handle_best_effort)
+
+    def _drain(self, take: _SerializedTake,
+               handle: Callable[[bytes | None, int, bytes | None], None]) -> None:
         for _ in range(MAX_PER_WAKE):
             try:
-                taken = self._be_take.take()
+                taken = take.take()
             except (RuntimeError, MemoryError) as err:
                 self._reject(MessageRejected("<take>", type(err).__name__, str(err)))
                 return
             if taken is None:
                 return
-            data, size, gid = taken
-            if gid is not None and self._offers_best_effort_only(gid):
-                self.handle(data, size, gid)
-            else:
-                self.reliable_copies += 1
+            handle(*taken)
+
+    def _handle_best_effort(self, data: bytes | None, size: int, gid: bytes | None) -> None:
+        """The best-effort reader: hand on what best-effort publishers sent; drop, unread, the copies
+        of what reliable ones sent (those are taken from the reliable reader)."""
+        if gid is not None and self._offers_best_effort_only(gid):
+            self.handle(data, size, gid)
+        else:
+            self.reliable_copies += 1
 
     def _offers_best_effort_only(self, gid: bytes) -> bool:
         known = self._best_effort.get(gid)
