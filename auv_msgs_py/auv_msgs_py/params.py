@@ -257,7 +257,9 @@ def mission_parameters(mission) -> dict[str, dict]:
         },
         "lmpc_tracker": {
             "horizon": tracker.horizon, "sample_time": tracker.sample_time,
-            "plan_extension_s": float(mission.plan_extension_s), **overrides(mission.tracker),
+            "plan_extension_s": float(mission.plan_extension_s),
+            # the plant's thruster lag, which the tracker predicts with unless its override says otherwise
+            "thruster_time_constant": tracker.thruster_time_constant, **overrides(mission.tracker),
         },
         "auv_sim": {
             "dt": sim.dt, "substeps": sim.substeps, "auv_radius": sim.auv_radius, **overrides(mission.sim),

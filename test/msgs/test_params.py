@@ -121,3 +121,20 @@ def test_a_name_only_in_a_wildcard_section_is_another_nodes_and_only_logged(tmp_
     with pytest.raises(ParameterError, match="v_max"):
         refuse_undeclared(node, argv=["n", "--ros-args", "--params-file", str(path), "--params-file",
                                       str(named)])
+
+
+def test_the_nodes_get_what_the_mission_derives_from_the_plant():
+    """Under the realistic profile the tracker node must predict with the plant's 0.1 s thruster lag (an
+    unmodelled one destabilises it: the DDS missions on fig7 and fig4_current collided when the node
+    was not told) and the planner node must plan with the navigation margin."""
+    from auv_core.plant_profile import load_profile
+    from auv_core.scene import load_scene
+    from auv_msgs_py.params import mission_parameters
+
+    mission = load_profile("realistic").mission(load_scene("fig4"))
+    nodes = mission_parameters(mission)
+    assert nodes["lmpc_tracker"]["thruster_time_constant"] == mission.sim_params.thruster_time_constant == 0.1
+    assert nodes["auv_sim"]["thruster_time_constant"] == 0.1
+    assert nodes["empc_planner"]["r_auv"] == pytest.approx(mission.vehicle.radius + mission.tracking_margin
+                                                           + mission.navigation_margin)
+    assert mission.navigation_margin > 0.1
