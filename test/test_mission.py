@@ -179,3 +179,18 @@ def test_summary_streams_the_bag_in_bounded_memory(tmp_path, run_mission_module)
         assert stats["tracking_rmse_m"] < 1e-9  # the vehicle is exactly on the plan in force
         assert stats["path_length_m"] == pytest.approx(0.01 * (steps - 1))
     assert peaks[15000] < 1.5 * peaks[1500] + 1_000_000, peaks
+
+
+@pytest.mark.ros
+def test_fig4_on_thruster_commands_matches_the_wrench_run(fig4_runs, tmp_path):
+    """The simulator on thrust_cmd (command_input: thrusters, tau = B f of the tracker's constrained
+    allocation) flies the wrench run's trajectory: the allocation meets every Fig. 4 wrench exactly."""
+    params = tmp_path / "thrusters.yaml"
+    params.write_text("auv_sim:\n  ros__parameters:\n    command_input: thrusters\n")
+    proc, summary = run_mission(tmp_path / "mission", "--scene", "fig4", "--no-plots",
+                                "--params-file", params)
+    assert proc.returncode == 0 and summary["reached"], proc.stdout + proc.stderr
+    reference = fig4_runs[0][2]
+    assert summary["steps"] == reference["steps"]
+    np.testing.assert_allclose(summary["final_state"], reference["final_state"], atol=1e-9)
+    assert summary["tracker_allocation_ms"]["median"] > 0.0

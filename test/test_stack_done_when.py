@@ -12,7 +12,7 @@ import threading
 import numpy as np
 import pytest
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
@@ -90,6 +90,7 @@ def stack(ros_domain):
     node.create_subscription(PathMsg, f"{NS}/plan", seen["plan"], topics.INPUT_QOS)
     node.create_subscription(DiagnosticArray, "/diagnostics", seen["diag"], topics.INPUT_QOS)
     relay = node.create_publisher(Odometry, f"{NS}/odom", qos_profile_sensor_data)
+    node.odom_pub = relay  # the one odometry publisher of the test (a second would be an ERROR)
 
     def forward(msg):
         relay.publish(msg)
@@ -244,3 +245,28 @@ def test_three_nodes_in_a_namespace_best_effort_odometry_live_changes_tf_thrust_
         assert procs[name].alive(), procs[name].output()
         clients[name].close()
     assert seen["plan"].since(mark_p) == [], "a plan after the planner was deactivated"
+
+
+def test_tracker_reports_while_every_odometry_message_is_rejected(launch, stack):
+    """Odometry in a frame the tracker is not configured for: no step runs, and its status says so
+    (before issue 12 the tracker published no status at all then)."""
+    node, seen = stack
+    tracker = launch(node_argv("tracker") + ["-r", f"__ns:={NS}"], "tracker")
+    pub = node.odom_pub
+    clock = {"t": 0.0}
+
+    def feed():  # a localisation driver publishing in "odom" while the tracker expects "map"
+        clock["t"] += 0.05
+        pub.publish(cv.state_to_odometry([0.0] * 6, clock["t"], "odom", "base_link"))
+
+    node.create_timer(0.05, feed)
+    status = seen["diag"].wait_for(
+        lambda a: (s := _status(a, "lmpc_tracker", "tracking")) is not None and "rejected" in s.message)
+    assert status is not None, tracker.output()
+    status = _status(status, "lmpc_tracker", "tracking")
+    assert status.level == DiagnosticStatus.WARN
+    assert status.message == "every odometry message rejected: not tracking"
+    inputs = seen["diag"].wait_for(lambda a: (s := _status(a, "lmpc_tracker", "inputs")) is not None
+                                   and s.message.startswith("rejecting input"))
+    assert inputs is not None and f"{NS}/odom" in _status(inputs, "lmpc_tracker", "inputs").message
+    assert seen["wrench"].since(0) == [], "a wrench from rejected odometry"
