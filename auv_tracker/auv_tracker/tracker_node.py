@@ -195,14 +195,16 @@ class TrackerNode(ManagedNode):
         )
 
     def activate_node(self):
-        self.loop.post("activate", self._activate)
-
-    def _activate(self):
         if self.tracker.step_count:
             self.tracker.reset()  # re-activated: no integral, warm start or observer state from before
         self.watchdog_tripped = False
         self.last_step_wall = time.monotonic()
         self.active = True
+        if self.held is not None:
+            self.loop.post("activate", self._answer_held)
+
+    def _answer_held(self):
+        """The lock-step odometry that came while inactive (control thread)."""
         held, self.held = self.held, None
         if held is not None:
             self._on_odom(held)
