@@ -23,6 +23,7 @@ from rclpy.qos import qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray
 from tf2_msgs.msg import TFMessage
+from topic_log import Seen
 
 from auv_core.models import DEFAULT_FALCON
 from auv_msgs_py import conversions as cv
@@ -41,39 +42,6 @@ FRAMES = ("frames_follow_namespace:=true", "world_frame:=odom", "autostart:=fals
 B = np.asarray(DEFAULT_FALCON.thrust_matrix, dtype=float)
 #: B f = τ to this fraction of the axis capacity Σ_j |B_ij| f_max (the QP's tolerance is ~1e-6 of it)
 TOLERANCE = 1e-4
-
-
-class Seen:
-    """Messages received on one topic, with a wait for a condition on them."""
-
-    def __init__(self):
-        self.items: list = []
-        self._cv = threading.Condition()
-
-    def __call__(self, msg):
-        with self._cv:
-            self.items.append(msg)
-            self._cv.notify_all()
-
-    def mark(self) -> int:
-        with self._cv:
-            return len(self.items)
-
-    def since(self, mark: int) -> list:
-        with self._cv:
-            return list(self.items[mark:])
-
-    def wait_for(self, predicate, timeout=TIMEOUT_S, since: int | None = None):
-        """The first message after ``since`` (default: from now on) for which ``predicate`` holds."""
-        with self._cv:
-            start = len(self.items) if since is None else since
-            found: list = []
-
-            def check():
-                found[:] = [m for m in self.items[start:] if predicate(m)]
-                return bool(found)
-
-            return found[0] if self._cv.wait_for(check, timeout) else None
 
 
 @pytest.fixture

@@ -20,6 +20,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray
+from topic_log import Seen
 
 from auv_core.allocation import ThrustAllocator
 from auv_msgs_py import conversions as cv
@@ -31,36 +32,6 @@ PEER = Path(__file__).resolve().parent / "peers" / "stack_peer.py"
 NODE = "/falcon/stack_peer"
 TIMEOUT_S = 30.0
 TAU = np.array([400.0, -150.0, 60.0])  # N, N, N m: deliverable by Falcon's four 500 N thrusters
-
-
-class Seen:
-    """Messages received on one topic, with a wait for a condition on them."""
-
-    def __init__(self):
-        self.items: list = []
-        self._cv = threading.Condition()
-
-    def __call__(self, msg):
-        with self._cv:
-            self.items.append(msg)
-            self._cv.notify_all()
-
-    def mark(self) -> int:
-        with self._cv:
-            return len(self.items)
-
-    def wait_for(self, predicate, timeout=TIMEOUT_S, since: int | None = None):
-        """The first message received after ``since`` (a ``mark()``; default: from now on) for which
-        ``predicate`` holds, or None."""
-        with self._cv:
-            start = len(self.items) if since is None else since
-            found: list = []
-
-            def check():
-                found[:] = [m for m in self.items[start:] if predicate(m)]
-                return bool(found)
-
-            return found[0] if self._cv.wait_for(check, timeout) else None
 
 
 @pytest.fixture
