@@ -139,6 +139,14 @@ def diagnostic_array(node, level: int, message: str, values: dict, stamp=None,
     return array
 
 
+def own_status(node, level: int, message: str, values: dict, task: str, naming: str,
+               hardware: str = DEFAULT_HARDWARE_ID, stamp=None) -> DiagnosticArray:
+    """A node's own status: named ``<ns>/<node>: <task>`` with ``naming="task"``, else the legacy
+    ``<ns>/<node>``."""
+    return diagnostic_array(node, level, message, values, stamp=stamp, task=task if naming == "task" else "",
+                            hardware=hardware)
+
+
 def input_status(node, inputs, naming: str = "legacy",
                  hardware: str = DEFAULT_HARDWARE_ID) -> DiagnosticArray:
     """The node's input status (``<node>/inputs``, or ``<node>: inputs`` with ``naming="task"``; see

@@ -284,11 +284,9 @@ class PlannerNode(ManagedNode):
 
     def _report(self, level: int, message: str, values: dict, stamp=None):
         """Publish the planner's own status (``<ns>/empc_planner: planning``, or the legacy name)."""
-        if self.diag_pub is None:
-            return
-        task = TASK if self.naming == "task" else ""
-        self.diag_pub.publish(diag.diagnostic_array(self, level, message, values, stamp=stamp, task=task,
-                                                    hardware=self.hardware))
+        if self.diag_pub is not None:
+            self.diag_pub.publish(diag.own_status(self, level, message, values, TASK, self.naming,
+                                                  self.hardware, stamp))
 
     def _plan(self, t, x, obstacles) -> tuple[int, str, dict]:
         world_velocity = cv.world_velocity(x)

@@ -231,7 +231,7 @@ class SimNode(ManagedNode):
             level, message = diag.ERROR, "collision"
         # The last step is always reported (run_mission's summary reads it).
         if self.rate.due(t, level) or self.finished:
-            self.diag_pub.publish(diag.diagnostic_array(
+            self.diag_pub.publish(diag.own_status(
                 self, level, message,
                 {
                     "sim_time_s": t,
@@ -248,7 +248,7 @@ class SimNode(ManagedNode):
                     "command_input": self.cfg.command_input,
                     "finished": self.finished,
                 },
-                stamp=cv.sec_to_time(t), task=TASK if self.naming == "task" else "", hardware=self.hardware))
+                TASK, self.naming, self.hardware, stamp=cv.sec_to_time(t)))
         self.wait_since = time.monotonic()
         self._write_outcome_file()
 

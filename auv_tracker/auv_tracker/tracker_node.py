@@ -332,11 +332,9 @@ class TrackerNode(ManagedNode):
 
     def _report(self, level: int, message: str, values: dict, stamp=None):
         """Publish the tracker's own status (``<ns>/lmpc_tracker: tracking``, or the legacy name)."""
-        if self.diag_pub is None:
-            return
-        task = TASK if self.naming == "task" else ""
-        self.diag_pub.publish(diag.diagnostic_array(self, level, message, values, stamp=stamp, task=task,
-                                                    hardware=self.hardware))
+        if self.diag_pub is not None:
+            self.diag_pub.publish(diag.own_status(self, level, message, values, TASK, self.naming,
+                                                  self.hardware, stamp))
 
     def _report_inputs(self):
         if self.diag_pub is None:
