@@ -29,6 +29,7 @@ nav2_lifecycle_manager, :class:`LifecycleClient`).
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable
 
 import rclpy
@@ -44,6 +45,13 @@ AUTOSTART = "autostart"
 TRANSITIONS = ("configure", "activate", "deactivate", "cleanup", "shutdown")
 #: Primary state labels.
 UNCONFIGURED, INACTIVE, ACTIVE, FINALIZED = "unconfigured", "inactive", "active", "finalized"
+#: The state each transition reaches when it succeeds.
+GOAL_STATE = {"configure": INACTIVE, "activate": ACTIVE, "deactivate": INACTIVE, "cleanup": UNCONFIGURED,
+              "shutdown": FINALIZED}
+#: A get_state not answered within this [s] is asked again: Fast DDS drops a service response sent
+#: before the server has matched the client's response reader ("failed to send response (timeout)"),
+#: which wait_for_service does not rule out, so a first request just after discovery can go unanswered.
+STATE_RETRY_S = 2.0
 
 
 class LifecycleError(RuntimeError):
@@ -162,15 +170,30 @@ class LifecycleClient:
         self._get = node.create_client(GetState, f"{self.target}/get_state")
 
     def state(self) -> str:
-        """The target's current state label."""
-        return self._call(self._get, GetState.Request(), "get_state").current_state.label
+        """The target's current state label (asked again every STATE_RETRY_S until ``timeout``)."""
+        deadline = time.monotonic() + self.timeout
+        while True:
+            wait = min(STATE_RETRY_S, max(deadline - time.monotonic(), 0.0))
+            try:
+                return self._call(self._get, GetState.Request(), "get_state", wait).current_state.label
+            except LifecycleError:
+                if time.monotonic() >= deadline:
+                    raise
 
     def transition(self, label: str) -> str:
         """Ask for the transition ``label`` (one of :data:`TRANSITIONS`); the state reached."""
         if label not in TRANSITIONS:
             raise ValueError(f"transition must be one of {', '.join(TRANSITIONS)}, got {label!r}")
         request = ChangeState.Request(transition=Transition(label=label))
-        if not self._call(self._change, request, label).success:
+        try:
+            answer = self._call(self._change, request, label)
+        except LifecycleError:
+            # Not answered: a transition is not asked twice (a second configure would be refused
+            # once the first is done); its response may have been lost, so ask where the node is.
+            if self.state() == GOAL_STATE[label]:
+                return GOAL_STATE[label]
+            raise
+        if not answer.success:
             raise LifecycleError(f"{self.target}: {label} refused or failed (now {self.state()})")
         return self.state()
 
@@ -199,18 +222,20 @@ class LifecycleClient:
         self.node.destroy_client(self._change)
         self.node.destroy_client(self._get)
 
-    def _call(self, client, request, what: str):
+    def _call(self, client, request, what: str, timeout: float | None = None):
+        timeout = self.timeout if timeout is None else timeout
         if not client.wait_for_service(timeout_sec=self.timeout):
             raise LifecycleError(f"{self.target}: no lifecycle service for {what} within {self.timeout:g} s "
                                  f"(not a managed node, or not running)")
         future = client.call_async(request)
         if self.spin:
             rclpy.spin_until_future_complete(self.node, future, executor=self.executor,
-                                             timeout_sec=self.timeout)
+                                             timeout_sec=timeout)
         else:
             done = threading.Event()
             future.add_done_callback(lambda _: done.set())
-            done.wait(self.timeout)
+            done.wait(timeout)
         if not future.done() or future.result() is None:
-            raise LifecycleError(f"{self.target}: {what} not answered within {self.timeout:g} s")
+            client.remove_pending_request(future)
+            raise LifecycleError(f"{self.target}: {what} not answered within {timeout:g} s")
         return future.result()

@@ -104,3 +104,40 @@ def test_autostart_brings_the_node_up_alone_and_a_bad_value_stops_it(launch, obs
     bad = launch([sys.executable, PEER, "--ros-args", "-r", "__node:=bad_peer", "-p", "gain:=0.0"], "bad")
     assert bad.wait(timeout=TIMEOUT_S) == 2
     assert "bad configuration: configure refused: gain must be > 0, got 0.0" in bad.output()
+
+
+def test_an_unanswered_request_is_retried_or_checked_not_repeated():
+    """Fast DDS can drop a service response sent just after discovery: get_state is asked again, and a
+    transition whose answer was lost is judged by the state reached, never asked twice."""
+    from types import SimpleNamespace
+
+    from auv_msgs_py import lifecycle as lc
+
+    calls, lost = [], [True]
+
+    def fake_call(client, request, what, timeout=None):
+        calls.append(what)
+        if what == "get_state" and lost:
+            lost.pop()
+            raise lc.LifecycleError("get_state not answered")  # the lost first answer
+        if what == "configure":
+            raise lc.LifecycleError("configure not answered")  # executed, answer lost
+        return SimpleNamespace(current_state=SimpleNamespace(label=lc.INACTIVE))
+
+    client = lc.LifecycleClient.__new__(lc.LifecycleClient)
+    client.target, client.timeout, client._get, client._change = "/n", 5.0, None, None
+    client._call = fake_call
+    assert client.state() == lc.INACTIVE and calls == ["get_state", "get_state"]
+    calls.clear()
+    assert client.transition("configure") == lc.INACTIVE
+    assert calls == ["configure", "get_state"]  # configure asked once, then the state checked
+    calls.clear()
+    with pytest.raises(lc.LifecycleError, match="activate not answered"):
+        def lost_activate(client_, request, what, timeout=None):
+            calls.append(what)
+            if what == "activate":
+                raise lc.LifecycleError("activate not answered")
+            return SimpleNamespace(current_state=SimpleNamespace(label=lc.INACTIVE))
+        client._call = lost_activate
+        client.transition("activate")  # not active afterwards: the error stands
+    assert calls == ["activate", "get_state"]
