@@ -417,7 +417,11 @@ def test_a_planner_started_with_another_period_is_refused_naming_both(launch, gr
     # simulator step would count the stored sequence at half the real rate. It must refuse, not drift.
     planner = launch(argv("planner", "use_sim_time:=true", FIG4_GOAL, "obstacle_sync:=exact", "T:=0.1"),
                      "planner")
-    tracker = launch(argv("tracker", "use_sim_time:=true", "wait_for_planner:=true"), "tracker")
+    # The tracker waits for the planner's notes long enough that the lock-step run cannot leave a
+    # planner behind that is still building its solver (a cold cache compiles for tens of seconds):
+    # the scene's duration then ran out before the planner saw two steps to measure the period.
+    tracker = launch(argv("tracker", "use_sim_time:=true", "wait_for_planner:=true",
+                          "planner_wait_timeout_s:=60.0"), "tracker")
     sim = launch(argv("sim", "mode:=lockstep", "expected_subscribers:=2"), "sim")
     assert graph_probe.wait_until(lambda: planner.returncode is not None, timeout=90.0), planner.output()
     assert planner.returncode == 3
