@@ -7,20 +7,14 @@ thrust_cmd read and B f checked against the wrench of the same step within the t
 
 from __future__ import annotations
 
-import threading
-
 import numpy as np
 import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
-from rcl_interfaces.srv import SetParameters
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
-from rclpy.signals import SignalHandlerOptions
+from ros_client import client_nodes, set_parameters
 from std_msgs.msg import Float64MultiArray
 from tf2_msgs.msg import TFMessage
 from topic_log import Seen
@@ -48,44 +42,31 @@ TOLERANCE = 1e-4
 def stack(ros_domain):
     """A test node on the test's domain: readers of what the stack publishes, and the odometry relay
     (the simulator's reliable ``sim_odom`` re-published best-effort on ``odom``)."""
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=ros_domain, signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("done_when_test", context=context)
     seen = {name: Seen() for name in ("tf", "thrust", "wrench", "plan", "diag", "odom")}
-    node.create_subscription(TFMessage, "/tf", seen["tf"], topics.TF_QOS)
-    node.create_subscription(Float64MultiArray, f"{NS}/thrust_cmd", seen["thrust"], topics.INPUT_QOS)
-    node.create_subscription(WrenchStamped, f"{NS}/cmd_wrench", seen["wrench"], topics.INPUT_QOS)
-    node.create_subscription(PathMsg, f"{NS}/plan", seen["plan"], topics.INPUT_QOS)
-    node.create_subscription(DiagnosticArray, "/diagnostics", seen["diag"], topics.INPUT_QOS)
-    relay = node.create_publisher(Odometry, f"{NS}/odom", qos_profile_sensor_data)
-    node.odom_pub = relay  # the one odometry publisher of the test (a second would be an ERROR)
 
-    def forward(msg):
-        relay.publish(msg)
-        seen["odom"](msg)
+    def readers(nodes):
+        (node,) = nodes
+        node.create_subscription(TFMessage, "/tf", seen["tf"], topics.TF_QOS)
+        node.create_subscription(Float64MultiArray, f"{NS}/thrust_cmd", seen["thrust"], topics.INPUT_QOS)
+        node.create_subscription(WrenchStamped, f"{NS}/cmd_wrench", seen["wrench"], topics.INPUT_QOS)
+        node.create_subscription(PathMsg, f"{NS}/plan", seen["plan"], topics.INPUT_QOS)
+        node.create_subscription(DiagnosticArray, "/diagnostics", seen["diag"], topics.INPUT_QOS)
+        relay = node.create_publisher(Odometry, f"{NS}/odom", qos_profile_sensor_data)
+        node.odom_pub = relay  # the one odometry publisher of the test (a second would be an ERROR)
 
-    node.create_subscription(Odometry, f"{NS}/sim_odom", forward, topics.INPUT_QOS)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
-    yield node, seen
-    executor.shutdown()
-    thread.join(timeout=5.0)
-    node.destroy_node()
-    rclpy.try_shutdown(context=context)
+        def forward(msg):
+            relay.publish(msg)
+            seen["odom"](msg)
+
+        node.create_subscription(Odometry, f"{NS}/sim_odom", forward, topics.INPUT_QOS)
+
+    with client_nodes(ros_domain, "done_when_test", setup=readers) as (node,):
+        yield node, seen
 
 
 def _set(node, target: str, name: str, value):
-    cli = node.create_client(SetParameters, f"{target}/set_parameters")
-    assert cli.wait_for_service(timeout_sec=TIMEOUT_S), f"{target}: no set_parameters service"
-    request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
-    future = cli.call_async(request)
-    done = threading.Event()
-    future.add_done_callback(lambda _: done.set())
-    assert done.wait(TIMEOUT_S), f"set {name} on {target}: no answer"
-    node.destroy_client(cli)
-    return future.result().results[0]
+    (result,) = set_parameters(node, target, (name, value), timeout=TIMEOUT_S)
+    return result
 
 
 def _status(array, node: str, task: str):

@@ -7,18 +7,13 @@ and its diagnostics named `node: task` with the vehicle as hardware_id."""
 from __future__ import annotations
 
 import sys
-import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
-from rcl_interfaces.srv import SetParameters
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
+from ros_client import client_nodes, set_parameters
 from std_msgs.msg import Float64MultiArray
 from topic_log import Seen
 
@@ -36,41 +31,28 @@ TAU = np.array([400.0, -150.0, 60.0])  # N, N, N m: deliverable by Falcon's four
 
 @pytest.fixture
 def harness(ros_domain):
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=ros_domain, signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("stack_test", context=context)
     thrust, diags = Seen(), Seen()
-    node.create_subscription(Float64MultiArray, "/falcon/thrust_cmd", thrust, topics.INPUT_QOS)
-    node.create_subscription(DiagnosticArray, "/diagnostics", diags, topics.INPUT_QOS)
-    wrench_pub = node.create_publisher(WrenchStamped, "/falcon/cmd_wrench", topics.CONTROL_QOS)
     feed = {"tau": TAU, "frame": "falcon/base_link", "t": 0.0}
 
-    def tick():  # a tracker's wrench, 20 Hz (a message lost to discovery is simply sent again)
-        feed["t"] += 0.05
-        wrench_pub.publish(cv.tau_to_wrench(feed["tau"], feed["t"], feed["frame"]))
+    def wire(nodes):
+        (node,) = nodes
+        node.create_subscription(Float64MultiArray, "/falcon/thrust_cmd", thrust, topics.INPUT_QOS)
+        node.create_subscription(DiagnosticArray, "/diagnostics", diags, topics.INPUT_QOS)
+        wrench_pub = node.create_publisher(WrenchStamped, "/falcon/cmd_wrench", topics.CONTROL_QOS)
 
-    node.create_timer(0.05, tick)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
-    yield node, thrust, diags, feed
-    executor.shutdown()
-    thread.join(timeout=5.0)
-    node.destroy_node()
-    rclpy.try_shutdown(context=context)
+        def tick():  # a tracker's wrench, 20 Hz (a message lost to discovery is simply sent again)
+            feed["t"] += 0.05
+            wrench_pub.publish(cv.tau_to_wrench(feed["tau"], feed["t"], feed["frame"]))
+
+        node.create_timer(0.05, tick)
+
+    with client_nodes(ros_domain, "stack_test", setup=wire) as (node,):
+        yield node, thrust, diags, feed
 
 
 def _set(node, name, value):
-    cli = node.create_client(SetParameters, f"{NODE}/set_parameters")
-    assert cli.wait_for_service(timeout_sec=TIMEOUT_S)
-    request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
-    future = cli.call_async(request)
-    done = threading.Event()
-    future.add_done_callback(lambda _: done.set())
-    assert done.wait(TIMEOUT_S), f"set {name}: no answer"
-    node.destroy_client(cli)
-    return future.result().results[0]
+    (result,) = set_parameters(node, NODE, (name, value), timeout=TIMEOUT_S)
+    return result
 
 
 def _forces(msg):

@@ -114,16 +114,21 @@ def declare_dataclass(node, cls, prefix: str = "", overrides: dict | None = None
     return obj
 
 
+def _parameter_fields(cls, prefix: str, overrides: dict | None):
+    """(field, parameter name, default) of each constructor field of ``cls``: the one walk that declaring
+    and building share, so a parameter is declared exactly where it is read back. ``overrides``
+    replaces defaults by field name (a node's own defaults, e.g. the sim's scene-derived radius)."""
+    defaults = cls()
+    for f in dataclasses.fields(cls):
+        if f.init:
+            yield f, f"{prefix}{f.name}", (overrides or {}).get(f.name, getattr(defaults, f.name))
+
+
 def _declare(node, cls, prefix: str, overrides: dict | None) -> dict[str, tuple[type, str]]:
     """Declare the parameters of ``cls`` (nested dataclasses as dotted names); {name: (class, field)}."""
-    defaults = cls()
     names: dict[str, tuple[type, str]] = {}
     docs = field_docs(cls)
-    for f in dataclasses.fields(cls):
-        if not f.init:
-            continue
-        name = f"{prefix}{f.name}"
-        default = (overrides or {}).get(f.name, getattr(defaults, f.name))
+    for f, name, default in _parameter_fields(cls, prefix, overrides):
         if dataclasses.is_dataclass(default):
             names.update(_declare(node, type(default), f"{name}.", None))
             continue
@@ -144,13 +149,8 @@ def build_dataclass(cls, value_of: Callable[[str], object], prefix: str = "", ov
     parameter ``name``, as ``declare_dataclass`` declared it): what a node holds at start-up, and what a
     live change would make it (:class:`auv_msgs_py.live_params.LiveParameters`). Raises
     ``ParameterError`` with the dataclass's own message."""
-    defaults = cls()
     kwargs = {}
-    for f in dataclasses.fields(cls):
-        if not f.init:
-            continue
-        name = f"{prefix}{f.name}"
-        default = (overrides or {}).get(f.name, getattr(defaults, f.name))
+    for f, name, default in _parameter_fields(cls, prefix, overrides):
         if dataclasses.is_dataclass(default):
             kwargs[f.name] = build_dataclass(type(default), value_of, f"{name}.")
             continue

@@ -8,9 +8,7 @@ import threading
 from pathlib import Path
 
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.signals import SignalHandlerOptions
+from ros_client import client_nodes
 from std_msgs.msg import Float64
 
 from auv_msgs_py import topics
@@ -42,20 +40,13 @@ class Commands:
 @pytest.fixture
 def observer(ros_domain):
     """(client node, Commands) on the test's domain, spun by one executor thread."""
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=ros_domain, signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("lifecycle_test", context=context)
     commands = Commands()
-    node.create_subscription(Float64, "/command", commands, topics.INPUT_QOS)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
-    yield node, commands
-    executor.shutdown()
-    thread.join(timeout=5.0)
-    node.destroy_node()
-    rclpy.try_shutdown(context=context)
+
+    def readers(nodes):
+        nodes[0].create_subscription(Float64, "/command", commands, topics.INPUT_QOS)
+
+    with client_nodes(ros_domain, "lifecycle_test", setup=readers) as (node,):
+        yield node, commands
 
 
 @pytest.mark.ros

@@ -3,15 +3,11 @@ second node changes them with the SetParameters services, as `ros2 param set` do
 
 from __future__ import annotations
 
-import threading
-
 import pytest
-import rclpy
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import DescribeParameters, SetParameters, SetParametersAtomically
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
+from ros_client import call, client_nodes
 
 from auv_core.allocation import AllocationParams
 from auv_core.models import FalconParams
@@ -28,34 +24,15 @@ def pair():
     """(node under test, its LiveParameters, a client node), spun by one executor thread."""
     from domain_coordinator import domain_id
 
-    with domain_id() as did:
-        context = rclpy.Context()
-        rclpy.init(context=context, domain_id=did, signal_handler_options=SignalHandlerOptions.NO)
-        node = rclpy.create_node("live_params_test", context=context)
-        live = LiveParameters(node)
-        client = rclpy.create_node("live_params_client", context=context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        executor.add_node(client)
-        thread = threading.Thread(target=executor.spin, daemon=True)
-        thread.start()
-        yield node, live, client
-        executor.shutdown()
-        thread.join(timeout=5.0)
-        node.destroy_node()
-        client.destroy_node()
-        rclpy.try_shutdown(context=context)
+    live = []
+    with domain_id() as did, client_nodes(did, "live_params_test", "live_params_client",
+                                          setup=lambda nodes: live.append(LiveParameters(nodes[0]))) \
+            as (node, client):
+        yield node, live[0], client
 
 
 def _call(client, service_type, service, request):
-    cli = client.create_client(service_type, service)
-    assert cli.wait_for_service(timeout_sec=TIMEOUT_S), f"{service} not available"
-    future = cli.call_async(request)
-    done = threading.Event()
-    future.add_done_callback(lambda _: done.set())
-    assert done.wait(TIMEOUT_S), f"{service}: no answer"
-    client.destroy_client(cli)
-    return future.result()
+    return call(client, service_type, service, request, TIMEOUT_S)
 
 
 def _set(client, *pairs, atomic=False):

@@ -6,13 +6,12 @@ from __future__ import annotations
 
 import math
 import sys
-import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
-from rclpy.signals import SignalHandlerOptions
+from ros_client import client_nodes
+from topic_log import Seen
 
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import topics
@@ -37,29 +36,12 @@ def test_tf_message_crosses_the_process_boundary(launch, ros_domain):
     from tf2_msgs.msg import TFMessage
 
     launch([sys.executable, PEER, "falcon/odom", "falcon/base_link"], "tf_talker")
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=ros_domain, signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("tf_listener", context=context)
-    got: list = []
-    done = threading.Event()
-
-    def on_tf(msg):
-        got.append(msg)
-        done.set()
-
-    node.create_subscription(TFMessage, topics.TF, on_tf, topics.TF_QOS)
-    executor = rclpy.executors.SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
-    try:
-        assert done.wait(TIMEOUT_S), "no TFMessage on /tf"
-    finally:
-        executor.shutdown()
-        thread.join(timeout=5.0)
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-    (transform,) = got[0].transforms
+    got = Seen()
+    with client_nodes(ros_domain, "tf_listener",
+                      setup=lambda nodes: nodes[0].create_subscription(TFMessage, topics.TF, got,
+                                                                       topics.TF_QOS)):
+        assert got.wait_for(lambda msg: True, TIMEOUT_S, since=0) is not None, "no TFMessage on /tf"
+    (transform,) = got.items[0].transforms
     assert (transform.header.frame_id, transform.child_frame_id) == ("falcon/odom", "falcon/base_link")
     t = transform.transform
     np.testing.assert_allclose([t.translation.x, t.translation.y, t.translation.z], [1.5, -2.0, 0.0])
