@@ -13,7 +13,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.serialization import serialize_message
-from rclpy.signals import SignalHandlerOptions
+from ros_client import client_nodes
 from visualization_msgs.msg import Marker, MarkerArray
 
 from auv_core.obstacles import ObstacleState
@@ -28,13 +28,8 @@ SOURCE, OTHER = bytes(range(16)), bytes(range(16, 32))
 def node():
     from domain_coordinator import domain_id
 
-    with domain_id() as did:
-        context = rclpy.Context()
-        rclpy.init(context=context, domain_id=did, signal_handler_options=SignalHandlerOptions.NO)
-        n = rclpy.create_node("inbox_test", context=context)
+    with domain_id() as did, client_nodes(did, "inbox_test", spin=False) as (n,):
         yield n
-        n.destroy_node()
-        rclpy.try_shutdown(context=context)
 
 
 class Clock:
