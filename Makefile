@@ -38,7 +38,7 @@ help:
 	@echo "make reproduce paper tables (Section 5.1 / 5.2); make bench  speed benchmarks"
 	@echo "make soak      500 random scenes, twice (out/soak: rows + plots); make replay  HTML replay of BAG"
 
-$(VENV_STAMP): requirements/requirements.txt
+$(VENV_STAMP): requirements/requirements.txt requirements/cluster.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements/requirements.txt
 	@touch $@

@@ -9,6 +9,13 @@ non-finite output happened (the targets are 0 and 0). ``--generator hard``: ``--
 kind of ``auv_core.hard_scenes`` (seeds seed..seed+scenes−1 per kind). Every row carries ``feasible``,
 the independent check (``hard_scenes.way_exists`` on the final obstacle picture for the planner's
 radius), so scenes without a way are counted apart.
+
+    scripts/ros_env.sh .venv/bin/python scripts/soak.py --scenes 500 --workers 0      # every core
+    scripts/ros_env.sh .venv/bin/python scripts/soak.py --scenes 500 --cluster tcp://HOST:8786
+
+Each scene is ``auv_core.campaign.run_scene(SceneJob)`` → one row, so ``--workers N`` (local processes)
+and ``--cluster ADDRESS`` (a Dask scheduler) give the same rows as the serial run; the summary line
+prints scenes per second.
 """
 
 from __future__ import annotations
@@ -21,16 +28,14 @@ import time
 from collections import Counter
 from pathlib import Path
 
+import campaign_exec
 import campaign_plots
 import yaml
 
-from auv_core.closed_loop import run_closed_loop
-from auv_core.config import Vehicle
-from auv_core.hard_scenes import KINDS, hard_scene, way_exists
+from auv_core.campaign import SHIPPED, SceneJob, run_scene
+from auv_core.hard_scenes import KINDS
 from auv_core.mission import Mission
-from auv_core.plant_profile import PlantProfile, load_profile
-from auv_core.scene import random_scene
-from auv_core.tracker import LmpcTracker
+from auv_core.plant_profile import load_profile
 
 
 def main(argv=None) -> int:
@@ -54,46 +59,42 @@ def main(argv=None) -> int:
                          "thruster lag, sensor noise; docs/WATER.md); each scene's noise seeded by its "
                          "seed; none: the ideal plant")
     ap.add_argument("--json", help="write per-scene results here")
+    campaign_exec.add_arguments(ap)
     args = ap.parse_args(argv)
-    profile = load_profile(args.profile) if args.profile else None
+    profile = load_profile(args.profile) if args.profile else None  # refused here, before any worker
     overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.planner_set)}
     if args.generator == "hard":
-        jobs = [(kind, args.seed + i) for kind in args.kinds for i in range(args.scenes)]
+        specs = [(kind, args.seed + i) for kind in args.kinds for i in range(args.scenes)]
     else:
-        jobs = [("shipped", args.seed + i) for i in range(args.scenes)]
+        specs = [(SHIPPED, args.seed + i) for i in range(args.scenes)]
 
-    tracker = None  # built for the first mission, then reused (its compiled solver)
+    planner = {"guidance": args.guidance == "on", **overrides}
+    jobs = [SceneJob(kind, seed, tracking_margin=args.tracking_margin, appearing=args.appearing,
+                     profile=_portable(args.profile), planner=planner) for kind, seed in specs]
     outcomes: Counter = Counter()
     rows = []
     worst = math.inf
     non_finite = fallbacks = no_plan_reported = 0
     by_kind: dict[str, Counter] = {}
     started = time.perf_counter()
-    for kind, seed in jobs:
-        r_auv = Vehicle.radius + args.tracking_margin
-        scene = (random_scene(seed, appear_probability=args.appearing) if kind == "shipped"
-                 else hard_scene(kind, seed, r_auv))
-        mission = _mission(profile, scene, seed, tracking_margin=args.tracking_margin,
-                          planner={"guidance": args.guidance == "on", **overrides})
-        feasible = way_exists(scene, mission.planner_params.r_auv + mission.planner_params.collision_margin)
-        tracker = tracker or LmpcTracker(mission.tracker_params, mission.vehicle.model, mission.gains)
-        r = run_closed_loop(mission, tracker)
-        outcomes[r.outcome] += 1
-        by_kind.setdefault(kind, Counter())[(r.outcome, feasible)] += 1
-        if r.outcome != "appeared_on_vehicle":
-            worst = min(worst, r.min_clearance)
-        non_finite += r.non_finite_outputs
-        fallbacks += r.tracker_fallbacks
-        no_plan_reported += int(r.no_feasible_plan_steps > 0)
-        rows.append({"seed": seed, "kind": kind, "outcome": r.outcome, "reason": r.reason, "steps": r.steps,
-                     "solves": r.planner_solves, "min_clearance_m": r.min_clearance,
-                     "path_length_m": r.path_length, "time_s": r.sim_time, "feasible": feasible,
-                     "fallbacks": r.tracker_fallbacks, "non_finite": r.non_finite_outputs})
-        if r.outcome != "reached":
-            print(f"  {kind} seed {seed}: {r.outcome} ({r.reason}), min clearance {r.min_clearance:.3f} m, "
-                  f"{'feasible' if feasible else 'no way (independent check)'}", flush=True)
+    for r in campaign_exec.run_jobs(run_scene, jobs, workers=args.workers, cluster=args.cluster,
+                                    preload=("auv_core.campaign",)):
+        kind, seed, feasible = r["kind"], r["seed"], r["feasible"]
+        outcomes[r["outcome"]] += 1
+        by_kind.setdefault(kind, Counter())[(r["outcome"], feasible)] += 1
+        if r["outcome"] != "appeared_on_vehicle":
+            worst = min(worst, r["min_clearance_m"])
+        non_finite += r["non_finite"]
+        fallbacks += r["fallbacks"]
+        no_plan_reported += int(r["no_plan_steps"] > 0)
+        rows.append(r)
+        if r["outcome"] != "reached":
+            print(f"  {kind} seed {seed}: {r['outcome']} ({r['reason']}), min clearance "
+                  f"{r['min_clearance_m']:.3f} m, {'feasible' if feasible else 'no way (independent check)'}",
+                  flush=True)
     wall = time.perf_counter() - started
-    print(f"\n{len(jobs)} scenes ({args.generator} generator) in {wall:.0f} s "
+    print(f"\n{len(jobs)} scenes ({args.generator} generator) in {wall:.0f} s = "
+          f"{len(jobs) / wall:.2f} scenes/s ({campaign_exec.describe(args.workers, args.cluster)}) "
           f"(seeds {args.seed}..{args.seed + args.scenes - 1}, "
           f"tracking margin {args.tracking_margin} m, appearing obstacles p = {args.appearing}, "
           f"plant {'profile ' + profile.name if profile else 'ideal (no profile)'})")
@@ -126,9 +127,9 @@ def main(argv=None) -> int:
     return 1 if outcomes["collision"] or non_finite else 0
 
 
-def _mission(profile: PlantProfile | None, scene, seed: int, **kwargs) -> Mission:
-    """The scene's mission: on the profile's plant (its current and sensing seeded by ``seed``) or ideal."""
-    return profile.mission(scene, seed_offset=seed, **kwargs) if profile else Mission(scene, **kwargs)
+def _portable(profile: str | None) -> str | None:
+    """A profile path made absolute (workers may run elsewhere); a shipped name unchanged."""
+    return str(Path(profile).resolve()) if profile and Path(profile).exists() else profile
 
 
 if __name__ == "__main__":

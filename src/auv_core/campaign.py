@@ -1,0 +1,91 @@
+"""One campaign scene as a plain function: a picklable :class:`SceneJob` in, one result row (plain data) out.
+
+The soak (``scripts/soak.py``) maps :func:`run_scene` over its jobs serially, on a local process pool
+(``--workers N``) or on a Dask cluster (``--cluster ADDRESS``); the rows are the same in all three,
+because a row depends on the job alone: the scene, the plant's noise and the controllers are seeded by
+the job's seed, and the tracker reused between a worker's scenes is reset by ``run_closed_loop``.
+A new campaign option is a new field of :class:`SceneJob` used in :func:`run_scene`, so it reaches
+every executor unchanged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from .closed_loop import run_closed_loop
+from .config import Vehicle
+from .hard_scenes import KINDS, hard_scene, way_exists
+from .mission import Mission
+from .plant_profile import PlantProfile, load_profile
+from .scene import random_scene
+from .tracker import LmpcTracker
+
+#: ``SceneJob.kind`` of the shipped random generator (``scene.random_scene``); the others are
+#: ``hard_scenes.KINDS``.
+SHIPPED = "shipped"
+
+
+@dataclass(frozen=True)
+class SceneJob:
+    """One scene of a campaign. ``kind``: :data:`SHIPPED` or one of ``hard_scenes.KINDS``; ``seed``:
+    the scene's seed (also seeds the profile's current and sensing noise); ``tracking_margin`` [m]:
+    added to the vehicle radius the planner plans with; ``appearing`` [1]: probability that each
+    obstacle of a shipped scene appears mid-run; ``profile``: a plant profile name or path
+    (``plant_profile.load_profile``), None for the ideal plant; ``planner``: PlannerParams overrides."""
+
+    kind: str
+    seed: int
+    tracking_margin: float = Mission.tracking_margin
+    appearing: float = 0.0
+    profile: str | None = None
+    planner: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.kind != SHIPPED and self.kind not in KINDS:
+            raise ValueError(f"SceneJob.kind = {self.kind!r}: expected {SHIPPED!r} or one of {KINDS}")
+        if not 0.0 <= self.appearing <= 1.0:
+            raise ValueError(f"SceneJob.appearing = {self.appearing!r}: a probability in [0, 1]")
+
+
+# Per process: the compiled tracker (built on a worker's first scene, then reused) and loaded profiles.
+_TRACKERS: list[LmpcTracker] = []
+_PROFILES: dict[str, PlantProfile] = {}
+
+
+def job_mission(job: SceneJob) -> Mission:
+    """The job's mission: its scene on the profile's plant (current and sensing seeded by the seed) or
+    the ideal plant."""
+    r_auv = Vehicle.radius + job.tracking_margin
+    scene = (random_scene(job.seed, appear_probability=job.appearing) if job.kind == SHIPPED
+             else hard_scene(job.kind, job.seed, r_auv))
+    kwargs: dict[str, Any] = {"tracking_margin": job.tracking_margin, "planner": dict(job.planner)}
+    if job.profile is None:
+        return Mission(scene, **kwargs)
+    if job.profile not in _PROFILES:
+        _PROFILES[job.profile] = load_profile(job.profile)
+    return _PROFILES[job.profile].mission(scene, seed_offset=job.seed, **kwargs)
+
+
+def _tracker_for(mission: Mission) -> LmpcTracker:
+    for tracker in _TRACKERS:
+        if tracker.params == mission.tracker_params:
+            return tracker
+    tracker = LmpcTracker(mission.tracker_params, mission.vehicle.model, mission.gains)
+    _TRACKERS.append(tracker)
+    return tracker
+
+
+def run_scene(job: SceneJob) -> dict[str, Any]:
+    """Run one scene to its end (``closed_loop.run_closed_loop``) and return its row: seed, kind,
+    outcome, reason, steps, solves, min_clearance_m, path_length_m, time_s (simulated [s]), feasible
+    (``hard_scenes.way_exists`` on the final obstacle picture for the planner's radius + margin),
+    fallbacks, non_finite, no_plan_steps. No wall time: the row is a function of the job."""
+    mission = job_mission(job)
+    pp = mission.planner_params
+    feasible = way_exists(mission.scene, pp.r_auv + pp.collision_margin)
+    r = run_closed_loop(mission, _tracker_for(mission))
+    return {"seed": job.seed, "kind": job.kind, "outcome": r.outcome, "reason": r.reason, "steps": r.steps,
+            "solves": r.planner_solves, "min_clearance_m": r.min_clearance, "path_length_m": r.path_length,
+            "time_s": r.sim_time, "feasible": feasible, "fallbacks": r.tracker_fallbacks,
+            "non_finite": r.non_finite_outputs, "no_plan_steps": r.no_feasible_plan_steps}
