@@ -2,6 +2,7 @@
 
     scripts/ros_env.sh .venv/bin/python scripts/soak.py --scenes 500 [--seed 0] [--json FILE]
     scripts/ros_env.sh .venv/bin/python scripts/soak.py --generator hard --scenes 20 [--kinds wall trap]
+    scripts/ros_env.sh .venv/bin/python scripts/soak.py --fleet 6 --scenes 200   # fleets (docs/FLEETS.md)
 
 Prints one line per failing scene and a summary: reached, no_feasible_plan reported, collisions,
 non-finite outputs, tracker fallbacks, worst clearance. Exit status 1 if any collision or
@@ -59,8 +60,17 @@ def main(argv=None) -> int:
                          "thruster lag, sensor noise; docs/WATER.md); each scene's noise seeded by its "
                          "seed; none: the ideal plant")
     ap.add_argument("--json", help="write per-scene results here")
+    ap.add_argument("--fleet", type=int, metavar="N",
+                    help="fleet soak (scripts/fleet_soak.py, docs/FLEETS.md): scenes of 2..N vehicles")
+    ap.add_argument("--plan-sharing", choices=("both", "on", "off"), default="both",
+                    help="with --fleet: predict the other vehicles along their plans (on), at constant "
+                         "velocity (off), or run each scene both ways side by side")
     campaign_exec.add_arguments(ap)
     args = ap.parse_args(argv)
+    if args.fleet is not None:
+        import fleet_soak  # a sibling script, like campaign_plots
+        modes = ["off", "on"] if args.plan_sharing == "both" else [args.plan_sharing]
+        return fleet_soak.run(args.scenes, args.seed, args.fleet, modes, args.tracking_margin, args.json)
     profile = load_profile(args.profile) if args.profile else None  # refused here, before any worker
     overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.planner_set)}
     if args.generator == "hard":

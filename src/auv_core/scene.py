@@ -25,6 +25,21 @@ start of the run; velocities [m/s]. The format::
         appears_at: 0.0         # optional (default 0)
         disappears_at: null     # optional (default never)
 
+A *fleet* scene (docs/FLEETS.md) gives a ``vehicles:`` list instead of ``start`` / ``target``::
+
+    vehicles:
+      - name: alpha             # the ROS namespace: [a-z][a-z0-9_]*, at most 32 characters, unique
+        start: [x, y, psi]
+        target: [x, y, psi]
+        radius: 0.1             # optional (m): this vehicle's hull; default auv_radius, else the vehicle's
+
+The single-vehicle form stays valid and means a fleet of one without a namespace
+(:attr:`Scene.fleet`). In a fleet scene no two starts and no two targets may overlap (hull circles),
+at most :attr:`SceneLimits.max_vehicles` vehicles, and obstacle ids stay below
+:data:`VEHICLE_OBSTACLE_ID_BASE` (the ids the vehicles get as each other's obstacles).
+:func:`vehicle_scene` is vehicle i's own single-vehicle scene (its start, target and radius, the
+same obstacles), from which its :class:`auv_core.mission.Mission` is derived.
+
 Motion: an obstacle rests at ``center`` until ``moves_at``, then moves at ``velocity``; at each entry
 of ``changes`` (times strictly increasing, each after ``moves_at``) its velocity becomes the new one.
 Its position is the integral of that piecewise-constant velocity from t = 0, whether or not it is
@@ -48,6 +63,7 @@ silently keep the last); ``1e300`` is read as the number it is (YAML 1.2), not a
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from collections.abc import Sequence
@@ -66,7 +82,9 @@ from .water import MAX_CURRENT_SPEED, CurrentParams
 SCENE_DIR = Path(__file__).resolve().parent / "scenes"
 
 _SCENE_KEYS = {"name", "start", "target", "fixed_point", "duration", "auv_radius", "obstacles", "notes",
-               "current"}
+               "current", "vehicles"}
+_VEHICLE_KEYS = {"name", "start", "target", "radius"}
+_VEHICLE_NAME = re.compile(r"^[a-z][a-z0-9_]{0,31}$")
 _CURRENT_KEYS = {"velocity", "gauss_markov", "seed"}
 _GAUSS_MARKOV_KEYS = {"sigma", "time_constant", "direction_sigma", "speed_min", "speed_max"}
 _OBSTACLE_KEYS = {"id", "center", "radius", "velocity", "moves_at", "changes", "appears_at", "disappears_at"}
@@ -99,10 +117,27 @@ class SceneLimits:
     id_min: int = -(2**31)
     id_max: int = 2**31 - 1
     max_file_bytes: int = 1 << 20
+    max_vehicles: int = 16
 
 
 #: The bounds :func:`parse_scene` and :func:`load_scene` apply.
 SCENE_LIMITS = SceneLimits()
+
+#: Vehicle i of a fleet is obstacle ``VEHICLE_OBSTACLE_ID_BASE + i`` in the others' obstacle pictures;
+#: a fleet scene's obstacle ids must stay below it.
+VEHICLE_OBSTACLE_ID_BASE = SCENE_LIMITS.id_max - SCENE_LIMITS.max_vehicles + 1
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    """One vehicle of a fleet: ``name`` (its ROS namespace; "" for the single-vehicle form), start and
+    target poses (x [m], y [m], psi [rad], ENU), ``radius`` [m] its hull (None: the scene's
+    ``auv_radius``, else :attr:`auv_core.config.Vehicle.radius`)."""
+
+    name: str
+    start: tuple[float, float, float]
+    target: tuple[float, float, float]
+    radius: float | None = None
 
 
 @dataclass(frozen=True)
@@ -173,6 +208,19 @@ class Scene:
     source: str = "<dict>"
     notes: str = ""
     current: CurrentParams | None = None  # the scene's water; None: none given (still, or the sim's)
+    vehicles: tuple[VehicleSpec, ...] = ()  # a fleet scene's vehicles; () the single-vehicle form
+
+    @property
+    def fleet(self) -> tuple[VehicleSpec, ...]:
+        """The vehicles: the ``vehicles`` list, or the single vehicle (no name) of the classic form."""
+        if self.vehicles:
+            return self.vehicles
+        return (VehicleSpec("", self.start, self.target, self.auv_radius),)
+
+    @property
+    def is_fleet(self) -> bool:
+        """Whether the scene gives a ``vehicles`` list (even of one): its vehicles are namespaced."""
+        return bool(self.vehicles)
 
     @property
     def fixed_point_or_centre(self) -> tuple[float, float]:
@@ -183,6 +231,19 @@ class Scene:
         arr = np.asarray(pts, dtype=float)
         lo, hi = arr.min(axis=0), arr.max(axis=0)
         return (float(0.5 * (lo[0] + hi[0])), float(0.5 * (lo[1] + hi[1])))
+
+
+def vehicle_scene(scene: Scene, index: int) -> Scene:
+    """Vehicle ``index``'s own single-vehicle scene: its start, target and radius, the scene's obstacles,
+    duration, water and fixed point; named ``<scene>:<vehicle>``. The single-vehicle form: the scene."""
+    if not scene.vehicles:
+        if index != 0:
+            raise IndexError(f"scene {scene.name!r} has one vehicle, asked for vehicle {index}")
+        return scene
+    v = scene.vehicles[index]
+    radius = v.radius if v.radius is not None else scene.auv_radius
+    return dataclasses.replace(scene, name=f"{scene.name}:{v.name}", start=v.start, target=v.target,
+                               auv_radius=radius, vehicles=())
 
 
 def obstacles_at(scene: Scene | Sequence[ObstacleSpec], t: float) -> list[ObstacleState]:
@@ -298,14 +359,18 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
     unknown = set(data) - _SCENE_KEYS
     if unknown:
         raise SceneError(f"{source}: unknown field(s) {_names(unknown)} (allowed: {sorted(_SCENE_KEYS)})")
-    for key in ("name", "start", "target", "obstacles"):
+    fleet_form = data.get("vehicles") is not None
+    for key in ("name", "obstacles") if fleet_form else ("name", "start", "target", "obstacles"):
         if key not in data:
             raise SceneError(f"{source}: missing required field {key!r}")
+    if fleet_form:
+        for key in ("start", "target"):
+            if key in data:
+                raise SceneError(f"{source}: field {key!r} is given beside 'vehicles': a fleet scene gives "
+                                 f"each vehicle's start and target in its 'vehicles' entry")
     name = data["name"]
     if not isinstance(name, str) or not name:
         raise SceneError(f"{source}: field 'name' must be a non-empty string, got {_short(name)}")
-    start = _pose(source, "start", data["start"])
-    target = _pose(source, "target", data["target"])
     fixed_point = data.get("fixed_point")
     if fixed_point is not None:
         fixed_point = _vector(source, "fixed_point", fixed_point, 2, bound=lim.coordinate)
@@ -313,6 +378,13 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
     auv_radius = data.get("auv_radius")
     if auv_radius is not None:
         auv_radius = _number(source, "auv_radius", auv_radius, positive=True, bound=lim.auv_radius)
+    vehicles: tuple[VehicleSpec, ...] = ()
+    if fleet_form:
+        vehicles = _vehicles(source, data["vehicles"], auv_radius)
+        start, target = vehicles[0].start, vehicles[0].target
+    else:
+        start = _pose(source, "start", data["start"])
+        target = _pose(source, "target", data["target"])
     obstacles_raw = data["obstacles"]
     if obstacles_raw is None:
         obstacles_raw = []
@@ -326,11 +398,60 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
     dup = sorted({i for i in ids if ids.count(i) > 1})
     if dup:
         raise SceneError(f"{source}: field 'obstacles' has duplicate id(s) {dup}")
+    reserved = [i for i in ids if i >= VEHICLE_OBSTACLE_ID_BASE]
+    if vehicles and reserved:
+        raise SceneError(f"{source}: field 'obstacles' has id(s) {reserved} at or above "
+                         f"{VEHICLE_OBSTACLE_ID_BASE}, the ids a fleet's vehicles get as obstacles")
     notes = data.get("notes", "")
     if not isinstance(notes, str):
         raise SceneError(f"{source}: field 'notes' must be a string, got {_short(notes)}")
     current = _current(source, data["current"]) if data.get("current") is not None else None
-    return Scene(name, start, target, obstacles, duration, auv_radius, fixed_point, source, notes, current)
+    return Scene(name, start, target, obstacles, duration, auv_radius, fixed_point, source, notes, current,
+                 vehicles)
+
+
+def _vehicles(source: str, raw: Any, auv_radius: float | None) -> tuple[VehicleSpec, ...]:
+    """The ``vehicles`` list: each entry validated, names unique, no two starts or targets overlapping."""
+    lim = SCENE_LIMITS
+    if not isinstance(raw, list) or not raw:
+        raise SceneError(f"{source}: field 'vehicles' must be a non-empty list, got {_short(raw)}")
+    if len(raw) > lim.max_vehicles:
+        raise SceneError(f"{source}: field 'vehicles' has {len(raw)} entries, more than {lim.max_vehicles}")
+    out: list[VehicleSpec] = []
+    for i, entry in enumerate(raw):
+        where = f"vehicles[{i}]"
+        if not isinstance(entry, dict):
+            raise SceneError(f"{source}: field {where!r} must be a mapping, got {_short(entry)}")
+        unknown = set(entry) - _VEHICLE_KEYS
+        if unknown:
+            raise SceneError(f"{source}: field {where!r} has unknown key(s) {_names(unknown)} "
+                             f"(allowed: {sorted(_VEHICLE_KEYS)})")
+        for key in ("name", "start", "target"):
+            if key not in entry:
+                raise SceneError(f"{source}: field {where!r} is missing {key!r}")
+        vname = entry["name"]
+        if not isinstance(vname, str) or not _VEHICLE_NAME.match(vname):
+            raise SceneError(f"{source}: field '{where}.name' must match [a-z][a-z0-9_]* (at most 32 "
+                             f"characters: it becomes the vehicle's ROS namespace), got {_short(vname)}")
+        if any(v.name == vname for v in out):
+            raise SceneError(f"{source}: field '{where}.name' repeats the name {vname!r}")
+        radius = entry.get("radius")
+        if radius is not None:
+            radius = _number(source, f"{where}.radius", radius, positive=True, bound=lim.auv_radius)
+        out.append(VehicleSpec(vname, _pose(source, f"{where}.start", entry["start"]),
+                               _pose(source, f"{where}.target", entry["target"]), radius))
+    default = Vehicle.radius if auv_radius is None else auv_radius
+    for field_ in ("start", "target"):
+        for j, b in enumerate(out):
+            for a in out[:j]:
+                pa, pb = getattr(a, field_), getattr(b, field_)
+                reach = (a.radius or default) + (b.radius or default)
+                if math.dist(pa[:2], pb[:2]) <= reach:
+                    raise SceneError(
+                        f"{source}: field 'vehicles[{j}].{field_}' {list(pb)!r} overlaps the {field_} of "
+                        f"{a.name!r} {list(pa)!r} (centres {math.dist(pa[:2], pb[:2]):.3g} m apart, hulls "
+                        f"need more than {reach:.3g} m)")
+    return tuple(out)
 
 
 def _current(source: str, raw: Any) -> CurrentParams:
@@ -505,8 +626,12 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
         if o.changes:
             entry["changes"] = [{"at": c.at, "velocity": list(c.velocity)} for c in o.changes]
         obstacles.append(entry)
-    out = {"name": scene.name, "start": list(scene.start), "target": list(scene.target),
-           "duration": scene.duration, "obstacles": obstacles}
+    out: dict[str, Any] = {"name": scene.name, "duration": scene.duration, "obstacles": obstacles}
+    if scene.vehicles:
+        out["vehicles"] = [{"name": v.name, "start": list(v.start), "target": list(v.target),
+                            **({} if v.radius is None else {"radius": v.radius})} for v in scene.vehicles]
+    else:
+        out.update(start=list(scene.start), target=list(scene.target))
     if scene.auv_radius is not None:
         out["auv_radius"] = scene.auv_radius
     if scene.fixed_point is not None:
@@ -587,10 +712,12 @@ def _random_velocity(rng: np.random.Generator, speed: tuple[float, float]) -> tu
 
 __all__ = [
     "SCENE_LIMITS",
+    "VEHICLE_OBSTACLE_ID_BASE",
     "ObstacleSpec",
     "Scene",
     "SceneError",
     "SceneLimits",
+    "VehicleSpec",
     "VelocityChange",
     "load_scene",
     "load_yaml",
@@ -600,4 +727,5 @@ __all__ = [
     "random_scene",
     "scene_to_dict",
     "shipped_scenes",
+    "vehicle_scene",
 ]

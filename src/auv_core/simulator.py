@@ -117,6 +117,9 @@ class Simulator:
         self._held = self.x.copy()
         self.sensor.sample(self.x)
         self._measured_obstacles: tuple[int, list[ObstacleState]] | None = None
+        #: the hull centre (x, y) [m] at the start of the last step and after each of its substeps,
+        #: (substeps + 1, 2): what a fleet checks vehicle against vehicle with, between the samples
+        self.substep_positions = np.tile(self.x[:2], (self.params.substeps + 1, 1))
 
     @property
     def current_velocity(self) -> tuple[float, float]:
@@ -191,8 +194,11 @@ class Simulator:
         def rhs(x: Any, u: Any) -> Any:
             return falcon_rhs(x, u, falcon, current=current)
 
+        path = np.empty((self.params.substeps + 1, 2))
+        path[0] = self.x[:2]
         for i in range(self.params.substeps):
             self.x = rk4_step(rhs, self.x, wrenches[i], h)
+            path[i + 1] = self.x[:2]
             t_sub = self.t + (i + 1) * h
             present = obstacles_at(self.scene, t_sub)
             gap = clearance(self.x[:2], present, self.radius)
@@ -200,6 +206,7 @@ class Simulator:
             if gap < 0.0:
                 self.contact_ids.update(o.id for o in present
                                         if clearance(self.x[:2], [o], self.radius) < 0.0)
+        self.substep_positions = path
         self.steps += 1
         self.t = self.steps * self.params.dt  # no drift from repeated addition
         self.collided = self.collided or self.min_clearance < 0.0
