@@ -5,15 +5,18 @@
 Same states: on fig7 (10 obstacles, 3 moving) the vehicle follows the chosen solver's commands
 kinematically; the (t, pose, obstacles) of every step are recorded, and a fresh planner per solver is
 stepped through them (each warm-started from its own previous plan) — the same OCP at the same states,
-one solver at a time. Time-triggered (a solve every step) and event-triggered. Rows: all steps, and the
-solve steps only (what the target is about). Every solver runs with the planner's default (the global
-guide on, issue 13); the row ``<solver>/noguide`` is the chosen solver with ``guidance`` false (the
+the solvers interleaved step by step in a shuffled order (load hits all alike), ``--repeat`` replays:
+medians per replay, printed as the median over replays with the min–max spread; ``--json FILE|-``.
+Time-triggered (a solve every step) and event-triggered. Rows: all steps, and the solve steps only
+(what the target is about). Every solver runs with the planner's default (the global guide on, issue
+13); the row ``<solver>/noguide`` is the chosen solver with ``guidance`` false (the
 paper's method) through the same states, and the guide's own search times are printed apart.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -50,80 +53,134 @@ def drive(scene, solver: str, event: bool) -> list[tuple]:
     return states
 
 
-SEARCHES: dict[tuple[str, bool], list[float]] = {}  # the guide's search wall times [s] per replay
+Replay = tuple[np.ndarray, np.ndarray, list[float]]  # step times [s], solved flags, guide search times [s]
 
 
-def replay(scene, states: list[tuple], solver: str, event: bool,
-           repeat: int) -> tuple[np.ndarray, np.ndarray]:
-    """(step wall times [s], solved flags) of a fresh planner stepped through ``states``, ``repeat``
-    times (pooled). Each solver runs alone, so no solver pollutes another's caches."""
-    times, solved, searches = [], [], []
-    for _ in range(repeat):
-        planner = EventTriggeredPlanner(params_for(solver, event), fixed_point=scene.fixed_point_or_centre)
-        planner.set_goal(scene.target)
+def replay_interleaved(scene, states: list[tuple], solvers: list[str], event: bool, repeats: int,
+                       rng: np.random.Generator) -> dict[str, list[Replay]]:
+    """Per solver, per repeat: (step wall times [s], solved flags, the guide's search times [s]) of a fresh
+    planner stepped through ``states`` (each warm-started from its own previous plan). The planners
+    advance interleaved: at every state each solver takes its step, in a freshly shuffled order, so a load
+    change on the machine hits all solvers alike."""
+    out: dict[str, list[Replay]] = {s: [] for s in solvers}
+    for _ in range(repeats):
+        planners = {}
+        for solver in solvers:
+            planners[solver] = EventTriggeredPlanner(params_for(solver, event),
+                                                     fixed_point=scene.fixed_point_or_centre)
+            planners[solver].set_goal(scene.target)
+        times: dict[str, list[float]] = {s: [] for s in solvers}
+        solved: dict[str, list[bool]] = {s: [] for s in solvers}
+        searches: dict[str, list[float]] = {s: [] for s in solvers}
         for t, pose, obs in states:
-            t0 = time.perf_counter()
-            res = planner.step(t, pose, obs)
-            times.append(time.perf_counter() - t0)
-            solved.append(res.solved)
-            if res.guide_search_time > 0.0:
-                searches.append(res.guide_search_time)
-    SEARCHES[(solver, event)] = searches
-    return np.array(times), np.array(solved)
+            for i in rng.permutation(len(solvers)):
+                solver = solvers[i]
+                t0 = time.perf_counter()
+                res = planners[solver].step(t, pose, obs)
+                times[solver].append(time.perf_counter() - t0)
+                solved[solver].append(res.solved)
+                if res.guide_search_time > 0.0:
+                    searches[solver].append(res.guide_search_time)
+        for solver in solvers:
+            out[solver].append((np.array(times[solver]), np.array(solved[solver], dtype=bool),
+                                searches[solver]))
+    return out
 
 
-def ms(x: np.ndarray) -> str:
-    if x.size == 0:
-        return f"{'-':>8} {'-':>8} {'-':>8}"
-    v = 1e3 * x
-    return f"{np.median(v):8.3f} {np.percentile(v, 95):8.3f} {v.max():8.3f}"
+def median_ms(x: np.ndarray) -> float:
+    return float(1e3 * np.median(x)) if x.size else float("nan")
 
 
-def main() -> None:
+def summary(runs: list[Replay]) -> dict:
+    """Medians per repeat (solve steps, all steps) [ms], their median and min–max, p95 / max pooled."""
+    solve = np.array([median_ms(t[s]) for t, s, _ in runs])
+    every = np.array([median_ms(t) for t, _, _ in runs])
+    pooled = np.concatenate([t for t, _, _ in runs]) * 1e3
+    pooled_solve = np.concatenate([t[s] for t, s, _ in runs]) * 1e3
+    return {"steps": int(runs[0][0].size), "solves": int(runs[0][1].sum()),
+            "solve_median_ms": float(np.median(solve)), "solve_median_spread": [float(solve.min()),
+                                                                              float(solve.max())],
+            "solve_p95_ms": float(np.percentile(pooled_solve, 95)) if pooled_solve.size else float("nan"),
+            "solve_max_ms": float(pooled_solve.max()) if pooled_solve.size else float("nan"),
+            "all_median_ms": float(np.median(every)), "all_median_spread": [float(every.min()),
+                                                                          float(every.max())],
+            "all_p95_ms": float(np.percentile(pooled, 95)), "all_max_ms": float(pooled.max()),
+            "_solve": solve, "_all": every}
+
+
+def fmt(med: float, spread: list[float]) -> str:
+    return f"{med:8.3f} ({spread[0]:.3f}–{spread[1]:.3f})"
+
+
+def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scene", default="fig7")
     ap.add_argument("--solver", default=PlannerParams().solver, help="the solver under test")
     ap.add_argument("--also", nargs="*", default=["sqp-daqp"], help="further solvers to time alongside")
-    ap.add_argument("--repeat", type=int, default=3, help="replays per solver, pooled")
+    ap.add_argument("--repeat", "--repeats", type=int, default=3, dest="repeat",
+                    help="interleaved replays; medians per replay, spread over replays")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the per-step solver order")
+    ap.add_argument("--json", help="write the figures here ('-': print them)")
     ap.add_argument("--plot", type=Path, default=Path("out/bench/bench_planner_ratios.png"),
                     help="bar chart of the ratios (PNG)")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
+    rng = np.random.default_rng(args.seed)
     ratios: dict[str, float] = {}
+    rows: list[dict] = []
     scene = load_scene(args.scene)
     also = [s for s in args.also if s not in (args.solver, "ipopt")]
     solvers = [args.solver, args.solver + NOGUIDE, *also, "ipopt"]
     print(f"scene {args.scene}, whole EventTriggeredPlanner.step wall time [ms] on the states of the "
-          f"trajectory driven by {args.solver}, {args.repeat} replays each")
-    print(f"{'mode':6} {'solver':9} {'steps':>5} {'solves':>6} | {'solve steps: median':>19} {'p95':>8} "
-          f"{'max':>8} | {'all steps: median':>17} {'p95':>8} {'max':>8}")
+          f"trajectory driven by {args.solver}; {args.repeat} replays, all solvers interleaved step by step "
+          "in a shuffled order; median over replays of each replay's median (min–max)")
+    print(f"{'mode':6} {'solver':16} {'steps':>5} {'solves':>6} | {'solve steps: median':>27} {'p95':>8} "
+          f"{'max':>8} | {'all steps: median':>27} {'p95':>8} {'max':>8}")
     for event in (False, True):
-        states = drive(scene, args.solver, event)
-        for solver in solvers:
-            replay(scene, states[:3], solver, event, 1)  # warm-up: builds and compiles (cached) once
-        res = {solver: replay(scene, states, solver, event, args.repeat) for solver in solvers}
         mode = "event" if event else "every"
+        states = drive(scene, args.solver, event)
+        replay_interleaved(scene, states[:3], solvers, event, 1, rng)  # warm-up: builds, compiles (cached)
+        runs = replay_interleaved(scene, states, solvers, event, args.repeat, rng)
+        summ = {solver: summary(runs[solver]) for solver in solvers}
         for solver in solvers:
-            t, s = res[solver]
-            print(f"{mode:6} {solver:9} {t.size:5d} {int(s.sum()):6d} | {ms(t[s]):>37} | {ms(t):>35}")
-        tg, sg = res[args.solver]
-        tn, sn = res[args.solver + NOGUIDE]
-        found = SEARCHES[(args.solver, event)]
+            m = summ[solver]
+            print(f"{mode:6} {solver:16} {m['steps']:5d} {m['solves']:6d} | "
+                  f"{fmt(m['solve_median_ms'], m['solve_median_spread']):>27} {m['solve_p95_ms']:8.3f} "
+                  f"{m['solve_max_ms']:8.3f} | {fmt(m['all_median_ms'], m['all_median_spread']):>27} "
+                  f"{m['all_p95_ms']:8.3f} {m['all_max_ms']:8.3f}")
+        g, n = summ[args.solver], summ[args.solver + NOGUIDE]
+        found = [x for _, _, f in runs[args.solver] for x in f]
         print(f"  {mode}: {args.solver} with/without the guide: solve-step median "
-              f"{np.median(tg[sg]) / np.median(tn[sn]):4.2f}x, all-step median "
-              f"{np.median(tg) / np.median(tn):4.2f}x;"
+              f"{np.median(g['_solve'] / n['_solve']):4.2f}x, all-step median "
+              f"{np.median(g['_all'] / n['_all']):4.2f}x;"
               f" guide searches {len(found)} over {args.repeat} replays"
               + (f", {1e3 * np.median(found):.2f} ms median, {1e3 * max(found):.2f} ms max" if found else ""))
-        ti, si = res["ipopt"]
-        for solver in solvers[:-1]:
-            tc, sc = res[solver]
-            solve_ratio = np.median(ti[si]) / np.median(tc[sc])
-            ratios[f"{mode}: ipopt/{solver}, solve steps"] = float(solve_ratio)
-            step_ratio = np.median(ti) / np.median(tc)
-            target = "MET" if np.median(tc[sc]) <= 1e-3 and solve_ratio >= 8.0 else "not met"
-            print(f"  {mode}: ipopt/{solver} solve-step median ratio {solve_ratio:5.1f}x, all-step median "
-                  f"ratio {step_ratio:4.1f}x (target ≤ 1 ms and ≥ 8x: {target})")
+        ip = summ["ipopt"]
+        for solver in solvers:
+            m = summ[solver]
+            solve_r = ip["_solve"] / m["_solve"]  # per replay: both medians from the same interleaved run
+            step_r = ip["_all"] / m["_all"]
+            row = {"mode": mode, "solver": solver, **{k: v for k, v in m.items() if not k.startswith("_")},
+                   "ipopt_ratio_solve": float(np.median(solve_r)),
+                   "ipopt_ratio_solve_spread": [float(solve_r.min()), float(solve_r.max())],
+                   "ipopt_ratio_all": float(np.median(step_r)),
+                   "ipopt_ratio_all_spread": [float(step_r.min()), float(step_r.max())]}
+            rows.append(row)
+            if solver == "ipopt":
+                continue
+            ratios[f"{mode}: ipopt/{solver}, solve steps"] = row["ipopt_ratio_solve"]
+            target = "MET" if m["solve_median_ms"] <= 1.0 and row["ipopt_ratio_solve"] >= 8.0 else "not met"
+            print(f"  {mode}: ipopt/{solver} solve-step median ratio {row['ipopt_ratio_solve']:5.1f}x "
+                  f"({solve_r.min():.1f}–{solve_r.max():.1f}), all-step median ratio "
+                  f"{row['ipopt_ratio_all']:4.1f}x (target ≤ 1 ms and ≥ 8x: {target})")
     print(campaign_plots.ratio_bar_chart(ratios, args.plot, title="planner: IPOPT / chosen, median",
                                          target=8.0))
+    result = {"scene": args.scene, "repeats": args.repeat, "interleaved": "per step, shuffled", "rows": rows}
+    if args.json == "-":
+        print(json.dumps(result, indent=1))
+    elif args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(result, indent=2))
+        print(args.json)
 
 
 if __name__ == "__main__":

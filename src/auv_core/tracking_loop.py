@@ -78,6 +78,48 @@ class SaturatedIsmc:
         return tau
 
 
+class TrackingLoop:
+    """:func:`run_tracking_loop` one control period at a time (:meth:`advance`), so several loops can be
+    stepped interleaved (the tracker benchmark: load hits every solver alike). Arguments as there."""
+
+    def __init__(self, controller: Controller, reference: Reference, x0: Sequence[float] | np.ndarray,
+                 sample_time: float, substeps: int = 10, model: FalconParams = DEFAULT_FALCON,
+                 plant: Plant | None = None) -> None:
+        self.controller, self.reference, self.plant = controller, reference, plant
+        self.sample_time, self.substeps, self.model = sample_time, substeps, model
+        self.x = np.asarray(x0 if plant is None else plant.x, dtype=float).copy()
+        self.t, self.dropouts, self._tau = 0.0, 0, np.zeros(3)
+        self._times: list[float] = []
+        self._states = [self.x.copy()]
+        self._taus: list[np.ndarray] = []
+        self._results: list[TrackerStep] = []
+
+    def advance(self) -> None:
+        """One period: the controller sees the state (or the plant's measurement), the plant integrates
+        the wrench over [t, t + T] (zero-order hold; on a dropout the last wrench is held)."""
+        seen = self.x if self.plant is None else self.plant.measure()
+        if seen is None:
+            self.dropouts += 1
+        else:
+            out: Any = self.controller.step(self.t, seen)  # duck-typed: a result with .tau, or the wrench
+            self._tau = np.asarray(getattr(out, "tau", out), dtype=float)
+            if hasattr(out, "tau"):
+                self._results.append(out)
+        self._times.append(self.t)
+        self._taus.append(self._tau.copy())
+        self.x = (falcon_step(self.x, self._tau, self.sample_time, self.model, self.substeps)
+                  if self.plant is None else self.plant.step(self._tau).copy())
+        self._states.append(self.x.copy())
+        self.t += self.sample_time
+
+    def result(self) -> TrackingRun:
+        """The run so far."""
+        all_times = np.array(self._times + [self.t])
+        return TrackingRun(times=np.array(self._times), states=np.array(self._states),
+                           taus=np.array(self._taus), references=self.reference.sample(all_times).state,
+                           steps=list(self._results), dropouts=self.dropouts)
+
+
 def run_tracking_loop(controller: Controller, reference: Reference, x0: Sequence[float] | np.ndarray,
                       steps: int, sample_time: float, substeps: int = 10,
                       model: FalconParams = DEFAULT_FALCON, plant: Plant | None = None) -> TrackingRun:
@@ -93,32 +135,10 @@ def run_tracking_loop(controller: Controller, reference: Reference, x0: Sequence
 
     Time is accumulated by repeated addition like the reference data (SPEC §8, ref_sine.csv).
     """
-    x = np.asarray(x0 if plant is None else plant.x, dtype=float).copy()
-    times, states, taus, results = [], [x.copy()], [], []
-    t, dropouts, tau = 0.0, 0, np.zeros(3)
+    loop = TrackingLoop(controller, reference, x0, sample_time, substeps, model, plant)
     for _ in range(steps):
-        seen = x if plant is None else plant.measure()
-        if seen is None:
-            dropouts += 1
-        else:
-            out: Any = controller.step(t, seen)  # duck-typed: a result with .tau, or the wrench itself
-            tau = np.asarray(getattr(out, "tau", out), dtype=float)
-            if hasattr(out, "tau"):
-                results.append(out)
-        times.append(t)
-        taus.append(tau.copy())
-        x = falcon_step(x, tau, sample_time, model, substeps) if plant is None else plant.step(tau).copy()
-        states.append(x.copy())
-        t += sample_time
-    all_times = np.array(times + [t])
-    return TrackingRun(
-        times=np.array(times),
-        states=np.array(states),
-        taus=np.array(taus),
-        references=reference.sample(all_times).state,
-        steps=results,
-        dropouts=dropouts,
-    )
+        loop.advance()
+    return loop.result()
 
 
-__all__ = ["Plant", "SaturatedIsmc", "TrackingRun", "run_tracking_loop"]
+__all__ = ["Plant", "SaturatedIsmc", "TrackingLoop", "TrackingRun", "run_tracking_loop"]
