@@ -3,6 +3,7 @@
     scripts/ros_env.sh .venv/bin/python scripts/soak.py --scenes 500 [--seed 0] [--json FILE]
     scripts/ros_env.sh .venv/bin/python scripts/soak.py --generator hard --scenes 20 [--kinds wall trap]
     scripts/ros_env.sh .venv/bin/python scripts/soak.py --fleet 6 --scenes 200   # fleets (docs/FLEETS.md)
+    scripts/ros_env.sh .venv/bin/python scripts/soak.py --obstacles sonar --scenes 500   (docs/SENSING.md)
 
 Prints one line per failing scene and a summary: reached, no_feasible_plan reported, collisions,
 non-finite outputs, tracker fallbacks, worst clearance. Exit status 1 if any collision or
@@ -59,6 +60,9 @@ def main(argv=None) -> int:
                     help="plant profile (auv_core/profiles, e.g. realistic: current, model mismatch, "
                          "thruster lag, sensor noise; docs/WATER.md); each scene's noise seeded by its "
                          "seed; none: the ideal plant")
+    ap.add_argument("--obstacles", choices=("markers", "sonar"), default="markers",
+                    help="what the planner sees: the simulator's obstacles (markers) or the tracks it "
+                         "estimates from the simulated sonar, seeded by each scene's seed (docs/SENSING.md)")
     ap.add_argument("--json", help="write per-scene results here")
     ap.add_argument("--fleet", type=int, metavar="N",
                     help="fleet soak (scripts/fleet_soak.py, docs/FLEETS.md): scenes of 2..N vehicles")
@@ -80,7 +84,8 @@ def main(argv=None) -> int:
 
     planner = {"guidance": args.guidance == "on", **overrides}
     jobs = [SceneJob(kind, seed, tracking_margin=args.tracking_margin, appearing=args.appearing,
-                     profile=_portable(args.profile), planner=planner) for kind, seed in specs]
+                     profile=_portable(args.profile), planner=planner,
+                     obstacles=args.obstacles) for kind, seed in specs]
     outcomes: Counter = Counter()
     rows = []
     worst = math.inf
@@ -129,6 +134,9 @@ def main(argv=None) -> int:
     print(f"  non-finite outputs      {non_finite}")
     print(f"  tracker fallbacks       {fallbacks}")
     print(f"  worst clearance         {worst:.4f} m (excluding obstacles appeared on the vehicle)")
+    solves = [row["solves"] for row in rows]
+    print(f"  planner solves / scene  {sum(solves) / max(len(solves), 1):.2f} mean "
+          f"(obstacles from {args.obstacles})")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         with open(args.json, "w") as fh:

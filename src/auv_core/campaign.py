@@ -19,6 +19,7 @@ from .hard_scenes import KINDS, hard_scene, way_exists
 from .mission import Mission
 from .plant_profile import PlantProfile, load_profile
 from .scene import random_scene
+from .sonar import SonarParams
 from .tracker import LmpcTracker
 
 #: ``SceneJob.kind`` of the shipped random generator (``scene.random_scene``); the others are
@@ -32,7 +33,9 @@ class SceneJob:
     the scene's seed (also seeds the profile's current and sensing noise); ``tracking_margin`` [m]:
     added to the vehicle radius the planner plans with; ``appearing`` [1]: probability that each
     obstacle of a shipped scene appears mid-run; ``profile``: a plant profile name or path
-    (``plant_profile.load_profile``), None for the ideal plant; ``planner``: PlannerParams overrides."""
+    (``plant_profile.load_profile``), None for the ideal plant; ``planner``: PlannerParams overrides;
+    ``obstacles``: what the planner sees, "markers" (the simulator's obstacles) or "sonar" (tracks from
+    the simulated sonar, seeded by the seed; docs/SENSING.md)."""
 
     kind: str
     seed: int
@@ -40,6 +43,7 @@ class SceneJob:
     appearing: float = 0.0
     profile: str | None = None
     planner: dict[str, Any] = field(default_factory=dict)
+    obstacles: str = "markers"
 
     def __post_init__(self) -> None:
         if self.kind != SHIPPED and self.kind not in KINDS:
@@ -59,7 +63,10 @@ def job_mission(job: SceneJob) -> Mission:
     r_auv = Vehicle.radius + job.tracking_margin
     scene = (random_scene(job.seed, appear_probability=job.appearing) if job.kind == SHIPPED
              else hard_scene(job.kind, job.seed, r_auv))
-    kwargs: dict[str, Any] = {"tracking_margin": job.tracking_margin, "planner": dict(job.planner)}
+    kwargs: dict[str, Any] = {"tracking_margin": job.tracking_margin, "planner": dict(job.planner),
+                              "obstacle_source": job.obstacles}
+    if job.obstacles == "sonar":
+        kwargs["sim"] = {"sonar": SonarParams(seed=job.seed)}
     if job.profile is None:
         return Mission(scene, **kwargs)
     if job.profile not in _PROFILES:

@@ -6,7 +6,10 @@ the measured pose and the measured obstacles (``Simulator.measure_held`` /
 dropouts; a dropout holds the last report, as the sim node does, so the controllers still step on
 time), the tracker the measured state, a new plan replaces the tracker's reference, a
 ``no_feasible_plan`` makes the tracker hold station where the vehicle is, and the plant integrates
-the tracker's wrench. Used by the soak and by tests that need many runs fast.
+the tracker's wrench. With ``mission.obstacle_source == "sonar"`` the planner sees, instead, the
+obstacles an :class:`~auv_core.obstacle_tracking.ObstacleTracker` estimates from the simulator's sonar
+scans (each transformed with the measured pose, as the planner node does; docs/SENSING.md). Used by
+the soak and by tests that need many runs fast.
 """
 
 from __future__ import annotations
@@ -21,11 +24,16 @@ from .geometry import clearance
 from .guidance import GUIDE_NO_WAY
 from .mission import Mission
 from .models import body_to_world_rate
+from .obstacle_tracking import ObstacleTracker
+from .obstacles import ObstacleState
 from .planner import STATUS_NO_PLAN, EventTriggeredPlanner, GoalRejected
 from .reference import PlanReference, extend_plan
 from .scene import Scene
 from .simulator import Simulator
 from .tracker import LmpcTracker
+
+#: One step of the sonar's picture: t [s], the true pose, the true obstacles, the planner's estimates.
+Sensed = tuple[float, np.ndarray, list[ObstacleState], list[ObstacleState]]
 
 
 @dataclass
@@ -48,6 +56,9 @@ class ClosedLoopResult:
     non_finite_outputs: int
     wall_time: float
     positions: np.ndarray = field(repr=False)
+    #: with the sonar: per step (t, the true pose (x, y, ψ), the true obstacles, the estimates the planner
+    #: saw), for the tracking quality (scripts/tracking_quality.py)
+    sensed: list[Sensed] = field(default_factory=list, repr=False)
 
     @property
     def path_length(self) -> float:
@@ -86,8 +97,21 @@ def run_closed_loop(mission: Mission, tracker: LmpcTracker | None = None,
     no_plan_since = no_way_since = None
     best_left, best_left_t = float("inf"), 0.0
     positions = [sim.x[:2].copy()]
+    tracks = ObstacleTracker(mission.obstacle_tracking) if mission.obstacle_source == "sonar" else None
+    sensed: list[Sensed] = []
+
+    def perceived(measured: np.ndarray) -> list[ObstacleState]:
+        """What the planner sees now: the simulator's obstacles, or the tracks updated by this step's
+        scan (if one is due) with the measured pose."""
+        if tracks is None:
+            return sim.measured_obstacles()
+        scan = sim.scan()
+        estimates = tracks.update(scan, measured[:3]) if scan is not None else tracks.estimates(sim.t)
+        sensed.append((sim.t, sim.x[:3].copy(), sim.obstacles(), estimates))
+        return estimates
+
     try:
-        planner.set_goal(scene.target, sim.measured_obstacles())
+        planner.set_goal(scene.target, [] if tracks is not None else sim.measured_obstacles())
     except GoalRejected as err:
         return _result(scene, "goal_refused", str(err), sim, 0, 0, tracker, 0, started, positions)
     tracker.hold_station(sim.measure_held()[:3])
@@ -104,7 +128,7 @@ def run_closed_loop(mission: Mission, tracker: LmpcTracker | None = None,
         # The controllers see the measured state; outcomes (reached, collision) are judged on the true one.
         measured = sim.measure_held()
         rates = body_to_world_rate(measured[2], measured[3:6], NUMPY)
-        step = planner.step(sim.t, measured[:3], sim.measured_obstacles(),
+        step = planner.step(sim.t, measured[:3], perceived(measured),
                             velocity=(float(rates[0]), float(rates[1])))
         solves += int(step.solved)
         # The loop's own rule measures straight to the goal, as the mission does: the guide's cost-to-go
@@ -157,8 +181,10 @@ def run_closed_loop(mission: Mission, tracker: LmpcTracker | None = None,
         if sim.distance_to(scene.target) <= goal_tolerance:
             outcome, reason = "reached", f"within {goal_tolerance} m at t = {sim.t:.1f} s"
             break
-    return _result(scene, outcome, reason, sim, solves, no_plan_steps, tracker, non_finite, started,
-                   positions)
+    run = _result(scene, outcome, reason, sim, solves, no_plan_steps, tracker, non_finite, started,
+                  positions)
+    run.sensed = sensed
+    return run
 
 
 def _result(scene: Scene, outcome: str, reason: str, sim: Simulator, solves: int, no_plan_steps: int,

@@ -86,6 +86,30 @@ def collision_hazard(
     return float(np.sum(terms))
 
 
+def hazard_sigma(point: Sequence[float] | np.ndarray, obstacles: Sequence[ObstacleState],
+                 params: HazardParams | None = None, elapsed: float = 0.0) -> float:
+    """σ_A [(m/s)²]: the standard deviation of A_s(P, t) at a fixed point P (v_P = 0) due to the
+    obstacles' estimation errors (docs/SENSING.md), to first order in the centre and second in the
+    velocity (at w = 0 the first order vanishes):
+
+        σ_A² = Σ_j (q A_j / d_j)² (σ_p,j² + (σ_w,j τ)²) + (2 K_t (d_min/d_j)^q)² (‖w_j‖² σ_w,j² + σ_w,j⁴)
+
+    with A_j = K_t (d_min/d_j)^q ‖w_j‖² the obstacle's term, τ = ``elapsed`` [s] since the prediction's
+    snapshot (its centre error grows by σ_w τ). 0 for obstacles known exactly."""
+    params = params or HazardParams()
+    sp = np.array([o.position_sigma for o in obstacles], dtype=float)
+    sw = np.array([o.velocity_sigma for o in obstacles], dtype=float)
+    if not (np.any(sp) or np.any(sw)):
+        return 0.0
+    o = obstacle_array(obstacles)
+    d = np.maximum(np.hypot(point[0] - o[:, 0], point[1] - o[:, 1]), params.eps)
+    gain = params.K_t * (params.d_min / d) ** params.q
+    w2 = o[:, 2] ** 2 + o[:, 3] ** 2
+    a = gain * w2
+    var = (params.q * a / d) ** 2 * (sp**2 + (sw * elapsed) ** 2) + (2.0 * gain) ** 2 * (w2 * sw**2 + sw**4)
+    return float(np.sqrt(np.sum(var)))
+
+
 def hazard_rate(a_now: float, a_prev: float, dt: float) -> float:
     """ΔA_s = (A_s(t) − A_s(t − T)) / T [1/s] (SPEC §2)."""
     return (a_now - a_prev) / require_positive("dt", dt)
@@ -147,6 +171,7 @@ __all__ = [
     "collision_hazard_sym",
     "collision_hazard_terms",
     "hazard_residual",
+    "hazard_sigma",
     "hazard_rate",
     "hazard_rate_threshold",
 ]

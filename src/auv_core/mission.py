@@ -12,7 +12,8 @@ planner ``r_auv``       ``vehicle.radius + tracking_margin + navigation_margin``
                         plan to within a few cm, and the plant must still keep clear; the navigation
                         margin k·√(σ_p² + σ_o²) covers the error of the relative position the planner
                         sees (k = ``uncertainty_sigmas``, σ_p the larger of the plant's odometry σ_x,
-                        σ_y, σ_o its obstacle position σ; 0 for the ideal sensor)
+                        σ_y, σ_o its obstacle position σ — left out when the planner inflates each
+                        obstacle by its own σ, docs/SENSING.md; 0 for the ideal sensor)
 tracker ``thruster_``   the plant's ``thruster_time_constant`` unless the tracker override sets it (a
 ``time_constant``       lag known only roughly)
 planner / sim goal      ``goal_tolerance`` (the planner's "reached", the plant's last step, the
@@ -26,6 +27,8 @@ model, radius           controllers' ``vehicle.model``), ``vehicle.radius``
 sim ``current``         the scene's ``current`` field when it has one (it wins over a ``sim`` override
                         or a profile's current: the scene describes its water), else the override
 trigger point A         the scene's ``fixed_point`` (or its centre)
+sim ``sonar.enabled``   ``obstacle_source == "sonar"`` (the planner then tracks the obstacles from the
+                        scans, ``obstacle_tracking``; docs/SENSING.md)
 =====================  =========================================================================
 
 The scene may override the vehicle radius in one documented way: its optional ``auv_radius`` field
@@ -46,9 +49,11 @@ from typing import Any
 from .config import Timing, Vehicle
 from .ismc import IsmcGains
 from .models import FalconParams
+from .obstacle_tracking import ObstacleTrackingParams
 from .planner_params import PlannerParams
 from .scene import Scene
 from .simulator import SimParams
+from .sonar import SonarParams
 from .tracker import TrackerParams
 from .validation import require_non_negative, require_positive
 
@@ -73,7 +78,11 @@ class Mission:
     :func:`auv_core.models.scaled_falcon`); None: the same model (the SPEC's ideal plant).
     ``uncertainty_sigmas`` k [1] of the navigation margin (module table): the 500-scene soak under the
     realistic profile (5 cm odometry and obstacle noise) collided 13 times with the tracking margin alone;
-    k = 2 (≈ 0.14 m there) covers 95 % of one axis' relative-position error per sample."""
+    k = 2 (≈ 0.14 m there) covers 95 % of one axis' relative-position error per sample; the obstacle
+    part σ_o is left out when the planner inflates each obstacle by its own σ
+    (``PlannerParams.uncertainty_sigmas`` > 0: the sensed obstacles carry it). ``obstacle_source``
+    "markers" (the simulator's obstacles, exact or through ``sensing``) or "sonar" (the simulator's
+    sonar, tracked by :mod:`auv_core.obstacle_tracking` with ``obstacle_tracking``)."""
 
     scene: Scene
     vehicle: Vehicle = field(default_factory=Vehicle)
@@ -87,6 +96,8 @@ class Mission:
     sim: Mapping[str, Any] = field(default_factory=dict)
     plant_model: FalconParams | None = None
     uncertainty_sigmas: float = 2.0
+    obstacle_source: str = "markers"
+    obstacle_tracking: ObstacleTrackingParams = field(default_factory=ObstacleTrackingParams)
     #: The derived component parameters (built at construction, so a bad combination is refused there).
     planner_params: PlannerParams = field(init=False, repr=False, compare=False)
     tracker_params: TrackerParams = field(init=False, repr=False, compare=False)
@@ -115,7 +126,15 @@ class Mission:
         if self.plant_model is not None and not isinstance(self.plant_model, FalconParams):
             raise ValueError(f"Mission.plant_model must be FalconParams or None, got "
                              f"{type(self.plant_model).__name__}")
+        if self.obstacle_source not in ("markers", "sonar"):
+            raise ValueError(f"Mission.obstacle_source must be 'markers' or 'sonar', got "
+                             f"{self.obstacle_source!r}")
+        if not isinstance(self.obstacle_tracking, ObstacleTrackingParams):
+            raise ValueError(f"Mission.obstacle_tracking must be ObstacleTrackingParams, got "
+                             f"{type(self.obstacle_tracking).__name__}")
         sim = dict(self.sim)
+        if self.obstacle_source == "sonar":
+            sim["sonar"] = replace(sim.get("sonar", SonarParams()), enabled=True)
         if self.scene.current is not None:
             sim["current"] = self.scene.current
         set_(self, "sim_params", SimParams(
@@ -135,7 +154,9 @@ class Mission:
         position it sees (see the module table); 0 with the ideal sensor."""
         sensing = self.sim_params.sensing
         sigma_p = max(sensing.pose_sigma[0], sensing.pose_sigma[1])
-        return self.uncertainty_sigmas * math.hypot(sigma_p, sensing.obstacle_position_sigma)
+        per_obstacle = float(self.planner.get("uncertainty_sigmas", PlannerParams.uncertainty_sigmas)) > 0.0
+        sigma_o = 0.0 if per_obstacle else sensing.obstacle_position_sigma
+        return self.uncertainty_sigmas * math.hypot(sigma_p, sigma_o)
 
     @property
     def plant_falcon(self) -> FalconParams:

@@ -26,6 +26,7 @@ plan exactly (the planner-only run passes no velocity, and its pose is the plan'
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import sys
@@ -52,6 +53,7 @@ from .trigger import (
     CAUSE_RETRY,
     EventTrigger,
     KappaSwitch,
+    is_estimate,
 )
 
 STATUS_SOLVED = "solved"                  # a new plan was computed and passed the check
@@ -65,6 +67,19 @@ STATUS_EVASIVE = "evasive_plan"           # no optimised plan was clear; an unop
 #: obstacle moved onto it is checked at every step (guide_blocked), for far less than a search.
 _GUIDE_SEARCH_CAUSES = frozenset({CAUSE_INITIAL, CAUSE_OBSTACLE_SET, CAUSE_GUIDE_BLOCKED,
                                   CAUSE_GUIDE_STALLED})
+
+
+def inflate_uncertain(obstacles: Sequence[ObstacleState], k: float, sweep: float) -> list[ObstacleState]:
+    """Each estimated obstacle with its radius grown by k·√(σ_p² + (σ_w·τ)²) [m] (τ = ``sweep`` [s]):
+    its centre's error now and the error its velocity's adds over the horizon (docs/SENSING.md). An
+    obstacle known exactly (σ = 0, the ground truth) is returned as it is."""
+    out = []
+    for o in obstacles:
+        if k > 0.0 and (o.position_sigma > 0.0 or o.velocity_sigma > 0.0):
+            grow = k * math.hypot(o.position_sigma, o.velocity_sigma * sweep)
+            o = dataclasses.replace(o, radius=o.radius + grow)
+        out.append(o)
+    return out
 
 
 class GoalRejected(ValueError):
@@ -117,7 +132,8 @@ class EventTriggeredPlanner:
         self.trigger = EventTrigger(fixed_point, params.N_p, params.T, params.hazard,
                                     params.trigger_rel_tol, params.trigger_abs_tol,
                                     time_triggered=not params.event_triggered,
-                                    off_plan_distance=params.off_plan_distance)
+                                    off_plan_distance=params.off_plan_distance,
+                                    noise_sigmas=params.trigger_noise_sigmas)
         self.kappa_switch = KappaSwitch(params.A_delta or 1.0, params.beta_ratio)
         self.guide = GlobalGuide(params)
         # Gauss-Newton QPs of the fast path (None: the solver's own count).
@@ -189,7 +205,7 @@ class EventTriggeredPlanner:
         pr = self.params
         t = float(t)
         pose = np.asarray(pose, dtype=float).reshape(3)
-        obstacles = list(obstacles)
+        obstacles = inflate_uncertain(obstacles, pr.uncertainty_sigmas, pr.sweep_time)
         arr = obstacle_array(obstacles)  # once per step, shared by everything below
         self._update_threshold(obstacles)
         v_now: float | None = None  # measured surge speed [m/s], when a velocity is measured
@@ -209,6 +225,10 @@ class EventTriggeredPlanner:
         deviation = self._deviation(t, pose)
         cause = self.trigger.cause(t, obstacles, switched_on, measured=fixed_hazard,
                                    deviation=None if math.isnan(deviation) else deviation)
+        if cause == CAUSE_OBSTACLE_SET and self._adoptable(t, pose, obstacles):
+            self.trigger.adopt(t, obstacles, arr)
+            cause = self.trigger.cause(t, obstacles, switched_on, measured=fixed_hazard,
+                                       deviation=None if math.isnan(deviation) else deviation)
         guide_event = self.guide.observe(t, pose, arr)
         if cause is None:
             cause = guide_event
@@ -369,6 +389,16 @@ class EventTriggeredPlanner:
         return PlannerStep(command=command, solved=solved, cause=cause, plan=plan, status=status,
                            solve_time=solve_time, solver_status=solver_status, iterations=iterations,
                            **common)
+
+    def _adoptable(self, t: float, pose: np.ndarray, obstacles: Sequence[ObstacleState]) -> bool:
+        """A set change of estimated obstacles (now and at the last solve) that leaves the stored plan's
+        remainder clear of every obstacle (inflated, predicted, between samples): no re-solve needed
+        (``estimated_set_check``)."""
+        if not (self.params.estimated_set_check and self.params.event_triggered
+                and self.trigger.estimated_at_solve and all(is_estimate(o) for o in obstacles)):
+            return False
+        remaining = self._remaining_inputs(t)
+        return remaining is not None and self._plan_is_clear(pose, remaining, t, obstacles)
 
     def _update_threshold(self, obstacles: Sequence[ObstacleState]) -> None:
         """A_δ (eq. 8) at the start and whenever the obstacle set changes (SPEC §2 Decision); each
@@ -552,6 +582,7 @@ __all__ = [
     "STATUS_FOLLOWING",
     "STATUS_NO_PLAN",
     "STATUS_SOLVED",
+    "inflate_uncertain",
     "EventTriggeredPlanner",
     "GoalRejected",
     "PlannerParams",

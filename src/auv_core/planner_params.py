@@ -40,7 +40,8 @@ _MAXIMA: dict[str, float] = {
     "guide_sight_margin": 100.0,
     "guide_stall_time": 3600.0,
     "guide_stall_progress": 100.0, "guide_stall_replans": 100, "guide_stall_penalty": 1e6,
-    "guide_stall_radius": 100.0,
+    "guide_stall_radius": 100.0, "trigger_noise_sigmas": 100.0, "uncertainty_sigmas": 10.0,
+    "uncertainty_sweep": 600.0,
     "n_obstacle_slots": 64, "rti_iterations": 100, "recovery_iterations": 100, "sqp_max_iter": 1000,
     "sqp_max_iter_cold": 1000, "check_substeps": 1000,
 }
@@ -74,6 +75,14 @@ class PlannerParams:
     A_delta: float | None = None    # None: computed from the obstacles (eq. 8), again on a set change
     trigger_rel_tol: float = 1e-6
     trigger_abs_tol: float = 1e-9
+    trigger_noise_sigmas: float = 3.0  # k_n: the hazard test's dead-band k_n·σ_A for estimated obstacles
+                                    # (their σ; 0 for the ground truth, so the paper's test is unchanged)
+    uncertainty_sigmas: float = 2.0  # k_u: an estimated obstacle's radius grows by k_u·√(σ_p² + (σ_w τ)²)
+                                    # (docs/SENSING.md; no change for the ground truth, σ = 0)
+    uncertainty_sweep: float | None = None  # τ [s] of the velocity error's sweep (None: N_p·T)
+    estimated_set_check: bool = True  # a change of the set of *estimated* obstacles (tracks born or lost)
+                                    # re-solves only when the stored plan is no longer clear of them
+                                    # (docs/SENSING.md); the ground truth's set changes always re-solve
     event_triggered: bool = True    # False: solve every step (time-triggered comparison)
     n_obstacle_slots: int = 12      # obstacles the OCP sees (nearest first); the plan check sees all
     solver: str = "rti-daqp"
@@ -156,6 +165,10 @@ class PlannerParams:
                 require_positive(f"PlannerParams.{name}", getattr(self, name))
         require_non_negative("PlannerParams.trigger_rel_tol", self.trigger_rel_tol)
         require_non_negative("PlannerParams.trigger_abs_tol", self.trigger_abs_tol)
+        require_non_negative("PlannerParams.trigger_noise_sigmas", self.trigger_noise_sigmas)
+        require_non_negative("PlannerParams.uncertainty_sigmas", self.uncertainty_sigmas)
+        if self.uncertainty_sweep is not None:
+            require_non_negative("PlannerParams.uncertainty_sweep", self.uncertainty_sweep)
         require_int_at_least("PlannerParams.n_obstacle_slots", self.n_obstacle_slots, 1)
         require_int_at_least("PlannerParams.rti_iterations", self.rti_iterations, 1)
         if self.event_rti_iterations is not None:
@@ -170,7 +183,8 @@ class PlannerParams:
             require_non_negative(f"PlannerParams.{name}", getattr(self, name))
         require_int_at_least("PlannerParams.guide_max_cells", self.guide_max_cells, 100)
         require_int_at_least("PlannerParams.guide_stall_replans", self.guide_stall_replans, 0)
-        for name in ("recovery", "rti_trust", "event_triggered", "jit", "guidance", "fast_path_followable"):
+        for name in ("recovery", "rti_trust", "event_triggered", "jit", "guidance", "fast_path_followable",
+                     "estimated_set_check"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"PlannerParams.{name} must be true or false, got {getattr(self, name)!r}")
         require_int_at_least("PlannerParams.sqp_max_iter", self.sqp_max_iter, 1)
@@ -213,6 +227,12 @@ class PlannerParams:
     def surge_step_max(self) -> float | None:
         """a_max·T [m/s]: the largest change of surge speed over one sample (None: unbounded)."""
         return None if self.surge_accel_max is None else self.surge_accel_max * self.T
+
+    @property
+    def sweep_time(self) -> float:
+        """τ [s] over which an estimated obstacle's velocity error widens its sweep (``uncertainty_sweep``,
+        else the horizon N_p·T)."""
+        return self.N_p * self.T if self.uncertainty_sweep is None else self.uncertainty_sweep
 
     @property
     def hazard(self) -> HazardParams:

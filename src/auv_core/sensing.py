@@ -124,7 +124,9 @@ class Sensor:
 
     def obstacles(self, true: list[ObstacleState]) -> list[ObstacleState]:
         """The obstacles as detected: each centre and velocity with Gaussian noise per axis (ENU), the
-        radius exact. Call once per step (each call draws new noise)."""
+        radius exact, each carrying the σ of its errors (``ObstacleState.position_sigma``,
+        ``velocity_sigma``: the planner's trigger and inflation use them). Call once per step (each
+        call draws new noise)."""
         p = self.params
         if p.obstacle_position_sigma == 0.0 and p.obstacle_velocity_sigma == 0.0:
             return list(true)
@@ -134,7 +136,8 @@ class Sensor:
             dw = self._obstacle_rng.standard_normal(2) * p.obstacle_velocity_sigma
             center = (float(o.center[0] + dc[0]), float(o.center[1] + dc[1]))
             velocity = (float(o.velocity[0] + dw[0]), float(o.velocity[1] + dw[1]))
-            seen.append(ObstacleState(o.id, center, o.radius, velocity))
+            seen.append(ObstacleState(o.id, center, o.radius, velocity, p.obstacle_position_sigma,
+                                      p.obstacle_velocity_sigma))
         return seen
 
 

@@ -19,6 +19,7 @@ from .models import FalconParams, allocate_thrust, falcon_rhs, rk4_step, saturat
 from .obstacles import ObstacleState
 from .scene import Scene, obstacles_at
 from .sensing import SensingParams, Sensor
+from .sonar import Scan, Sonar, SonarParams
 from .validation import require_int_at_least, require_non_negative, require_positive
 from .water import CurrentParams, OceanCurrent
 
@@ -57,7 +58,9 @@ class SimParams:
     first-order lag ḟ = (f_cmd − f)/T_f, integrated exactly; the model gets τ = B f (B B⁺ = I: with
     T_f = 0 that is τ). ``current`` the water (:class:`auv_core.water.CurrentParams`, default still
     water), ``sensing`` what the controllers see (:class:`auv_core.sensing.SensingParams`, default the
-    true state): docs/WATER.md. With the defaults the plant is the SPEC's ideal one, bit for bit.
+    true state): docs/WATER.md. ``sonar`` (:class:`auv_core.sonar.SonarParams`, default not
+    ``enabled``: no sonar) a horizontal imaging sonar scanning the true obstacles from the true pose
+    (docs/SENSING.md). With the defaults the plant is the SPEC's ideal one, bit for bit.
 
     ``falcon`` the plant's model and ``auv_radius`` [m] (≤ 10 m) its hull circle for the clearance.
     Defaults from the configuration spine; :class:`auv_core.mission.Mission` derives ``dt``,
@@ -71,6 +74,7 @@ class SimParams:
     thruster_time_constant: float = 0.0
     current: CurrentParams = field(default_factory=CurrentParams)
     sensing: SensingParams = field(default_factory=SensingParams)
+    sonar: SonarParams = field(default_factory=SonarParams)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "thruster_time_constant", require_non_negative(
@@ -80,6 +84,8 @@ class SimParams:
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(f"SimParams.{name} must be a {cls.__name__}, got "
                                  f"{type(getattr(self, name)).__name__}")
+        if not isinstance(self.sonar, SonarParams):
+            raise ValueError(f"SimParams.sonar must be a SonarParams, got {type(self.sonar).__name__}")
         require_positive("SimParams.dt", self.dt, maximum=MAX_DT_S)
         require_positive("SimParams.auv_radius", self.auv_radius, maximum=MAX_AUV_RADIUS_M)
         require_int_at_least("SimParams.substeps", self.substeps, 1, MAX_SUBSTEPS)
@@ -120,6 +126,20 @@ class Simulator:
         #: the hull centre (x, y) [m] at the start of the last step and after each of its substeps,
         #: (substeps + 1, 2): what a fleet checks vehicle against vehicle with, between the samples
         self.substep_positions = np.tile(self.x[:2], (self.params.substeps + 1, 1))
+        self.sonar = Sonar(self.params.sonar) if self.params.sonar.enabled else None
+        self._scan_every = self.params.sonar.steps_per_scan(self.params.dt) if self.sonar else 0
+        self._scan: tuple[int, Scan | None] | None = None
+
+    def scan(self) -> Scan | None:
+        """This step's sonar scan of the true obstacles from the true pose (body frame), or None: no
+        sonar, or no scan due at this step (one every ``SonarParams.steps_per_scan`` steps, from step
+        0). The same scan for every call within one step."""
+        if self.sonar is None:
+            return None
+        if self._scan is None or self._scan[0] != self.steps:
+            due = self.steps % self._scan_every == 0
+            self._scan = (self.steps, self.sonar.scan(self.t, self.x[:3], self.obstacles()) if due else None)
+        return self._scan[1]
 
     @property
     def current_velocity(self) -> tuple[float, float]:

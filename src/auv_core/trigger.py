@@ -9,7 +9,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .hazard import FixedPointPredictor, HazardParams
+from .hazard import FixedPointPredictor, HazardParams, hazard_sigma
 from .obstacles import ObstacleState
 from .validation import require_positive
 
@@ -28,6 +28,11 @@ CAUSE_GUIDE_WAYPOINT = "guide_waypoint"      # the vehicle is near its intermedi
 CAUSE_GUIDE_STALLED = "guide_stalled"        # no progress along the guide: re-plan it
 CAUSES = (CAUSE_INITIAL, CAUSE_HAZARD, CAUSE_OBSTACLE_SET, CAUSE_KAPPA, CAUSE_EXHAUSTED, CAUSE_TIME,
           CAUSE_RETRY, CAUSE_OFF_PLAN, CAUSE_GUIDE_BLOCKED, CAUSE_GUIDE_WAYPOINT, CAUSE_GUIDE_STALLED)
+
+
+def is_estimate(o: ObstacleState) -> bool:
+    """The obstacle is an estimate (it carries a σ), not the ground truth."""
+    return o.position_sigma > 0.0 or o.velocity_sigma > 0.0
 
 
 class KappaSwitch:
@@ -68,7 +73,9 @@ class EventTrigger:
     ``cause(t, obstacles, kappa_switched_on)`` returns the first cause that fires, or ``None`` to keep
     executing the stored sequence. ``record_solve(t, obstacles)`` stores the new t_k, the obstacle ids
     and the fixed-point prediction. ``time_triggered=True`` fires at every step (comparison mode).
-    Tolerance for "the hazard departs": ``|A_s − Â| > rel_tol·max(|A_s|, |Â|) + abs_tol``.
+    Tolerance for "the hazard departs": ``|A_s − Â| > rel_tol·max(|A_s|, |Â|) + abs_tol + k_n·σ_A``, the
+    last term a dead-band for estimated obstacles (``noise_sigmas`` k_n, σ_A from
+    :func:`hazard.hazard_sigma` over the obstacles' σ; 0 for obstacles known exactly, the paper's test).
 
     Beyond the SPEC, ``off_plan_distance`` d_off [m] (None: off): the caller passes the planar distance
     e(t) = ‖(x, y)(t) − (x_D, y_D)(t)‖ between the measured pose and the stored plan's pose at t, and the
@@ -87,6 +94,7 @@ class EventTrigger:
         abs_tol: float = 1e-9,
         time_triggered: bool = False,
         off_plan_distance: float | None = None,
+        noise_sigmas: float = 0.0,
     ) -> None:
         self.predictor = FixedPointPredictor(fixed_point, hazard_params or HazardParams())
         self.n_p = int(n_p)
@@ -96,8 +104,10 @@ class EventTrigger:
         self.time_triggered = bool(time_triggered)
         self.off_plan_distance = (None if off_plan_distance is None
                                   else require_positive("off_plan_distance", off_plan_distance))
+        self.noise_sigmas = float(noise_sigmas)
         self.t_k: float | None = None
         self._ids: frozenset[int] = frozenset()
+        self._estimated = False
         self.last_measured = 0.0
         self.last_predicted = 0.0
 
@@ -121,7 +131,12 @@ class EventTrigger:
             measured = self.predictor.measure(obstacles)
         predicted = self.predictor.predicted(t)
         self.last_measured, self.last_predicted = measured, predicted
-        return abs(measured - predicted) > self.rel_tol * max(abs(measured), abs(predicted)) + self.abs_tol
+        band = 0.0
+        if self.noise_sigmas > 0.0 and self.t_k is not None:
+            band = self.noise_sigmas * hazard_sigma(self.predictor.point, obstacles, self.predictor.params,
+                                                    elapsed=t - self.t_k)
+        return abs(measured - predicted) > (self.rel_tol * max(abs(measured), abs(predicted)) + self.abs_tol
+                                            + band)
 
     def sequence_exhausted(self, t: float) -> bool:
         # Half a sample of slack: times arrive as floats (t_k + i*T accumulates rounding).
@@ -153,12 +168,26 @@ class EventTrigger:
             return CAUSE_EXHAUSTED
         return None
 
+    def adopt(self, t: float, obstacles: Sequence[ObstacleState], array: np.ndarray | None = None) -> None:
+        """Take a new obstacle set without a solve (the stored sequence is kept, t_k with it): its ids
+        and, for the hazard's prediction, its snapshot at t. Used for estimated obstacles whose set
+        changed while the stored plan stays clear of them (docs/SENSING.md)."""
+        self._ids = frozenset(o.id for o in obstacles)
+        self._estimated = all(is_estimate(o) for o in obstacles)
+        self.predictor.reset(t, obstacles if array is None else array)
+
+    @property
+    def estimated_at_solve(self) -> bool:
+        """Every obstacle of the stored set was an estimate (σ > 0; vacuously true for none)."""
+        return self._estimated
+
     def record_solve(self, t: float, obstacles: Sequence[ObstacleState],
                      array: np.ndarray | None = None) -> None:
         """A new sequence was stored at t_k = t, planned against ``obstacles`` (``array``: their
         hazard.obstacle_array, if the caller has it)."""
         self.t_k = float(t)
         self._ids = frozenset(o.id for o in obstacles)
+        self._estimated = all(is_estimate(o) for o in obstacles)
         self.predictor.reset(t, obstacles if array is None else array)
 
 
@@ -177,4 +206,5 @@ __all__ = [
     "CAUSE_TIME",
     "EventTrigger",
     "KappaSwitch",
+    "is_estimate",
 ]

@@ -122,8 +122,12 @@ def test_the_planner_adds_the_navigation_uncertainty_to_its_hull():
     assert ideal.planner_params.r_auv == Vehicle.radius + ideal.tracking_margin
     noisy = Mission(parse_scene(BARE), sim={"sensing": SensingParams(pose_sigma=(0.05, 0.03, 0.02),
                                                                      obstacle_position_sigma=0.05)})
-    assert noisy.navigation_margin == pytest.approx(2.0 * math.hypot(0.05, 0.05))
-    assert noisy.planner_params.r_auv == pytest.approx(Vehicle.radius + 0.07 + 2.0 * math.hypot(0.05, 0.05))
+    # The obstacles carry their own σ and the planner inflates each by it (docs/SENSING.md): the hull
+    # keeps the odometry part; with the planner's inflation off, the hull takes both.
+    assert noisy.navigation_margin == pytest.approx(2.0 * 0.05)
+    assert noisy.planner_params.r_auv == pytest.approx(Vehicle.radius + 0.07 + 2.0 * 0.05)
+    whole = Mission(noisy.scene, sim=noisy.sim, planner={"uncertainty_sigmas": 0.0})
+    assert whole.planner_params.r_auv == pytest.approx(Vehicle.radius + 0.07 + 2.0 * math.hypot(0.05, 0.05))
     assert Mission(noisy.scene, sim=noisy.sim, uncertainty_sigmas=0.0).planner_params.r_auv == \
         ideal.planner_params.r_auv
     with pytest.raises(ValueError, match="Mission.uncertainty_sigmas"):
@@ -146,5 +150,5 @@ def test_the_realistic_profile_gives_planner_margin_and_tracker_lag_from_the_pla
 
     m = load_profile("realistic").mission(parse_scene(BARE))
     assert m.tracker_params.thruster_time_constant == m.sim_params.thruster_time_constant == 0.1
-    assert m.navigation_margin > 0.1
+    assert m.navigation_margin == pytest.approx(2 * 0.05)  # the odometry part: the obstacles carry σ_o
     assert m.tracker_params.disturbance_estimation

@@ -137,4 +137,4 @@ def test_the_nodes_get_what_the_mission_derives_from_the_plant():
     assert nodes["auv_sim"]["thruster_time_constant"] == 0.1
     assert nodes["empc_planner"]["r_auv"] == pytest.approx(mission.vehicle.radius + mission.tracking_margin
                                                            + mission.navigation_margin)
-    assert mission.navigation_margin > 0.1
+    assert mission.navigation_margin == pytest.approx(0.1)  # odometry 2σ; obstacles carry σ_o
