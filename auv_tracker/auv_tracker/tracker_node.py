@@ -378,6 +378,11 @@ class TrackerNode(ManagedNode):
             self._step_failed(t, x, err)
             return
         self._publish(result.tau, t)
+        try:
+            tracker.prepare()  # the next step's QP while the plant moves (rti_split; else a no-op)
+        except Exception as err:  # the next step is then a full one: nothing is lost but latency
+            self.get_logger().error(f"tracker preparation raised {type(err).__name__}: {err}",
+                                    throttle_duration_sec=5.0)
         level = diag.WARN if result.fallback else diag.OK
         message = f"fallback to tau_h: {result.reason}" if result.fallback else "tracking"
         if not self.rate.due(t, level):
@@ -386,6 +391,8 @@ class TrackerNode(ManagedNode):
             "t": t,
             "solve_ms": result.solve_time * 1e3,
             "step_ms": result.step_time * 1e3,
+            "prepared": result.prepared,
+            "prepare_ms": tracker.last_prepare_time * 1e3,
             "fallback": result.fallback,
             "lyapunov_V": result.lyapunov,
             "vdot": result.vdot,

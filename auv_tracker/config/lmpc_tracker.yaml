@@ -35,6 +35,7 @@
     input_rate_weights: [3.0e-06, 3.0e-06, 3.0e-05]
     disturbance_estimation: false   # true: d̂ (published as disturbance_estimate) in the model, τ_D, τ_h, contraction
     thruster_time_constant: 0.0     # s; set it to the thrusters' (0.1 in the realistic profile): an unmodelled lag destabilises the LMPC
+    rti_split: false                # issue 16: true = prepare the next QP right after publishing, feedback-only step on odometry
     observer:
       time_constant: 1.0            # s, of the disturbance estimate
       bound: [300.0, 300.0, 100.0]  # N, N, N m: |d̂| never beyond

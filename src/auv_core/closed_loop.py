@@ -160,6 +160,7 @@ def run_closed_loop(mission: Mission, tracker: LmpcTracker | None = None,
                 outcome, reason = "no_feasible_plan", f"no feasible plan for {stop_on_no_plan_s} s"
                 break
         result = tracker.step(sim.t, measured)
+        tracker.prepare()  # the next step's QP (TrackerParams.rti_split; else a no-op)
         tau = result.tau
         if not np.all(np.isfinite(tau)):
             non_finite += 1

@@ -95,6 +95,14 @@ class TrackerParams:
     thrust, the SPEC's) of a first-order lag between the commanded and the delivered wrench, in the
     prediction model and the observer (the Simulator's per-thruster lag through the allocation is this
     lag on τ).
+
+    ``rti_split`` (issue 16, docs/TRACKING.md "Preparation and feedback"): the real-time iteration in two
+    phases — :meth:`LmpcTracker.prepare`, right after the wrench went out, linearises the OCP about the
+    state predicted for the next step and the shifted guess; :meth:`LmpcTracker.step` at that step is then
+    the feedback phase alone (the measured state enters the prepared QP to first order, one QP; the
+    contraction row and every acceptance check use the measured state exactly). False (the default): every
+    step linearises about its measured state (the paper's RTI, SPEC §12). Needs an ``rti-*`` solver with
+    ``sqp_iterations`` 1.
     """
 
     horizon: int = Timing.tracker_horizon  # the spine's defaults: N and T are declared once, in config
@@ -118,6 +126,7 @@ class TrackerParams:
     disturbance_estimation: bool = False
     observer: ObserverParams = field(default_factory=ObserverParams)
     thruster_time_constant: float = 0.0
+    rti_split: bool = False
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -154,11 +163,17 @@ class TrackerParams:
                              f"{type(self.observer).__name__}")
         if self.solver not in SOLVERS:
             raise ValueError(f"TrackerParams.solver must be one of {SOLVERS}, got {self.solver!r}")
+        if not isinstance(self.rti_split, bool):
+            raise ValueError(f"TrackerParams.rti_split must be a bool, got {self.rti_split!r}")
         for name, low in (("sqp_iterations", 1), ("max_qp_iterations", 0), ("max_nlp_iterations", 0)):
             set_(self, name, require_int_at_least(f"TrackerParams.{name}", getattr(self, name), low,
                                                   MAX_ITERATIONS[name]))
         set_(self, "max_solve_time",
              require_positive("TrackerParams.max_solve_time", self.max_solve_time, maximum=MAX_SOLVE_TIME_S))
+        if self.rti_split and (self.solver == "ipopt" or self.sqp_iterations != 1):
+            raise ValueError(f"TrackerParams.rti_split needs a real-time iteration (solver rti-daqp or "
+                             f"rti-qrqp, sqp_iterations 1), got solver {self.solver!r}, sqp_iterations "
+                             f"{self.sqp_iterations}")
         for name in ("contraction_tol", "bound_tol", "ipopt_tol"):
             set_(self, name, require_positive(f"TrackerParams.{name}", getattr(self, name),
                                               maximum=MAX_TOLERANCE))
@@ -175,7 +190,8 @@ class TrackerStep:
     ``step_time`` [s] the whole step; ``iterations`` solver iterations; ``tau_sequence`` (N, 3) the
     accepted horizon (or the τ_h rollout on fallback); ``disturbance`` d̂ (3) [N, N, N m, body FLU] the
     step used (zeros without estimation); ``state`` (6) the state the step used (the measurement, or the
-    observer's x̂ when it runs).
+    observer's x̂ when it runs); ``prepared`` True when the step was the feedback phase of a QP
+    prepared by :meth:`LmpcTracker.prepare` (``TrackerParams.rti_split``).
     """
 
     tau: np.ndarray
@@ -192,6 +208,28 @@ class TrackerStep:
     tau_sequence: np.ndarray = field(repr=False)
     disturbance: np.ndarray = field(default_factory=lambda: np.zeros(3))
     state: np.ndarray = field(default_factory=lambda: np.zeros(6), repr=False)
+    prepared: bool = False
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    """A QP prepared for the step at ``t`` [s] (``TrackerParams.rti_split``): linearised about the predicted
+    state ``x`` (6) (and ``disturbance`` d̂, with estimation) and the guess ``u`` (3N) [τ/τ_max]. The
+    feedback gradient is ``g0 + m @ δ`` with δ = [measured x − x(, d̂_now − d̂)]; ``hess`` 2JᵀJ."""
+
+    t: float
+    reference: Any
+    x: np.ndarray
+    disturbance: np.ndarray
+    u: np.ndarray
+    sample: ReferenceSample
+    hess: np.ndarray
+    g0: np.ndarray
+    m: np.ndarray
+
+
+#: |t − prepared t| [s] within which a step is the prepared one (stamps are sums of periods).
+PREPARED_TIME_TOL_S = 1e-6
 
 
 class LmpcTracker:
@@ -233,6 +271,9 @@ class LmpcTracker:
         self._last_tau = np.zeros(3)  # the wrench handed out last (the observer's τ_{k−1}, R_Δ's τ_{−1})
         self._delivered = np.zeros(3)  # with a thruster lag: the wrench the thrusters deliver now
         self._last_time: float | None = None
+        self._prepared: _Prepared | None = None
+        self._last_step: tuple[float, np.ndarray] | None = None  # (t, state used) of the last step
+        self.last_prepare_time = 0.0  # [s] wall time of the last prepare()
         self.step_count = 0
         self.fallback_count = 0
         self.fallback_reasons: Counter[str] = Counter()
@@ -315,6 +356,15 @@ class LmpcTracker:
         )
         self._step_data = BufferedCall(compiled(step_data, p.cache_dir) if p.compile else step_data)
         self._n_res = res.numel()
+        if p.rti_split:
+            # Preparation: the residual's Jacobian in what only the next measurement tells (x₀, and d̂
+            # when estimating), for the first-order feedback; the law alone (cheap) for the exact
+            # contraction row at the measured state.
+            fb = ca.vertcat(x0, dist) if self._estimating else x0
+            prep = ca.Function("lmpc_prep_data", [u, par], [res, jac, ca.densify(ca.jacobian(res, fb))])
+            law_fn = ca.Function("lmpc_law", [par], [row, upper, tau_h_sat, v_val, s_g, s_a, vdot_h, bound])
+            self._prep_data = BufferedCall(compiled(prep, p.cache_dir) if p.compile else prep)
+            self._law = BufferedCall(compiled(law_fn, p.cache_dir) if p.compile else law_fn)
         nc = 1 if p.use_contraction else 0
         a_sp = row.sparsity() if nc else ca.Sparsity(0, nu)
         opts: dict[str, Any]
@@ -344,7 +394,7 @@ class LmpcTracker:
     #: TrackerParams fields a change of which needs a new tracker (the problem's structure, the solver
     #: and its compilation): :meth:`retune` refuses them.
     STRUCTURE_FIELDS = ("horizon", "sample_time", "solver", "compile", "cache_dir", "use_contraction",
-                        "disturbance_estimation", "thruster_time_constant")
+                        "disturbance_estimation", "thruster_time_constant", "rti_split")
     #: Fields read at each step: a change to them alone rebuilds nothing (ρ is a parameter of the
     #: compiled function).
     STEP_FIELDS = ("rho", "contraction_tol", "bound_tol", "max_solve_time")
@@ -374,6 +424,7 @@ class LmpcTracker:
         self._rate_penalty = max(params.input_rate_weights) > 0.0
         self._build_problem()
         self._warm = None
+        self._prepared = None
         if self._observer is not None and changed & {"tau_max", "observer"}:
             self._observer = DisturbanceObserver(
                 params.observer, self.model, sample_time=params.sample_time,
@@ -393,6 +444,7 @@ class LmpcTracker:
         if reset_integral:
             self._ismc.reset()
         self._warm = None
+        self._prepared = None
 
     def hold_station(self, pose: Sequence[float] | np.ndarray) -> None:
         """Track the pose (x [m], y [m], ψ [rad]) at rest from now on."""
@@ -403,6 +455,8 @@ class LmpcTracker:
         the last wrench (keeps the reference): a new run."""
         self._ismc.reset()
         self._warm = None
+        self._prepared = None
+        self._last_step = None
         if self._observer is not None:
             self._observer.reset()
         self._last_tau = np.zeros(3)
@@ -451,6 +505,8 @@ class LmpcTracker:
             pass  # a state the law cannot take: zero thrust
         self._ismc.reset()
         self._warm = None
+        self._prepared = None
+        self._last_step = None
         if self._observer is not None:
             self._observer.reset()  # the failed step may have fed it the same absurd state
         self._last_tau = tau.copy()
@@ -473,6 +529,10 @@ class LmpcTracker:
         if x.shape != (6,) or not np.all(np.isfinite(x)):
             raise ValueError(f"measured state must be 6 finite numbers, got {x!r}")
         t = float(t)
+        prepared, self._prepared = self._prepared, None
+        if (prepared is not None and prepared.reference is self._reference
+                and abs(t - prepared.t) <= PREPARED_TIME_TOL_S):
+            return self._feedback(t, x, prepared, started)
         applied = self._advance_thrust(t)
         if self._observer is not None:
             x = self._observer.update(t, x, applied).state
@@ -483,15 +543,108 @@ class LmpcTracker:
         if self._warm is None:
             self._warm = self._tau_h_rollout(x, sample) / self._tau_scale_seq
         data = self._evaluate_step_data(self._warm, par)
-        tau_h_sat = data[4].copy()
-        v_val, s_a, bound = float(data[5][0]), float(data[7][0]), float(data[9][0])
-        s_g = data[6].copy()
-        if not np.all(np.isfinite(tau_h_sat)):
-            tau_h_sat = np.zeros(3)  # unreachable for a finite state; never hand out NaN
+        law = [a.copy() for a in data[4:10]]  # sat τ_h, V, sᵀG, sᵀa, V̇_h, bound (buffers: reused by _solve)
 
         solve_started = time.perf_counter()
         u_opt, iterations, failure = self._solve(par, data)
         solve_time = time.perf_counter() - solve_started
+        return self._finish(t, x, sample, law, u_opt, iterations, failure, solve_time, started, False)
+
+    def prepare(self) -> bool:
+        """The preparation phase of the real-time iteration (``TrackerParams.rti_split``; call it right
+        after the wrench of :meth:`step` went out): linearise the OCP for the next step, at t + T, about
+        the state the model predicts there under that wrench and about the shifted guess, and build the
+        QP but its gradient's measured part. The next :meth:`step` at t + T on the same reference is then
+        the feedback phase only; any other step (another time, a new reference, a reset) linearises about
+        its own measurement as without the split. Returns whether a QP was prepared (False: split off, no
+        step since the last preparation, or the prediction was not finite)."""
+        started = time.perf_counter()
+        last, self._last_step = self._last_step, None
+        self._prepared = None
+        if not self.params.rti_split or last is None or self._reference is None:
+            return False
+        t_prev, x_prev = last
+        p = self.params
+        t = t_prev + p.sample_time
+        tau = self._last_tau
+        d = self._disturbance_or_none()
+        # The thrust the plant gets over [t_prev, t] and the delivered wrench at t, as _advance_thrust
+        # will compute them at t (exact when the next step comes one period later).
+        thrust, delivered = tau, tau
+        if self._lag > 0.0:
+            decay, mean_weight = _lag_weights(p.sample_time, self._lag)
+            thrust = tau + (self._delivered - tau) * mean_weight
+            delivered = tau + (self._delivered - tau) * decay
+        with np.errstate(all="ignore"):
+            x_pred = falcon_step(x_prev, thrust if d is None else thrust + d, p.sample_time, self.model)
+        if not np.all(np.isfinite(x_pred)):
+            return False
+        sample = self._reference.sample(t + self._offsets)
+        u = (self._warm if self._warm is not None
+             else self._tau_h_rollout(x_pred, sample) / self._tau_scale_seq)
+        parts = [x_pred, self._ismc.integral, sample.terms[0], sample.state.ravel(), sample.wrench.ravel(),
+                 np.array([p.rho])]
+        if self._estimating:
+            parts.append(self.disturbance)
+        if self._rate_penalty:
+            parts.append(tau)
+        if self._lag > 0.0:
+            parts.append(delivered)
+        self._prep_data.inputs[0][:] = u
+        self._prep_data.inputs[1][:] = np.concatenate(parts)
+        res, jac_flat, jac_fb_flat = self._prep_data()
+        jac = jac_flat.reshape(-1, self._n_res).T  # stored column-major
+        jac_fb = jac_fb_flat.reshape(-1, self._n_res).T
+        hess = 2.0 * jac.T @ jac
+        g0 = 2.0 * jac.T @ (res - jac @ u)
+        m = 2.0 * jac.T @ jac_fb
+        if not (np.all(np.isfinite(hess)) and np.all(np.isfinite(g0)) and np.all(np.isfinite(m))):
+            return False
+        self._prepared = _Prepared(t=t, reference=self._reference, x=x_pred,
+                                   disturbance=self.disturbance, u=np.array(u, dtype=float), sample=sample,
+                                   hess=hess.ravel(), g0=g0, m=m)
+        self.last_prepare_time = time.perf_counter() - started
+        return True
+
+    def _feedback(self, t: float, x: np.ndarray, prep: _Prepared, started: float) -> TrackerStep:
+        """The feedback phase at the prepared time: the measured state into the prepared QP (first order),
+        the law and contraction row exactly at it, one QP."""
+        applied = self._advance_thrust(t)
+        if self._observer is not None:
+            x = self._observer.update(t, x, applied).state
+        terms0 = prep.sample.terms[0]
+        self._ismc.advance(t, x, terms0)
+        self._law.inputs[0][:] = self._parameter_vector(x, terms0, prep.sample)
+        row, upper, *law = self._law()
+        delta = x - prep.x
+        if self._estimating:
+            delta = np.concatenate([delta, self.disturbance - prep.disturbance])
+        self._warm = prep.u
+        qp_in = self._qp.inputs
+        qp_in[0][:] = prep.hess
+        qp_in[1][:] = prep.g0 + prep.m @ delta
+        if self.params.use_contraction:
+            qp_in[2][:] = row
+            qp_in[4][:] = upper
+        qp_in[7][:] = prep.u
+        solve_started = time.perf_counter()
+        u_opt = self._qp()[0].copy()
+        stats = self._qp.stats()
+        solve_time = time.perf_counter() - solve_started
+        failure = None if stats["success"] else f"solver failed ({stats.get('return_status', 'unknown')})"
+        return self._finish(t, x, prep.sample, law, u_opt, max(int(stats.get("iter_count", 1)), 1), failure,
+                            solve_time, started, True)
+
+    def _finish(self, t: float, x: np.ndarray, sample: ReferenceSample, law: Sequence[np.ndarray],
+                u_opt: np.ndarray, iterations: int, failure: str | None, solve_time: float, started: float,
+                prepared: bool) -> TrackerStep:
+        """Accept the solver's output or fall back to sat(τ_h) (SPEC §8), shift the guess, count, report.
+        ``law``: [sat τ_h, V, sᵀG, sᵀa, V̇_h, bound] at the step's state (flat arrays)."""
+        tau_h_sat = law[0].copy()
+        v_val, s_a, bound = float(law[1][0]), float(law[3][0]), float(law[5][0])
+        s_g = law[2].copy()
+        if not np.all(np.isfinite(tau_h_sat)):
+            tau_h_sat = np.zeros(3)  # unreachable for a finite state; never hand out NaN
         tol = self.params.contraction_tol * (1.0 + abs(s_a) + abs(bound))
         if failure is None and solve_time > self.params.max_solve_time:
             failure = f"time budget exceeded ({solve_time * 1e3:.2f} ms)"
@@ -516,6 +669,7 @@ class LmpcTracker:
             self.fallback_reasons[failure.split(" (")[0].split(" by ")[0]] += 1
         self.step_count += 1
         self._last_tau = tau.copy()
+        self._last_step = (t, x.copy())
         vdot = s_a + float(s_g @ tau)
         disturbance = self._disturbance_or_none()
         return TrackerStep(
@@ -533,6 +687,7 @@ class LmpcTracker:
             tau_sequence=seq.reshape(-1, 3),
             disturbance=np.zeros(3) if disturbance is None else disturbance,
             state=x.copy(),
+            prepared=prepared,
         )
 
     def _parameter_vector(self, x: np.ndarray, terms0: np.ndarray, sample: ReferenceSample) -> np.ndarray:

@@ -105,6 +105,9 @@ class TrackingLoop:
             self._tau = np.asarray(getattr(out, "tau", out), dtype=float)
             if hasattr(out, "tau"):
                 self._results.append(out)
+            prepare = getattr(self.controller, "prepare", None)
+            if prepare is not None:  # the LMPC's preparation phase, once the wrench is out
+                prepare()
         self._times.append(self.t)
         self._taus.append(self._tau.copy())
         self.x = (falcon_step(self.x, self._tau, self.sample_time, self.model, self.substeps)
