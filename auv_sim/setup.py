@@ -21,7 +21,8 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "auv_sim_node = auv_sim.sim_node:main"
+            "auv_sim_node = auv_sim.sim_node:main",
+            "auv_fleet_sim_node = auv_sim.fleet_sim_node:main",
         ],
     },
 )

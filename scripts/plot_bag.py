@@ -25,6 +25,10 @@ from auv_msgs_py import bag_io  # noqa: E402
 from auv_msgs_py import conversions as cv  # noqa: E402
 
 
+class BagUnreadable(RuntimeError):
+    """A bag this script cannot draw: not a bag, unreadable, or without any vehicle's odometry."""
+
+
 class _Series:
     """What the plots need, collected in one streaming pass over the bag (no message is kept: only
     floats, and for obstacles their first and last circle and their centre track)."""
@@ -85,9 +89,34 @@ class _Series:
                 continue  # a malformed value is not part of the run
 
 
+def bag_vehicles(bag: Path) -> list[str]:
+    """The vehicles a bag holds odometry of: [""] for the single-vehicle form (``/odom``), else the
+    namespaces of ``/<name>/odom`` (a fleet, docs/FLEETS.md), sorted. Raises BagUnreadable if the bag
+    cannot be read or holds no odometry messages at all."""
+    if not (Path(bag) / "metadata.yaml").exists():
+        raise BagUnreadable(f"{bag} is not a rosbag2 directory (no metadata.yaml)")
+    try:
+        info = bag_io.bag_summary(bag)
+    except Exception as err:  # a corrupt or foreign bag: whatever the reader raises
+        raise BagUnreadable(f"{bag}: cannot read the bag: {type(err).__name__}: {err}") from None
+    counts = {t: int(v["count"]) for t, v in info["topics"].items()}
+    if counts.get("/odom", 0) > 0:
+        return [""]
+    names = sorted(t[1:-len("/odom")] for t, n in counts.items()
+                   if n > 0 and t.endswith("/odom") and t.count("/") == 2)
+    if not names:
+        raise BagUnreadable(f"{bag}: no odometry of any vehicle (neither /odom nor /<vehicle>/odom "
+                            f"messages; topics: {sorted(counts)})")
+    return names
+
+
 def plot_mission(bag: Path, out_dir: Path, scene=None) -> list[Path]:
     """Write path.png and inputs.png for ``bag`` into ``out_dir``; return their paths. The bag is read
-    once, one message at a time."""
+    once, one message at a time. A fleet bag (``/<name>/odom``): every vehicle in ``fleet.png``.
+    Raises BagUnreadable for a bag without any vehicle's odometry (never an empty plot)."""
+    vehicles = bag_vehicles(bag)
+    if vehicles != [""]:
+        return [plot_fleet(bag, out_dir / "fleet.png", scene, vehicles)]
     series = _Series()
     for topic, _t, msg in bag_io.iter_messages(bag, ["/odom", "/plan", "/cmd_wrench", "/obstacles",
                                                      "/diagnostics"]):
@@ -150,6 +179,55 @@ def plot_mission(bag: Path, out_dir: Path, scene=None) -> list[Path]:
     return pngs
 
 
+def plot_fleet(bag: Path, png: Path, scene=None, vehicles: list[str] | None = None) -> Path:
+    """Every vehicle of a fleet bag in one plot: its path (``/<name>/odom``), start and end, its plans
+    (``/<name>/plan``), and the scene's obstacles as the first vehicle saw them (``/<name>/obstacles``,
+    the other vehicles' own circles left out). Raises BagUnreadable without any vehicle's odometry."""
+    from auv_core.fleet import is_vehicle_obstacle
+
+    names = vehicles or bag_vehicles(bag)
+    series = {name: _Series() for name in names}
+    wanted = [f"/{n}/{leaf}" for n in names for leaf in ("odom", "plan")] + [f"/{names[0]}/obstacles"]
+    for topic, _t, msg in bag_io.iter_messages(bag, wanted):
+        name, _, leaf = topic[1:].partition("/")
+        series[name].add(f"/{leaf}", msg)
+    drawn = {n: s for n, s in series.items() if s.odom_xy}
+    if not drawn:
+        raise BagUnreadable(f"{bag}: no readable odometry of the vehicles {names}")
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(7, 6))
+    obstacles = series[names[0]]
+    for oid, (c0, r0) in obstacles.first.items():
+        if is_vehicle_obstacle(oid):
+            continue
+        c1, r1 = obstacles.last[oid]
+        centers = np.array(obstacles.track[oid])
+        ax.add_patch(plt.Circle(c0, r0, fill=False, color="k", ls=":", lw=1))
+        ax.add_patch(plt.Circle(c1, r1, color="tab:green", alpha=0.5))
+        ax.plot(centers[:, 0], centers[:, 1], color="tab:green", lw=1)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, (name, s) in enumerate(drawn.items()):
+        colour = colours[k % len(colours)]
+        for poses in s.paths:
+            ax.plot(poses[:, 0], poses[:, 1], "--", color=colour, lw=0.6, alpha=0.5)
+        xy = np.array(s.odom_xy)
+        ax.plot(xy[:, 0], xy[:, 1], "-", color=colour, lw=1.6, label=f"{name} ({len(s.paths)} plans)")
+        ax.plot(*xy[0], "^", color=colour, ms=9)
+        ax.plot(*xy[-1], "o", color=colour, ms=7)
+    if scene is not None:
+        for v in scene.fleet:
+            ax.plot(v.target[0], v.target[1], "kx", ms=8)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x east [m]")
+    ax.set_ylabel("y north [m]")
+    ax.set_title(f"{scene.name if scene else bag.name}: {len(drawn)} vehicles (^ start, o end, x target)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    fig.savefig(png, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return png
+
+
 def _plot_water(series: _Series, png: Path) -> Path:
     """The current (ENU, m/s) and the tracker's disturbance estimate (body FLU) over time."""
     rows = 1 + (3 if series.estimate else 0)
@@ -183,10 +261,12 @@ def main(argv=None) -> int:
     ap.add_argument("bag", type=Path)
     ap.add_argument("--out", type=Path, help="directory for the PNGs (default: next to the bag)")
     args = ap.parse_args(argv)
-    if not (args.bag / "metadata.yaml").exists():
-        print(f"plot_bag: {args.bag} is not a rosbag2 directory (no metadata.yaml)", file=sys.stderr)
+    try:
+        pngs = plot_mission(args.bag, args.out or args.bag.parent)
+    except BagUnreadable as err:
+        print(f"plot_bag: {err}", file=sys.stderr)
         return 2
-    for png in plot_mission(args.bag, args.out or args.bag.parent):
+    for png in pngs:
         print(png)
     return 0
 

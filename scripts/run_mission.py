@@ -432,6 +432,10 @@ def run(args) -> int:
     except SceneError as err:
         print(f"run_mission: {err}", file=sys.stderr)
         return EXIT_CONFIG
+    if scene.is_fleet:  # several vehicles: one fleet simulator, a planner and a tracker per vehicle
+        import fleet_mission
+
+        return fleet_mission.run(args, scene, scene_path, build_mission)
     if args.params_file and not args.params_file.is_file():
         print(f"run_mission: --params-file {args.params_file}: no such file", file=sys.stderr)
         return EXIT_CONFIG
@@ -683,7 +687,10 @@ def _finish(r: Run, monitor: Monitor, bag_dir: Path, did: int) -> int:
     if not args.no_plots and summary.get("bag_messages", 0) > 0:
         import plot_bag
 
-        plot_bag.plot_mission(bag_dir, r.out, scene=r.scene)
+        try:
+            plot_bag.plot_mission(bag_dir, r.out, scene=r.scene)
+        except plot_bag.BagUnreadable as err:
+            print(f"run_mission: no plot: {err}", file=sys.stderr)
         import replay
 
         try:

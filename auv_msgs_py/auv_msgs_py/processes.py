@@ -64,6 +64,7 @@ NODES: dict[str, NodeSpec] = {
     "sim": NodeSpec("auv_sim", "auv_sim_node", "auv_sim"),
     "planner": NodeSpec("auv_planner", "empc_planner", "empc_planner"),
     "tracker": NodeSpec("auv_tracker", "lmpc_tracker", "lmpc_tracker"),
+    "fleet_sim": NodeSpec("auv_sim", "auv_fleet_sim_node", "auv_fleet_sim"),  # docs/FLEETS.md
 }
 
 

@@ -40,6 +40,7 @@ from nav_msgs.msg import Odometry, Path
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
+from auv_core.fleet import is_vehicle_obstacle
 from auv_core.guidance import GUIDE_NO_WAY
 from auv_core.planner import (
     STATUS_EVASIVE,
@@ -231,7 +232,8 @@ class PlannerNode(ManagedNode):
         self._try_step()
 
     def _set_goal(self, pose):
-        obstacles = self.obstacles.value or []
+        # Another vehicle of a fleet on the goal is passing, not a wall: it does not refuse the goal.
+        obstacles = [o for o in self.obstacles.value or [] if not is_vehicle_obstacle(o.id)]
         try:
             self.planner.set_goal(pose, obstacles)
         except Exception as err:  # GoalRejected, or whatever the obstacles make the check raise

@@ -42,7 +42,7 @@ from .obstacles import ObstacleState
 from .plan import Plan
 from .planner import STATUS_NO_PLAN, EventTriggeredPlanner, GoalRejected
 from .reference import PlanReference, extend_plan
-from .scene import VEHICLE_OBSTACLE_ID_BASE, ObstacleSpec, Scene, VehicleSpec, vehicle_scene
+from .scene import SCENE_LIMITS, VEHICLE_OBSTACLE_ID_BASE, ObstacleSpec, Scene, VehicleSpec, vehicle_scene
 from .simulator import Simulator
 from .tracker import LmpcTracker
 from .validation import require_non_negative, require_positive
@@ -82,6 +82,11 @@ class PlanSharingParams:
 def vehicle_obstacle_id(index: int) -> int:
     """The obstacle id of fleet vehicle ``index`` in the others' obstacle pictures."""
     return VEHICLE_OBSTACLE_ID_BASE + index
+
+
+def is_vehicle_obstacle(obstacle_id: int) -> bool:
+    """Whether an obstacle id is a fleet vehicle's (a goal on it is not refused: the vehicle passes)."""
+    return VEHICLE_OBSTACLE_ID_BASE <= obstacle_id < VEHICLE_OBSTACLE_ID_BASE + SCENE_LIMITS.max_vehicles
 
 
 def vehicle_obstacle(index: int, t: float, position: Sequence[float] | np.ndarray,
@@ -380,6 +385,7 @@ __all__ = [
     "PlanSharingParams",
     "VehicleResult",
     "fleet_missions",
+    "is_vehicle_obstacle",
     "obstacle_radius",
     "pair_clearance",
     "random_fleet_scene",
