@@ -52,12 +52,24 @@ class TimedTracker:
     def __init__(self, controller):
         self.controller = controller
         self.times = []
+        self.prepare_times = []
 
     def step(self, t, x):
         started = time.perf_counter()
         out = self.controller.step(t, x)
         self.times.append(time.perf_counter() - started)
         return out
+
+    def prepare(self):
+        """The controller's preparation phase (an LmpcTracker with rti_split), timed apart."""
+        prepare = getattr(self.controller, "prepare", None)
+        if prepare is None:
+            return False
+        started = time.perf_counter()
+        made = prepare()
+        if made:
+            self.prepare_times.append(time.perf_counter() - started)
+        return made
 
 
 #: do-mpc configurations: "plain" as first benchmarked (do-mpc's defaults: it records multipliers and
@@ -180,6 +192,8 @@ def tracking_rmse(run):
 
 SOLVERS = {
     "daqp RTI (chosen)": dict(**PAPER_SETTINGS, solver="rti-daqp", sqp_iterations=1),
+    # the same RTI split (issue 16): the timed step is the feedback phase; the preparation is timed apart
+    "daqp RTI split: feedback": dict(**PAPER_SETTINGS, solver="rti-daqp", rti_split=True),
     "daqp 2 GN-SQP": dict(**PAPER_SETTINGS, solver="rti-daqp", sqp_iterations=2),
     "qrqp RTI": dict(**PAPER_SETTINGS, solver="rti-qrqp", sqp_iterations=1),
     "ipopt": dict(**PAPER_SETTINGS, solver="ipopt"),
@@ -234,6 +248,7 @@ def main(argv=None):
         build[name] = time.perf_counter() - started
     names = list(SOLVERS) + dompc
     medians: dict[str, list[float]] = {n: [] for n in names}
+    prepare_medians: dict[str, list[float]] = {n: [] for n in names}
     pooled: dict[str, list[float]] = {n: [] for n in names}
     runs, fallbacks = {}, {}
     for _ in range(args.repeats):
@@ -256,6 +271,8 @@ def main(argv=None):
         for name in names:
             ms = np.array(timed[name].times) * 1e3
             medians[name].append(float(np.median(ms)))
+            if timed[name].prepare_times:
+                prepare_medians[name].append(float(np.median(timed[name].prepare_times)) * 1e3)
             pooled[name].extend(ms.tolist())
             runs[name] = loops[name].result()
             fallbacks[name] = controllers[name].fallback_count if name in controllers else None
@@ -281,6 +298,9 @@ def main(argv=None):
             "traj_rms_diff_to_converged_mm": rmse_to(run, converged) * 1e3,
             "fallbacks": fallbacks[name],
         })
+        if prepare_medians[name]:
+            table[-1]["prepare_median_ms"] = float(np.median(prepare_medians[name]))
+            table[-1]["prepare_median_spread"] = spread(prepare_medians[name])
     result = {"steps": args.steps, "repeats": args.repeats, "interleaved": "per step, shuffled",
               "dompc_setup": DOMPC_SETUPS["best"], "rows": table}
     head = (f"{'solver':<24} {'build[s]':>8} {'median[ms] (spread)':>21} {'p95[ms]':>8} {'max[ms]':>8} "
@@ -301,6 +321,12 @@ def main(argv=None):
               f"({rlo:.1f}–{rhi:.1f}) "
               f"{r['tracking_rmse_mm']:>9.4f} {r['rmse_rel_to_converged'] * 100:>12.2f}% "
               f"{r['traj_rms_diff_to_converged_mm']:>10.4f} {fb:>6}")
+    for r in table:
+        if "prepare_median_ms" in r:
+            lo, hi = r["prepare_median_spread"]
+            print(f"{r['solver']}: preparation phase (after the wrench is out) "
+                  f"{r['prepare_median_ms']:.3f} ms median ({lo:.3f}–{hi:.3f}); the feedback phase is the "
+                  "row's step time")
     for name in dompc:
         row = next(r for r in table if r["solver"] == name)
         print(f"{name} / chosen, median step time: {row['ratio_median_to_chosen']:.1f}× "
