@@ -18,9 +18,10 @@ Between samples: vehicle against vehicle is checked at every plant substep (the 
 
 :func:`run_fleet` is the ROS-free fleet closed loop (the soak's ``--fleet``): one simulator, planner
 and tracker per vehicle, wired like :func:`auv_core.closed_loop.run_closed_loop`, all stepped together.
-A vehicle that has reached holds station at its target (and stays an obstacle to the others); one that
-collided, stalled or found no plan holds station where it is. The run ends when every vehicle is done
-or at the scene's duration.
+A vehicle that has reached goes on planning (as the planner node does): it keeps its station at the
+target and gives way to an obstacle or a vehicle coming at it, and it stays an obstacle to the others; a
+contact after its arrival is still a collision. One that collided, stalled or found no plan holds station
+where it is. The run ends when every vehicle has reached or failed, or at the scene's duration.
 """
 
 from __future__ import annotations
@@ -191,7 +192,8 @@ class _Member:
         self.sim = Simulator(mission.scene, mission.sim_params)
         self.result = VehicleResult(spec.name or mission.scene.name)
         self.target = mission.scene.target
-        self.done = False
+        self.done = False  # failed (collided, stalled, no plan): planning stopped
+        self.arrived = False  # reached: its outcome is fixed, it goes on planning
         self.plan: Plan | None = None       # the plan it published last (what the others hear)
         self.no_plan_since: float | None = None
         self.no_way_since: float | None = None
@@ -244,7 +246,7 @@ def run_fleet(scene: Scene, missions: Sequence[Mission] | None = None,
         m.tracker.hold_station(m.sim.measure_held()[:3])
     horizon = max(m.mission.planner_params.N_p * m.mission.planner_params.T for m in members)
     t = 0.0
-    while t < scene.duration - 1e-9 and not all(m.done for m in members):
+    while t < scene.duration - 1e-9 and not all(m.done or m.arrived for m in members):
         seen = [m.observed() for m in members]
         for m in members:
             if not m.done:
@@ -268,15 +270,19 @@ def run_fleet(scene: Scene, missions: Sequence[Mission] | None = None,
                     me.result.collisions.append(other.result.name)
                     if me.result.outcome != "collision":
                         me.finish("collision", f"touched vehicle {other.result.name!r} before t = {t:.1f} s")
+                        me.arrived = False
         for m in members:
             if m.sim.collided and m.result.outcome != "collision":
                 m.result.collisions.extend(str(i) for i in sorted(m.sim.contact_ids))
-                m.finish("collision", f"clearance {m.sim.min_clearance:.3f} m at t = {t:.1f} s")
-            elif not m.done and m.sim.distance_to(m.target) <= m.mission.goal_tolerance:
-                m.result.reached_at = t
-                m.finish("reached", f"within {m.mission.goal_tolerance} m at t = {t:.1f} s", hold=m.target)
+                m.finish("collision", f"clearance {m.sim.min_clearance:.3f} m at t = {t:.1f} s"
+                         + (" (after its arrival)" if m.arrived else ""))
+                m.arrived = False
+            elif not m.done and not m.arrived and m.sim.distance_to(m.target) <= m.mission.goal_tolerance:
+                m.result.reached_at, m.arrived = t, True
+                m.result.outcome = "reached"
+                m.result.reason = f"within {m.mission.goal_tolerance} m at t = {t:.1f} s"
     for m in members:
-        if not m.done:
+        if not m.done and not m.arrived:
             m.result.reason = f"scene duration {scene.duration} s reached"
         m.result.min_clearance = m.sim.min_clearance
         m.result.final_distance = m.sim.distance_to(m.target)
@@ -303,6 +309,16 @@ def _plan_step(m: _Member, members: Sequence[_Member], seen: Sequence[tuple[np.n
     step = m.planner.step(sim.t, measured[:3], sim.measured_obstacles() + others,
                           velocity=(float(rates[0]), float(rates[1])))
     r.planner_solves += int(step.solved)
+    if m.arrived:  # on station: it follows its plans, nothing ends it but a collision
+        if step.plan is not None:
+            m.plan = step.plan
+            r.plans += 1
+            m.tracker.set_reference(PlanReference(extend_plan(step.plan, m.mission.plan_extension_s),
+                                                  m.tracker.model))
+        elif step.status == STATUS_NO_PLAN:
+            m.plan = None
+            m.tracker.hold_station(measured[:3])
+        return
     left = sim.distance_to(m.target)
     if left < m.best_left - stall_progress_m:
         m.best_left, m.best_left_t = left, sim.t
