@@ -31,8 +31,8 @@ def test_headon_pair_over_dds_reaches_and_plot_draws_both(launch, ros_domain, tm
     assert summary["inter_vehicle_collisions"] == 0 and summary["min_inter_vehicle_m"] > 0.0
     assert summary["node_processes"] == 5 and summary["sim_seconds_per_wall_second"] > 0
 
-    plot = launch([sys.executable, REPO / "scripts" / "plot_bag.py", out / "bag", "--out", tmp_path / "plots"],
-                  "plot")
+    plot = launch([sys.executable, REPO / "scripts" / "plot_bag.py", out / "bag",
+                   "--out", tmp_path / "plots"], "plot")
     assert plot.wait(120) == 0, plot.output()
     assert (tmp_path / "plots" / "fleet.png").stat().st_size > 10_000
 
