@@ -125,6 +125,10 @@ def parse_args(argv=None):
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     ap.add_argument("--domain-id", type=int, help="use this ROS_DOMAIN_ID (default: a free one)")
+    ap.add_argument("--obstacles", choices=("markers", "sonar"), default="markers",
+                    help="what the planner sees: the simulator's obstacles, or the tracks it estimates "
+                         "from the simulated sonar (LaserScan on /sonar; its beliefs on "
+                         "/obstacles_estimated; docs/SENSING.md)")
     ap.add_argument("--profile", metavar="NAME|PATH",
                     help="plant profile (shipped: " + ", ".join(shipped_profiles()) + "; or a YAML path): "
                          "current, model mismatch, thruster lag, sensor noise (docs/WATER.md); none: the "
@@ -244,7 +248,8 @@ def build_mission(args, scene) -> Mission:
     ``--profile`` plant when given; raises ProfileError, a ValueError, for a bad one)."""
     kwargs = dict(timing=Timing(period=args.period), tracking_margin=args.tracking_margin,
                   goal_tolerance=args.goal_tolerance,
-                  planner={"event_triggered": False} if args.no_trigger else {})
+                  planner={"event_triggered": False} if args.no_trigger else {},
+                  obstacle_source=getattr(args, "obstacles", "markers"))
     if args.profile:
         return load_profile(args.profile).mission(scene, **kwargs)
     return Mission(scene, **kwargs)
@@ -261,6 +266,7 @@ def water_summary(args, mission: Mission, water: dict) -> dict:
         "profile": profile.summary() if profile else None,
         "current": {"source": source, **current_summary(current),
                     "speed_mps": water.get("current_speed_mps")},
+        "obstacle_source": mission.obstacle_source,
         "judged_on": "true state (the simulator's outcome file and true_state diagnostics); the "
                      "controllers saw " + ("the measured state (profile sensing)"
                                            if not mission.sim_params.sensing.is_ideal else "the true state"),

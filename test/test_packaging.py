@@ -24,7 +24,7 @@ PACKAGES = {"src": "auv_core", "auv_msgs_py": "auv_msgs_py", "auv_sim": "auv_sim
 PYTHON_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml", "scipy": "python3-scipy",
                "casadi": "python3-casadi", "rosbags": "python3-rosbags"}
 ROS_PACKAGES = {"rclpy", "ament_index_python", "builtin_interfaces", "std_msgs", "geometry_msgs",
-                "nav_msgs", "visualization_msgs", "diagnostic_msgs", "rosgraph_msgs", "rcl_interfaces",
+                "nav_msgs", "sensor_msgs", "visualization_msgs", "diagnostic_msgs", "rosgraph_msgs", "rcl_interfaces",
                 "tf2_msgs", "lifecycle_msgs"}
 
 

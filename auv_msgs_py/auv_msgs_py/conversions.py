@@ -35,6 +35,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, PoseStamped, Quaternion, TransformStamped, WrenchStamped
 from nav_msgs.msg import Odometry, Path
+from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -42,6 +43,7 @@ from auv_core.backend import NUMPY
 from auv_core.models import body_to_world_rate
 from auv_core.obstacles import ObstacleState
 from auv_core.plan import Plan
+from auv_core.sonar import MAX_BEAMS, MAX_RANGE_M, Scan
 
 from .topics import BODY_FRAME, OBSTACLE_NS, VELOCITY_NS, WORLD_FRAME
 
@@ -427,6 +429,56 @@ def obstacles_from_markers(msg: MarkerArray, world_frame: str | None = WORLD_FRA
         ObstacleState(int(oid), centers[oid], radii[oid], velocities.get(oid, (0.0, 0.0)))
         for oid in sorted(centers)
     ]
+
+
+
+# --- sonar scans <-> sensor_msgs/LaserScan ------------------------------------------------------
+
+#: Most beams accepted in one scan (auv_core.sonar.MAX_BEAMS) and the farthest range [m].
+MAX_SCAN_BEAMS, MAX_SCAN_RANGE_M = MAX_BEAMS, MAX_RANGE_M
+
+
+def scan_to_laserscan(scan: Scan, body_frame=BODY_FRAME) -> LaserScan:
+    """A sonar scan -> sensor_msgs/LaserScan in the body frame, stamped ``scan.t`` (REP-117 values:
+    ±inf and NaN as they are; everything else finite)."""
+    n = len(scan.ranges)
+    angle_min, increment, range_min, range_max = _outgoing_finite(
+        "scan", (scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max))
+    return LaserScan(
+        header=Header(stamp=sec_to_time(scan.t), frame_id=body_frame),
+        angle_min=angle_min, angle_max=angle_min + increment * (n - 1), angle_increment=increment,
+        time_increment=0.0, scan_time=0.0, range_min=range_min, range_max=range_max,
+        ranges=[float(r) for r in scan.ranges])
+
+
+def scan_from_laserscan(msg: LaserScan, body_frame: str | None = BODY_FRAME) -> Scan:
+    """sensor_msgs/LaserScan -> a sonar Scan, validated: the configured body frame, finite angles with
+    angle_increment > 0 and angle_max = angle_min + (n − 1)·angle_increment, a span ≤ 2π, 2..4096
+    beams, 0 ≤ range_min < range_max ≤ 1000 m. Ranges per REP-117: +inf no return, −inf too close,
+    NaN invalid, a finite value outside [range_min, range_max] invalid (all kept, and ignored by the
+    tracker)."""
+    _frame("scan.header.frame_id", msg.header.frame_id, body_frame, role="body_frame")
+    angle_min = _finite("scan.angle_min", float(msg.angle_min))
+    angle_max = _finite("scan.angle_max", float(msg.angle_max))
+    inc = _finite("scan.angle_increment", float(msg.angle_increment))
+    if not inc > 0.0:
+        raise MessageRejected("scan.angle_increment", inc, "must be > 0 (beams counter-clockwise)")
+    n = len(msg.ranges)
+    if not 2 <= n <= MAX_SCAN_BEAMS:
+        raise MessageRejected("scan.ranges", f"{n} beams", f"expected 2..{MAX_SCAN_BEAMS} beams")
+    if abs(angle_min + inc * (n - 1) - angle_max) > 0.5 * inc + 1e-6:
+        raise MessageRejected("scan.angle_max", angle_max,
+                              f"{n} beams from angle_min {angle_min:g} by {inc:g} rad end at "
+                              f"{angle_min + inc * (n - 1):g} rad")
+    if inc * n > 2.0 * math.pi + 1e-6 or abs(angle_min) > 2.0 * math.pi:
+        raise MessageRejected("scan.angle_increment", inc, f"{n} beams span more than 2π")
+    range_min = _finite("scan.range_min", float(msg.range_min))
+    range_max = _finite("scan.range_max", float(msg.range_max))
+    if not 0.0 <= range_min < range_max <= MAX_SCAN_RANGE_M:
+        raise MessageRejected("scan.range_max", range_max,
+                              f"need 0 <= range_min ({range_min:g}) < range_max <= {MAX_SCAN_RANGE_M:g} m")
+    return Scan(time_to_sec(msg.header.stamp), angle_min, inc, range_min, range_max,
+                np.asarray(msg.ranges, dtype=float))
 
 
 # --- wrench <-> τ -------------------------------------------------------------------------------

@@ -247,6 +247,12 @@ def mission_parameters(mission) -> dict[str, dict]:
 
     # A mismatched plant (Mission.plant_model) is the simulator's falcon.*; the controllers keep theirs.
     plant = {} if mission.plant_model is None else parameter_values(mission.plant_model, prefix="falcon.")
+    # Obstacles from the sonar (docs/SENSING.md): the simulator's sonar on, the planner tracking its scans.
+    sonar_sim, sonar_planner = {}, {}
+    if mission.obstacle_source == "sonar":
+        sonar_sim = parameter_values(sim.sonar, prefix="sonar.")
+        sonar_planner = {"obstacle_source": "sonar", "sonar_steps": sim.sonar.steps_per_scan(sim.dt),
+                         **parameter_values(mission.obstacle_tracking, prefix="tracking.")}
 
     return {
         "empc_planner": {
@@ -254,7 +260,7 @@ def mission_parameters(mission) -> dict[str, dict]:
             "goal_tolerance": planner.goal_tolerance,
             "goal": [float(v) for v in mission.scene.target],
             "fixed_point": [float(v) for v in mission.fixed_point],
-            **overrides(mission.planner),
+            **overrides(mission.planner), **sonar_planner,
         },
         "lmpc_tracker": {
             "horizon": tracker.horizon, "sample_time": tracker.sample_time,
@@ -264,7 +270,7 @@ def mission_parameters(mission) -> dict[str, dict]:
         },
         "auv_sim": {
             "dt": sim.dt, "substeps": sim.substeps, "auv_radius": sim.auv_radius, **overrides(mission.sim),
-            **plant,
+            **plant, **sonar_sim,
         },
     }
 

@@ -13,6 +13,8 @@ from rclpy.qos import (
 
 ODOM = "odom"  # nav_msgs/Odometry: vehicle state, twist in the body frame (REP-105)
 OBSTACLES = "obstacles"  # visualization_msgs/MarkerArray: circles + velocity arrows
+SONAR = "sonar"  # sensor_msgs/LaserScan: the simulated sonar, body frame (docs/SENSING.md)
+OBSTACLES_ESTIMATED = "obstacles_estimated"  # MarkerArray: what a sonar planner believes (tracks)
 PLAN = "plan"  # nav_msgs/Path: published by the planner only when it re-solves
 WRENCH = "cmd_wrench"  # geometry_msgs/WrenchStamped: body-frame thrust command
 THRUST_CMD = "thrust_cmd"  # std_msgs/Float64MultiArray: per-thruster forces [N] (conversions.thrust_to_msg)
@@ -30,7 +32,8 @@ VELOCITY_NS = "obstacle_velocities"  # ARROW markers, same id, points = [c, c + 
 
 #: Control topics with one legitimate producer each: a node reports a second publisher on them, and
 #: with ``single_source`` reads only the first (auv_msgs_py.inbox).
-SINGLE_SOURCE_TOPICS = (ODOM, PLAN, OBSTACLES, WRENCH, THRUST_CMD, PLANNER_STEP, CLOCK)
+SINGLE_SOURCE_TOPICS = (ODOM, PLAN, OBSTACLES, WRENCH, THRUST_CMD, PLANNER_STEP, CLOCK, SONAR,
+                        OBSTACLES_ESTIMATED)
 
 #: Sensor data, which drivers publish best effort (SensorDataQoS: DVL, USBL, localisation filters):
 #: read by a reliable and a best-effort reader alike, each message once (auv_msgs_py.inbox).

@@ -11,6 +11,14 @@ like step k's odometry; with ``latest`` (any other source) it uses the newest on
 forward at constant velocity to the odometry's time. A goal inside an obstacle is refused with a
 message; without odometry the planner publishes nothing and says why.
 
+Obstacles from a sonar (issue 14, docs/SENSING.md): with ``obstacle_source: sonar`` the planner reads
+``sonar`` (sensor_msgs/LaserScan, body frame; validated: frame, angles, beam count, ranges per REP-117)
+instead of ``obstacles``, tracks the obstacles (``auv_core.obstacle_tracking``, parameters
+``tracking.*``) with the odometry at the scan's stamp (lock-step: the same step; else the nearest
+odometry it kept), plans on the tracks and publishes them on ``obstacles_estimated`` (the MarkerArray
+convention of ``obstacles``) every step. In lock-step (``obstacle_sync: exact``) step k waits for the
+scan stamped like it when one is due (every ``sonar_steps`` steps, from step 0).
+
 Inputs go through ``auv_msgs_py.inbox`` (stamp window, size limit ``max_obstacle_markers``, one source
 per control topic, counters and rates in ``/diagnostics``, detail in the ``empc_planner/inputs``
 status); the step runs in the control thread. No exception leaves a step: the last plan is kept while
@@ -29,7 +37,7 @@ time) unless the level changes.
 from __future__ import annotations
 
 import math
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass
 from functools import partial
 
@@ -37,11 +45,13 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
+from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from auv_core.fleet import is_vehicle_obstacle
 from auv_core.guidance import GUIDE_NO_WAY
+from auv_core.obstacle_tracking import ObstacleTracker, ObstacleTrackingParams
 from auv_core.planner import (
     STATUS_EVASIVE,
     STATUS_FALLBACK,
@@ -84,8 +94,15 @@ class PlannerNodeParams:
     # an obstacle array with more markers is rejected before it is read (flood bound): 2 per
     # obstacle + DELETEALL, so 255 obstacles
     max_obstacle_markers: int = 512
+    obstacle_source: str = "markers"  # "markers": the obstacles topic; "sonar": tracks from sonar scans
+    sonar_steps: int = 1  # lock-step with the sonar: a scan every this many control steps, from step 0
 
     def __post_init__(self):
+        if self.obstacle_source not in ("markers", "sonar"):
+            raise ValueError(f"obstacle_source must be 'markers' or 'sonar', got {self.obstacle_source!r}")
+        s = self.sonar_steps
+        if isinstance(s, bool) or not (isinstance(s, int) and 1 <= s <= 1000):
+            raise ValueError(f"sonar_steps must be an integer in [1, 1000], got {s!r}")
         if self.obstacle_sync not in ("exact", "latest"):
             raise ValueError(f"obstacle_sync must be 'exact' or 'latest', got {self.obstacle_sync!r}")
         if len(self.goal) != 3:
@@ -141,7 +158,20 @@ class PlannerNode(ManagedNode):
                     limits=self.input_limits),
             topics.INPUT_QOS, name="odom", on_value=lambda _x: self._try_step(),
         )
-        self.obstacles = self.inputs.inbox(
+        self.sonar = self.cfg.obstacle_source == "sonar"
+        self.tracking = declare_dataclass(self, ObstacleTrackingParams, prefix="tracking.", read_only=("*",))
+        self.tracks = ObstacleTracker(self.tracking)
+        self.scan_used: float | None = None
+        self.odom_history: deque = deque(maxlen=64)  # (t, x): the pose at a scan's stamp
+        self.estimates_pub = None
+        self.scan_in = None
+        if self.sonar:
+            self.scan_in = self.inputs.inbox(
+                LaserScan, topics.SONAR, partial(cv.scan_from_laserscan, body_frame=self.frames.body),
+                topics.INPUT_QOS, name="sonar", on_value=lambda _s: self._try_step(), require_stamp=True,
+                max_bytes=HEADER_MAX_BYTES + 8 * cv.MAX_SCAN_BEAMS + 256,
+            )
+        self.obstacles = None if self.sonar else self.inputs.inbox(
             MarkerArray, topics.OBSTACLES,
             partial(cv.obstacles_from_markers, world_frame=world, limits=self.input_limits),
             topics.INPUT_QOS, name="obstacles",
@@ -176,6 +206,11 @@ class PlannerNode(ManagedNode):
         self.step_pub = self.create_lifecycle_publisher(Header, topics.PLANNER_STEP, topics.STEP_QOS)
         self.diag_pub = self.create_lifecycle_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                         topics.DIAGNOSTICS_QOS)
+        if self.sonar:
+            self.tracks.reset()
+            self.scan_used = None
+            self.estimates_pub = self.create_lifecycle_publisher(MarkerArray, topics.OBSTACLES_ESTIMATED,
+                                                                 topics.CONTROL_QOS)
         p = self.planner.params
         self.get_logger().info(
             f"EMPC planner up (configured): solver {p.solver}, N_p = {p.N_p}, T = {p.T} s, "
@@ -191,9 +226,10 @@ class PlannerNode(ManagedNode):
         self.active = False  # no plans, no step notes
 
     def cleanup_node(self):
-        for pub in (self.path_pub, self.step_pub, self.diag_pub):
-            self.destroy_lifecycle_publisher(pub)
-        self.path_pub = self.step_pub = self.diag_pub = None
+        for pub in (self.path_pub, self.step_pub, self.diag_pub, self.estimates_pub):
+            if pub is not None:
+                self.destroy_lifecycle_publisher(pub)
+        self.path_pub = self.step_pub = self.diag_pub = self.estimates_pub = None
         self.planner = None
         self.last_done = None
 
@@ -231,9 +267,15 @@ class PlannerNode(ManagedNode):
             self._set_goal(goal)
         self._try_step()
 
+    def _known_obstacles(self):
+        """The obstacles as known now (None: not yet): the last message, or the tracks once a scan came."""
+        if self.sonar:
+            return self.tracks.estimates() if self.tracks.scans else None
+        return self.obstacles.value
+
     def _set_goal(self, pose):
         # Another vehicle of a fleet on the goal is passing, not a wall: it does not refuse the goal.
-        obstacles = [o for o in self.obstacles.value or [] if not is_vehicle_obstacle(o.id)]
+        obstacles = [o for o in self._known_obstacles() or [] if not is_vehicle_obstacle(o.id)]
         try:
             self.planner.set_goal(pose, obstacles)
         except Exception as err:  # GoalRejected, or whatever the obstacles make the check raise
@@ -249,14 +291,31 @@ class PlannerNode(ManagedNode):
     def _try_step(self):
         if not self.active or self.planner is None:
             return
-        if self.pending_goal is not None and self.obstacles.value is not None:
+        if self.odom.value is not None:
+            if not self.odom_history or self.odom_history[-1][0] != self.odom.stamp:
+                self.odom_history.append((self.odom.stamp, self.odom.value))
+        if self.sonar:
+            self._take_scan()
+        if self.pending_goal is not None and self._known_obstacles() is not None:
             goal, self.pending_goal = self.pending_goal, None
             self._set_goal(goal)
         self._apply_live_changes()
-        if self.odom.value is None or self.obstacles.value is None or self.planner.target is None:
+        if self.odom.value is None or self._known_obstacles() is None or self.planner.target is None:
             return
         t = self.odom.stamp
         if self.last_done is not None and t <= self.last_done:
+            return
+        if self.sonar:
+            if self.cfg.obstacle_sync == "exact":
+                k = int(round(t / self.planner.params.T))
+                fresh = self.scan_used is not None and abs(self.scan_used - t) <= 1e-6
+                if k % self.cfg.sonar_steps == 0 and not fresh:
+                    return  # wait for this step's scan
+                self.period_guard.observe(t)
+            self.last_done = t
+            estimates = self.tracks.estimates(t)
+            self.estimates_pub.publish(cv.obstacles_to_markers(estimates, t, self.frames.world))
+            self._step(t, self.odom.value, estimates)
             return
         obstacles_at = None  # the obstacles' stamp, when they must be predicted to t ("latest")
         if self.cfg.obstacle_sync == "exact":
@@ -267,6 +326,19 @@ class PlannerNode(ManagedNode):
             obstacles_at = self.obstacles.stamp
         self.last_done = t
         self._step(t, self.odom.value, self.obstacles.value, obstacles_at)
+
+    def _take_scan(self):
+        """Feed a new scan to the tracker, with the odometry at its stamp (lock-step: exactly that
+        stamp; else the nearest one kept, within one period); until then the scan waits."""
+        scan = self.scan_in.value
+        if scan is None or (self.scan_used is not None and scan.t <= self.scan_used) or not self.odom_history:
+            return
+        t_odom, x = min(self.odom_history, key=lambda item: abs(item[0] - scan.t))
+        tolerance = 1e-6 if self.cfg.obstacle_sync == "exact" else self.planner_params.T + 1e-9
+        if abs(t_odom - scan.t) > tolerance:
+            return
+        self.tracks.update(scan, np.asarray(x[:3], dtype=float))
+        self.scan_used = scan.t
 
     def _step(self, t, x, obstacles, obstacles_at=None):
         """One planner step at t; whatever happens, the step's note and diagnostics are published."""
@@ -362,6 +434,8 @@ class PlannerNode(ManagedNode):
             "live_refused": self.live.refused,
             "callback_exceptions": self.loop.exceptions,
             "inputs_superseded": self.loop.superseded,  # accepted inputs a newer one replaced unhandled
+            **({"obstacle_source": "sonar", "scans_tracked": self.tracks.scans,
+                "tracks_confirmed": len(self.tracks.estimates())} if self.sonar else {}),
             **self.inputs.values(),
         }
 
@@ -379,7 +453,9 @@ class PlannerNode(ManagedNode):
         reasons = []
         if self.odom.value is None:
             reasons.append(f"no valid odometry on {self.resolve_topic_name(topics.ODOM)}")
-        if self.obstacles.value is None:
+        if self.sonar and self.scan_in.value is None:
+            reasons.append(f"no valid sonar scan on {self.resolve_topic_name(topics.SONAR)}")
+        elif not self.sonar and self.obstacles.value is None:
             reasons.append(f"no valid obstacles on {self.resolve_topic_name(topics.OBSTACLES)}")
         if self.planner.target is None and self.pending_goal is None:
             reasons.append(self.goal_refusal or f"no goal (parameter goal or {topics.GOAL})")

@@ -46,6 +46,7 @@ from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
@@ -122,6 +123,7 @@ class SimNode(ManagedNode):
         self.sim = None
         self.active = False
         self.clock_pub = self.odom_pub = self.obstacle_pub = self.diag_pub = self.tf_pub = None
+        self.sonar_pub = None
         self.groups = NodeGroups()
         self.loop = ControlLoop(self, self.groups.control, on_error=self._step_error)
         # The wrench's stamp is checked against the simulated time, the one clock the plant has.
@@ -170,7 +172,8 @@ class SimNode(ManagedNode):
                           timing=Timing(period=declared.dt, plant_substeps=declared.substeps),
                           sim={"thruster_saturation": declared.thruster_saturation,
                                "thruster_time_constant": declared.thruster_time_constant,
-                               "current": declared.current, "sensing": declared.sensing})
+                               "current": declared.current, "sensing": declared.sensing,
+                               "sonar": declared.sonar})
         self.plant_params = mission.sim_params
         self.current_source = "scene" if self.scene.current is not None else "parameters"
         self.sim = Simulator(self.scene, self.plant_params)
@@ -182,6 +185,9 @@ class SimNode(ManagedNode):
         self.clock_pub = self.create_lifecycle_publisher(Clock, topics.CLOCK, 10)
         self.odom_pub = self.create_lifecycle_publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
         self.obstacle_pub = self.create_lifecycle_publisher(MarkerArray, topics.OBSTACLES, topics.CONTROL_QOS)
+        # The sonar (sonar.enabled, docs/SENSING.md): LaserScan in the body frame at its rate.
+        self.sonar_pub = (self.create_lifecycle_publisher(LaserScan, topics.SONAR, topics.CONTROL_QOS)
+                          if self.plant_params.sonar.enabled else None)
         self.tf_pub = tf_publisher(self)
         self.diag_pub = self.create_lifecycle_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                         topics.DIAGNOSTICS_QOS)
@@ -203,8 +209,10 @@ class SimNode(ManagedNode):
         self.active = False  # stepping stops; the vehicle stays where it is
 
     def cleanup_node(self):
-        for pub in (self.clock_pub, self.odom_pub, self.obstacle_pub, self.diag_pub):
-            self.destroy_lifecycle_publisher(pub)
+        for pub in (self.clock_pub, self.odom_pub, self.obstacle_pub, self.diag_pub, self.sonar_pub):
+            if pub is not None:
+                self.destroy_lifecycle_publisher(pub)
+        self.sonar_pub = None
         self.destroy_publisher(self.tf_pub)
         self.clock_pub = self.odom_pub = self.obstacle_pub = self.diag_pub = self.tf_pub = None
         self.sim = None
@@ -220,6 +228,9 @@ class SimNode(ManagedNode):
         # What the controllers see (noise, delay; a dropout holds the last report), not the truth.
         self.obstacle_pub.publish(cv.obstacles_to_markers(self.sim.measured_obstacles(), t,
                                                           self.frames.world))
+        scan = self.sim.scan() if self.sonar_pub is not None else None
+        if scan is not None:
+            self.sonar_pub.publish(cv.scan_to_laserscan(scan, self.frames.body))
         self.odom_pub.publish(cv.state_to_odometry(self.sim.measure_held(), t, self.frames.world,
                                                    self.frames.body, covariance=self.odom_covariance))
         self.tf_pub.publish(tf_message(self.sim.measure_held(), t, self.frames))
@@ -330,7 +341,9 @@ class SimNode(ManagedNode):
             self.cfg.expected_subscribers == 0
             or (
                 self.odom_pub.get_subscription_count() >= self.cfg.expected_subscribers
-                and self.obstacle_pub.get_subscription_count() >= self.cfg.expected_obstacle_subscribers
+                # with the sonar, the planner reads the scans instead of the obstacles
+                and (self.sonar_pub or self.obstacle_pub).get_subscription_count()
+                >= self.cfg.expected_obstacle_subscribers
                 and self.count_publishers(topics.WRENCH) >= 1
             )
         ):

@@ -13,7 +13,9 @@ tracks by Mahalanobis distance d² = νᵀ S⁻¹ ν (gated at ``gate_chi2``), g
 detection no track takes starts a tentative track, confirmed after ``birth_hits`` hits (it then gets
 the next id; ids are never reused) and dropped after 2 misses; a confirmed track is deleted after
 ``death_misses`` scans in which it should have been seen (in the field of view, within range, not
-occluded by a nearer return) and was not, or when its position σ exceeds ``max_position_sigma``.
+occluded by a nearer return) and was not, or when its position σ exceeds ``max_position_sigma``. A
+detection whose centre lies inside a track's circle starts no track, and of two confirmed tracks whose
+centres are within half the smaller radius the younger is dropped (one obstacle, one id).
 """
 
 from __future__ import annotations
@@ -298,8 +300,16 @@ class ObstacleTracker:
                 continue
             survivors.append(tr)
         self.tracks = survivors
+        # Two confirmed tracks on one obstacle (centres within half the smaller radius): the older id stays.
+        for tr in sorted((x for x in self.tracks if x.id), key=lambda x: x.id):
+            if any(o.id and o.id < tr.id and math.dist(o.x[:2], tr.x[:2]) < 0.5 * min(o.radius, tr.radius)
+                   for o in self.tracks):
+                tr.id = -1
+        self.tracks = [tr for tr in self.tracks if tr.id != -1]
         for j, det in enumerate(detections):
-            if j not in taken_d and len(self.tracks) < p.max_tracks:
+            # A second detection of a tracked obstacle (a split arc) starts no track.
+            inside = any(math.dist(det.center, tr.x[:2]) < tr.radius for tr in self.tracks)
+            if j not in taken_d and not inside and len(self.tracks) < p.max_tracks:
                 x = np.array([det.center[0], det.center[1], 0.0, 0.0])
                 cov = np.zeros((4, 4))
                 cov[:2, :2] = det.cov
