@@ -10,7 +10,8 @@ first collision, or the scene's duration), a node exits, the wall timeout or a s
 ``OUT/summary.json``: ``vehicles`` (per vehicle: name, reached, collisions, min_clearance_m,
 final_distance_m, planner_solves, path_messages, tracking_rmse_m, reached_at_s), ``min_inter_vehicle_m``,
 ``inter_vehicle_collisions``, ``outcome``, ``sim_time_s``, ``wall_time_s`` and
-``sim_seconds_per_wall_second`` (lock-step speed, printed), ``node_processes``. The outcome and
+``sim_seconds_per_wall_second`` (lock-step speed, printed), ``node_processes``, ``plan_sharing``
+(``--plan-sharing on``: every planner predicts the others along their plans). The outcome and
 collisions are the simulator's own truth (its outcome file), the solves, plans and tracking from the
 bag. Exit 0 only if every vehicle reached without any collision.
 """
@@ -91,6 +92,7 @@ def run(args, scene: Scene, scene_path: str, build_mission) -> int:
     final = read_json(sim_state)
     summary = fleet_summary(scene, missions, final, bag_dir, outcome, reason, len(children) - 1)
     summary["domain_id"] = did
+    summary["plan_sharing"] = args.plan_sharing == "on"
     (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
     for name, child in children.items():
         if child.proc.returncode not in (0, None, -signal.SIGINT, -signal.SIGKILL, -signal.SIGTERM):
@@ -140,6 +142,8 @@ def _commands(args, scene: Scene, scene_path: str, missions, bag_dir: Path, para
         params = mission_parameters(mission)
         frames = {"frames_follow_namespace": True, "world_frame_shared": True}
         params["empc_planner"].update(obstacle_sync="exact", **frames, **{AUTOSTART: True})
+        params["empc_planner"].update({"plan_sharing.enabled": args.plan_sharing == "on",
+                                       "fleet.vehicles": ",".join(v.name for v in scene.vehicles)})
         params["lmpc_tracker"].update(wait_for_planner=True, planner_wait_timeout_s=3.0, **frames,
                                       **{AUTOSTART: True})
         for role, node in (("planner", "empc_planner"), ("tracker", "lmpc_tracker")):
@@ -281,6 +285,8 @@ def _bag_pass(bag_dir: Path, per: dict[str, dict], final: dict | None, run_missi
                 owner, _, base = node.partition("/")
                 if owner in per and base == NODES["planner"].node_name:
                     values = {kv.key: kv.value for kv in status.values}
+                    if "peer_predictions" in values:  # how it predicted the others (plan sharing)
+                        per[owner]["peer_predictions"] = values["peer_predictions"]
                     if "solves" in values:
                         try:
                             per[owner]["planner_solves"] = int(values["solves"])

@@ -133,6 +133,9 @@ def parse_args(argv=None):
                     help="plant profile (shipped: " + ", ".join(shipped_profiles()) + "; or a YAML path): "
                          "current, model mismatch, thruster lag, sensor noise (docs/WATER.md); none: the "
                          "SPEC's ideal plant")
+    ap.add_argument("--plan-sharing", choices=("on", "off"), default="off",
+                    help="fleet scenes: each planner predicts the other vehicles along their published "
+                         "plans (docs/FLEETS.md); off: at constant velocity")
     return ap.parse_args(argv)
 
 

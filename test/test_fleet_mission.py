@@ -1,6 +1,6 @@
 """A fleet over DDS (docs/FLEETS.md): run_mission.py --scene headon2 starts one fleet simulator and a
-planner and tracker per vehicle in its namespace; both vehicles pass each other and reach, the summary
-lists them, and plot_bag draws the fleet bag (and refuses, exit 2, a bag with no vehicle in it)."""
+planner and tracker per vehicle in its namespace; with plan sharing each planner predicts the other along
+its published plan; both vehicles pass each other and reach, the summary lists them, and plot_bag draws the fleet bag (and refuses, exit 2, a bag with no vehicle in it)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,8 @@ REPO = Path(__file__).resolve().parents[1]
 def test_headon_pair_over_dds_reaches_and_plot_draws_both(launch, ros_domain, tmp_path):
     out = tmp_path / "headon2"
     mission = launch([sys.executable, REPO / "scripts" / "run_mission.py", "--scene", "headon2", "--out", out,
-                      "--no-plots", "--quiet", "--domain-id", str(ros_domain), "--wall-timeout", "240"],
+                      "--no-plots", "--quiet", "--domain-id", str(ros_domain), "--wall-timeout", "240",
+                      "--plan-sharing", "on"],
                      "mission")
     status = mission.wait(300)
     summary = json.loads((out / "summary.json").read_text())
@@ -28,6 +29,8 @@ def test_headon_pair_over_dds_reaches_and_plot_draws_both(launch, ros_domain, tm
     for v in summary["vehicles"]:
         assert v["reached"] and v["collisions"] == 0 and v["final_distance_m"] <= summary["goal_tolerance_m"]
         assert v["planner_solves"] > 0 and v["path_messages"] > 0, v
+        # Each planner heard the other's plans and predicted it along them.
+        assert "plan=" in v.get("peer_predictions", ""), v
     assert summary["inter_vehicle_collisions"] == 0 and summary["min_inter_vehicle_m"] > 0.0
     assert summary["node_processes"] == 5 and summary["sim_seconds_per_wall_second"] > 0
 

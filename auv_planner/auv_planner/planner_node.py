@@ -65,6 +65,7 @@ from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
 from auv_msgs_py.conversions import InputLimits
 from auv_msgs_py.diagnostics import DiagnosticsParams
+from auv_msgs_py.fleet_peers import PeerPlans
 from auv_msgs_py.frames import declare_frames
 from auv_msgs_py.inbox import HEADER_MAX_BYTES, PER_MARKER_MAX_BYTES, InboxParams, Inputs, marker_count
 from auv_msgs_py.lifecycle import ManagedNode
@@ -187,6 +188,8 @@ class PlannerNode(ManagedNode):
             topics.INPUT_QOS, name="goal",
             on_value=self._on_goal, single_source=False, unstamped_ok=True,
         )
+        # Plan sharing in a fleet (docs/FLEETS.md): the other vehicles' plans; off by default.
+        self.peers = PeerPlans(self, self.inputs, world, self.input_limits)
         # A goal parameter is checked against the obstacles once they are known (first message).
         self.pending_goal = np.asarray(self.cfg.goal, dtype=float)
         if not all(math.isfinite(v) for v in self.pending_goal):
@@ -366,6 +369,7 @@ class PlannerNode(ManagedNode):
         world_velocity = cv.world_velocity(x)
         planner = self.planner
         assert planner is not None  # a step runs only while configured and active
+        obstacles = self.peers.refine(t, list(obstacles), planner.params.N_p * planner.params.T)
         result = planner.step(t, x[:3], obstacles, velocity=world_velocity)
         if result.solved:
             self.solves += 1
@@ -395,6 +399,7 @@ class PlannerNode(ManagedNode):
             "progress_m": result.progress,
             "stalled": result.stalled,
             "guide_search_ms": result.guide_search_time * 1e3,
+            **self.peers.values(),
         }
 
     def _stop(self, t, x, why: str):

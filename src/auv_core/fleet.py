@@ -247,10 +247,13 @@ def run_fleet(scene: Scene, missions: Sequence[Mission] | None = None,
     horizon = max(m.mission.planner_params.N_p * m.mission.planner_params.T for m in members)
     t = 0.0
     while t < scene.duration - 1e-9 and not all(m.done or m.arrived for m in members):
+        # What every planner knows at this step: the others as measured now and the plans they published
+        # up to the last step (planning in turn must not let a later vehicle read this step's plans).
         seen = [m.observed() for m in members]
+        heard = [m.plan for m in members]
         for m in members:
             if not m.done:
-                _plan_step(m, members, seen, horizon, sharing, stop_on_no_plan_s, stall_timeout_s,
+                _plan_step(m, members, seen, heard, horizon, sharing, stop_on_no_plan_s, stall_timeout_s,
                            stall_progress_m)
         for m in members:
             measured = m.sim.measure_held()
@@ -292,8 +295,8 @@ def run_fleet(scene: Scene, missions: Sequence[Mission] | None = None,
 
 
 def _plan_step(m: _Member, members: Sequence[_Member], seen: Sequence[tuple[np.ndarray, tuple[float, float]]],
-               horizon: float, sharing: PlanSharingParams | None, stop_on_no_plan_s: float,
-               stall_timeout_s: float, stall_progress_m: float) -> None:
+               heard: Sequence[Plan | None], horizon: float, sharing: PlanSharingParams | None,
+               stop_on_no_plan_s: float, stall_timeout_s: float, stall_progress_m: float) -> None:
     """One planner step of member ``m`` among the others (the body of ``run_closed_loop``'s loop)."""
     sim, r = m.sim, m.result
     others = []
@@ -301,7 +304,7 @@ def _plan_step(m: _Member, members: Sequence[_Member], seen: Sequence[tuple[np.n
         if o is m:
             continue
         obstacle, how = vehicle_obstacle(o.index, sim.t, seen[o.index][0], seen[o.index][1],
-                                         obstacle_radius(o.mission), o.plan, horizon, sharing)
+                                         obstacle_radius(o.mission), heard[o.index], horizon, sharing)
         others.append(obstacle)
         r.predictions[how] = r.predictions.get(how, 0) + 1
     measured = sim.measure_held()
