@@ -1,6 +1,7 @@
 """A fleet over DDS (docs/FLEETS.md): run_mission.py --scene headon2 starts one fleet simulator and a
-planner and tracker per vehicle in its namespace; with plan sharing each planner predicts the other along
-its published plan; both vehicles pass each other and reach, the summary lists them, and plot_bag draws the fleet bag (and refuses, exit 2, a bag with no vehicle in it)."""
+planner and tracker per vehicle in its namespace; with plan sharing each planner predicts the other
+along its published plan; both vehicles pass each other and reach, the summary lists them, and plot_bag
+draws the fleet bag (and refuses, exit 2, a bag with no vehicle in it)."""
 
 from __future__ import annotations
 

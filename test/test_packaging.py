@@ -24,8 +24,8 @@ PACKAGES = {"src": "auv_core", "auv_msgs_py": "auv_msgs_py", "auv_sim": "auv_sim
 PYTHON_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml", "scipy": "python3-scipy",
                "casadi": "python3-casadi", "rosbags": "python3-rosbags"}
 ROS_PACKAGES = {"rclpy", "ament_index_python", "builtin_interfaces", "std_msgs", "geometry_msgs",
-                "nav_msgs", "sensor_msgs", "visualization_msgs", "diagnostic_msgs", "rosgraph_msgs", "rcl_interfaces",
-                "tf2_msgs", "lifecycle_msgs"}
+                "nav_msgs", "sensor_msgs", "visualization_msgs", "diagnostic_msgs", "rosgraph_msgs",
+                "rcl_interfaces", "tf2_msgs", "lifecycle_msgs"}
 
 
 def imported_keys(package_dir: Path, name: str) -> dict[str, str]:
