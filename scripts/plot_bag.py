@@ -6,7 +6,10 @@ Works on any bag with the suite's topics (odom, obstacles, plan, cmd_wrench): th
 from the recorded obstacle markers, so no scene file is needed. Real water (issue 11): when the
 simulator's diagnostics carry its ``true_state`` the path plot shows the true path and the measured
 odometry apart, and ``water.png`` plots the ocean current (the sim's ``current`` key, ENU m/s) and,
-when the tracker publishes it, its ``disturbance_estimate`` (body FLU, N, N, N m).
+when the tracker publishes it, its ``disturbance_estimate`` (body FLU, N, N, N m). Sensing (issue 14,
+docs/SENSING.md): a bag with ``/sonar`` or ``/obstacles_estimated`` also gets ``sensing.png``, the
+sonar's returns (placed with the odometry of their stamp), the true obstacles and the planner's
+estimated ones side by side.
 """
 
 from __future__ import annotations
@@ -29,6 +32,10 @@ class BagUnreadable(RuntimeError):
     """A bag this script cannot draw: not a bag, unreadable, or without any vehicle's odometry."""
 
 
+#: plot_bag draws the returns of every this many sonar scans.
+SCAN_EVERY = 5
+
+
 class _Series:
     """What the plots need, collected in one streaming pass over the bag (no message is kept: only
     floats, and for obstacles their first and last circle and their centre track)."""
@@ -46,12 +53,27 @@ class _Series:
         self.current: list[tuple[float, float]] = []
         self.estimate_t: list[float] = []
         self.estimate: list[tuple[float, float, float]] = []
+        # Sensing (docs/SENSING.md): the planner's tracks and every SCAN_EVERY-th sonar scan.
+        self.est_last: dict[int, tuple] = {}
+        self.est_track: dict[int, list] = {}
+        self.poses: dict[int, tuple[float, float, float]] = {}  # odometry by stamp [ns]
+        self.scans: list = []
+        self.scan_count = 0
 
     def add(self, topic: str, msg) -> None:
         try:
             if topic == "/odom":
                 x = cv.state_from_odometry(msg)
                 self.odom_xy.append((float(x[0]), float(x[1])))
+                self.poses[bag_io.stamp_ns(msg.header.stamp)] = (float(x[0]), float(x[1]), float(x[2]))
+            elif topic == "/sonar":
+                if self.scan_count % SCAN_EVERY == 0:
+                    self.scans.append((bag_io.stamp_ns(msg.header.stamp), cv.scan_from_laserscan(msg)))
+                self.scan_count += 1
+            elif topic == "/obstacles_estimated":
+                for ob in cv.obstacles_from_markers(msg):
+                    self.est_last[ob.id] = (tuple(ob.center), ob.radius)
+                    self.est_track.setdefault(ob.id, []).append(tuple(ob.center))
             elif topic == "/plan":
                 self.paths.append(np.asarray(cv.path_poses_from_msg(msg)[1])[:, :2])
             elif topic == "/cmd_wrench":
@@ -119,7 +141,7 @@ def plot_mission(bag: Path, out_dir: Path, scene=None) -> list[Path]:
         return [plot_fleet(bag, out_dir / "fleet.png", scene, vehicles)]
     series = _Series()
     for topic, _t, msg in bag_io.iter_messages(bag, ["/odom", "/plan", "/cmd_wrench", "/obstacles",
-                                                     "/diagnostics"]):
+                                                     "/diagnostics", "/sonar", "/obstacles_estimated"]):
         series.add(topic, msg)
     out_dir.mkdir(parents=True, exist_ok=True)
 
@@ -176,7 +198,49 @@ def plot_mission(bag: Path, out_dir: Path, scene=None) -> list[Path]:
     pngs = [path_png, inputs_png]
     if (series.current and np.any(series.current)) or series.estimate:
         pngs.append(_plot_water(series, out_dir / "water.png"))
+    if series.scans or series.est_track:
+        pngs.append(_plot_sensing(series, out_dir / "sensing.png", scene))
     return pngs
+
+
+def _plot_sensing(series: _Series, png: Path, scene=None) -> Path:
+    """The sonar's returns (every SCAN_EVERY-th scan, placed with the odometry of its stamp), the true
+    obstacles (their centre tracks, last circle) and the planner's estimates (track centres, last
+    circle dashed), world frame."""
+    from auv_core.obstacle_tracking import scan_points
+
+    fig, ax = plt.subplots(figsize=(7, 6))
+    pts = [scan_points(scan, np.asarray(series.poses[stamp]))[0] for stamp, scan in series.scans
+           if stamp in series.poses]
+    if pts:
+        xy = np.vstack(pts)
+        ax.plot(xy[:, 0], xy[:, 1], ".", color="tab:orange", ms=1.5, alpha=0.4,
+                label=f"sonar returns (every {SCAN_EVERY}th scan)")
+    for i, oid in enumerate(series.last):
+        c, r = series.last[oid]
+        ax.add_patch(plt.Circle(c, r, fill=False, color="k", lw=1.2, label="true (last)" if i == 0 else None))
+        track = np.array(series.track[oid])
+        ax.plot(track[:, 0], track[:, 1], color="k", lw=0.8)
+    for i, oid in enumerate(series.est_track):
+        c, r = series.est_last[oid]
+        ax.add_patch(plt.Circle(c, r, fill=False, color="tab:purple", ls="--", lw=1.2,
+                                label="estimated (last)" if i == 0 else None))
+        track = np.array(series.est_track[oid])
+        ax.plot(track[:, 0], track[:, 1], color="tab:purple", lw=0.8)
+        ax.annotate(str(oid), c, color="tab:purple", ha="center", va="center", fontsize=7)
+    if series.odom_xy:
+        xy = np.array(series.odom_xy)
+        ax.plot(xy[:, 0], xy[:, 1], "b-", lw=1.2, label="vehicle")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x east [m]")
+    ax.set_ylabel("y north [m]")
+    ax.set_title(f"{scene.name + ': ' if scene else ''}sonar returns, true and estimated obstacles "
+                 f"({len(series.est_track)} track ids)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    fig.savefig(png, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return png
 
 
 def plot_fleet(bag: Path, png: Path, scene=None, vehicles: list[str] | None = None) -> Path:

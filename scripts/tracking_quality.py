@@ -10,6 +10,10 @@ seeds 0..N−1): the mission with ``obstacle_source="sonar"``, and against the g
 the time from an obstacle entering the field of view (first step ≥ ``min_points`` noise-free beams
 hit it first) to its first matched confirmed track, obstacles seen but never confirmed, and id
 switches (the matched track id changing for one true obstacle). Also the outcome and the solves.
+
+``--table1``: instead, Table 1's scenes (fig4, fig6, fig7) with the paper's method (guidance off) in
+the closed loop (planner + tracker + plant: the sonar needs a vehicle), ground truth against sonar,
+each with and without the event trigger: reached, collision-free, min clearance, solves.
 """
 
 from __future__ import annotations
@@ -83,13 +87,41 @@ def quality(run: ClosedLoopResult, mission: Mission) -> dict[str, Any]:
     }
 
 
+def table1(seed: int, json_path: str | None) -> int:
+    """Table 1's scenes, paper's method, closed loop: ground truth vs sonar, trigger on vs off."""
+    rows = []
+    print(f"{'scene':6} {'obstacles':9} {'trigger':7} {'outcome':9} {'collision-free':>14} "
+          f"{'min clear m':>11} {'solves':>6} {'steps':>5}")
+    for name in ("fig4", "fig6", "fig7"):
+        for source in ("markers", "sonar"):
+            for trigger in (True, False):
+                sim = {"sonar": SonarParams(seed=seed)} if source == "sonar" else {}
+                mission = Mission(load_scene(name), obstacle_source=source, sim=sim,
+                                  planner={"guidance": False, "event_triggered": trigger})
+                run = run_closed_loop(mission)
+                row = {"scene": name, "obstacles": source, "trigger": trigger, "outcome": run.outcome,
+                       "collision_free": run.min_clearance >= 0.0, "min_clearance_m": run.min_clearance,
+                       "solves": run.planner_solves, "steps": run.steps}
+                rows.append(row)
+                print(f"{name:6} {source:9} {'on' if trigger else 'off':7} {run.outcome:9} "
+                      f"{str(row['collision_free']):>14} {run.min_clearance:11.3f} {run.planner_solves:6d} "
+                      f"{run.steps:5d}", flush=True)
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(rows, indent=1))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenes", nargs="*", help="shipped scene names or files (default: every shipped one)")
     ap.add_argument("--random", type=int, default=0, metavar="N", help="also random scenes, seeds 0..N-1")
     ap.add_argument("--seed", type=int, default=0, help="the sonar's seed")
+    ap.add_argument("--table1", action="store_true", help="Table 1's scenes, trigger on/off, truth vs sonar")
     ap.add_argument("--json", help="write the rows here")
     args = ap.parse_args(argv)
+    if args.table1:
+        return table1(args.seed, args.json)
     names = args.scenes if args.scenes else sorted(p.stem for p in Path(SCENE_DIR).glob("*.yaml"))
     scenes = [load_scene(n) for n in names] + [random_scene(s) for s in range(args.random)]
     rows = []
