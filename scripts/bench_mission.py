@@ -3,9 +3,14 @@
     scripts/ros_env.sh .venv/bin/python scripts/bench_mission.py [--runs 3] [--make]
     scripts/ros_env.sh .venv/bin/python scripts/bench_mission.py --long [--sim-duration 3600]
 
-Runs scripts/run_mission.py ``--runs`` times and prints, per run, sim time, wall time of the
-stepping (process start-up excluded: from the first odometry to the stop) and their ratio
-against the target of 20x real time; with ``--make`` it also times the README's main command
+Runs scripts/run_mission.py ``--runs`` times, interleaved with as many runs of the bare two-process
+lock-step (scripts/bare_lockstep.py: the suite's /clock and odometry writers and an acking controller,
+no computation; the order alternates between rounds so the machine's load hits both alike), and prints,
+per run, sim time, wall time of the stepping (the simulator's own publish times of step 0 and the last
+step) and their ratio, the mission's median against the target of 20x real time and against the bare
+lock-step's (target >= 25 %), and start-up to step 0 with its phases (target <= 3 s warm). ``--json``:
+one JSON object instead (``rtf_median``, ``bare_lockstep_rtf``, ``ratio``, spreads, ``startup_s``,
+``startup_phases_s``, the runs); with ``--make`` it also times the README's main command
 (`make mission`) end to end, against the target of 30 s on a warm venv.
 
 ``--long``: one lock-step run of ``--sim-duration`` s of sim time (default 1 hour) in the Fig. 4 scene
@@ -19,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import statistics
 import subprocess
@@ -32,6 +38,8 @@ import yaml
 REPO = Path(__file__).resolve().parents[1]
 TARGET_FACTOR = 20.0
 TARGET_MAKE_S = 30.0
+TARGET_RATIO = 0.25  # the mission's lock-step rate against the bare two-process lock-step's
+TARGET_STARTUP_S = 3.0  # node start-up to step 0, warm
 
 
 def main(argv=None) -> int:
@@ -43,32 +51,22 @@ def main(argv=None) -> int:
     ap.add_argument("--sim-duration", type=float, default=3600.0, help="--long: sim s (default 1 h)")
     ap.add_argument("--sample", type=float, default=15.0, help="--long: wall s per CPU sample")
     ap.add_argument("--out", type=Path, help="--long: keep the run here (default: a temporary dir)")
+    ap.add_argument("--json", action="store_true",
+                    help="one JSON object (rtf_median, bare_lockstep_rtf, ratio, ...)")
+    ap.add_argument("--bare-steps", type=int, default=300, help="steps of each bare lock-step run")
     args = ap.parse_args(argv)
     if args.long:
         if args.out is not None:
             return long_run(args, args.out)
         with tempfile.TemporaryDirectory() as tmp:
             return long_run(args, Path(tmp))
-    factors = []
-    print(f"{'run':>3} {'sim [s]':>8} {'stepping wall [s]':>18} {'start-up [s]':>13} {'x real time':>12} "
-          f"{'solves':>7} {'steps':>6}")
-    for i in range(args.runs):
-        with tempfile.TemporaryDirectory() as tmp:
-            proc = subprocess.run([sys.executable, REPO / "scripts" / "run_mission.py", "--scene", args.scene,
-                                   "--out", tmp, "--quiet", "--no-plots"],
-                                  capture_output=True, text=True, check=False)
-            summary = json.loads((Path(tmp) / "summary.json").read_text())
-        if proc.returncode != 0:
-            print(f"run {i}: mission failed ({summary.get('reason')})\n{proc.stderr[-2000:]}")
-            return 1
-        factor = summary["sim_time_s"] / summary["wall_time_s"]
-        factors.append(factor)
-        print(f"{i:>3} {summary['sim_time_s']:>8.1f} {summary['wall_time_s']:>18.3f} "
-              f"{summary['startup_s']:>13.2f} {factor:>12.1f} {summary['planner_solves']:>7} "
-              f"{summary['steps']:>6}")
-    median = statistics.median(factors)
-    print(f"\nlock-step speed: median {median:.1f}x real time (target >= {TARGET_FACTOR:.0f}x: "
-          f"{'met' if median >= TARGET_FACTOR else 'NOT met'}; ratio to target {median / TARGET_FACTOR:.2f})")
+    results = interleaved(args)
+    if results is None:
+        return 1
+    if args.json:
+        print(json.dumps(results, indent=2))
+    else:
+        report(results)
     if args.make:
         started = time.perf_counter()
         proc = subprocess.run(["make", "mission"], cwd=REPO, capture_output=True, text=True, check=False)
@@ -77,6 +75,85 @@ def main(argv=None) -> int:
         print(f"`make mission` end to end: {elapsed:.1f} s, exit {proc.returncode} "
               f"(target < {TARGET_MAKE_S:.0f} s: {verdict})")
     return 0
+
+
+def _mission(scene: str) -> dict | None:
+    """One lock-step mission (scripts/run_mission.py); its summary, or None (said) when it failed."""
+    with tempfile.TemporaryDirectory() as tmp:
+        proc = subprocess.run([sys.executable, REPO / "scripts" / "run_mission.py", "--scene", scene,
+                               "--out", tmp, "--quiet", "--no-plots"],
+                              capture_output=True, text=True, check=False)
+        path = Path(tmp) / "summary.json"
+        summary = json.loads(path.read_text()) if path.exists() else {}
+    if proc.returncode != 0:
+        print(f"mission failed ({summary.get('reason')})\n{proc.stderr[-2000:]}", file=sys.stderr)
+        return None
+    return summary
+
+
+def _spread(values: list[float]) -> dict[str, float]:
+    return {"min": min(values), "median": statistics.median(values), "max": max(values)}
+
+
+def interleaved(args) -> dict | None:
+    """``--runs`` rounds of one mission and one bare lock-step (scripts/bare_lockstep.py), the order
+    alternating between rounds, so the machine's load hits both alike; medians, spreads and per-round
+    ratios (None when a run failed)."""
+    import bare_lockstep
+
+    missions, bares = [], []
+    for i in range(args.runs):
+        for which in (("mission", "bare") if i % 2 == 0 else ("bare", "mission")):
+            if which == "mission":
+                summary = _mission(args.scene)
+                if summary is None:
+                    return None
+                missions.append(summary)
+            else:
+                try:
+                    bares.append(bare_lockstep.run_pair(args.bare_steps, 0.2))
+                except RuntimeError as err:
+                    print(err, file=sys.stderr)
+                    return None
+    rtf = [m["sim_time_s"] / m["wall_time_s"] for m in missions]
+    bare = [b["rtf"] for b in bares]
+    rtf_median, bare_median = statistics.median(rtf), statistics.median(bare)
+    phases = [m.get("startup_phases_s", {}) for m in missions]
+    return {
+        "scene": args.scene, "runs": args.runs,
+        "rtf_median": rtf_median, "bare_lockstep_rtf": bare_median, "ratio": rtf_median / bare_median,
+        "rtf": _spread(rtf), "bare_rtf": _spread(bare),
+        "ratio_per_round": [m / b for m, b in zip(rtf, bare, strict=True)],
+        "step_ms": _spread([1000.0 * m["wall_time_s"] / max(1, m["steps"]) for m in missions]),
+        "bare_step_ms": _spread([b["step_ms"] for b in bares]),
+        "startup_s": _spread([m["startup_s"] for m in missions]),
+        "startup_phases_s": {k: statistics.median(p.get(k, math.nan) for p in phases) for k in phases[0]},
+        "missions": [{k: m.get(k) for k in ("outcome", "sim_time_s", "wall_time_s", "startup_s", "steps",
+                                            "planner_solves")} for m in missions],
+        "bare": bares,
+    }
+
+
+def report(res: dict) -> None:
+    print(f"{'run':>3} {'sim [s]':>8} {'stepping wall [s]':>18} {'start-up [s]':>13} {'x real time':>12} "
+          f"{'solves':>7} {'steps':>6} {'bare x real time':>17}")
+    for i, (m, b) in enumerate(zip(res["missions"], res["bare"], strict=True)):
+        print(f"{i:>3} {m['sim_time_s']:>8.1f} {m['wall_time_s']:>18.3f} {m['startup_s']:>13.2f} "
+              f"{m['sim_time_s'] / m['wall_time_s']:>12.1f} {m['planner_solves']:>7} {m['steps']:>6} "
+              f"{b['rtf']:>17.1f}")
+    median, rtf, bare, up = res["rtf_median"], res["rtf"], res["bare_rtf"], res["startup_s"]
+    print(f"\nlock-step speed: median {median:.1f}x real time ({rtf['min']:.1f}..{rtf['max']:.1f}), "
+          f"{res['step_ms']['median']:.2f} ms per step; target >= {TARGET_FACTOR:.0f}x: "
+          f"{'met' if median >= TARGET_FACTOR else 'NOT met'}")
+    print(f"bare two-process lock-step (same run, interleaved): median {res['bare_lockstep_rtf']:.1f}x real "
+          f"time ({bare['min']:.1f}..{bare['max']:.1f}), {res['bare_step_ms']['median']:.2f} ms per step")
+    print(f"ratio mission / bare: {res['ratio']:.3f} (per round "
+          f"{', '.join(f'{r:.3f}' for r in res['ratio_per_round'])}; target >= {TARGET_RATIO:.2f}: "
+          f"{'met' if res['ratio'] >= TARGET_RATIO else 'NOT met'})")
+    phases = ", ".join(f"{k} {v:.2f}" for k, v in res["startup_phases_s"].items())
+    print(f"start-up to step 0: median {up['median']:.2f} s ({up['min']:.2f}..{up['max']:.2f}; target <= "
+          f"{TARGET_STARTUP_S:.0f} s warm: {'met' if up['median'] <= TARGET_STARTUP_S else 'NOT met'}); "
+          f"phases (s from the start, medians): {phases}")
 
 
 def _cpu_ticks(pid: int) -> int | None:

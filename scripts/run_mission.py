@@ -359,8 +359,10 @@ def bring_up(r: Run, monitor, timeout: float = CONFIGURE_TIMEOUT_S) -> bool:
                         r.reason = f"lifecycle: {err}"
                     print(f"run_mission: {r.reason}", file=sys.stderr)
                     return False
+            r.phase(f"{phase}d")
             if phase == "configure":
                 monitor.wait_until(lambda: _recording_all(r.recorder_status_path), timeout)
+                r.phase("recording")
     finally:
         for client in clients:
             client.close()
@@ -420,6 +422,12 @@ class Run:
     drain: dict = field(default_factory=dict)
     sim_final: dict | None = None
     mission: Mission | None = None
+    started_monotonic: float = 0.0
+    #: Start-up phases: wall s from the mission's start to the end of each (summary ``startup_phases_s``).
+    phases: dict[str, float] = field(default_factory=dict)
+
+    def phase(self, name: str) -> None:
+        self.phases[name] = round(time.monotonic() - self.started_monotonic, 3)
 
     def start(self, name: str, log_name: str | None = None, extra: tuple[str, ...] = ()) -> NodeProcess:
         # The recorder gets SIGTERM if we die (it closes the bag); the nodes SIGKILL.
@@ -485,10 +493,11 @@ def run(args) -> int:
                                  recorder_status)
         monitor = Monitor(did)
         r = Run(args, scene, out, commands, env, sim_state, recorder_status, mission=mission)
-        started = time.monotonic()
+        started = r.started_monotonic = time.monotonic()
         try:
             for name in ("recorder", "planner", "tracker", "sim"):
                 r.start(name)
+            r.phase("processes_started")
             if _wait_for_nodes(r, monitor, {RECORDER_NODE, *(NODES[k].node_name for k in
                                                              ("planner", "tracker", "sim"))},
                                120.0, stop_reason) and bring_up(r, monitor):
@@ -524,6 +533,7 @@ def _exit_outcome(child: NodeProcess) -> tuple[str, str]:
 
 def _wait_for_nodes(r: Run, monitor, names, timeout, stop_reason) -> bool:
     missing = monitor.wait_for_nodes(names, timeout, r.children.values(), stop=lambda: stop_reason["signal"])
+    r.phase("nodes_on_graph")
     if stop_reason["signal"]:
         r.outcome, r.reason = STOPPED, f"stopped by {stop_reason['signal']}"
         return False
@@ -823,6 +833,11 @@ def mission_summary(scene, bag_dir: Path, r: Run, goal_tolerance: float) -> dict
         summary["outcome"], summary["reason"] = COLLISION, "collision"
     if (bag_dir / "metadata.yaml").exists():
         summary.update(_bag_statistics(bag_dir, final))
+    if final is not None and "step0_monotonic_s" in final:
+        # Exact, from the simulator's own publish times (one host clock), not the 50 ms supervision poll.
+        summary["wall_time_s"] = round(float(final["monotonic_s"]) - float(final["step0_monotonic_s"]), 4)
+        summary["startup_s"] = round(float(final["step0_monotonic_s"]) - r.started_monotonic, 3)
+        summary["startup_phases_s"] = {**r.phases, "step0": summary["startup_s"]}
     if summary["wall_time_s"] > 0:
         summary["real_time_factor"] = round(summary["sim_time_s"] / summary["wall_time_s"], 2)
     return summary

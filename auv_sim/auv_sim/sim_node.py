@@ -297,7 +297,8 @@ class SimNode(ManagedNode):
         import json
         import os
 
-        track = self.__dict__.setdefault("_outcome_track", {"inside": False, "entries": 0})
+        track = self.__dict__.setdefault("_outcome_track", {"inside": False, "entries": 0,
+                                                            "step0": time.monotonic()})
         clearance = float(self.sim.clearance())
         if clearance < 0.0 and not track["inside"]:
             track["entries"] += 1
@@ -318,7 +319,7 @@ class SimNode(ManagedNode):
             "current_source": self.current_source, "odom_dropouts": int(self.sim.sensor.dropouts),
             "collisions": max(track["entries"], 1 if self.sim.collided else 0),
             "finished": bool(self.finished), "finish_reason": reason, "mode": self.cfg.mode,
-            "pid": os.getpid(),
+            "pid": os.getpid(), "step0_monotonic_s": track["step0"], "monotonic_s": time.monotonic(),
         }
         tmp = f"{self.cfg.outcome_file}.tmp"
         try:
