@@ -514,6 +514,9 @@ def main(argv: list[str] | None = None) -> int:
     except FileExistsError as err:
         print(f"bag_recorder: {err}", file=sys.stderr)
         return 2
+    from auv_msgs_py.node_runtime import ThreadProfiles
+
+    profiler = ThreadProfiles.from_env()
     # Own signal handling: rclpy's handler would shut the context down under us mid-write.
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = []
@@ -531,6 +534,8 @@ def main(argv: list[str] | None = None) -> int:
         executor.remove_node(node)
         node.destroy_node()
         rclpy.try_shutdown()
+        if profiler is not None:
+            profiler.dump(args.node_name)
     counts = " ".join(f"{t.name}={t.count}" for t in bag.topics.values())
     total = sum(t.count for t in bag.topics.values())
     print(f"bag_recorder: {total} messages in {len(bag.files)} {args.storage} files -> {bag.path} [{counts}]")

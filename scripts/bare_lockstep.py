@@ -21,6 +21,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 #: Wall s to wait for the two processes to discover each other before giving up.
 MATCH_TIMEOUT_S = 60.0
@@ -39,7 +40,7 @@ def _clock_role(steps: int, dt: float) -> int:
     node = rclpy.create_node("bare_clock")
     clock_pub = node.create_publisher(Clock, topics.CLOCK, 10)  # as the simulator's
     odom_pub = node.create_publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
-    state = {"k": 0, "t0": None, "t_end": None}
+    state: dict[str, Any] = {"k": 0, "t0": None, "t_end": None}
     odom = Odometry()
     odom.header.frame_id = topics.WORLD_FRAME
     odom.child_frame_id = topics.BODY_FRAME

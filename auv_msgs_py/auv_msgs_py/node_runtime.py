@@ -40,6 +40,7 @@ def run_node(make_node, args=None) -> int:
         return refused
     node = None
     status = EXIT_OK
+    profiler = ThreadProfiles.from_env()
     try:
         try:
             node = make_node()
@@ -57,6 +58,8 @@ def run_node(make_node, args=None) -> int:
         print(f"[fatal] {err}", file=sys.stderr, flush=True)
         status = EXIT_FATAL
     finally:
+        if profiler is not None:
+            profiler.dump(node.get_name() if node is not None else "node")
         if node is not None:
             close = getattr(node, "close", None)
             if close is not None:
@@ -65,6 +68,67 @@ def run_node(make_node, args=None) -> int:
         if rclpy.ok():
             rclpy.shutdown()
     return status
+
+
+#: Environment variable: a directory to write each node process's CPU profile to (scripts/profile_mission.py).
+PROFILE_ENV = "AUV_PROFILE_DIR"
+
+
+class ThreadProfiles:
+    """cProfile of every thread of the process, timed in thread CPU time (``time.thread_time``), so the
+    executor's idle waits do not count: where a node's CPU goes, per function, over all its threads.
+
+    Enabled by :data:`PROFILE_ENV` (off by default: profiling slows every Python call); ``dump(name)``
+    writes ``<dir>/<name>-<pid>.pstats`` (the threads' stats merged) for ``pstats``, once the other
+    threads have stopped. A thread started after construction gets its own profiler on its first
+    profiled event (``threading.setprofile``)."""
+
+    def __init__(self, directory: str) -> None:
+        import cProfile
+
+        self.directory = directory
+        self._make = lambda: cProfile.Profile(time.thread_time)
+        self._lock = threading.Lock()
+        self._profiles: list = []
+        threading.setprofile(self._start_thread)
+        self._add().enable()
+
+    @classmethod
+    def from_env(cls) -> ThreadProfiles | None:
+        import os
+
+        directory = os.environ.get(PROFILE_ENV, "")
+        return cls(directory) if directory else None
+
+    def _add(self):
+        profile = self._make()
+        with self._lock:
+            self._profiles.append(profile)
+        return profile
+
+    def _start_thread(self, *_args) -> None:
+        # Runs once per new thread (as its profile hook); enable() replaces the hook with cProfile's.
+        self._add().enable()
+
+    def dump(self, name: str) -> str:
+        import os
+        import pstats
+
+        threading.setprofile(None)
+        with self._lock:
+            profiles = list(self._profiles)
+        for profile in profiles:
+            profile.disable()
+        stats = pstats.Stats(profiles[0])
+        for profile in profiles[1:]:
+            try:
+                stats.add(profile)
+            except (TypeError, ValueError):  # a thread that never ran a profiled call
+                continue
+        os.makedirs(self.directory, exist_ok=True)
+        path = os.path.join(self.directory, f"{name}-{os.getpid()}.pstats")
+        stats.dump_stats(path)
+        return path
 
 
 def _bad_config(err: object) -> int:

@@ -1,0 +1,173 @@
+"""Where a lock-step mission's step time goes: CPU per process and per area of code, per step.
+
+    scripts/ros_env.sh .venv/bin/python scripts/profile_mission.py [--scene fig4] [--out out/profile]
+
+Runs scripts/run_mission.py once with every node process (simulator, planner, tracker, recorder)
+profiled (``auv_msgs_py.node_runtime.ThreadProfiles``: cProfile in every thread, timed in thread CPU
+time, so idle waits do not count), then prints per process its CPU over the whole run and per
+stepping step, split by area (the file a function lives in: rclpy's executor, publish/take, the
+Inbox, conversions, diagnostics, the core's maths, CasADi, ...), and its heaviest functions by own
+time. Profiling slows every Python call (~2x): the areas' *shares* are what it measures, the speed is
+``scripts/bench_mission.py``'s. The .pstats files stay in ``OUT/profile`` for ``python -m pstats``.
+Per step means the stepping alone: two profiled runs, the full mission and a ``--short-duration``
+one (1 s of sim time: 5 steps), and their difference divided by the difference of their steps, so
+start-up (solver builds, configuration), the drain and shutdown cancel out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pstats
+import subprocess
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+#: (area, substrings of a function's file name or name), first match wins.
+AREAS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("start-up: imports", ("<frozen importlib", "importlib/")),
+    ("diagnostics", ("auv_msgs_py/diagnostics.py", "diagnostic_msgs/")),
+    ("inbox (take, checks)", ("auv_msgs_py/inbox.py",)),
+    ("conversions", ("auv_msgs_py/conversions.py",)),
+    ("node logic", ("auv_sim/", "auv_planner/", "auv_tracker/", "auv_msgs_py/node_runtime.py",
+                    "auv_msgs_py/live_params.py")),
+    ("core maths (auv_core)", ("auv_core/",)),
+    ("casadi", ("casadi",)),
+    ("numpy", ("numpy",)),
+    ("messages (construct, (de)serialise)", ("_msg.py", "rosidl", "serialization",
+                                             "builtin_interfaces/", "geometry_msgs/", "nav_msgs/",
+                                             "std_msgs/",
+                                             "visualization_msgs/", "rosgraph_msgs/", "tf2_msgs/")),
+    ("rclpy publish", ("rclpy/publisher.py", "'publish' of")),
+    ("rclpy executor (wait, dispatch)", ("rclpy/executors.py", "rclpy/task.py",
+                                         "rclpy/waitable.py", "rclpy/guard_condition.py", "rclpy/timer.py",
+                                         "rclpy/subscription.py",
+                                         "wait_for_ready_callbacks", "rclpy/callback_groups.py",
+                                         "concurrent/futures", "threading.py", "queue.py")),
+    ("rclpy other", ("rclpy/",)),
+    ("recorder (bag writing)", ("bag_recorder.py", "rosbag2", "mcap")),
+    ("json / files", ("json/", "'open'", "'replace'", "'write'", "'dumps'")),
+)
+
+
+#: Functions that belong to whoever calls them (builtins, generic standard library): their time is split
+#: over their callers' areas, in proportion to the time each caller spent in them.
+GENERIC = ("~", "contextlib.py", "functools.py", "typing.py", "dataclasses.py", "enum.py", "abc.py",
+           "copy.py", "collections/", "weakref.py", "_weakrefset.py", "inspect.py", "re/", "sre_")
+
+
+def area_of(func: tuple[str, int, str]) -> str:
+    """The area a function's own time counts for, by its file (None-like "": generic, see GENERIC)."""
+    filename, _line, name = func
+    text = f"{filename}:{name}"
+    for area, keys in AREAS:
+        if any(k in text for k in keys):
+            return area
+    if any(g == filename or g in filename for g in GENERIC):
+        return ""
+    return "other"
+
+
+def breakdown(path: Path) -> tuple[float, dict[str, float], list[tuple[float, int, str]]]:
+    """(total CPU s, CPU s per area, heaviest functions (own s, calls, name)) of one .pstats file; a
+    generic function's own time goes to its callers' areas (recursively, up to a few levels)."""
+    stats = pstats.Stats(str(path)).stats  # type: ignore[attr-defined]
+    areas: dict[str, float] = defaultdict(float)
+    funcs = []
+    total = 0.0
+
+    def attribute(func, seconds: float, depth: int) -> None:
+        area = area_of(func)
+        if area or depth > 6:
+            areas[area or "other"] += seconds
+            return
+        callers = stats.get(func, (0, 0, 0.0, 0.0, {}))[4]
+        weights = {c: v[2] for c, v in callers.items() if v[2] > 0}  # own time when called from c
+        whole = sum(weights.values())
+        if whole <= 0:
+            areas["other"] += seconds
+            return
+        for caller, w in weights.items():
+            attribute(caller, seconds * w / whole, depth + 1)
+
+    for func, (_cc, calls, tottime, _ct, _callers) in stats.items():
+        total += tottime
+        attribute(func, tottime, 0)
+        funcs.append((tottime, calls, f"{Path(func[0]).name}:{func[1]}({func[2]})"))
+    funcs.sort(reverse=True)
+    return total, dict(areas), funcs
+
+
+def profiled_mission(args, out: Path, extra: list[str]) -> tuple[dict, dict] | None:
+    """One profiled mission into ``out``: (summary, {process: breakdown}), None (said) if it failed."""
+    prof = (out / "profile").resolve()
+    prof.mkdir(parents=True, exist_ok=True)
+    for old in prof.glob("*.pstats"):
+        old.unlink()
+    env = dict(os.environ, AUV_PROFILE_DIR=str(prof))
+    proc = subprocess.run([sys.executable, REPO / "scripts" / "run_mission.py", "--scene", args.scene,
+                           "--out", out, "--quiet", "--no-plots", *extra], env=env, capture_output=True,
+                          text=True, check=False)
+    path = out / "summary.json"
+    summary = json.loads(path.read_text()) if path.exists() else {}
+    if summary.get("outcome") not in ("reached", "duration"):
+        print(f"mission failed: {summary.get('reason')}\n{proc.stderr[-2000:]}", file=sys.stderr)
+        return None
+    return summary, {p.stem.rsplit("-", 1)[0]: breakdown(p) for p in sorted(prof.glob("*.pstats"))}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scene", default="fig4")
+    ap.add_argument("--out", type=Path, default=REPO / "out" / "profile")
+    ap.add_argument("--top", type=int, default=12, help="functions listed per process")
+    ap.add_argument("--json", action="store_true", help="one JSON object instead of the tables")
+    ap.add_argument("--short-duration", type=float, default=1.0,
+                    help="sim s of the short run subtracted from the full one (start-up, shutdown)")
+    args = ap.parse_args(argv)
+    # Two runs, the same but for their length: their difference is the stepping alone (start-up,
+    # configuration and shutdown cancel), per step.
+    short = profiled_mission(args, args.out / "short", ["--duration", str(args.short_duration),
+                                                        "--no-stop-at-goal"])
+    full = profiled_mission(args, args.out / "full", [])
+    if short is None or full is None:
+        return 1
+    steps = int(full[0]["steps"]) - int(short[0]["steps"])
+    if steps < 1:
+        print("the full run is not longer than the short one", file=sys.stderr)
+        return 1
+    result: dict = {"steps": steps, "full_steps": full[0]["steps"], "short_steps": short[0]["steps"],
+                    "full_step_wall_ms": 1000.0 * full[0]["wall_time_s"] / max(1, full[0]["steps"]),
+                    "processes": {}}
+    for name, (total, areas, funcs) in full[1].items():
+        s_total, s_areas, _ = short[1].get(name, (0.0, {}, []))
+        per_step = {a: 1000.0 * (v - s_areas.get(a, 0.0)) / steps for a, v in areas.items()}
+        result["processes"][name] = {
+            "cpu_ms_per_step": 1000.0 * (total - s_total) / steps, "areas_ms_per_step": per_step,
+            "full_run_cpu_s": total,
+            "top_full_run": [{"own_s": t, "calls": c, "function": f} for t, c, f in funcs[:args.top]]}
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    print(f"mission {args.scene} (profiled, ~2x slower than unprofiled): {result['full_steps']} steps, "
+          f"{result['full_step_wall_ms']:.1f} ms wall per step; CPU per step of stepping [ms] = (full run - "
+          f"{result['short_steps']}-step run) / {steps} steps, by process and area:")
+    for name, p in result["processes"].items():
+        print(f"\n{name}: {p['cpu_ms_per_step']:.2f} ms CPU per step")
+        for area, ms in sorted(p["areas_ms_per_step"].items(), key=lambda a: -a[1]):
+            if abs(ms) >= 0.005:
+                print(f"  {area:<40} {ms:7.2f}")
+        print(f"  heaviest functions of the full run (own time; start-up included; "
+              f"{p['full_run_cpu_s']:.2f} s in all):")
+        for f in p["top_full_run"]:
+            print(f"    {f['own_s']:7.3f} s {f['calls']:>8} calls  {f['function']}")
+    print(f"\n.pstats files: {args.out}/{{short,full}}/profile (python -m pstats FILE)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
