@@ -492,6 +492,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                         help="keep what has been recorded (counts, last header stamps per topic) in this "
                              "JSON file")
     parser.add_argument("--node-name", default="bag_recorder")
+    parser.add_argument("--nice", type=int, default=0,
+                        help="lower the recorder's CPU priority by this much (0..19) before it starts, so "
+                             "it yields the cores to the nodes it records (DDS buffers meanwhile)")
     args = parser.parse_args(argv)
     if not args.all and not args.topic:
         parser.error("give --topic NAME [TYPE] (repeatable) or --all")
@@ -499,6 +502,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         if any(len(t) > 2 for t in args.topic):
             parser.error("--topic takes NAME and optionally TYPE")
         args.topic = [(t[0], t[1] if len(t) == 2 else None) for t in args.topic]
+    if not 0 <= args.nice <= 19:
+        parser.error(f"--nice must be in 0..19, got {args.nice}")
     if args.split_period <= 0 or args.discovery_period <= 0 or args.qos_depth < 1:
         parser.error("--split-period and --discovery-period must be > 0, --qos-depth >= 1")
     if args.output is None:
@@ -516,6 +521,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     from auv_msgs_py.node_runtime import ThreadProfiles
 
+    if args.nice:
+        # Before rclpy.init: Linux nice values are per thread, and DDS's threads inherit this one's.
+        os.nice(args.nice)
     profiler = ThreadProfiles.from_env()
     # Own signal handling: rclpy's handler would shut the context down under us mid-write.
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)

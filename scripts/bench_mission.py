@@ -26,6 +26,7 @@ import argparse
 import json
 import math
 import os
+import shlex
 import statistics
 import subprocess
 import sys
@@ -53,6 +54,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, help="--long: keep the run here (default: a temporary dir)")
     ap.add_argument("--json", action="store_true",
                     help="one JSON object (rtf_median, bare_lockstep_rtf, ratio, ...)")
+    ap.add_argument("--mission-args", default="", help="more options for run_mission.py (one string)")
     ap.add_argument("--bare-steps", type=int, default=300, help="steps of each bare lock-step run")
     args = ap.parse_args(argv)
     if args.long:
@@ -77,11 +79,11 @@ def main(argv=None) -> int:
     return 0
 
 
-def _mission(scene: str) -> dict | None:
+def _mission(scene: str, extra: str = "") -> dict | None:
     """One lock-step mission (scripts/run_mission.py); its summary, or None (said) when it failed."""
     with tempfile.TemporaryDirectory() as tmp:
         proc = subprocess.run([sys.executable, REPO / "scripts" / "run_mission.py", "--scene", scene,
-                               "--out", tmp, "--quiet", "--no-plots"],
+                               "--out", tmp, "--quiet", "--no-plots", *shlex.split(extra)],
                               capture_output=True, text=True, check=False)
         path = Path(tmp) / "summary.json"
         summary = json.loads(path.read_text()) if path.exists() else {}
@@ -105,7 +107,7 @@ def interleaved(args) -> dict | None:
     for i in range(args.runs):
         for which in (("mission", "bare") if i % 2 == 0 else ("bare", "mission")):
             if which == "mission":
-                summary = _mission(args.scene)
+                summary = _mission(args.scene, args.mission_args)
                 if summary is None:
                     return None
                 missions.append(summary)

@@ -82,6 +82,8 @@ WATCHED_TOPICS = ("/odom", "/plan", "/obstacles", "/cmd_wrench", "/planner_step"
                   "/diagnostics", "/clock")
 
 EXIT_OK, EXIT_FAILED, EXIT_CONFIG = 0, 1, 2
+#: The recorder's default nice value (docs/PERFORMANCE.md: it took a third of a lock-step mission's CPU).
+RECORDER_NICE = 10
 REACHED, COLLISION, DURATION = "reached", "collision", "duration"
 GOAL_REFUSED, NO_FEASIBLE_PLAN, STALLED = "goal_refused", "no_feasible_plan", "stalled"
 NODE_FAILED, STARTUP_FAILED, WALL_TIMEOUT, STOPPED, CONFIG_ERROR = (
@@ -124,6 +126,9 @@ def parse_args(argv=None):
     ap.add_argument("--wall-timeout", type=float, default=600.0, help="give up after this many wall s")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
+    ap.add_argument("--recorder-nice", type=int, default=RECORDER_NICE,
+                    help="the recorder's nice value (0..19): it yields the cores to the nodes on the "
+                         "lock-step critical path and catches up from its DDS history (depth 1000 per topic)")
     ap.add_argument("--domain-id", type=int, help="use this ROS_DOMAIN_ID (default: a free one)")
     ap.add_argument("--obstacles", choices=("markers", "sonar"), default="markers",
                     help="what the planner sees: the simulator's obstacles, or the tracks it estimates "
@@ -151,6 +156,7 @@ def check_options(args) -> str:
         ("--drain-timeout", args.drain_timeout, args.drain_timeout > 0),
         ("--wall-timeout", args.wall_timeout, args.wall_timeout > 0),
         ("--duration", args.duration, args.duration is None or args.duration > 0),
+        ("--recorder-nice", args.recorder_nice, 0 <= args.recorder_nice <= 19),
     ]
     for name, value, ok in checks:
         if value is not None and not (math.isfinite(value) and ok):
@@ -376,7 +382,8 @@ def node_commands(args, mission: Mission, scene_path: str, bag_dir: Path, params
     params_dir.mkdir(parents=True, exist_ok=True)
     commands: dict[str, list] = {
         "recorder": [sys.executable, REPO / "scripts" / "bag_recorder.py", "-o", bag_dir, "--all",
-                     "--storage", args.storage, "--status-file", recorder_status],
+                     "--storage", args.storage, "--status-file", recorder_status,
+                     "--nice", str(args.recorder_nice)],
     }
     params = node_parameters(args, mission, scene_path, sim_state)
     for key, node in (("planner", "empc_planner"), ("tracker", "lmpc_tracker"), ("sim", "auv_sim")):

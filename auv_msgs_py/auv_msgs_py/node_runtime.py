@@ -41,6 +41,7 @@ def run_node(make_node, args=None) -> int:
     node = None
     status = EXIT_OK
     profiler = ThreadProfiles.from_env()
+    tracer = StepTrace.from_env()
     try:
         try:
             node = make_node()
@@ -60,6 +61,8 @@ def run_node(make_node, args=None) -> int:
     finally:
         if profiler is not None:
             profiler.dump(node.get_name() if node is not None else "node")
+        if tracer is not None:
+            tracer.dump(node.get_name() if node is not None else "node")
         if node is not None:
             close = getattr(node, "close", None)
             if close is not None:
@@ -72,6 +75,69 @@ def run_node(make_node, args=None) -> int:
 
 #: Environment variable: a directory to write each node process's CPU profile to (scripts/profile_mission.py).
 PROFILE_ENV = "AUV_PROFILE_DIR"
+
+
+#: Environment variable: a directory to write each node process's step trace to (profile_mission --trace).
+TRACE_ENV = "AUV_STEP_TRACE_DIR"
+
+
+class StepTrace:
+    """Timestamps (CLOCK_MONOTONIC [s], one clock for every process of the host) of what a node does
+    with each message, to follow one lock-step step across processes: ``take <topic>`` when an Inbox
+    starts checking a message, ``run <function>`` when the control thread starts a posted call, ``done
+    <function>`` when it returns, ``pub <topic>`` when a message is handed to rclpy. Enabled by
+    :data:`TRACE_ENV` (off by default: it wraps those three methods); ``dump(name)`` writes
+    ``<dir>/<name>-<pid>.trace.json``: a list of [t, event]."""
+
+    def __init__(self, directory: str) -> None:
+        from rclpy.publisher import Publisher
+
+        from .inbox import Inbox
+
+        self.directory = directory
+        self.events: list[tuple[float, str]] = []
+        note = self.events.append  # list.append is atomic under the GIL: any thread may note
+        clock = time.monotonic
+        publish, handle, run_call = Publisher.publish, Inbox.handle, ControlLoop._call
+
+        def traced_publish(pub, msg):
+            note((clock(), f"pub {pub.topic_name}"))
+            return publish(pub, msg)
+
+        def traced_handle(inbox, data, size, gid):
+            note((clock(), f"take {inbox.resolved}"))
+            return handle(inbox, data, size, gid)
+
+        def traced_call(loop, fn, args):
+            name = getattr(fn, "__name__", str(fn))
+            topic = getattr(getattr(fn, "__self__", None), "resolved", "")  # an Inbox's delivery
+            name = f"{name} {topic}" if topic else name
+            note((clock(), f"run {name}"))
+            try:
+                return run_call(fn, args)
+            finally:
+                note((clock(), f"done {name}"))
+
+        Publisher.publish = traced_publish  # type: ignore[method-assign]
+        Inbox.handle = traced_handle  # type: ignore[method-assign]
+        ControlLoop._call = traced_call  # type: ignore[method-assign, assignment]
+
+    @classmethod
+    def from_env(cls) -> StepTrace | None:
+        import os
+
+        directory = os.environ.get(TRACE_ENV, "")
+        return cls(directory) if directory else None
+
+    def dump(self, name: str) -> str:
+        import json
+        import os
+
+        os.makedirs(self.directory, exist_ok=True)
+        path = os.path.join(self.directory, f"{name}-{os.getpid()}.trace.json")
+        with open(path, "w") as f:
+            json.dump(self.events, f)
+        return path
 
 
 class ThreadProfiles:
@@ -256,6 +322,10 @@ class ControlLoop:
         with self._lock:
             return len(self._queue)
 
+    @staticmethod
+    def _call(fn: Callable, args: tuple) -> None:
+        fn(*args)
+
     def _run(self) -> None:
         while True:
             with self._lock:
@@ -264,7 +334,7 @@ class ControlLoop:
                 _key, (fn, args) = self._queue.popitem(last=False)
             self.busy_since = time.monotonic()
             try:
-                fn(*args)
+                self._call(fn, args)
             except FatalNodeError:
                 raise
             except Exception as err:  # one bad call must not end the node

@@ -35,8 +35,21 @@ class Ops:
     stack: Callable[[list[Any]], Any]  # list of scalars (or rows) -> column vector (or matrix)
 
 
+def _numpy_stack(items: list[Any]) -> Any:
+    """Stack scalars (or equal-shaped rows) along a new first axis, broadcasting mixed shapes.
+
+    ``np.array`` first: for same-shaped items (the plant's scalars, every step of every RK4 stage) it
+    is the same copy as ``np.stack`` at a fraction of the cost (no broadcast views); only mixed
+    shapes (a scalar beside (K,) batches) need the broadcast."""
+    try:
+        stacked = np.array(items)
+    except ValueError:  # ragged: a scalar beside batches
+        return np.stack(np.broadcast_arrays(*items))
+    return stacked
+
+
 NUMPY = Ops(name="numpy", sin=np.sin, cos=np.cos, abs=np.abs, sqrt=np.sqrt, exp=np.exp, fmax=np.maximum,
-            stack=lambda items: np.stack(np.broadcast_arrays(*items)))
+            stack=_numpy_stack)
 
 CASADI = Ops(name="casadi", sin=ca.sin, cos=ca.cos, abs=ca.fabs, sqrt=ca.sqrt, exp=ca.exp, fmax=ca.fmax,
              stack=lambda items: ca.vertcat(*items))
