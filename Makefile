@@ -59,9 +59,19 @@ $(BUILD_STAMP): $(VENV_STAMP) $(BUILD_INPUTS)
 	@rm -f log-build.txt
 	@touch $@
 
-build: $(BUILD_STAMP)
+# The solvers' compiled C code (auv_core.casadi_runtime's cache), built here rather than by the first
+# mission: scripts/precompile.py builds the planner and tracker every shipped scene and profile gives,
+# which fills the cache with the keys the nodes look up. Redone when the core, a scene or a profile
+# changes (a changed problem has a new key; the old files stay valid for their own).
+CACHE_STAMP := .cache/auv_core/.precompiled.stamp
+$(CACHE_STAMP): $(BUILD_STAMP) $(wildcard src/auv_core/*.py src/auv_core/scenes/* src/auv_core/profiles/*)
+	@mkdir -p $(dir $@)
+	$(RUN) $(PY) scripts/precompile.py --quiet
+	@touch $@
 
-mission: $(BUILD_STAMP)
+build: $(BUILD_STAMP) $(CACHE_STAMP)
+
+mission: $(BUILD_STAMP) $(CACHE_STAMP)
 	$(RUN) $(PY) scripts/run_mission.py $(MISSION_ARGS)
 
 # mypy (config: mypy.ini) on explicit paths from the repo root: lint checks the core (strictly) and the
@@ -78,7 +88,7 @@ lint: $(VENV_STAMP)
 typecheck-core: $(VENV_STAMP)
 	$(MYPY) $(MYPY_CORE)
 
-pytest: $(BUILD_STAMP)
+pytest: $(BUILD_STAMP) $(CACHE_STAMP)
 	$(RUN) $(PY) -m pytest $(PYTEST_ARGS)
 
 test: lint pytest

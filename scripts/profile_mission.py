@@ -12,12 +12,17 @@ time. Profiling slows every Python call (~2x): the areas' *shares* are what it m
 Per step means the stepping alone: two profiled runs, the full mission and a ``--short-duration``
 one (1 s of sim time: 5 steps), and their difference divided by the difference of their steps, so
 start-up (solver builds, configuration), the drain and shutdown cancel out.
+
+``--trace``: one run unprofiled with step traces instead (``AUV_STEP_TRACE_DIR``: every Inbox take,
+control-thread call and publish timestamped in CLOCK_MONOTONIC, one clock for all processes), printed
+as the timeline of a median step: which process does what, how many ms after the simulator's odometry.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import pstats
 import subprocess
@@ -120,6 +125,64 @@ def profiled_mission(args, out: Path, extra: list[str]) -> tuple[dict, dict] | N
     return summary, {p.stem.rsplit("-", 1)[0]: breakdown(p) for p in sorted(prof.glob("*.pstats"))}
 
 
+def step_timeline(directory: Path, skip: int = 5) -> tuple[float, list[tuple[float, str, str, int]]]:
+    """From the nodes' step traces (``auv_msgs_py.node_runtime.StepTrace``): the median step [ms]
+    (simulator odometry to odometry) and, per (process, event), the median time of its first
+    occurrence after the step's odometry [ms], with how many steps had it; start-up steps skipped."""
+    import statistics
+
+    events: list[tuple[float, str, str]] = []
+    for path in directory.glob("*.trace.json"):
+        who = path.name.rsplit("-", 1)[0]
+        events += [(t, who, e) for t, e in json.loads(path.read_text())]
+    events.sort()
+    odom = [t for t, who, e in events if who == "auv_sim" and e == "pub /odom"]
+    steps = list(zip(odom[skip:-2], odom[skip + 1:-1], strict=True))
+    if not steps:
+        return math.nan, []
+    offsets: dict[tuple[str, str], list[float]] = defaultdict(list)
+    i = 0
+    for a, b in steps:
+        while i < len(events) and events[i][0] < a:
+            i += 1
+        seen: dict[tuple[str, str], float] = {}
+        j = i
+        while j < len(events) and events[j][0] < b:
+            seen.setdefault((events[j][1], events[j][2]), events[j][0] - a)
+            j += 1
+        for key, dt in seen.items():
+            offsets[key].append(1000.0 * dt)
+    rows = sorted((statistics.median(v), who, e, len(v)) for (who, e), v in offsets.items())
+    return 1000.0 * statistics.median(b - a for a, b in steps), rows
+
+
+def traced(args) -> int:
+    """One mission with step traces; the timeline of a median step."""
+    out = (args.out / "trace").resolve()
+    trace = out / "traces"
+    trace.mkdir(parents=True, exist_ok=True)
+    for old in trace.glob("*.trace.json"):
+        old.unlink()
+    env = dict(os.environ, AUV_STEP_TRACE_DIR=str(trace))
+    proc = subprocess.run([sys.executable, REPO / "scripts" / "run_mission.py", "--scene", args.scene,
+                           "--out", out, "--quiet", "--no-plots"], env=env, capture_output=True, text=True,
+                          check=False)
+    if proc.returncode != 0:
+        print(f"mission failed:\n{proc.stderr[-2000:]}", file=sys.stderr)
+        return 1
+    step_ms, rows = step_timeline(trace)
+    if args.json:
+        print(json.dumps({"step_ms": step_ms, "timeline": [
+            {"ms": ms, "process": who, "event": e, "steps": n} for ms, who, e, n in rows]}, indent=2))
+        return 0
+    print(f"mission {args.scene}, traced: median step {step_ms:.2f} ms; a step's events, median ms after the "
+          f"simulator's odometry (take: an Inbox starts checking; run/done: the control thread; pub: "
+          f"handed to rclpy):")
+    for ms, who, e, n in rows:
+        print(f"  {ms:7.2f}  {who:<14} {e}  (in {n} steps)")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scene", default="fig4")
@@ -128,7 +191,11 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="one JSON object instead of the tables")
     ap.add_argument("--short-duration", type=float, default=1.0,
                     help="sim s of the short run subtracted from the full one (start-up, shutdown)")
+    ap.add_argument("--trace", action="store_true",
+                    help="instead: one traced (not profiled) run and the timeline of a median step")
     args = ap.parse_args(argv)
+    if args.trace:
+        return traced(args)
     # Two runs, the same but for their length: their difference is the stepping alone (start-up,
     # configuration and shutdown cancel), per step.
     short = profiled_mission(args, args.out / "short", ["--duration", str(args.short_duration),
