@@ -21,8 +21,8 @@ import time
 
 from auv_core.casadi_runtime import default_cache_dir
 from auv_core.mission import Mission
-from auv_core.plant_profile import load_profile, shipped_profiles
 from auv_core.planner import EventTriggeredPlanner
+from auv_core.plant_profile import load_profile, shipped_profiles
 from auv_core.scene import load_scene, shipped_scenes
 from auv_core.tracker import LmpcTracker
 
