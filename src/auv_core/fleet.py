@@ -11,7 +11,7 @@ fit's largest residual e = max_k ‖q_k − p_j − w τ_k‖, so the planner's 
 (the OCP, the hazard, the plan check) covers j's announced path over the window without a change to
 the planner. A plan is not trusted blindly: stale (older than ``max_age``), over (t past its end),
 disagreeing with the observed position by more than ``position_tolerance``, too short to fit, or
-bending more than ``max_fit_residual`` from a line: constant velocity.
+bending more than ``max_fit_residual`` from a line, or faster than ``max_speed``: constant velocity.
 
 Between samples: vehicle against vehicle is checked at every plant substep (the simulators'
 ``substep_positions``), with :func:`auv_core.geometry.gaps`, the helper of obstacle contacts.
@@ -42,6 +42,7 @@ from .models import body_to_world_rate
 from .obstacles import ObstacleState
 from .plan import Plan
 from .planner import STATUS_NO_PLAN, EventTriggeredPlanner, GoalRejected
+from .planner_params import PlannerParams
 from .reference import PlanReference, extend_plan
 from .scene import SCENE_LIMITS, VEHICLE_OBSTACLE_ID_BASE, ObstacleSpec, Scene, VehicleSpec, vehicle_scene
 from .simulator import Simulator
@@ -54,7 +55,8 @@ PRED_CV = "constant_velocity"           # sharing off, or no plan heard
 PRED_STALE = "stale_plan"               # its plan is older than max_age, or over
 PRED_DISAGREES = "plan_disagrees"       # its plan is not where it is seen
 PRED_BENT = "plan_bends"                # its plan is too far from a line over the window (or too short)
-PREDICTIONS = (PRED_PLAN, PRED_CV, PRED_STALE, PRED_DISAGREES, PRED_BENT)
+PRED_TOO_FAST = "plan_too_fast"         # its plan moves faster than a vehicle can (forged or broken)
+PREDICTIONS = (PRED_PLAN, PRED_CV, PRED_STALE, PRED_DISAGREES, PRED_BENT, PRED_TOO_FAST)
 
 
 @dataclass(frozen=True)
@@ -65,12 +67,16 @@ class PlanSharingParams:
     ``max_age`` [s] (> 0): a plan older than this (its first time) is stale. ``position_tolerance`` [m]
     (≥ 0): a plan whose position now is farther than this from the vehicle's observed one is ignored
     (a forged or outdated plan). ``max_fit_residual`` [m] (≥ 0): a plan farther than this from its
-    straight-line fit over the window is not used (the circle would grow beyond use)."""
+    straight-line fit over the window is not used (the circle would grow beyond use). ``max_speed``
+    [m/s] (> 0): a plan whose fitted speed ‖w‖ exceeds it is not used (no vehicle of the fleet is that
+    fast: a forged plan saying "I am leaving at 10 m/s" must not clear the way); default 1.25 × the
+    planner's v_max."""
 
     enabled: bool = False
     max_age: float = 2.5
     position_tolerance: float = 0.3
     max_fit_residual: float = 0.3
+    max_speed: float = 1.25 * PlannerParams.v_max
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
@@ -78,6 +84,7 @@ class PlanSharingParams:
         require_positive("PlanSharingParams.max_age", self.max_age, maximum=3600.0)
         require_non_negative("PlanSharingParams.position_tolerance", self.position_tolerance, maximum=100.0)
         require_non_negative("PlanSharingParams.max_fit_residual", self.max_fit_residual, maximum=100.0)
+        require_positive("PlanSharingParams.max_speed", self.max_speed, maximum=100.0)
 
 
 def vehicle_obstacle_id(index: int) -> int:
@@ -117,6 +124,8 @@ def vehicle_obstacle(index: int, t: float, position: Sequence[float] | np.ndarra
     residual = float(np.max(np.hypot(*(q - np.outer(tau, w)).T)))
     if residual > sharing.max_fit_residual:
         return cv, PRED_BENT
+    if math.hypot(float(w[0]), float(w[1])) > sharing.max_speed:
+        return cv, PRED_TOO_FAST
     return ObstacleState(oid, p, radius + residual, (float(w[0]), float(w[1]))), PRED_PLAN
 
 

@@ -12,6 +12,7 @@ from auv_core.fleet import (
     PRED_DISAGREES,
     PRED_PLAN,
     PRED_STALE,
+    PRED_TOO_FAST,
     PlanSharingParams,
     fleet_missions,
     pair_clearance,
@@ -101,6 +102,10 @@ def test_a_fresh_agreeing_plan_predicts_where_the_vehicle_goes_and_a_bad_one_fal
     times = 10.0 + 0.2 * np.arange(11)
     turning = Plan(times, np.column_stack([np.cos(times - 10.0), np.sin(times - 10.0), times]))
     assert vehicle_obstacle(0, 10.0, (1.0, 0.0), (0.0, 0.0), 0.17, turning, 2.0, on)[1] == PRED_BENT
+    # A forged plan that starts where the vehicle is and says it leaves at 10 m/s clears nothing.
+    leaving = _straight_plan(10.0, (1.0, 2.0), (10.0, 0.0))
+    ob, how = vehicle_obstacle(3, 10.0, (1.0, 2.0), (0.0, 0.0), 0.17, leaving, 2.0, on)
+    assert how == PRED_TOO_FAST and ob.velocity == (0.0, 0.0)
 
 
 def test_vehicle_contact_between_samples_is_detected():
