@@ -456,6 +456,10 @@ def run(args) -> int:
     except SceneError as err:
         print(f"run_mission: {err}", file=sys.stderr)
         return EXIT_CONFIG
+    if scene.is_fleet and args.obstacles == "sonar":
+        print(f"run_mission: --obstacles sonar is for one vehicle: the fleet simulator has no sonar "
+              f"(scene {scene.name!r} has {len(scene.vehicles)} vehicles; docs/SENSING.md)", file=sys.stderr)
+        return EXIT_CONFIG
     if scene.is_fleet:  # several vehicles: one fleet simulator, a planner and a tracker per vehicle
         import fleet_mission
 
