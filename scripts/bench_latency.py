@@ -75,6 +75,7 @@ def measure(mode: str, steps: int, warmup: int, gap_s: float, domain: int,
     split) or the bare echo node (``mode`` echo)."""
     split = mode == "split"
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
     from nav_msgs.msg import Path as PathMsg
@@ -102,6 +103,15 @@ def measure(mode: str, steps: int, warmup: int, gap_s: float, domain: int,
             arrived.setdefault(round(cv.time_to_sec(msg.header.stamp), 6), (now, cv.tau_from_wrench(msg)))
 
         node.create_subscription(WrenchStamped, topics.WRENCH, on_wrench, topics.CONTROL_QOS)
+        phases = {"True": 0, "False": 0}  # the node's step reports: feedback-only (prepared) or full steps
+
+        def on_diagnostics(msg: DiagnosticArray) -> None:
+            for status in msg.status:
+                for kv in status.values:
+                    if kv.key == "prepared" and kv.value in phases:
+                        phases[kv.value] += 1
+
+        node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, topics.DIAGNOSTICS_QOS)
         deadline = time.monotonic() + 60.0
         while odom_pub.get_subscription_count() == 0 or node.count_publishers(topics.WRENCH) == 0:
             rclpy.spin_once(node, timeout_sec=0.05)
@@ -137,6 +147,7 @@ def measure(mode: str, steps: int, warmup: int, gap_s: float, domain: int,
                 "p50_ms": float(np.percentile(lat, 50)),
                 "p90_ms": float(np.percentile(lat, 90)), "p99_ms": float(np.percentile(lat, 99)),
                 "max_ms": float(lat.max()), "mean_ms": float(lat.mean()),
+                "reported_prepared_steps": phases["True"], "reported_full_steps": phases["False"],
                 "final_error_m": float(np.hypot(x[1], x[2]))}
     finally:
         node.destroy_node()  # type: ignore[no-untyped-call]
