@@ -9,9 +9,11 @@ stepping step, split by area (the file a function lives in: rclpy's executor, pu
 Inbox, conversions, diagnostics, the core's maths, CasADi, ...), and its heaviest functions by own
 time. Profiling slows every Python call (~2x): the areas' *shares* are what it measures, the speed is
 ``scripts/bench_mission.py``'s. The .pstats files stay in ``OUT/profile`` for ``python -m pstats``.
-Per step means the stepping alone: two profiled runs, the full mission and a ``--short-duration``
-one (1 s of sim time: 5 steps), and their difference divided by the difference of their steps, so
-start-up (solver builds, configuration), the drain and shutdown cancel out.
+Per step means the stepping alone: two profiled runs, a ``--full-duration`` one (40 s of sim time,
+200 steps, not stopping at the goal: the vehicle then keeps station, the lock-step overhead is the same)
+and a ``--short-duration`` one (1 s: 5 steps), and their difference divided by the difference of their
+steps, so start-up (solver builds, configuration), the drain and shutdown cancel out (their variation
+between runs, ~0.1-0.3 s of CPU on a loaded machine, is what is left: ~1 ms per step).
 
 ``--trace``: one run unprofiled with step traces instead (``AUV_STEP_TRACE_DIR``: every Inbox take,
 control-thread call and publish timestamped in CLOCK_MONOTONIC, one clock for all processes), printed
@@ -191,6 +193,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="one JSON object instead of the tables")
     ap.add_argument("--short-duration", type=float, default=1.0,
                     help="sim s of the short run subtracted from the full one (start-up, shutdown)")
+    ap.add_argument("--full-duration", type=float, default=40.0,
+                    help="sim s of the full run (long, so start-up's variation is small per step)")
     ap.add_argument("--trace", action="store_true",
                     help="instead: one traced (not profiled) run and the timeline of a median step")
     args = ap.parse_args(argv)
@@ -200,7 +204,8 @@ def main(argv=None) -> int:
     # configuration and shutdown cancel), per step.
     short = profiled_mission(args, args.out / "short", ["--duration", str(args.short_duration),
                                                         "--no-stop-at-goal"])
-    full = profiled_mission(args, args.out / "full", [])
+    full = profiled_mission(args, args.out / "full", ["--duration", str(args.full_duration),
+                                                      "--no-stop-at-goal"])
     if short is None or full is None:
         return 1
     steps = int(full[0]["steps"]) - int(short[0]["steps"])

@@ -1,0 +1,46 @@
+"""The measuring tools of docs/PERFORMANCE.md: the bare lock-step bench_mission compares missions with,
+and the per-thread profiles profile_mission reads."""
+
+import json
+import pstats
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.ros
+def test_the_bare_lockstep_acks_every_step_and_reports_its_rate(ros_env):
+    proc = subprocess.run([sys.executable, REPO / "scripts" / "bare_lockstep.py", "--steps", "30", "--json"],
+                          env=ros_env, capture_output=True, text=True, timeout=120, check=False)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert result["steps"] == 30 and result["sim_s"] == pytest.approx(6.0)
+    assert result["wall_s"] > 0 and result["rtf"] == pytest.approx(result["sim_s"] / result["wall_s"])
+
+
+def test_thread_profiles_see_work_done_in_other_threads(tmp_path):
+    # In a child: the profiles hook every thread of the process it is created in.
+    script = textwrap.dedent("""
+        import os, sys, threading
+        os.environ["AUV_PROFILE_DIR"] = sys.argv[1]
+        from auv_msgs_py.node_runtime import ThreadProfiles
+        profiles = ThreadProfiles.from_env()
+        def busy_in_worker_thread():
+            return sum(i * i for i in range(200000))
+        worker = threading.Thread(target=busy_in_worker_thread)
+        worker.start(); worker.join()
+        print(profiles.dump("probe"))
+    """)
+    proc = subprocess.run([sys.executable, "-c", script, str(tmp_path)], capture_output=True, text=True,
+                          timeout=60, check=False)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    path = Path(proc.stdout.strip().splitlines()[-1])
+    assert path.parent == tmp_path and path.name.startswith("probe-")
+    stats = pstats.Stats(str(path)).stats  # type: ignore[attr-defined]
+    worker = [v for k, v in stats.items() if k[2] == "busy_in_worker_thread"]
+    assert worker and worker[0][1] == 1 and worker[0][3] > 0  # one call, CPU time counted
