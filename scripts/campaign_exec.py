@@ -20,13 +20,24 @@ from typing import Any
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
     """The executor options every campaign script shares."""
-    ap.add_argument("--workers", type=int, default=1, metavar="N",
+    ap.add_argument("--workers", type=_worker_arg, default=1, metavar="N",
                     help="local worker processes (0: one per core); each builds its tracker once; "
                          "the rows are identical to the serial run's")
     ap.add_argument("--cluster", metavar="ADDRESS",
                     help="run the jobs on an existing Dask distributed scheduler (e.g. tcp://host:8786; "
                          "its workers need auv_core importable: the same workspace sourced); needs the "
                          "optional extra requirements/cluster.txt")
+
+
+def _worker_arg(text: str) -> int:
+    """``--workers``: an integer ≥ 0, refused by argparse with the flag named otherwise."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ 0, got {text!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ 0 (0: one per core), got {n}")
+    return n
 
 
 def describe(workers: int, cluster: str | None) -> str:
@@ -68,7 +79,11 @@ def _run_dask(fn: Callable[[Any], Any], jobs: list[Any], address: str) -> Iterat
     except ImportError as exc:
         raise SystemExit(f"--cluster {address}: Dask distributed is not installed "
                          f"(pip install -r requirements/cluster.txt): {exc}") from exc
-    with Client(address, timeout=30) as client:  # type: ignore[no-untyped-call]
+    try:
+        client: Any = Client(address, timeout=30)  # type: ignore[no-untyped-call]
+    except (OSError, ValueError, TypeError) as exc:
+        raise SystemExit(f"--cluster {address}: no Dask scheduler reachable there: {exc}") from exc
+    with client:
         # pure=False: two identical jobs are still two runs (no result sharing by hash).
         futures = client.map(fn, jobs, pure=False)
         try:
