@@ -10,8 +10,9 @@ near side of an obstacle: the prior keeps a short arc well posed), the fit's cov
 (JᵀWJ)⁻¹ the centre's measurement covariance R. Each track is a constant-velocity Kalman filter on
 (x, y, ẋ, ẏ) with white-acceleration process noise σ_a; detections are associated to the predicted
 tracks by Mahalanobis distance d² = νᵀ S⁻¹ ν (gated at ``gate_chi2``), greedily by increasing d². A
-detection no track takes starts a tentative track, confirmed after ``birth_hits`` hits (it then gets
-the next id; ids are never reused) and dropped after 2 misses; a confirmed track is deleted after
+detection no track takes starts a tentative track, confirmed after ``birth_hits`` hits (at once when
+its near side is within ``near_birth_range`` of the sensor; it then gets the next id; ids are never
+reused) and dropped after 2 misses; a confirmed track is deleted after
 ``death_misses`` scans in which it should have been seen (in the field of view, within range, not
 occluded by a nearer return) and was not, or when its position σ exceeds ``max_position_sigma``. A
 detection whose centre lies inside a track's circle starts no track, and of two confirmed tracks whose
@@ -41,7 +42,9 @@ class ObstacleTrackingParams:
     ``birth_hits`` k, ``death_misses`` m; ``max_position_sigma`` [m]; ``max_radius`` [m] a fitted
     circle larger than this is split into smaller ones (a wall, overlapping obstacles);
     ``max_tracks`` at most at once; ``detection_sigma_floor`` [m] the least σ of a fitted centre (a
-    partly occluded arc fits a centre worse than its residuals say)."""
+    partly occluded arc fits a centre worse than its residuals say); ``near_birth_range`` [m]: a new
+    detection whose near side is within this of the sensor is confirmed at its first hit (an obstacle
+    that appears this close cannot wait k scans: at 0.8 m/s the vehicle closes 0.32 m in two more)."""
 
     segment_gap: float = 0.2
     min_points: int = 2
@@ -57,11 +60,12 @@ class ObstacleTrackingParams:
     max_radius: float = 1.0
     max_tracks: int = 64
     detection_sigma_floor: float = 0.04
+    near_birth_range: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("segment_gap", "point_sigma", "radius_prior", "radius_prior_sigma", "accel_sigma",
                      "initial_velocity_sigma", "gate_chi2", "max_position_sigma", "max_radius",
-                     "detection_sigma_floor"):
+                     "detection_sigma_floor", "near_birth_range"):
             require_positive(f"ObstacleTrackingParams.{name}", getattr(self, name), maximum=1e3)
         for name, low, high in (("min_points", 1, 1000), ("birth_hits", 1, 100), ("death_misses", 1, 1000),
                                 ("max_tracks", 1, 1024)):
@@ -315,7 +319,8 @@ class ObstacleTracker:
                 cov[:2, :2] = det.cov
                 cov[2, 2] = cov[3, 3] = p.initial_velocity_sigma**2
                 self.tracks.append(Track(x, cov, det.radius, det.radius_var, t, born=t))
-                if p.birth_hits <= 1:
+                near = float(np.hypot(*(det.center - pose[:2]))) - det.radius <= p.near_birth_range
+                if p.birth_hits <= 1 or near:
                     self.tracks[-1].id = self._next_id
                     self._next_id += 1
         return self.estimates()

@@ -162,3 +162,11 @@ def test_the_closed_loop_with_the_sonar_reaches_fig4_on_tracked_obstacles():
     assert seen and all(o.position_sigma > 0.0 for o in seen)
     for o in truth:
         assert min(math.dist(o.center, e.center) for e in seen) < 0.1
+
+
+def test_an_obstacle_appearing_close_is_confirmed_at_its_first_scan():
+    """k hits cost 0.4 s; an obstacle that pops up 0.4 m from the vehicle is planned around at once."""
+    def world(t):
+        return [ObstacleState(1, (4.0, 0.0), 0.3)] + ([ObstacleState(2, (0.0, 0.7), 0.3)] if t >= 1.0 else [])
+    _, out = _run(world, 8)
+    assert [len(o) for o in out] == [0, 0, 1, 1, 1, 2, 2, 2]   # far: after 3 hits; near: at once (t = 1.0)
