@@ -13,7 +13,7 @@ import pytest
 from auv_core.campaign import SHIPPED, SceneJob, run_scene
 
 ROOT = Path(__file__).resolve().parents[1]
-SEEDS = range(5, 9)
+SEEDS = range(5, 8)  # 3 scenes on 2 workers: one worker reuses its tracker
 ARGS = ["--scenes", str(len(SEEDS)), "--seed", str(SEEDS[0]), "--appearing", "0.15"]
 
 
