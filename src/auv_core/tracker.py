@@ -559,10 +559,10 @@ class LmpcTracker:
         its own measurement as without the split. Returns whether a QP was prepared (False: split off, no
         step since the last preparation, or the prediction was not finite)."""
         started = time.perf_counter()
+        if not self.params.rti_split or self._last_step is None or self._reference is None:
+            return False  # (a second call after one step keeps the first preparation)
         last, self._last_step = self._last_step, None
         self._prepared = None
-        if not self.params.rti_split or last is None or self._reference is None:
-            return False
         t_prev, x_prev = last
         p = self.params
         t = t_prev + p.sample_time

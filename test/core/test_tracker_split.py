@@ -64,13 +64,17 @@ def test_a_step_it_was_not_prepared_for_is_a_full_step():
     tracker = LmpcTracker(TrackerParams(rti_split=True))
     tracker.set_reference(reference)
     r = tracker.step(0.0, X0)
-    assert tracker.prepare() and not tracker.prepare()  # one preparation per step
+    assert tracker.prepare() and not tracker.prepare()  # one preparation per step; the second keeps it
     x = falcon_step(X0, r.tau, T, MODEL, substeps=10)
-    late = tracker.step(2 * T, x)  # a lost odometry message: not the prepared time
+    r = tracker.step(T, x)
+    assert r.prepared
+    assert tracker.prepare()
+    x = falcon_step(x, r.tau, T, MODEL, substeps=10)
+    late = tracker.step(3 * T, x)  # a lost odometry message: not the prepared time (2 T)
     assert not late.prepared and np.all(np.isfinite(late.tau))
     assert tracker.prepare()
     tracker.set_reference(SineReference(), reset_integral=False)  # a new plan between the phases
-    assert not tracker.step(3 * T, x).prepared
+    assert not tracker.step(4 * T, x).prepared
     assert not LmpcTracker(TrackerParams()).prepare()  # split off: prepare() does nothing
 
 
