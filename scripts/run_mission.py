@@ -349,8 +349,10 @@ def bring_up(r: Run, monitor, timeout: float = CONFIGURE_TIMEOUT_S) -> bool:
     """Configure the managed nodes in :data:`MANAGED` order, wait until the recorder has subscribed to
     every topic of :data:`RECORDED_FROM_START` (their publishers exist once configured), then activate
     them in the same order; False (outcome set) if one refuses or does not answer."""
+    # alive: a node that exits while configuring (a refused parameter) ends the wait at once.
     clients = [LifecycleClient(monitor.node, f"/{NODES[role].node_name}", spin=True,
-                               executor=monitor.executor, timeout=timeout) for role in MANAGED]
+                               executor=monitor.executor, timeout=timeout, alive=r.children[role].alive)
+               for role in MANAGED]
     try:
         for phase in ("configure", "activate"):
             for role, client in zip(MANAGED, clients, strict=True):

@@ -52,6 +52,8 @@ GOAL_STATE = {"configure": INACTIVE, "activate": ACTIVE, "deactivate": INACTIVE,
 #: before the server has matched the client's response reader ("failed to send response (timeout)"),
 #: which wait_for_service does not rule out, so a first request just after discovery can go unanswered.
 STATE_RETRY_S = 2.0
+#: [s] how often a wait checks that the target process still runs (LifecycleClient ``alive``)
+ALIVE_POLL_S = 0.25
 
 
 class LifecycleError(RuntimeError):
@@ -157,11 +159,14 @@ class LifecycleClient:
     ``processes.GraphProbe``'s); ``spin=False`` (default): ``node`` is spun by an executor in another
     thread and the call waits for the answer. Each call raises :class:`LifecycleError` naming the node
     and the transition when the service does not appear or answer within ``timeout`` [s], or the
-    transition is refused."""
+    transition is refused. ``alive``: whether the target's process still runs (e.g.
+    ``NodeProcess.alive``); every wait then ends within :data:`ALIVE_POLL_S` of its exit, with a
+    LifecycleError saying so, instead of running out the whole ``timeout`` on a node that is gone."""
 
     def __init__(self, node, target: str, *, spin: bool = False, timeout: float = 10.0,
-                 executor=None) -> None:
+                 executor=None, alive: Callable[[], bool] | None = None) -> None:
         self.node = node
+        self.alive = alive
         self.executor = executor
         self.target = target.rstrip("/")
         self.spin = spin
@@ -177,7 +182,7 @@ class LifecycleClient:
             try:
                 return self._call(self._get, GetState.Request(), "get_state", wait).current_state.label
             except LifecycleError:
-                if time.monotonic() >= deadline:
+                if time.monotonic() >= deadline or (self.alive is not None and not self.alive()):
                     raise
 
     def transition(self, label: str) -> str:
@@ -194,7 +199,7 @@ class LifecycleClient:
                 return GOAL_STATE[label]
             raise
         if not answer.success:
-            raise LifecycleError(f"{self.target}: {label} refused or failed (now {self.state()})")
+            raise LifecycleError(f"{self.target}: {label} refused or failed (now {self._state_now()})")
         return self.state()
 
     def configure(self) -> str:
@@ -218,24 +223,52 @@ class LifecycleClient:
             self.configure()
         return self.activate() if self.state() == INACTIVE else self.state()
 
+    def _state_now(self) -> str:
+        """The state for a message: one short ask (a node that refused may be exiting), else 'unknown'."""
+        try:
+            return self._call(self._get, GetState.Request(), "get_state", STATE_RETRY_S).current_state.label
+        except LifecycleError:
+            return "unknown"
+
     def close(self) -> None:
         self.node.destroy_client(self._change)
         self.node.destroy_client(self._get)
 
     def _call(self, client, request, what: str, timeout: float | None = None):
         timeout = self.timeout if timeout is None else timeout
-        if not client.wait_for_service(timeout_sec=self.timeout):
+        if not self._wait(lambda: client.wait_for_service(timeout_sec=self._slice(self.timeout)),
+                          self.timeout):
             raise LifecycleError(f"{self.target}: no lifecycle service for {what} within {self.timeout:g} s "
-                                 f"(not a managed node, or not running)")
+                                 f"(not a managed node, or not running){self._gone()}")
         future = client.call_async(request)
-        if self.spin:
-            rclpy.spin_until_future_complete(self.node, future, executor=self.executor,
-                                             timeout_sec=timeout)
-        else:
-            done = threading.Event()
-            future.add_done_callback(lambda _: done.set())
-            done.wait(timeout)
-        if not future.done() or future.result() is None:
+        done = threading.Event()
+        future.add_done_callback(lambda _: done.set())
+
+        def answered() -> bool:
+            if self.spin:
+                rclpy.spin_until_future_complete(self.node, future, executor=self.executor,
+                                                 timeout_sec=self._slice(timeout))
+            else:
+                done.wait(self._slice(timeout))
+            return future.done()
+
+        if not self._wait(answered, timeout) or future.result() is None:
             client.remove_pending_request(future)
-            raise LifecycleError(f"{self.target}: {what} not answered within {timeout:g} s")
+            raise LifecycleError(f"{self.target}: {what} not answered within {timeout:g} s{self._gone()}")
         return future.result()
+
+    def _slice(self, timeout: float) -> float:
+        return timeout if self.alive is None else min(timeout, ALIVE_POLL_S)
+
+    def _wait(self, attempt: Callable[[], bool], timeout: float) -> bool:
+        """Repeat ``attempt`` (each waits at most ``_slice``) until it succeeds, ``timeout`` [s] pass or
+        the target's process is gone."""
+        deadline = time.monotonic() + timeout
+        while True:
+            if attempt():
+                return True
+            if time.monotonic() >= deadline or (self.alive is not None and not self.alive()):
+                return False
+
+    def _gone(self) -> str:
+        return "" if self.alive is None or self.alive() else " (its process has exited)"

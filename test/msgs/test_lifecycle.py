@@ -116,7 +116,7 @@ def test_an_unanswered_request_is_retried_or_checked_not_repeated():
         return SimpleNamespace(current_state=SimpleNamespace(label=lc.INACTIVE))
 
     client = lc.LifecycleClient.__new__(lc.LifecycleClient)
-    client.target, client.timeout, client._get, client._change = "/n", 5.0, None, None
+    client.target, client.timeout, client._get, client._change, client.alive = "/n", 5.0, None, None, None
     client._call = fake_call
     assert client.state() == lc.INACTIVE and calls == ["get_state", "get_state"]
     calls.clear()
@@ -132,3 +132,23 @@ def test_an_unanswered_request_is_retried_or_checked_not_repeated():
         client._call = lost_activate
         client.transition("activate")  # not active afterwards: the error stands
     assert calls == ["activate", "get_state"]
+
+
+@pytest.mark.ros
+def test_a_target_whose_process_has_exited_ends_the_wait_at_once(observer):
+    """run_mission's planner refusing its parameters exits while being configured: the client must say
+    so at once, not wait out its whole configure timeout (it once ran past a test's 180 s)."""
+    node, _ = observer
+    gone = LifecycleClient(node, "/exited_peer", timeout=3600.0, alive=lambda: False)
+    raised = []
+
+    def configure():
+        try:
+            gone.configure()
+        except LifecycleError as err:
+            raised.append(str(err))
+
+    thread = threading.Thread(target=configure, daemon=True)
+    thread.start()
+    thread.join(TIMEOUT_S)  # fails only if the wait ran on towards its hour
+    assert raised and "its process has exited" in raised[0], raised
