@@ -370,7 +370,9 @@ def steady_clock():
 class LockstepPeriodGuard:
     """In lock-step every node steps once per simulator step, so its own control period must equal the
     simulator's: ``observe(t)`` on each accepted odometry stamp [s] checks the first interval and raises
-    FatalNodeError naming both values when they differ (a node started by hand with another period)."""
+    FatalNodeError naming both values when they differ (a node started by hand with another period).
+    A stamp that does not advance (the same odometry delivered twice, e.g. by both of the Inbox's
+    readers under load) is no interval and decides nothing: it once made a tracker exit on "0.0 s"."""
 
     def __init__(self, node_name: str, parameter: str, period: float, enabled: bool = True):
         self._label = f"{node_name} (parameter {parameter})"
@@ -379,6 +381,8 @@ class LockstepPeriodGuard:
         self._last: float | None = None
 
     def observe(self, t: float) -> None:
+        if self._last is not None and t <= self._last:
+            return
         if not self._done and self._last is not None:
             from auv_core.config import check_period
 
