@@ -362,7 +362,7 @@ def _plan_step(m: _Member, members: Sequence[_Member], seen: Sequence[tuple[np.n
 # Seeded random fleet scenes (the soak's --fleet)
 
 
-def random_fleet_scene(seed: int, n_vehicles: int, *, n_obstacles: tuple[int, int] = (0, 4),
+def random_fleet_scene(seed: int, n_vehicles: int, *, n_obstacles: tuple[int, int] = (1, 5),
                        radius: tuple[float, float] = (0.15, 0.35), speed: tuple[float, float] = (0.0, 0.1),
                        ring: float = 3.0, duration: float = 60.0) -> Scene:
     """A reproducible fleet scene: ``n_vehicles`` starts on a circle of radius ``ring`` [m] at random
