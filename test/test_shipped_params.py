@@ -93,31 +93,61 @@ def declared_parameters(module_name: str) -> _RecordingNode:
     if any(isinstance(c, ast.Call) and isinstance(c.func, ast.Name) and c.func.id == "declare_frames"
            for c in ast.walk(tree)):
         frames.declare_dataclass(recorder, frames.FrameParams)  # what declare_frames(node) declares
-    # declare_dataclass(node, Cls, prefix, overrides, ...) and LiveParameters.declare(key, Cls, prefix,
-    # overrides, ...): the class is the second argument of both.
-    calls = [
+    for where_module, calls in _declaring_calls(module, tree):
+        for call in calls:
+            _declare_as_the_call_does(recorder, where_module, call)
+    return recorder
+
+
+def _declare_calls(tree) -> list:
+    """declare_dataclass(node, Cls, prefix, overrides, ...) and LiveParameters.declare(key, Cls, prefix,
+    overrides, ...) calls in ``tree``: the class is the second argument of both."""
+    return [
         c for c in ast.walk(tree)
         if isinstance(c, ast.Call) and (
             (isinstance(c.func, ast.Name) and c.func.id == "declare_dataclass")
             or (isinstance(c.func, ast.Attribute) and c.func.attr == "declare"
                 and ast.unparse(c.func.value).endswith("live")))
     ]
-    assert calls, f"{module_name}: no declare_dataclass(...) call found; teach this test how it declares"
-    for call in calls:
-        where = f"{module_name}:{call.lineno}: {ast.unparse(call)}"
-        assert len(call.args) >= 2 and isinstance(call.args[1], ast.Name), f"{where}: class not a plain name"
-        cls = getattr(module, call.args[1].id)
-        kwargs = {}
-        for i, key in enumerate(("prefix", "overrides")):
-            node = call.args[2 + i] if len(call.args) > 2 + i else None
-            node = next((kw.value for kw in call.keywords if kw.arg == key), node)
-            if node is not None:
-                try:
-                    kwargs[key] = ast.literal_eval(node)
-                except ValueError:
-                    raise AssertionError(f"{where}: {key} is not a literal; teach this test") from None
-        module.declare_dataclass(recorder, cls, **kwargs)
-    return recorder
+
+
+def _declaring_calls(module: ModuleType, tree) -> list[tuple[ModuleType, list]]:
+    """The node module's own declaring calls, and those of each auv_msgs_py class it constructs with
+    itself as the node (e.g. ``PeerPlans(self, ...)`` declares ``plan_sharing.*`` for the planner)."""
+    found = [(module, _declare_calls(tree))]
+    assert found[0][1], f"{module.__name__}: no declare_dataclass(...) call found"
+    # (a node declaring another way: teach this test how)
+    for call in ast.walk(tree):
+        if not (isinstance(call, ast.Call) and isinstance(call.func, ast.Name) and call.args
+                and ast.unparse(call.args[0]) == "self"):
+            continue
+        cls = getattr(module, call.func.id, None)
+        owner = inspect.getmodule(cls) if inspect.isclass(cls) else None
+        if owner is None or owner is module or not owner.__name__.startswith("auv_msgs_py."):
+            continue
+        # Only calls naming a class of that module (LiveParameters declares whatever class it is given).
+        calls = [c for c in _declare_calls(ast.parse(inspect.getsource(cls)))
+                 if len(c.args) >= 2 and isinstance(c.args[1], ast.Name)
+                 and inspect.isclass(getattr(owner, c.args[1].id, None))]
+        if calls:
+            found.append((owner, calls))
+    return found
+
+
+def _declare_as_the_call_does(recorder: _RecordingNode, module: ModuleType, call) -> None:
+    where = f"{module.__name__}:{call.lineno}: {ast.unparse(call)}"
+    assert len(call.args) >= 2 and isinstance(call.args[1], ast.Name), f"{where}: class not a plain name"
+    cls = getattr(module, call.args[1].id)
+    kwargs = {}
+    for i, key in enumerate(("prefix", "overrides")):
+        node = call.args[2 + i] if len(call.args) > 2 + i else None
+        node = next((kw.value for kw in call.keywords if kw.arg == key), node)
+        if node is not None:
+            try:
+                kwargs[key] = ast.literal_eval(node)
+            except ValueError:
+                raise AssertionError(f"{where}: {key} is not a literal; teach this test") from None
+    module.declare_dataclass(recorder, cls, **kwargs)
 
 
 def _flatten(tree: dict, prefix: str = "") -> dict[str, object]:
@@ -201,3 +231,4 @@ def test_the_check_catches_a_misspelled_name_a_changed_value_and_a_wrong_type():
     params = {"v_maxx": 0.8, "T": 0.25, "N_p": 10.0, "event_triggered": True}
     found = problems(params, declared)
     assert [f.split(":")[0] for f in found] == ["v_maxx", "T", "N_p"], found
+

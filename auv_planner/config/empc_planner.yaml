@@ -17,6 +17,7 @@
     # goal: [2.5, 2.0, 0.0]   # x, y, psi [m, m, rad]; unset: wait for a goal on goal_pose
     fixed_point: [0.0, 0.0]    # the trigger's fixed point A [m]
     obstacle_sync: latest      # latest (any source) | exact (the simulator, lock-step)
+    obstacle_source: markers   # markers: the obstacles topic | sonar: tracks from the sonar scan (docs/SENSING.md)
     max_obstacle_markers: 512  # obstacle arrays with more markers are rejected unread (2 per obstacle + 1)
     max_stamp_age_s: 5.0       # inputs stamped more than this before the node's clock are rejected [s] (sim time)
     max_stamp_future_s: 1.0    # ... or more than this after it [s]
@@ -32,3 +33,12 @@
     guide_lookahead: 3.0       # the aim: farthest visible guide point within this along the guide [m]
     guide_stall_time: 6.0      # no progress along the guide this long: re-plan it [s]
     guide_stall_replans: 2     # re-plans without progress before the planner reports stalled
+    # issue 15 (docs/FLEETS.md): the other vehicles of a fleet, read-only (run_mission sets them per vehicle)
+    fleet:
+      vehicles: ""             # the fleet's vehicle names in scene order, comma-separated; "": no fleet
+    plan_sharing:
+      enabled: false           # true: predict the others along their published plans; false: constant velocity
+      max_age: 2.5             # a plan older than this is stale: constant velocity [s]
+      position_tolerance: 0.3  # a plan this far from the vehicle's observed position is ignored [m]
+      max_fit_residual: 0.3    # a plan bending farther than this from a line is not used [m]
+      max_speed: 1.0           # a plan faster than this is not trusted (1.25 v_max) [m/s]

@@ -48,3 +48,14 @@
       obstacle_position_sigma: 0.0   # m, per axis
       obstacle_velocity_sigma: 0.0   # m/s, per axis
       seed: 0
+    sonar:                     # issue 14 (docs/SENSING.md): a LaserScan on `sonar`, body frame
+      enabled: false
+      fov: 6.283185307179586   # field of view [rad] (2π: a 360° scanning sonar)
+      beams: 360
+      range_min: 0.1           # m
+      range_max: 6.0           # m
+      rate: 5.0                # scans per second of sim time (1/(rate·T) a whole number) [Hz]
+      range_sigma: 0.02        # range noise [m]
+      dropout_probability: 0.02      # per beam: no return (inf)
+      false_return_probability: 0.002  # per beam: a return where nothing is
+      seed: 0
