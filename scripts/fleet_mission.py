@@ -18,7 +18,6 @@ bag. Exit 0 only if every vehicle reached without any collision.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import signal
@@ -33,7 +32,7 @@ from auv_msgs_py import bag_io
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.lifecycle import AUTOSTART
 from auv_msgs_py.params import mission_parameters, params_file_text
-from auv_msgs_py.processes import NODES, NodeProcess, read_json, shm_clean
+from auv_msgs_py.processes import NODES, NodeProcess, read_json, shm_clean, strict_json
 
 REPO = Path(__file__).resolve().parents[1]
 EXIT_OK, EXIT_FAILED, EXIT_CONFIG = 0, 1, 2
@@ -93,7 +92,7 @@ def run(args, scene: Scene, scene_path: str, build_mission) -> int:
     summary = fleet_summary(scene, missions, final, bag_dir, outcome, reason, len(children) - 1)
     summary["domain_id"] = did
     summary["plan_sharing"] = args.plan_sharing == "on"
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    (out / "summary.json").write_text(strict_json(summary))
     for name, child in children.items():
         if child.proc.returncode not in (0, None, -signal.SIGINT, -signal.SIGKILL, -signal.SIGTERM):
             print(f"run_mission: {name} exited with {child.proc.returncode}:\n{child.tail()}",

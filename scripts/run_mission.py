@@ -42,7 +42,6 @@ Outcomes (``outcome`` in summary.json) and exit status:
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import random
@@ -71,7 +70,7 @@ from auv_msgs_py import conversions as cv
 from auv_msgs_py.diagnostics import INPUTS_TASK, status_owner
 from auv_msgs_py.lifecycle import AUTOSTART, LifecycleClient, LifecycleError
 from auv_msgs_py.params import DERIVED_PARAMETERS, mission_parameters, params_file_text
-from auv_msgs_py.processes import NODES, GraphProbe, NodeProcess, read_json, shm_clean
+from auv_msgs_py.processes import NODES, GraphProbe, NodeProcess, read_json, shm_clean, strict_json
 
 REPO = Path(__file__).resolve().parents[1]
 RECORDER_NODE = "bag_recorder"  # scripts/bag_recorder.py's default --node-name
@@ -715,7 +714,7 @@ def _finish(r: Run, monitor: Monitor, bag_dir: Path, did: int) -> int:
     summary["mode"] = "realtime" if args.realtime else "lockstep"
     summary["trigger"] = not args.no_trigger
     summary["foreign_publishers"] = {t: sorted(w) for t, w in sorted(monitor.foreign.items())}
-    (r.out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    (r.out / "summary.json").write_text(strict_json(summary))
     if not args.no_plots and summary.get("bag_messages", 0) > 0:
         import plot_bag
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import ctypes
 import json
+import math
 import os
 import select
 import shutil
@@ -42,6 +43,7 @@ __all__ = [
     "read_json",
     "resolve_executable",
     "shm_clean",
+    "strict_json",
     "wait_gone",
 ]
 
@@ -277,6 +279,23 @@ def read_json(path: Path) -> dict | None:
     except (OSError, ValueError):
         return None
     return data if isinstance(data, dict) else None
+
+
+def strict_json(data) -> str:
+    """``data`` as standard JSON (indented, sorted keys, a final newline) with every non-finite float
+    written as null: Python's NaN/Infinity tokens are not JSON, and jq or a browser refuse the whole
+    file (a summary field nobody measured, e.g. the tracking RMSE of a vehicle that never moved)."""
+
+    def clean(value):
+        if isinstance(value, float) and not math.isfinite(value):
+            return None
+        if isinstance(value, dict):
+            return {k: clean(v) for k, v in value.items()}
+        if isinstance(value, (list, tuple)):
+            return [clean(v) for v in value]
+        return value
+
+    return json.dumps(clean(data), indent=2, sort_keys=True, allow_nan=False) + "\n"
 
 
 class Received(list):
