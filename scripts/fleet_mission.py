@@ -11,7 +11,10 @@ first collision, or the scene's duration), a node exits, the wall timeout or a s
 final_distance_m, planner_solves, path_messages, tracking_rmse_m, reached_at_s), ``min_inter_vehicle_m``,
 ``inter_vehicle_collisions``, ``outcome``, ``sim_time_s``, ``wall_time_s`` and
 ``sim_seconds_per_wall_second`` (lock-step speed, printed), ``node_processes``, ``plan_sharing``
-(``--plan-sharing on``: every planner predicts the others along their plans). The outcome and
+(``--plan-sharing on``: every planner predicts the others along their plans), ``obstacle_source``
+(``--obstacles sonar``: every vehicle has a sonar seeing obstacles and the other vehicles, and its planner
+plans among the tracks of its own scans; refused with plan sharing: a track has no vehicle identity). The
+outcome and
 collisions are the simulator's own truth (its outcome file), the solves, plans and tracking from the
 bag. Exit 0 only if every vehicle reached without any collision.
 """
@@ -92,6 +95,7 @@ def run(args, scene: Scene, scene_path: str, build_mission) -> int:
     summary = fleet_summary(scene, missions, final, bag_dir, outcome, reason, len(children) - 1)
     summary["domain_id"] = did
     summary["plan_sharing"] = args.plan_sharing == "on"
+    summary["obstacle_source"] = missions[0].obstacle_source  # sonar: each planner tracks its own scans
     (out / "summary.json").write_text(strict_json(summary))
     for name, child in children.items():
         if child.proc.returncode not in (0, None, -signal.SIGINT, -signal.SIGKILL, -signal.SIGTERM):
@@ -151,7 +155,8 @@ def _commands(args, scene: Scene, scene_path: str, missions, bag_dir: Path, para
             commands[f"{spec.name}/{role}"] = [
                 NODES[role].path(), "--ros-args", "-r", f"__ns:=/{spec.name}", *user, "--params-file",
                 str(path), "-p", "use_sim_time:=true"]
-    sim = {k: v for k, v in mission_parameters(missions[0])["auv_sim"].items() if k in SIM_KEYS}
+    sim = {k: v for k, v in mission_parameters(missions[0])["auv_sim"].items()
+           if k in SIM_KEYS or k.startswith("sonar.")}  # --obstacles sonar: every vehicle's sonar
     sim.update(scene=scene_path, outcome_file=str(sim_state),
                stop_at_goal_m=float(missions[0].goal_tolerance),
                expected_subscribers=3, expected_obstacle_subscribers=2,  # planner, tracker, recorder

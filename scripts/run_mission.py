@@ -457,9 +457,10 @@ def run(args) -> int:
     except SceneError as err:
         print(f"run_mission: {err}", file=sys.stderr)
         return EXIT_CONFIG
-    if scene.is_fleet and args.obstacles == "sonar":
-        print(f"run_mission: --obstacles sonar is for one vehicle: the fleet simulator has no sonar "
-              f"(scene {scene.name!r} has {len(scene.vehicles)} vehicles; docs/SENSING.md)", file=sys.stderr)
+    if scene.is_fleet and args.obstacles == "sonar" and args.plan_sharing == "on":
+        print(f"run_mission: --plan-sharing on needs --obstacles markers: a sonar's tracks carry no vehicle "
+              f"identity, so no track can be matched to another vehicle's plan (scene {scene.name!r}; "
+              f"docs/FLEETS.md)", file=sys.stderr)
         return EXIT_CONFIG
     if scene.is_fleet:  # several vehicles: one fleet simulator, a planner and a tracker per vehicle
         import fleet_mission

@@ -18,6 +18,13 @@ vehicle: name, state, target, distance_to_target_m, min_clearance_m, collided, c
 obstacle ids and vehicle names touched —, reached_at_s), ``min_inter_vehicle_m``,
 ``inter_vehicle_collisions``, ``wall_since_first_step_s``.
 
+The sonar (``sonar.*``, the single simulator's ``SonarParams``; off by default; docs/SENSING.md): with
+``sonar.enabled`` each vehicle ``<name>`` has one, publishing ``<name>/sonar`` (sensor_msgs/LaserScan in
+``<name>/base_link``, stamped with the step, at its rate) that scans the scene's obstacles **and the
+other vehicles' hulls** at their true positions (``fleet.hull_circles``); vehicle i's sonar is seeded
+``sonar.seed + i``. Step 0 then waits for ``expected_obstacle_subscribers`` on each ``<name>/sonar``
+instead of ``<name>/obstacles`` (the planners read the scans).
+
 The classic single-vehicle scene is the job of ``auv_sim_node``; this node refuses a scene without a
 ``vehicles`` list (exit 2).
 """
@@ -28,7 +35,7 @@ import json
 import math
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import partial
 from typing import Any
 
@@ -39,15 +46,17 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import LaserScan
 from visualization_msgs.msg import MarkerArray
 
 from auv_core.backend import NUMPY
 from auv_core.config import Timing, Vehicle
-from auv_core.fleet import fleet_missions, pair_clearance, vehicle_obstacle
+from auv_core.fleet import fleet_missions, hull_circles, pair_clearance, vehicle_obstacle
 from auv_core.mission import Mission
 from auv_core.models import body_to_world_rate
 from auv_core.scene import load_scene
 from auv_core.simulator import SimParams, Simulator
+from auv_core.sonar import SEED_MAX
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
@@ -98,6 +107,7 @@ class _Vehicle:
     frames: Frames
     odom_pub: Any = None
     obstacle_pub: Any = None
+    sonar_pub: Any = None  # <name>/sonar when sonar.enabled
     wrench: Any = None  # its Inbox
     tau: np.ndarray | None = None  # this step's wrench, once it has come
     reached_at: float | None = None
@@ -123,6 +133,7 @@ class FleetSimNode(Node):
             sim={"thruster_saturation": declared.thruster_saturation,
                  "thruster_time_constant": declared.thruster_time_constant,
                  "current": declared.current, "sensing": declared.sensing})
+        sonar = declared.sonar
         self.groups = NodeGroups()
         self.loop = ControlLoop(self, self.groups.control, on_error=self._step_error)
         self.t = 0.0  # the simulated time [s], the one clock the plants have (the wrenches' stamps)
@@ -130,10 +141,15 @@ class FleetSimNode(Node):
         self.vehicles: list[_Vehicle] = []
         for i, (spec, mission) in enumerate(zip(self.scene.vehicles, missions, strict=True)):
             frames = Frames(topics.WORLD_FRAME, f"{spec.name}/{topics.BODY_FRAME}")
-            v = _Vehicle(i, spec.name, mission, Simulator(mission.scene, mission.sim_params), frames)
+            # Vehicle i's sonar draws its own noise (seed + i): n sonars of one seed would err alike.
+            plant = replace(mission.sim_params, sonar=replace(sonar, seed=(sonar.seed + i) % (SEED_MAX + 1)))
+            v = _Vehicle(i, spec.name, mission, Simulator(mission.scene, plant), frames)
             v.odom_pub = self.create_publisher(Odometry, f"{spec.name}/{topics.ODOM}", topics.CONTROL_QOS)
             v.obstacle_pub = self.create_publisher(MarkerArray, f"{spec.name}/{topics.OBSTACLES}",
                                                    topics.CONTROL_QOS)
+            if sonar.enabled:
+                v.sonar_pub = self.create_publisher(LaserScan, f"{spec.name}/{topics.SONAR}",
+                                                    topics.CONTROL_QOS)
             v.wrench = self.inputs.inbox(
                 WrenchStamped, f"{spec.name}/{topics.WRENCH}",
                 partial(cv.tau_from_wrench, body_frame=frames.body, limits=self.input_limits),
@@ -169,12 +185,17 @@ class FleetSimNode(Node):
             rates = body_to_world_rate(m[2], m[3:6], NUMPY)
             seen.append((m, (float(rates[0]), float(rates[1]))))
         transforms = []
+        sims = [v.sim for v in self.vehicles]
         for v in self.vehicles:
             others = [vehicle_obstacle(o.index, t, seen[o.index][0][:2], seen[o.index][1],
                                        o.sim.radius + self.cfg.vehicle_margin)[0]
                       for o in self.vehicles if o is not v]
             v.obstacle_pub.publish(cv.obstacles_to_markers(v.sim.measured_obstacles() + others, t,
                                                            v.frames.world))
+            # Its sonar: the scene's obstacles and the other vehicles' hulls, true, in its body frame.
+            scan = v.sim.scan(hull_circles(sims, v.index)) if v.sonar_pub is not None else None
+            if scan is not None:
+                v.sonar_pub.publish(cv.scan_to_laserscan(scan, v.frames.body))
             v.odom_pub.publish(cv.state_to_odometry(seen[v.index][0], t, v.frames.world, v.frames.body))
             transforms.extend(tf_message(seen[v.index][0], t, v.frames).transforms)
         msg = tf_message(self.vehicles[0].sim.measure_held(), t, self.vehicles[0].frames)
@@ -228,7 +249,8 @@ class FleetSimNode(Node):
         if not self.started:
             ready = self.cfg.expected_subscribers == 0 or all(
                 v.odom_pub.get_subscription_count() >= self.cfg.expected_subscribers
-                and v.obstacle_pub.get_subscription_count() >= self.cfg.expected_obstacle_subscribers
+                and (v.sonar_pub or v.obstacle_pub).get_subscription_count()
+                >= self.cfg.expected_obstacle_subscribers
                 and self.count_publishers(self.resolve_topic_name(f"{v.name}/{topics.WRENCH}")) >= 1
                 for v in self.vehicles)
             if ready:

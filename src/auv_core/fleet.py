@@ -129,6 +129,21 @@ def vehicle_obstacle(index: int, t: float, position: Sequence[float] | np.ndarra
     return ObstacleState(oid, p, radius + residual, (float(w[0]), float(w[1]))), PRED_PLAN
 
 
+def hull_circles(sims: Sequence[Simulator], index: int) -> list[ObstacleState]:
+    """What vehicle ``index``'s sonar sees of the others: each other vehicle j as a circle at its **true**
+    position (x, y) [m] (ENU), of its hull radius r_j [m] (no tracking margin: the sonar sees the hull,
+    not a safety distance), moving at its true world velocity [m/s], id :func:`vehicle_obstacle_id`
+    (j) (for bookkeeping only: a sonar return carries no id). For :meth:`Simulator.scan`'s ``others``."""
+    out = []
+    for j, sim in enumerate(sims):
+        if j == index:
+            continue
+        rates = body_to_world_rate(sim.x[2], sim.x[3:6], NUMPY)
+        out.append(ObstacleState(vehicle_obstacle_id(j), (float(sim.x[0]), float(sim.x[1])), sim.radius,
+                                 (float(rates[0]), float(rates[1]))))
+    return out
+
+
 def pair_clearance(path_a: np.ndarray, path_b: np.ndarray, r_a: float, r_b: float) -> float:
     """The least hull-to-hull distance [m] of two vehicles over simultaneous samples ``path_a``,
     ``path_b`` (K, 2) [m] (e.g. the simulators' ``substep_positions``): negative = contact."""
@@ -413,6 +428,7 @@ __all__ = [
     "PlanSharingParams",
     "VehicleResult",
     "fleet_missions",
+    "hull_circles",
     "is_vehicle_obstacle",
     "obstacle_radius",
     "pair_clearance",

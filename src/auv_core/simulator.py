@@ -130,15 +130,19 @@ class Simulator:
         self._scan_every = self.params.sonar.steps_per_scan(self.params.dt) if self.sonar else 0
         self._scan: tuple[int, Scan | None] | None = None
 
-    def scan(self) -> Scan | None:
+    def scan(self, others: Sequence[ObstacleState] = ()) -> Scan | None:
         """This step's sonar scan of the true obstacles from the true pose (body frame), or None: no
         sonar, or no scan due at this step (one every ``SonarParams.steps_per_scan`` steps, from step
-        0). The same scan for every call within one step."""
+        0). ``others``: more circles in the water at this step that the sonar sees like obstacles (a
+        fleet's other vehicles at their true positions, hull radius: :func:`auv_core.fleet.hull_circles`);
+        they occlude and are occluded like any obstacle. The same scan for every call within one step
+        (the first call's ``others`` count)."""
         if self.sonar is None:
             return None
         if self._scan is None or self._scan[0] != self.steps:
             due = self.steps % self._scan_every == 0
-            self._scan = (self.steps, self.sonar.scan(self.t, self.x[:3], self.obstacles()) if due else None)
+            seen = self.obstacles() + list(others)
+            self._scan = (self.steps, self.sonar.scan(self.t, self.x[:3], seen) if due else None)
         return self._scan[1]
 
     @property

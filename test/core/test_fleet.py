@@ -2,6 +2,7 @@
 fallbacks, contacts between samples, and the ROS-free fleet loop."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -15,6 +16,7 @@ from auv_core.fleet import (
     PRED_TOO_FAST,
     PlanSharingParams,
     fleet_missions,
+    hull_circles,
     pair_clearance,
     random_fleet_scene,
     run_fleet,
@@ -30,6 +32,8 @@ from auv_core.scene import (
     scene_to_dict,
     vehicle_scene,
 )
+from auv_core.simulator import Simulator
+from auv_core.sonar import SonarParams
 
 FLEET = {
     "name": "f",
@@ -115,6 +119,23 @@ def test_vehicle_contact_between_samples_is_detected():
     b = np.hstack([0.0 * s, -0.5 + s])
     assert pair_clearance(a[[0, -1]], b[[0, -1]], 0.1, 0.1) > 0.4
     assert pair_clearance(a, b, 0.1, 0.1) == pytest.approx(-0.2)
+
+
+def test_a_vehicles_sonar_sees_the_other_vehicles_hull_at_its_true_position():
+    scene = parse_scene(FLEET)
+    exact = SonarParams(enabled=True, range_sigma=0.0, dropout_probability=0.0, false_return_probability=0.0)
+    sims = [Simulator(m.scene, replace(m.sim_params, sonar=exact)) for m in fleet_missions(scene)]
+    sims[1].x[:2] = (1.0, 0.5)  # bravo (hull 0.2 m) has moved: the sonar sees it where it truly is
+    others = hull_circles(sims, 0)
+    assert [(o.id, o.center, o.radius) for o in others] == [(vehicle_obstacle_id(1), (1.0, 0.5), 0.2)]
+    seen, blind = sims[0].scan(others), Simulator(sims[0].scene, sims[0].params).scan()
+    bearing = math.atan2(0.5, 4.0)  # alpha at (-3, 0) heading east
+    beam = int(np.argmin(np.abs(seen.angles - bearing)))
+    assert seen.ranges[beam] == pytest.approx(math.hypot(4.0, 0.5) - 0.2, abs=0.01)
+    assert math.isinf(blind.ranges[beam])  # without the others the beam sees open water
+    # Only bravo's beams changed, and none sees alpha itself (it is not in its own picture).
+    changed = np.flatnonzero(seen.ranges != blind.ranges)
+    assert changed.size > 0 and np.all(np.abs(seen.angles[changed] - bearing) < 0.06)
 
 
 def test_head_on_pair_gives_way_and_both_reach():
