@@ -17,7 +17,9 @@ instead of ``obstacles``, tracks the obstacles (``auv_core.obstacle_tracking``, 
 ``tracking.*``) with the odometry at the scan's stamp (lock-step: the same step; else the nearest
 odometry it kept), plans on the tracks and publishes them on ``obstacles_estimated`` (the MarkerArray
 convention of ``obstacles``) every step. In lock-step (``obstacle_sync: exact``) step k waits for the
-scan stamped like it when one is due (every ``sonar_steps`` steps, from step 0).
+scan stamped like it when one is due (every ``sonar_steps`` steps, from step 0). With
+``plan_sharing.enabled`` it is refused at start-up (exit 2): a track has no vehicle identity to match a
+peer's plan to (docs/FLEETS.md).
 
 Inputs go through ``auv_msgs_py.inbox`` (stamp window, size limit ``max_obstacle_markers``, one source
 per control topic, counters and rates in ``/diagnostics``, detail in the ``empc_planner/inputs``
@@ -190,6 +192,10 @@ class PlannerNode(ManagedNode):
         )
         # Plan sharing in a fleet (docs/FLEETS.md): the other vehicles' plans; off by default.
         self.peers = PeerPlans(self, self.inputs, world, self.input_limits)
+        if self.sonar and self.peers.sharing.enabled:
+            # A sonar track is anonymous: no plan could be matched to it, sharing would silently do nothing.
+            raise ValueError("plan_sharing.enabled: true needs obstacle_source: markers (a sonar's tracks "
+                             "carry no vehicle identity to match another vehicle's plan to; docs/FLEETS.md)")
         # A goal parameter is checked against the obstacles once they are known (first message).
         self.pending_goal = np.asarray(self.cfg.goal, dtype=float)
         if not all(math.isfinite(v) for v in self.pending_goal):
