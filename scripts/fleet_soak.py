@@ -1,14 +1,16 @@
 """The fleet soak (``scripts/soak.py --fleet N``): random fleet scenes through the ROS-free fleet loop.
 
     scripts/ros_env.sh .venv/bin/python scripts/soak.py --fleet 6 --scenes 200 [--seed 0]
-        [--plan-sharing both|on|off] [--json FILE]
+        [--plan-sharing both|on|off] [--json FILE] [--workers N | --cluster ADDRESS]
 
 Scene i (seed + i) has 2 + i mod (N − 1) vehicles (2..N, evenly) from ``fleet.random_fleet_scene``:
 starts on a ring, targets across it, obstacles between. With ``--plan-sharing both`` (default) every
 scene runs twice, the others predicted at constant velocity and along their plans, side by side:
 vehicles reached, collisions (obstacle, inter-vehicle), the least inter-vehicle distance, and per
 vehicle path length and planner solves (means over the vehicles that reached in both modes).
-Exit status 1 on any collision or non-finite output.
+Exit status 1 on any collision or non-finite output. Each (scene, mode) is one
+``auv_core.campaign.run_fleet_scene(FleetJob)`` through ``campaign_exec``, so ``--workers N`` and
+``--cluster ADDRESS`` give the serial run's rows.
 """
 
 from __future__ import annotations
@@ -22,41 +24,34 @@ from pathlib import Path
 from statistics import mean, median
 from typing import Any
 
-from auv_core.fleet import PREDICTIONS, PlanSharingParams, fleet_missions, random_fleet_scene, run_fleet
-from auv_core.tracker import LmpcTracker
+import campaign_exec
+
+from auv_core.campaign import FleetJob, run_fleet_scene
+from auv_core.fleet import PREDICTIONS
 
 
 def run(scenes: int, seed: int, max_vehicles: int, modes: list[str], tracking_margin: float,
-        json_path: str | None = None) -> int:
-    """Run the soak and print its table; 1 if any collision or non-finite output, else 0."""
+        json_path: str | None = None, workers: int = 1, cluster: str | None = None) -> int:
+    """Run the soak and print its table; 1 if any collision or non-finite output, else 0. ``workers``,
+    ``cluster``: as ``campaign_exec.run_jobs`` (the rows do not depend on them)."""
     if max_vehicles < 2:
         raise SystemExit(f"--fleet must be at least 2 (vehicles per scene 2..N), got {max_vehicles}")
-    trackers: list[LmpcTracker] = []  # reused across scenes (their compiled solver)
+    jobs = [FleetJob(seed + i, 2 + i % (max_vehicles - 1), mode, tracking_margin)
+            for i in range(scenes) for mode in modes]
     rows: list[dict[str, Any]] = []
     started = time.perf_counter()
-    for i in range(scenes):
-        n = 2 + i % (max_vehicles - 1)
-        scene = random_fleet_scene(seed + i, n)
-        missions = fleet_missions(scene, tracking_margin=tracking_margin)
-        while len(trackers) < len(missions):
-            m = missions[0]
-            trackers.append(LmpcTracker(m.tracker_params, model=m.vehicle.model, gains=m.gains))
-        for mode in modes:
-            r = run_fleet(scene, missions, trackers, PlanSharingParams(enabled=mode == "on"))
-            for v in r.vehicles:
-                rows.append({"seed": seed + i, "vehicles": n, "sharing": mode, "vehicle": v.name,
-                             "outcome": v.outcome, "reason": v.reason, "collisions": v.collisions,
-                             "min_clearance_m": v.min_clearance, "path_length_m": v.path_length,
-                             "solves": v.planner_solves, "plans": v.plans, "reached_at_s": v.reached_at,
-                             "non_finite": v.non_finite_outputs, "predictions": v.predictions,
-                             "min_inter_vehicle_m": r.min_inter_vehicle,
-                             "inter_vehicle_collisions": r.inter_vehicle_collisions})
-                if v.outcome != "reached":
-                    print(f"  seed {seed + i} ({n} vehicles, sharing {mode}) {v.name}: {v.outcome} "
-                          f"({v.reason})", flush=True)
+    results = campaign_exec.run_jobs(run_fleet_scene, jobs, workers=workers, cluster=cluster,
+                                     preload=("auv_core.campaign",))
+    for job, vehicle_rows in zip(jobs, results, strict=True):
+        rows.extend(vehicle_rows)
+        for v in vehicle_rows:
+            if v["outcome"] != "reached":
+                print(f"  seed {job.seed} ({job.vehicles} vehicles, sharing {job.sharing}) {v['vehicle']}: "
+                      f"{v['outcome']} ({v['reason']})", flush=True)
     wall = time.perf_counter() - started
     print(f"\nfleet soak: {scenes} scenes of 2..{max_vehicles} vehicles (seeds {seed}..{seed + scenes - 1}) "
-          f"in {wall:.0f} s, tracking margin {tracking_margin} m")
+          f"in {wall:.0f} s ({campaign_exec.describe(workers, cluster)}), tracking margin "
+          f"{tracking_margin} m")
     print(f"  {'plan sharing':28}" + "".join(f"{m:>14}" for m in modes))
     both = _reached_in_all(rows, modes)
     def paired(rs: list[dict[str, Any]], key: str) -> float:

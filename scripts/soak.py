@@ -74,7 +74,8 @@ def main(argv=None) -> int:
     if args.fleet is not None:
         import fleet_soak  # a sibling script, like campaign_plots
         modes = ["off", "on"] if args.plan_sharing == "both" else [args.plan_sharing]
-        return fleet_soak.run(args.scenes, args.seed, args.fleet, modes, args.tracking_margin, args.json)
+        return fleet_soak.run(args.scenes, args.seed, args.fleet, modes, args.tracking_margin, args.json,
+                              workers=args.workers, cluster=args.cluster)
     profile = load_profile(args.profile) if args.profile else None  # refused here, before any worker
     overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.planner_set)}
     if args.generator == "hard":

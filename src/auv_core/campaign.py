@@ -5,7 +5,9 @@ The soak (``scripts/soak.py``) maps :func:`run_scene` over its jobs serially, on
 because a row depends on the job alone: the scene, the plant's noise and the controllers are seeded by
 the job's seed, and the tracker reused between a worker's scenes is reset by ``run_closed_loop``.
 A new campaign option is a new field of :class:`SceneJob` used in :func:`run_scene`, so it reaches
-every executor unchanged.
+every executor unchanged. The fleet soak (``soak.py --fleet N``) maps :func:`run_fleet_scene` over
+:class:`FleetJob` s the same way (one row per vehicle; the trackers a worker reuses are reset by
+``fleet.run_fleet``).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from typing import Any
 
 from .closed_loop import run_closed_loop
 from .config import Vehicle
+from .fleet import PlanSharingParams, fleet_missions, random_fleet_scene, run_fleet
 from .hard_scenes import KINDS, hard_scene, way_exists
 from .mission import Mission
 from .plant_profile import PlantProfile, load_profile
@@ -52,8 +55,27 @@ class SceneJob:
             raise ValueError(f"SceneJob.appearing = {self.appearing!r}: a probability in [0, 1]")
 
 
+@dataclass(frozen=True)
+class FleetJob:
+    """One scene of the fleet soak: ``fleet.random_fleet_scene(seed, vehicles)`` (``vehicles`` ≥ 2),
+    run with plan ``sharing`` "on" or "off"; ``tracking_margin`` [m] as in :class:`SceneJob`."""
+
+    seed: int
+    vehicles: int
+    sharing: str = "off"
+    tracking_margin: float = Mission.tracking_margin
+
+    def __post_init__(self) -> None:
+        if self.sharing not in ("on", "off"):
+            raise ValueError(f"FleetJob.sharing = {self.sharing!r}: expected 'on' or 'off'")
+        if not isinstance(self.vehicles, int) or self.vehicles < 2:
+            raise ValueError(f"FleetJob.vehicles = {self.vehicles!r}: expected an integer >= 2")
+
+
 # Per process: the compiled tracker (built on a worker's first scene, then reused) and loaded profiles.
 _TRACKERS: list[LmpcTracker] = []
+#: Per process, the fleet soak's trackers (one per vehicle of the largest fleet so far, reused).
+_FLEET_TRACKERS: list[LmpcTracker] = []
 _PROFILES: dict[str, PlantProfile] = {}
 
 
@@ -96,3 +118,25 @@ def run_scene(job: SceneJob) -> dict[str, Any]:
             "solves": r.planner_solves, "min_clearance_m": r.min_clearance, "path_length_m": r.path_length,
             "time_s": r.sim_time, "feasible": feasible, "fallbacks": r.tracker_fallbacks,
             "non_finite": r.non_finite_outputs, "no_plan_steps": r.no_feasible_plan_steps}
+
+
+def run_fleet_scene(job: FleetJob) -> list[dict[str, Any]]:
+    """Run one fleet scene (``fleet.run_fleet``) and return one row per vehicle: seed, vehicles, sharing,
+    vehicle, outcome, reason, collisions, min_clearance_m, path_length_m, solves, plans, reached_at_s,
+    non_finite, predictions, min_inter_vehicle_m, inter_vehicle_collisions. No wall time."""
+    scene = random_fleet_scene(job.seed, job.vehicles)
+    missions = fleet_missions(scene, tracking_margin=job.tracking_margin)
+    m = missions[0]
+    if any(t.params != m.tracker_params for t in _FLEET_TRACKERS):
+        _FLEET_TRACKERS.clear()  # another tracking margin: other tracker parameters
+    while len(_FLEET_TRACKERS) < len(missions):
+        _FLEET_TRACKERS.append(LmpcTracker(m.tracker_params, model=m.vehicle.model, gains=m.gains))
+    r = run_fleet(scene, missions, _FLEET_TRACKERS, PlanSharingParams(enabled=job.sharing == "on"))
+    return [{"seed": job.seed, "vehicles": job.vehicles, "sharing": job.sharing, "vehicle": v.name,
+             "outcome": v.outcome, "reason": v.reason, "collisions": v.collisions,
+             "min_clearance_m": v.min_clearance, "path_length_m": v.path_length,
+             "solves": v.planner_solves, "plans": v.plans, "reached_at_s": v.reached_at,
+             "non_finite": v.non_finite_outputs, "predictions": v.predictions,
+             "min_inter_vehicle_m": r.min_inter_vehicle,
+             "inter_vehicle_collisions": r.inter_vehicle_collisions}
+            for v in r.vehicles]
