@@ -19,6 +19,7 @@ from std_msgs.msg import Float64MultiArray
 from tf2_msgs.msg import TFMessage
 from topic_log import Seen
 
+from auv_core.allocation import ThrustAllocator
 from auv_core.models import DEFAULT_FALCON
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import topics
@@ -124,22 +125,34 @@ def test_three_nodes_in_a_namespace_best_effort_odometry_live_changes_tf_thrust_
     first_plan = seen["plan"].wait_for(lambda m: m.header.frame_id == WORLD, since=0)
     assert first_plan is not None, procs["empc_planner"].output()
 
-    # thrust_cmd: B f = the wrench of the same step (published together), every |f_j| within 500 N
+    # thrust_cmd: the allocation of the wrench of the same step (published together) — B f = tau when
+    # the thrusters can deliver it, the allocator's closest wrench when they cannot — every |f_j|
+    # within 500 N
     mark_w, mark_f = seen["wrench"].mark(), seen["thrust"].mark()
     assert seen["thrust"].wait_for(lambda m: True) is not None
     assert seen["wrench"].wait_for(lambda m: True, since=mark_w) is not None
     seen["thrust"].wait_for(lambda m: len(seen["thrust"].since(mark_f)) >= 15)
-    taus = [cv.tau_from_wrench(m, BODY) for m in seen["wrench"].since(mark_w)]
+    allocator = ThrustAllocator()
     capacity = np.abs(B).sum(axis=1) * DEFAULT_FALCON.thrust_max
-    paired, thrusts = 0, seen["thrust"].since(mark_f)
-    for msg in thrusts:
-        forces = cv.thrust_from_msg(msg, B.shape[1])
+    thrusts = [cv.thrust_from_msg(msg, B.shape[1]) for msg in seen["thrust"].since(mark_f)[:15]]
+    for forces in thrusts:
         assert np.all(np.abs(forces) <= DEFAULT_FALCON.thrust_max * (1 + 1e-9))
-        delivered = B @ forces
-        if any(np.all(np.abs(delivered - tau) <= TOLERANCE * capacity) for tau in taus):
-            paired += 1
-    # (the first and the last may belong to a wrench before the mark or not yet received)
-    assert paired >= len(thrusts) - 2, f"{paired} of {len(thrusts)} thrust_cmd give a wrench (B f = tau)"
+
+    def allocates(forces, tau) -> bool:
+        if np.all(np.abs(B @ forces - tau) <= TOLERANCE * capacity):
+            return True
+        closest = allocator.allocate(tau)
+        return closest.status == "saturated" and np.all(
+            np.abs(B @ forces - closest.wrench) <= TOLERANCE * capacity)
+
+    def paired() -> int:
+        taus = [cv.tau_from_wrench(m, BODY) for m in seen["wrench"].since(mark_w)]
+        return sum(any(allocates(forces, tau) for tau in taus) for forces in thrusts)
+
+    # A step's wrench may still be on its way when its thrust_cmd is in: wait for it (the first
+    # thrust_cmd may belong to a wrench before the mark).
+    seen["wrench"].wait_for(lambda _: paired() >= len(thrusts) - 1, since=mark_w)
+    assert paired() >= len(thrusts) - 1, f"{paired()} of {len(thrusts)} thrust_cmd allocate a wrench"
 
     # live rho on the tracker: accepted, in effect at the next step; invalid and read-only refused
     result = _set(node, f"{NS}/lmpc_tracker", "rho", 0.5)
