@@ -272,6 +272,11 @@ class FleetSimNode(Node):
         v = self.vehicles[index]
         if abs(v.wrench.stamp - self.t) > 1e-6:
             return  # a command for another step: not this one's
+        if v.tau is not None:
+            # The first command of a step counts, as in auv_sim_node (which steps on it): while the
+            # others' wrenches are awaited, this tracker's watchdog may trip and send a zero wrench
+            # stamped the same step, which must not replace the real one.
+            return
         v.tau = np.asarray(tau, dtype=float)
         if all(o.tau is not None for o in self.vehicles):
             self._advance()
