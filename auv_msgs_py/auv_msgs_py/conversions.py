@@ -383,11 +383,14 @@ def obstacles_stamp(msg: MarkerArray) -> Time | None:
 
 
 def obstacles_from_markers(msg: MarkerArray, world_frame: str | None = WORLD_FRAME, *,
-                           limits: InputLimits = DEFAULT_INPUT_LIMITS):
+                           limits: InputLimits = DEFAULT_INPUT_LIMITS, position_sigma: float = 0.0,
+                           velocity_sigma: float = 0.0):
     """MarkerArray in the convention above -> list[ObstacleState], sorted by id.
 
     Markers of other namespaces are ignored, so an array that also carries other visuals works.
-    Centres must lie in the work area, radii and speeds within ``limits``.
+    Centres must lie in the work area, radii and speeds within ``limits``. A marker has no covariance:
+    each obstacle carries ``position_sigma`` [m] and ``velocity_sigma`` [m/s], the σ the receiver
+    knows its source's estimates to have (0: exact, the ground truth).
     """
     centers, radii, velocities = {}, {}, {}
     for i, m in enumerate(msg.markers):
@@ -426,7 +429,8 @@ def obstacles_from_markers(msg: MarkerArray, world_frame: str | None = WORLD_FRA
                                       f"(input_limits.max_obstacle_speed)")
             velocities[m.id] = velocity
     return [
-        ObstacleState(int(oid), centers[oid], radii[oid], velocities.get(oid, (0.0, 0.0)))
+        ObstacleState(int(oid), centers[oid], radii[oid], velocities.get(oid, (0.0, 0.0)), position_sigma,
+                      velocity_sigma)
         for oid in sorted(centers)
     ]
 

@@ -249,6 +249,13 @@ def mission_parameters(mission) -> dict[str, dict]:
     plant = {} if mission.plant_model is None else parameter_values(mission.plant_model, prefix="falcon.")
     # Obstacles from the sonar (docs/SENSING.md): the simulator's sonar on, the planner tracking its scans.
     sonar_sim, sonar_planner = {}, {}
+    # Obstacles from the markers: the planner knows the plant's obstacle noise (a marker carries no σ),
+    # as the ROS-free loop's measured obstacles carry it.
+    sensing = sim.sensing
+    noise = {"obstacle_position_sigma": float(sensing.obstacle_position_sigma),
+             "obstacle_velocity_sigma": float(sensing.obstacle_velocity_sigma)}
+    if not any(noise.values()):
+        noise = {}
     if mission.obstacle_source == "sonar":
         sonar_sim = parameter_values(sim.sonar, prefix="sonar.")
         sonar_planner = {"obstacle_source": "sonar", "sonar_steps": sim.sonar.steps_per_scan(sim.dt),
@@ -260,7 +267,7 @@ def mission_parameters(mission) -> dict[str, dict]:
             "goal_tolerance": planner.goal_tolerance,
             "goal": [float(v) for v in mission.scene.target],
             "fixed_point": [float(v) for v in mission.fixed_point],
-            **overrides(mission.planner), **sonar_planner,
+            **overrides(mission.planner), **sonar_planner, **(noise if not sonar_planner else {}),
         },
         "lmpc_tracker": {
             "horizon": tracker.horizon, "sample_time": tracker.sample_time,

@@ -99,6 +99,10 @@ class PlannerNodeParams:
     max_obstacle_markers: int = 512
     obstacle_source: str = "markers"  # "markers": the obstacles topic; "sonar": tracks from sonar scans
     sonar_steps: int = 1  # lock-step with the sonar: a scan every this many control steps, from step 0
+    # σ per axis of the obstacles topic's estimates (its source's noise: markers carry no covariance)
+    # [m], [m/s]: each obstacle read is inflated and its hazard test gets the dead-band, as a tracked one
+    obstacle_position_sigma: float = 0.0
+    obstacle_velocity_sigma: float = 0.0
 
     def __post_init__(self):
         if self.obstacle_source not in ("markers", "sonar"):
@@ -106,6 +110,10 @@ class PlannerNodeParams:
         s = self.sonar_steps
         if isinstance(s, bool) or not (isinstance(s, int) and 1 <= s <= 1000):
             raise ValueError(f"sonar_steps must be an integer in [1, 1000], got {s!r}")
+        for name, most in (("obstacle_position_sigma", 10.0), ("obstacle_velocity_sigma", 10.0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= most:
+                raise ValueError(f"{name} must be a number in [0, {most:g}], got {value!r}")
         if self.obstacle_sync not in ("exact", "latest"):
             raise ValueError(f"obstacle_sync must be 'exact' or 'latest', got {self.obstacle_sync!r}")
         if len(self.goal) != 3:
@@ -176,7 +184,9 @@ class PlannerNode(ManagedNode):
             )
         self.obstacles = None if self.sonar else self.inputs.inbox(
             MarkerArray, topics.OBSTACLES,
-            partial(cv.obstacles_from_markers, world_frame=world, limits=self.input_limits),
+            partial(cv.obstacles_from_markers, world_frame=world, limits=self.input_limits,
+                    position_sigma=float(self.cfg.obstacle_position_sigma),
+                    velocity_sigma=float(self.cfg.obstacle_velocity_sigma)),
             topics.INPUT_QOS, name="obstacles",
             on_value=self._on_obstacles, stamp_of=cv.obstacles_stamp, require_stamp=True,
             count=("markers", "max_obstacle_markers", marker_count, self.cfg.max_obstacle_markers),

@@ -18,6 +18,8 @@
     fixed_point: [0.0, 0.0]    # the trigger's fixed point A [m]
     obstacle_sync: latest      # latest (any source) | exact (the simulator, lock-step)
     obstacle_source: markers   # markers: the obstacles topic | sonar: tracks from the sonar scan (docs/SENSING.md)
+    obstacle_position_sigma: 0.0  # σ of the obstacles topic's centres [m] (markers carry none): inflation + trigger dead-band
+    obstacle_velocity_sigma: 0.0  # σ of its velocities [m/s]
     max_obstacle_markers: 512  # obstacle arrays with more markers are rejected unread (2 per obstacle + 1)
     max_stamp_age_s: 5.0       # inputs stamped more than this before the node's clock are rejected [s] (sim time)
     max_stamp_future_s: 1.0    # ... or more than this after it [s]

@@ -138,3 +138,23 @@ def test_the_nodes_get_what_the_mission_derives_from_the_plant():
     assert nodes["empc_planner"]["r_auv"] == pytest.approx(mission.vehicle.radius + mission.tracking_margin
                                                            + mission.navigation_margin)
     assert mission.navigation_margin == pytest.approx(0.1)  # odometry 2σ; obstacles carry σ_o
+    # The obstacle markers carry no σ: the planner node is told the plant's obstacle noise, so over DDS
+    # it inflates them and its trigger has the dead-band, as in the ROS-free loop (without it the DDS
+    # fig4 mission re-solved at all 67 steps, 14 of 62 with it).
+    sensing = mission.sim_params.sensing
+    assert nodes["empc_planner"]["obstacle_position_sigma"] == sensing.obstacle_position_sigma == 0.05
+    assert nodes["empc_planner"]["obstacle_velocity_sigma"] == sensing.obstacle_velocity_sigma == 0.02
+    ideal = mission_parameters(type(mission)(load_scene("fig4")))  # no profile: the ideal sensor
+    assert "obstacle_position_sigma" not in ideal["empc_planner"]
+
+
+def test_obstacle_markers_carry_the_sigma_their_receiver_knows():
+    from auv_core.obstacles import ObstacleState
+    from auv_msgs_py import conversions as cv
+
+    sent = [ObstacleState(3, (1.0, 2.0), 0.3, (0.1, 0.0))]
+    (got,) = cv.obstacles_from_markers(cv.obstacles_to_markers(sent, 1.0), position_sigma=0.05,
+                                       velocity_sigma=0.02)
+    assert (got.center, got.radius, got.position_sigma, got.velocity_sigma) == ((1.0, 2.0), 0.3, 0.05, 0.02)
+    (exact,) = cv.obstacles_from_markers(cv.obstacles_to_markers(sent, 1.0))
+    assert exact.position_sigma == exact.velocity_sigma == 0.0
