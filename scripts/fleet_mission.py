@@ -21,6 +21,7 @@ bag. Exit 0 only if every vehicle reached without any collision.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
@@ -79,7 +80,7 @@ def run(args, scene: Scene, scene_path: str, build_mission) -> int:
     children: dict[str, NodeProcess] = {}
     outcome, reason = "stopped", ""
     started = time.monotonic()
-    with domain_id() if args.domain_id is None else _Fixed(args.domain_id) as did:
+    with domain_id() if args.domain_id is None else contextlib.nullcontext(args.domain_id) as did:
         env = dict(os.environ, ROS_DOMAIN_ID=str(did), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         shm_clean()
         try:
@@ -120,17 +121,6 @@ def run(args, scene: Scene, scene_path: str, build_mission) -> int:
           f"{summary['sim_seconds_per_wall_second']} sim s per wall s with {summary['node_processes']} node "
           f"processes -> {out}")
     return EXIT_OK if summary["all_reached"] else EXIT_FAILED
-
-
-class _Fixed:
-    def __init__(self, did: int):
-        self.did = did
-
-    def __enter__(self) -> int:
-        return self.did
-
-    def __exit__(self, *exc) -> None:
-        return None
 
 
 def _commands(args, scene: Scene, scene_path: str, missions, bag_dir: Path, params_dir: Path,

@@ -42,6 +42,7 @@ Outcomes (``outcome`` in summary.json) and exit status:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import random
@@ -499,7 +500,7 @@ def run(args) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, on_signal)
 
-    with (_fixed_domain(args.domain_id) if args.domain_id is not None else domain_id()) as did:
+    with (contextlib.nullcontext(args.domain_id) if args.domain_id is not None else domain_id()) as did:
         env = dict(os.environ, ROS_DOMAIN_ID=str(did), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         shm_clean()
         commands = node_commands(args, mission, scene_path, bag_dir, out / "params", sim_state,
@@ -524,17 +525,6 @@ def run(args) -> int:
                 monitor.close()
                 shm_clean()
         return _finish(r, monitor, bag_dir, did)
-
-
-class _fixed_domain:
-    def __init__(self, did: int):
-        self.did = did
-
-    def __enter__(self) -> int:
-        return self.did
-
-    def __exit__(self, *exc) -> None:
-        return None
 
 
 def _exit_outcome(child: NodeProcess) -> tuple[str, str]:

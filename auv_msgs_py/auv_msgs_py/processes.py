@@ -44,6 +44,7 @@ __all__ = [
     "resolve_executable",
     "shm_clean",
     "strict_json",
+    "write_json_atomic",
     "wait_gone",
 ]
 
@@ -279,6 +280,15 @@ def read_json(path: Path) -> dict | None:
     except (OSError, ValueError):
         return None
     return data if isinstance(data, dict) else None
+
+
+def write_json_atomic(path, data) -> None:
+    """Write ``data`` as JSON to ``path`` so a reader (:func:`read_json`, in another process) never sees
+    half a file: a temporary file beside it, then a rename. Raises OSError."""
+    tmp = f"{path}.tmp"
+    with open(tmp, "w") as f:
+        f.write(json.dumps(data))
+    os.replace(tmp, path)
 
 
 def strict_json(data) -> str:

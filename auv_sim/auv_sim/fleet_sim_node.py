@@ -31,7 +31,6 @@ The classic single-vehicle scene is the job of ``auv_sim_node``; this node refus
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import time
@@ -65,6 +64,7 @@ from auv_msgs_py.frames import Frames
 from auv_msgs_py.inbox import InboxParams, Inputs
 from auv_msgs_py.node_runtime import ControlLoop, FatalNodeError, NodeGroups, main_for, steady_clock
 from auv_msgs_py.params import declare_dataclass, refuse_undeclared
+from auv_msgs_py.processes import write_json_atomic
 from auv_msgs_py.tf import tf_message, tf_publisher
 
 TASK = "simulation"
@@ -235,11 +235,8 @@ class FleetSimNode(Node):
                 "reached_at_s": v.reached_at} for v in self.vehicles],
             "pid": os.getpid(),
         }
-        tmp = f"{self.cfg.outcome_file}.tmp"
         try:
-            with open(tmp, "w") as f:
-                f.write(json.dumps(record))
-            os.replace(tmp, self.cfg.outcome_file)
+            write_json_atomic(self.cfg.outcome_file, record)
         except OSError as err:
             raise FatalNodeError(f"cannot write outcome_file {self.cfg.outcome_file!r}: {err}") from None
 

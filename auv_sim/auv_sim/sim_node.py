@@ -65,6 +65,7 @@ from auv_msgs_py.inbox import InboxParams, Inputs
 from auv_msgs_py.lifecycle import ManagedNode
 from auv_msgs_py.node_runtime import ControlLoop, FatalNodeError, NodeGroups, main_for, steady_clock
 from auv_msgs_py.params import READ_ONLY_PARAMETERS, declare_dataclass, refuse_undeclared
+from auv_msgs_py.processes import write_json_atomic
 from auv_msgs_py.tf import tf_message, tf_publisher
 
 #: The diagnostics task of the simulator's own status.
@@ -294,7 +295,6 @@ class SimNode(ManagedNode):
         """
         if not self.cfg.outcome_file:
             return
-        import json
         import os
 
         track = self.__dict__.setdefault("_outcome_track", {"inside": False, "entries": 0,
@@ -321,11 +321,8 @@ class SimNode(ManagedNode):
             "finished": bool(self.finished), "finish_reason": reason, "mode": self.cfg.mode,
             "pid": os.getpid(), "step0_monotonic_s": track["step0"], "monotonic_s": time.monotonic(),
         }
-        tmp = f"{self.cfg.outcome_file}.tmp"
         try:
-            with open(tmp, "w") as f:
-                f.write(json.dumps(record))
-            os.replace(tmp, self.cfg.outcome_file)
+            write_json_atomic(self.cfg.outcome_file, record)
         except OSError as err:
             raise FatalNodeError(f"cannot write outcome_file {self.cfg.outcome_file!r}: {err}") from None
 
