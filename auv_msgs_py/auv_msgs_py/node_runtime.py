@@ -68,8 +68,14 @@ def run_node(make_node, args=None) -> int:
             if close is not None:
                 close()
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        # rclpy's SIGINT handler shuts the context from C, outside rclpy's lock, so even try_shutdown can
+        # find it ok() and then fail: a node stopped by Ctrl-C exited 1 (seen on a fresh clone). Already
+        # shut down is the state wanted.
+        try:
+            rclpy.try_shutdown()
+        except RuntimeError as err:  # rclpy's RCLError
+            if "already called" not in str(err):
+                raise
     return status
 
 
