@@ -373,29 +373,40 @@ def steady_clock():
 
 
 
+#: Odometry intervals the period guard sees before it decides (on the shortest).
+PERIOD_INTERVALS = 5
+
+
 class LockstepPeriodGuard:
-    """In lock-step every node steps once per simulator step, so its own control period must equal the
-    simulator's: ``observe(t)`` on each accepted odometry stamp [s] checks the first interval and raises
-    FatalNodeError naming both values when they differ (a node started by hand with another period).
-    A stamp that does not advance (the same odometry delivered twice, e.g. by both of the Inbox's
-    readers under load) is no interval and decides nothing: it once made a tracker exit on "0.0 s"."""
+    """Every node steps once per simulator step, so its own control period must equal the simulator's:
+    ``observe(t)`` on each accepted odometry stamp [s] raises FatalNodeError naming both values when
+    they differ (a node started by hand with another period).
+
+    It decides on the shortest of the first :data:`PERIOD_INTERVALS` intervals, not on the first: in real
+    time a lost or rejected odometry makes one interval two periods long (a flood of forged odometry
+    once made the tracker exit on "0.4 s"), while a node with another period sees that other period in
+    every interval. A stamp that does not advance (the same odometry delivered twice, e.g. by both of
+    the Inbox's readers under load) is no interval."""
 
     def __init__(self, node_name: str, parameter: str, period: float, enabled: bool = True):
         self._label = f"{node_name} (parameter {parameter})"
         self._period = period
         self._done = not enabled
         self._last: float | None = None
+        self._intervals: list[float] = []
 
     def observe(self, t: float) -> None:
         if self._last is not None and t <= self._last:
             return
         if not self._done and self._last is not None:
-            from auv_core.config import check_period
+            self._intervals.append(t - self._last)
+            if len(self._intervals) >= PERIOD_INTERVALS:
+                from auv_core.config import check_period
 
-            try:
-                check_period(self._label, self._period, "the simulator (odometry step)", t - self._last,
-                             tol=1e-6)
-            except ValueError as err:
-                raise FatalNodeError(str(err)) from None
-            self._done = True
+                self._done = True
+                try:
+                    check_period(self._label, self._period, "the simulator (odometry step)",
+                                 round(min(self._intervals), 9), tol=1e-6)  # stamps are ns
+                except ValueError as err:
+                    raise FatalNodeError(str(err)) from None
         self._last = t
