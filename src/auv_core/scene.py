@@ -420,12 +420,7 @@ def _vehicles(source: str, raw: Any, auv_radius: float | None) -> tuple[VehicleS
     out: list[VehicleSpec] = []
     for i, entry in enumerate(raw):
         where = f"vehicles[{i}]"
-        if not isinstance(entry, dict):
-            raise SceneError(f"{source}: field {where!r} must be a mapping, got {_short(entry)}")
-        unknown = set(entry) - _VEHICLE_KEYS
-        if unknown:
-            raise SceneError(f"{source}: field {where!r} has unknown key(s) {_names(unknown)} "
-                             f"(allowed: {sorted(_VEHICLE_KEYS)})")
+        _keyed_mapping(source, where, entry, _VEHICLE_KEYS)
         for key in ("name", "start", "target"):
             if key not in entry:
                 raise SceneError(f"{source}: field {where!r} is missing {key!r}")
@@ -454,27 +449,26 @@ def _vehicles(source: str, raw: Any, auv_radius: float | None) -> tuple[VehicleS
     return tuple(out)
 
 
+def _keyed_mapping(source: str, where: str, raw: Any, allowed: set[str] | frozenset[str]) -> None:
+    """Refuse ``raw`` at field ``where`` unless it is a mapping whose keys are all ``allowed``."""
+    if not isinstance(raw, dict):
+        raise SceneError(f"{source}: field {where!r} must be a mapping, got {_short(raw)}")
+    unknown = set(raw) - allowed
+    if unknown:
+        raise SceneError(f"{source}: field {where!r} has unknown key(s) {_names(unknown)} "
+                         f"(allowed: {sorted(allowed)})")
+
+
 def _current(source: str, raw: Any) -> CurrentParams:
     """The scene's ``current`` mapping as :class:`CurrentParams` (bounds: :mod:`auv_core.water`)."""
-    if not isinstance(raw, dict):
-        raise SceneError(f"{source}: field 'current' must be a mapping, got {_short(raw)}")
-    unknown = set(raw) - _CURRENT_KEYS
-    if unknown:
-        raise SceneError(f"{source}: field 'current' has unknown key(s) {_names(unknown)} "
-                         f"(allowed: {sorted(_CURRENT_KEYS)})")
+    _keyed_mapping(source, "current", raw, _CURRENT_KEYS)
     if "velocity" not in raw:
         raise SceneError(f"{source}: field 'current' is missing 'velocity'")
     kwargs: dict[str, Any] = {
         "velocity": _vector(source, "current.velocity", raw["velocity"], 2, bound=MAX_CURRENT_SPEED)}
     gauss_markov = raw.get("gauss_markov")
     if gauss_markov is not None:
-        if not isinstance(gauss_markov, dict):
-            raise SceneError(f"{source}: field 'current.gauss_markov' must be a mapping, got "
-                             f"{_short(gauss_markov)}")
-        unknown = set(gauss_markov) - _GAUSS_MARKOV_KEYS
-        if unknown:
-            raise SceneError(f"{source}: field 'current.gauss_markov' has unknown key(s) {_names(unknown)} "
-                             f"(allowed: {sorted(_GAUSS_MARKOV_KEYS)})")
+        _keyed_mapping(source, "current.gauss_markov", gauss_markov, _GAUSS_MARKOV_KEYS)
         for key, value in gauss_markov.items():
             kwargs[key] = _number(source, f"current.gauss_markov.{key}", value)
     if "seed" in raw:
