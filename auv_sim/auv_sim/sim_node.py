@@ -66,7 +66,8 @@ from auv_msgs_py.lifecycle import ManagedNode
 from auv_msgs_py.node_runtime import ControlLoop, FatalNodeError, NodeGroups, main_for, steady_clock
 from auv_msgs_py.params import READ_ONLY_PARAMETERS, declare_dataclass, refuse_undeclared
 from auv_msgs_py.processes import write_json_atomic
-from auv_msgs_py.tf import tf_message, tf_publisher
+from auv_msgs_py.tf import tf_publisher
+from auv_msgs_py.wire import ClockWire, ObstacleWire, OdometryWire, TransformWire
 
 #: The diagnostics task of the simulator's own status.
 TASK = "simulation"
@@ -180,6 +181,11 @@ class SimNode(ManagedNode):
         self.sim = Simulator(self.scene, self.plant_params)
         sensing = self.plant_params.sensing
         self.odom_covariance = cv.odometry_covariance(sensing.pose_sigma, sensing.twist_sigma)
+        # The per-step messages as bytes patched in place (auv_msgs_py.wire): the same messages, ~5x cheaper.
+        self.clock_wire = ClockWire()
+        self.obstacle_wire = ObstacleWire(self.frames.world)
+        self.odom_wire = OdometryWire(self.frames, self.odom_covariance)
+        self.tf_wire = TransformWire(self.frames)
         self.started = self.finished = False
         self.__dict__.pop("_outcome_track", None)
 
@@ -225,16 +231,15 @@ class SimNode(ManagedNode):
 
     def _publish_state(self):
         t = self.sim.t
-        self.clock_pub.publish(Clock(clock=cv.sec_to_time(t)))
+        self.clock_pub.publish(self.clock_wire.serialized(t))
         # What the controllers see (noise, delay; a dropout holds the last report), not the truth.
-        self.obstacle_pub.publish(cv.obstacles_to_markers(self.sim.measured_obstacles(), t,
-                                                          self.frames.world))
+        self.obstacle_pub.publish(self.obstacle_wire.serialized(self.sim.measured_obstacles(), t))
         scan = self.sim.scan() if self.sonar_pub is not None else None
         if scan is not None:
             self.sonar_pub.publish(cv.scan_to_laserscan(scan, self.frames.body))
-        self.odom_pub.publish(cv.state_to_odometry(self.sim.measure_held(), t, self.frames.world,
-                                                   self.frames.body, covariance=self.odom_covariance))
-        self.tf_pub.publish(tf_message(self.sim.measure_held(), t, self.frames))
+        seen = self.sim.measure_held()
+        self.odom_pub.publish(self.odom_wire.serialized(seen, t))
+        self.tf_pub.publish(self.tf_wire.serialized(seen, t))
         current = self.sim.current_velocity
         level, message = diag.OK, "finished" if self.finished else "running"
         if self.coasting:

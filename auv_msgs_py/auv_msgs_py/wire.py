@@ -1,0 +1,264 @@
+"""Per-step messages published as bytes: serialized once by rclpy, numbers patched in place after that.
+
+A lock-step simulator publishes the same messages every step with only their numbers changed (stamps,
+positions, velocities). Building them as rclpy message objects costs ~50 µs per visualization_msgs/
+Marker (every nested default built in Python), and serialising them as much again (a Python property
+call per field). Here a message is built and serialized by rclpy **once per layout** (the frames, the
+obstacle ids, the covariance: whatever decides the byte offsets), with a distinct sentinel in every
+number that changes; the sentinels' byte offsets are found in the CDR, and each later step copies the
+bytes and packs its numbers at those offsets. rclpy publishes ``bytes`` as they are (``publish_raw``),
+so the wire, a bag and every subscriber see exactly the message the conversion function would build:
+
+- a template is accepted only if every sentinel occurs exactly as often as the fields it marks, each at
+  an offset aligned for its type (CDR aligns to the type's size from the payload start), and if
+  filling it with the first real values deserializes to a message equal, field for field, to what the
+  message built the usual way (``conversions``) deserializes to; otherwise that layout is published
+  the usual way (``fallbacks`` counts them), never as wrong bytes. Byte for byte, the messages are
+  the same but for CDR's alignment padding, which rclpy's own serialization leaves uninitialised
+  (the same message serialized twice differs there; every reader skips it);
+- the values are the conversion functions' own: the same ``float()``/``sec_to_time`` of the same
+  inputs, and the same refusal of a non-finite outgoing state (``conversions._outgoing_finite``).
+
+Layouts are cached per key (at most :data:`MAX_LAYOUTS`, oldest dropped), so an obstacle appearing or a
+dropout of the measured obstacles costs one usual build, not a wrong message.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from collections import OrderedDict
+from collections.abc import Callable, Hashable, Sequence
+from types import SimpleNamespace
+
+from builtin_interfaces.msg import Time
+from rclpy.serialization import deserialize_message, serialize_message
+
+from . import conversions as cv
+from .frames import DEFAULT_FRAMES, Frames
+from .topics import WORLD_FRAME
+
+#: Layouts kept per builder (each a few hundred bytes).
+MAX_LAYOUTS = 8
+#: CDR's encapsulation header (4 bytes) precedes the payload; alignment counts from the payload.
+_ENCAPSULATION = 4
+#: Sentinels tried in turn when one happens to occur elsewhere in a template's bytes.
+_SEED_DOUBLES = (-7.718281828459045e-301, 3.3306690738754696e-299, -1.2345678901234567e-297)
+_SEED_UINTS = (0x5EA1F00D, 0x3B9AC9F0, 0x2C0FFEE5)  # < 1e9: valid as a nanosecond field too
+
+
+class Template:
+    """A serialized message whose numeric fields ``slots`` (name → struct code 'd' float64, 'I'
+    uint32, 'i' int32) sit at known offsets: :meth:`fill` gives the bytes with new values."""
+
+    def __init__(self, data: bytes, offsets: dict[str, list[int]], codes: dict[str, str], order: str):
+        self._data = data
+        self._packers = [(struct.Struct(order + codes[name]).pack_into, tuple(offsets[name]), name)
+                         for name in codes]
+
+    def fill(self, values: dict[str, float | int]) -> bytes:
+        buf = bytearray(self._data)
+        for pack_into, offsets, name in self._packers:
+            value = values[name]
+            for offset in offsets:
+                pack_into(buf, offset, value)
+        return bytes(buf)
+
+
+def _sentinels(codes: dict[str, str], attempt: int) -> dict[str, float | int]:
+    """A distinct sentinel per slot (distinct among slots of the same struct code)."""
+    out: dict[str, float | int] = {}
+    for k, (name, code) in enumerate(codes.items()):
+        if code == "d":
+            out[name] = _SEED_DOUBLES[attempt % len(_SEED_DOUBLES)] * (1.0 + 0.125 * k)
+        else:
+            out[name] = (_SEED_UINTS[attempt % len(_SEED_UINTS)] + 7919 * k) % 1_000_000_000
+    return out
+
+
+def make_template(build: Callable[[dict[str, float | int]], object], codes: dict[str, str],
+                  counts: dict[str, int]) -> Template | None:
+    """The template of the message ``build(values)`` (values by slot name), whose slot ``name`` occurs
+    ``counts[name]`` times in the message; None when no set of sentinels can be located unambiguously."""
+    for attempt in range(len(_SEED_DOUBLES)):
+        marks = _sentinels(codes, attempt)
+        data = serialize_message(build(marks))
+        if len(data) < _ENCAPSULATION or data[0] != 0 or data[1] not in (0, 1):
+            return None  # not plain CDR (big-endian 0x0000, little-endian 0x0001)
+        order = "<" if data[1] == 1 else ">"
+        offsets: dict[str, list[int]] = {}
+        for name, code in codes.items():
+            pattern = struct.pack(order + code, marks[name])
+            size = len(pattern)
+            found, at = [], data.find(pattern)
+            while at >= 0:
+                found.append(at)
+                at = data.find(pattern, at + 1)
+            if len(found) != counts[name] or any((o - _ENCAPSULATION) % size for o in found):
+                break
+            offsets[name] = found
+        else:
+            return Template(data, offsets, codes, order)
+    return None
+
+
+class _Builder:
+    """Layouts by key, each a Template checked against the usual serialization at its first use."""
+
+    def __init__(self) -> None:
+        self._layouts: OrderedDict[Hashable, Template | None] = OrderedDict()
+        #: layouts published the usual way (no unambiguous template, or its bytes differed)
+        self.fallbacks = 0
+
+    def _serialized(self, key: Hashable, values: dict[str, float | int], codes: dict[str, str],
+                    counts: dict[str, int], build: Callable[[dict[str, float | int]], object],
+                    usual: Callable[[], object]) -> bytes:
+        """The bytes of the message ``usual()`` (the conversion function's), from the layout ``key``'s
+        template filled with ``values``; ``build(values)`` builds the message from its slots."""
+        if key in self._layouts:
+            self._layouts.move_to_end(key)
+            template = self._layouts[key]
+            return template.fill(values) if template is not None else serialize_message(usual())
+        template = make_template(build, codes, counts)
+        msg = usual()
+        data = serialize_message(msg)
+        if template is not None and (deserialize_message(template.fill(values), type(msg))
+                                     != deserialize_message(data, type(msg))):
+            template = None
+        if template is None:
+            self.fallbacks += 1
+        self._layouts[key] = template
+        while len(self._layouts) > MAX_LAYOUTS:
+            self._layouts.popitem(last=False)
+        return data
+
+
+def _stamp_values(t: float) -> tuple[int, int]:
+    stamp = cv.sec_to_time(t)
+    return stamp.sec, stamp.nanosec
+
+
+class ObstacleWire(_Builder):
+    """visualization_msgs/MarkerArray of obstacle snapshots as bytes, identical to
+    ``serialize_message(conversions.obstacles_to_markers(obstacles, t, world_frame))``."""
+
+    def __init__(self, world_frame: str = WORLD_FRAME) -> None:
+        super().__init__()
+        self.world_frame = world_frame
+
+    def serialized(self, obstacles: Sequence, t: float) -> bytes:
+        obstacles = list(obstacles)
+        ids = tuple(int(ob.id) for ob in obstacles)
+        sec, nanosec = _stamp_values(t)
+        values: dict[str, float | int] = {"sec": sec, "nanosec": nanosec}
+        codes, counts = {"sec": "I", "nanosec": "I"}, {"sec": 1 + 2 * len(ids), "nanosec": 1 + 2 * len(ids)}
+        for k, ob in enumerate(obstacles):
+            cx, cy = ob.center
+            vx, vy = ob.velocity
+            # The same expressions as conversions.obstacles_to_markers, so the same doubles.
+            for name, value in (("cx", float(ob.center[0])), ("cy", float(ob.center[1])),
+                                ("d", 2.0 * float(ob.radius)), ("ax", float(cx)), ("ay", float(cy)),
+                                ("bx", float(cx + vx)), ("by", float(cy + vy))):
+                values[f"{name}{k}"] = value
+                codes[f"{name}{k}"] = "d"
+                counts[f"{name}{k}"] = 2 if name == "d" else 1  # the diameter is scale.x and scale.y
+
+        def build(v):
+            stand_ins = [SimpleNamespace(id=oid, center=(v[f"cx{k}"], v[f"cy{k}"]), radius=0.5 * v[f"d{k}"],
+                                         velocity=(0.0, 0.0)) for k, oid in enumerate(ids)]
+            msg = cv.obstacles_to_markers(stand_ins, 0.0, self.world_frame)
+            for marker in msg.markers:
+                marker.header.stamp = Time(sec=v["sec"], nanosec=v["nanosec"])
+            for k in range(len(ids)):
+                a, b = msg.markers[2 + 2 * k].points
+                a.x, a.y, b.x, b.y = v[f"ax{k}"], v[f"ay{k}"], v[f"bx{k}"], v[f"by{k}"]
+            return msg
+
+        return self._serialized(ids, values, codes, counts, build,
+                                lambda: cv.obstacles_to_markers(obstacles, t, self.world_frame))
+
+
+_ODOM_CODES = {"sec": "I", "nanosec": "I", "x": "d", "y": "d", "qz": "d", "qw": "d", "u": "d", "v": "d",
+               "r": "d"}
+_ODOM_COUNTS = dict.fromkeys(_ODOM_CODES, 1)
+
+
+class OdometryWire(_Builder):
+    """nav_msgs/Odometry of a state as bytes, identical to ``serialize_message(conversions.
+    state_to_odometry(x, t, world_frame, body_frame, covariance))`` (a non-finite state refused the
+    same way)."""
+
+    def __init__(self, frames: Frames = DEFAULT_FRAMES,
+                 covariance: tuple[list[float], list[float]] | None = None) -> None:
+        super().__init__()
+        self.frames, self.covariance = frames, covariance
+
+    def serialized(self, x, t: float) -> bytes:
+        values6 = cv._outgoing_finite("state", x)
+        sec, nanosec = _stamp_values(t)
+        q = cv.quaternion_from_yaw(values6[2])
+        values = {"sec": sec, "nanosec": nanosec, "x": values6[0], "y": values6[1], "qz": q.z, "qw": q.w,
+                  "u": values6[3], "v": values6[4], "r": values6[5]}
+
+        def build(v):
+            msg = cv.state_to_odometry([v["x"], v["y"], 0.0, v["u"], v["v"], v["r"]], 0.0,
+                                       self.frames.world, self.frames.body, covariance=self.covariance)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = v["sec"], v["nanosec"]
+            msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = v["qz"], v["qw"]
+            return msg
+
+        return self._serialized(0, values, _ODOM_CODES, _ODOM_COUNTS, build, lambda: cv.state_to_odometry(
+            x, t, self.frames.world, self.frames.body, covariance=self.covariance))
+
+
+_TF_CODES = {"sec": "I", "nanosec": "I", "x": "d", "y": "d", "qz": "d", "qw": "d"}
+_TF_COUNTS = dict.fromkeys(_TF_CODES, 1)
+
+
+class TransformWire(_Builder):
+    """tf2_msgs/TFMessage of the vehicle's one transform as bytes, identical to
+    ``serialize_message(tf.tf_message(x, t, frames))``."""
+
+    def __init__(self, frames: Frames = DEFAULT_FRAMES) -> None:
+        super().__init__()
+        self.frames = frames
+
+    def serialized(self, x, t: float) -> bytes:
+        from .tf import tf_message
+
+        pose = cv._outgoing_finite("state", x[:3])
+        sec, nanosec = _stamp_values(t)
+        q = cv.quaternion_from_yaw(pose[2])
+        values = {"sec": sec, "nanosec": nanosec, "x": pose[0], "y": pose[1], "qz": q.z, "qw": q.w}
+
+        def build(v):
+            msg = tf_message([v["x"], v["y"], 0.0], 0.0, self.frames)
+            transform = msg.transforms[0]
+            transform.header.stamp.sec, transform.header.stamp.nanosec = v["sec"], v["nanosec"]
+            transform.transform.rotation.z, transform.transform.rotation.w = v["qz"], v["qw"]
+            return msg
+
+        return self._serialized(0, values, _TF_CODES, _TF_COUNTS, build,
+                                lambda: tf_message(x, t, self.frames))
+
+
+_CLOCK_CODES = {"sec": "I", "nanosec": "I"}
+_CLOCK_COUNTS = dict.fromkeys(_CLOCK_CODES, 1)
+
+
+class ClockWire(_Builder):
+    """rosgraph_msgs/Clock at t [s] as bytes, identical to ``serialize_message(Clock(clock=
+    conversions.sec_to_time(t)))``."""
+
+    def serialized(self, t: float) -> bytes:
+        from rosgraph_msgs.msg import Clock
+
+        if not math.isfinite(t):
+            raise cv.MessageRejected("clock", t, "refusing to publish a non-finite clock")
+        sec, nanosec = _stamp_values(t)
+
+        def build(v):
+            return Clock(clock=Time(sec=v["sec"], nanosec=v["nanosec"]))
+
+        return self._serialized(0, {"sec": sec, "nanosec": nanosec}, _CLOCK_CODES, _CLOCK_COUNTS, build,
+                                lambda: Clock(clock=cv.sec_to_time(t)))

@@ -1,0 +1,85 @@
+"""The simulator's per-step messages as patched bytes (auv_msgs_py.wire): a reader gets exactly the message
+the conversion functions build, whatever the values, frames, obstacle sets; bad values are refused."""
+
+import math
+
+import numpy as np
+import pytest
+from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+from tf2_msgs.msg import TFMessage
+from visualization_msgs.msg import MarkerArray
+
+from auv_core.obstacles import ObstacleState
+from auv_msgs_py import conversions as cv
+from auv_msgs_py import wire
+from auv_msgs_py.frames import Frames
+from auv_msgs_py.tf import tf_message
+
+
+def read(data: bytes, msg_type):
+    """The message a subscriber (or a bag reader) gets from these bytes."""
+    return deserialize_message(data, msg_type)
+
+
+def usual(msg):
+    """What a subscriber gets when the node publishes the message object (float32 colours rounded)."""
+    return read(serialize_message(msg), type(msg))
+
+
+def test_every_message_equals_the_usual_one_over_random_steps():
+    rng = np.random.default_rng(16)
+    frames = Frames("falcon/odom", "falcon/base_link")
+    covariance = cv.odometry_covariance((0.1, 0.1, 0.01), (0.02, 0.02, 0.01))
+    obstacles_wire, odom_wire = wire.ObstacleWire(frames.world), wire.OdometryWire(frames, covariance)
+    tf_wire, clock_wire = wire.TransformWire(frames), wire.ClockWire()
+    layouts = set()
+    for _ in range(120):
+        # obstacle sets change (ids appear and vanish): each new layout is built and checked once
+        ids = sorted(rng.choice(12, size=int(rng.integers(0, 4)), replace=False).tolist())
+        layouts.add(tuple(ids))
+        obstacles = [ObstacleState(i, tuple(rng.normal(0.0, 80.0, 2)), float(rng.uniform(0.05, 5.0)),
+                                   tuple(rng.normal(0.0, 1.5, 2))) for i in ids]
+        t = float(rng.choice([0.0, rng.uniform(0.0, 2e5), 0.2 * int(rng.integers(0, 10_000))]))
+        x = rng.normal(0.0, 30.0, 6)
+        assert read(obstacles_wire.serialized(obstacles, t), MarkerArray) == usual(
+            cv.obstacles_to_markers(obstacles, t, frames.world))
+        assert read(odom_wire.serialized(x, t), Odometry) == usual(
+            cv.state_to_odometry(x, t, frames.world, frames.body, covariance=covariance))
+        assert read(tf_wire.serialized(x, t), TFMessage) == usual(tf_message(x, t, frames))
+        assert read(clock_wire.serialized(t), Clock) == usual(Clock(clock=cv.sec_to_time(t)))
+    assert len(layouts) > 10
+    assert obstacles_wire.fallbacks == odom_wire.fallbacks == tf_wire.fallbacks == clock_wire.fallbacks == 0
+
+
+def test_patched_values_are_the_published_ones():
+    """Two steps of one layout: the second carries its own stamp, positions and arrow, not the first's."""
+    stream = wire.ObstacleWire()
+    stream.serialized([ObstacleState(3, (1.0, 2.0), 0.5, (0.1, 0.2))], 0.2)
+    got = read(stream.serialized([ObstacleState(3, (-4.0, 7.5), 0.75, (0.0, -0.3))], 12.4), MarkerArray)
+    (back,) = cv.obstacles_from_markers(got)
+    assert (back.id, back.center, back.radius) == (3, (-4.0, 7.5), 0.75)
+    assert back.velocity == pytest.approx((0.0, -0.3), abs=1e-12)
+    assert all(cv.time_to_sec(m.header.stamp) == pytest.approx(12.4, abs=1e-9) for m in got.markers)
+
+
+def test_non_finite_state_is_refused_as_before():
+    for builder, call in ((wire.OdometryWire(), lambda b, x: b.serialized(x, 1.0)),
+                          (wire.TransformWire(), lambda b, x: b.serialized(x, 1.0))):
+        with pytest.raises(cv.MessageRejected, match="non-finite"):
+            call(builder, np.array([0.0, math.nan, 0.0, 0.0, 0.0, 0.0]))
+    with pytest.raises(cv.MessageRejected, match="non-finite"):
+        wire.ClockWire().serialized(math.inf)
+
+
+def test_a_layout_that_cannot_be_patched_is_published_the_usual_way():
+    """A message whose slot cannot be located (here: a count that does not match) is serialized by
+    rclpy every time and counted, never sent with wrong bytes."""
+    builder = wire.ClockWire()
+    data = builder._serialized(
+        0, {"sec": 5, "nanosec": 7}, {"sec": "I", "nanosec": "I"}, {"sec": 2, "nanosec": 1},
+        lambda v: Clock(clock=cv.Time(sec=v["sec"], nanosec=v["nanosec"])),
+        lambda: Clock(clock=cv.Time(sec=5, nanosec=7)))
+    assert builder.fallbacks == 1
+    assert read(data, Clock).clock == cv.Time(sec=5, nanosec=7)
