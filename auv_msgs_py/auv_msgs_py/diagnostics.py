@@ -16,6 +16,7 @@ namespace, else ``auv-mpc`` as today), and :class:`DiagnosticsRate` bounds how o
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -139,12 +140,75 @@ def diagnostic_array(node, level: int, message: str, values: dict, stamp=None,
     return array
 
 
+def own_status_name(node, task: str, naming: str) -> str:
+    """The name of a node's own status: ``<ns>/<node>: <task>`` with ``naming="task"``, else the legacy
+    ``<ns>/<node>``."""
+    return status_name(node, task) if naming == "task" else node.get_fully_qualified_name()
+
+
 def own_status(node, level: int, message: str, values: dict, task: str, naming: str,
                hardware: str = DEFAULT_HARDWARE_ID, stamp=None) -> DiagnosticArray:
-    """A node's own status: named ``<ns>/<node>: <task>`` with ``naming="task"``, else the legacy
-    ``<ns>/<node>``."""
+    """A node's own status (named by :func:`own_status_name`)."""
     return diagnostic_array(node, level, message, values, stamp=stamp, task=task if naming == "task" else "",
                             hardware=hardware)
+
+
+_U32 = struct.Struct("<I").pack
+_STAMP = struct.Struct("<iI").pack
+_PAD = (b"", b"\0", b"\0\0", b"\0\0\0")
+
+
+def _cdr_string(text: str) -> bytes:
+    """A CDR string without its alignment: uint32 length (with the NUL), UTF-8 bytes, NUL. Cut at an
+    embedded NUL, as rclpy's conversion (a C string) does."""
+    data = text.encode("utf-8")
+    if b"\0" in data:
+        data = data.split(b"\0", 1)[0]
+    return _U32(len(data) + 1) + data + b"\0"
+
+
+class OwnStatusWire:
+    """A node's own status as the bytes of the one-status DiagnosticArray :func:`own_status` builds
+    (CDR little-endian; publishers take bytes as they are), for the per-step status: the name, the
+    hardware id and the keys are encoded once, a step encodes its values only (~4x cheaper than
+    building and serializing the message). A subscriber gets the same message field for field
+    (``test/msgs/test_diagnostics_wire.py``); the alignment padding is zeros."""
+
+    def __init__(self, node, task: str, naming: str, hardware: str = DEFAULT_HARDWARE_ID) -> None:
+        self._node = node
+        # the array header's frame_id ("") and the status count (1): fixed, 16 bytes from offset 8
+        self._head = _cdr_string("") + _PAD[3] + _U32(1)
+        self._name = _cdr_string(own_status_name(node, task, naming))
+        self._hardware = _cdr_string(hardware)
+        self._keys: dict[str, bytes] = {}
+
+    def serialized(self, level: int, message: str, values: dict, stamp=None) -> bytes:
+        """The status at ``stamp`` (builtin_interfaces/Time; None: the node's clock now)."""
+        if stamp is None:
+            stamp = self._node.get_clock().now().to_msg()
+        octet = level if isinstance(level, bytes) else bytes((level,))  # DiagnosticStatus levels are bytes
+        if len(octet) != 1:
+            raise ValueError(f"diagnostics level must be one byte, got {level!r}")
+        parts = [b"\0\1\0\0", _STAMP(stamp.sec, stamp.nanosec), self._head, octet, _PAD[3],
+                 self._name]
+        pos = 24 + len(self._name)  # payload offset (after the 4-byte encapsulation header)
+        keys = self._keys
+        for piece in (_cdr_string(message), self._hardware):
+            pad = -pos & 3
+            parts += (_PAD[pad], piece)
+            pos += pad + len(piece)
+        pad = -pos & 3
+        parts += (_PAD[pad], _U32(len(values)))
+        pos += pad + 4
+        for key, value in values.items():
+            encoded = keys.get(key)
+            if encoded is None:
+                encoded = keys[key] = _cdr_string(key)
+            for piece in (encoded, _cdr_string(_text(value))):
+                pad = -pos & 3
+                parts += (_PAD[pad], piece)
+                pos += pad + len(piece)
+        return b"".join(parts)
 
 
 def input_status(node, inputs, naming: str = "legacy",

@@ -142,6 +142,7 @@ class PlannerNode(ManagedNode):
                                      overrides={"naming": "task"}, read_only=("*",))
         self.naming = diag_cfg.naming
         self.hardware = diag.hardware_id(self, diag_cfg.hardware_id)
+        self.status_wire = diag.OwnStatusWire(self, TASK, self.naming, self.hardware)  # the per-step status
         self.rate = diag.DiagnosticsRate(diag_cfg.period)
         self.planner: EventTriggeredPlanner | None = None
         self.active = False
@@ -378,8 +379,7 @@ class PlannerNode(ManagedNode):
     def _report(self, level: int, message: str, values: dict, stamp=None):
         """Publish the planner's own status (``<ns>/empc_planner: planning``, or the legacy name)."""
         if self.diag_pub is not None:
-            self.diag_pub.publish(diag.own_status(self, level, message, values, TASK, self.naming,
-                                                  self.hardware, stamp))
+            self.diag_pub.publish(self.status_wire.serialized(level, message, values, stamp))
 
     def _plan(self, t, x, obstacles) -> tuple[int, str, dict]:
         world_velocity = cv.world_velocity(x)

@@ -121,6 +121,7 @@ class SimNode(ManagedNode):
                                      overrides={"naming": "task"}, read_only=READ_ONLY)
         self.naming = diag_cfg.naming
         self.hardware = diag.hardware_id(self, diag_cfg.hardware_id)
+        self.status_wire = diag.OwnStatusWire(self, TASK, self.naming, self.hardware)  # the per-step status
         self.rate = diag.DiagnosticsRate(diag_cfg.period)
         self.sim = None
         self.active = False
@@ -248,8 +249,8 @@ class SimNode(ManagedNode):
             level, message = diag.ERROR, "collision"
         # The last step is always reported (run_mission's summary reads it).
         if self.rate.due(t, level) or self.finished:
-            self.diag_pub.publish(diag.own_status(
-                self, level, message,
+            self.diag_pub.publish(self.status_wire.serialized(
+                level, message,
                 {
                     "sim_time_s": t,
                     "steps": self.sim.steps,
@@ -265,7 +266,7 @@ class SimNode(ManagedNode):
                     "command_input": self.cfg.command_input,
                     "finished": self.finished,
                 },
-                TASK, self.naming, self.hardware, stamp=cv.sec_to_time(t)))
+                stamp=cv.sec_to_time(t)))
         self.wait_since = time.monotonic()
         self._write_outcome_file()
 

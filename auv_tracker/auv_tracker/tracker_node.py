@@ -117,6 +117,7 @@ class TrackerNode(ManagedNode):
                                      overrides={"naming": "task"}, read_only=("*",))
         self.naming = diag_cfg.naming
         self.hardware = diag.hardware_id(self, diag_cfg.hardware_id)
+        self.status_wire = diag.OwnStatusWire(self, TASK, self.naming, self.hardware)  # the per-step status
         self.rate = diag.DiagnosticsRate(diag_cfg.period)  # sim-time steps
         self.trip_rate = diag.DiagnosticsRate(diag_cfg.period)  # steady-clock watchdog reports
         self.tracker: LmpcTracker | None = None
@@ -333,8 +334,7 @@ class TrackerNode(ManagedNode):
     def _report(self, level: int, message: str, values: dict, stamp=None):
         """Publish the tracker's own status (``<ns>/lmpc_tracker: tracking``, or the legacy name)."""
         if self.diag_pub is not None:
-            self.diag_pub.publish(diag.own_status(self, level, message, values, TASK, self.naming,
-                                                  self.hardware, stamp))
+            self.diag_pub.publish(self.status_wire.serialized(level, message, values, stamp))
 
     def _report_inputs(self):
         if self.diag_pub is None:
