@@ -36,7 +36,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from . import conversions as cv
 from .frames import DEFAULT_FRAMES, Frames
-from .topics import WORLD_FRAME
+from .topics import BODY_FRAME, WORLD_FRAME
 
 #: Layouts kept per builder (each a few hundred bytes).
 MAX_LAYOUTS = 8
@@ -262,3 +262,58 @@ class ClockWire(_Builder):
 
         return self._serialized(0, {"sec": sec, "nanosec": nanosec}, _CLOCK_CODES, _CLOCK_COUNTS, build,
                                 lambda: Clock(clock=cv.sec_to_time(t)))
+
+
+_WRENCH_CODES = {"sec": "I", "nanosec": "I", "fx": "d", "fy": "d", "tz": "d"}
+_WRENCH_COUNTS = dict.fromkeys(_WRENCH_CODES, 1)
+
+
+class WrenchWire(_Builder):
+    """geometry_msgs/WrenchStamped of τ as bytes, identical to ``serialize_message(conversions.
+    tau_to_wrench(tau, t, body_frame))`` (a non-finite τ refused the same way)."""
+
+    def __init__(self, body_frame: str = BODY_FRAME) -> None:
+        super().__init__()
+        self.body_frame = body_frame
+
+    def serialized(self, tau, t: float) -> bytes:
+        fx, fy, tz = cv._outgoing_finite("tau", tau)
+        sec, nanosec = _stamp_values(t)
+        values = {"sec": sec, "nanosec": nanosec, "fx": fx, "fy": fy, "tz": tz}
+
+        def build(v):
+            msg = cv.tau_to_wrench([v["fx"], v["fy"], v["tz"]], 0.0, self.body_frame)
+            msg.header.stamp = Time(sec=v["sec"], nanosec=v["nanosec"])
+            return msg
+
+        return self._serialized(0, values, _WRENCH_CODES, _WRENCH_COUNTS, build,
+                                lambda: cv.tau_to_wrench(tau, t, self.body_frame))
+
+
+class ThrustWire(_Builder):
+    """std_msgs/Float64MultiArray of thruster forces [N] in the thrust_cmd layout as bytes, identical to
+    ``serialize_message(conversions.thrust_to_msg(forces))`` (a non-finite force refused the same
+    way); one layout per number of thrusters."""
+
+    def serialized(self, forces) -> bytes:
+        values_list = cv._outgoing_finite("thrust", forces)
+        n = len(values_list)
+        codes = {f"f{j}": "d" for j in range(n)}
+        values: dict[str, float | int] = {f"f{j}": v for j, v in enumerate(values_list)}
+
+        def build(v):
+            return cv.thrust_to_msg([v[f"f{j}"] for j in range(n)])
+
+        return self._serialized(n, values, codes, dict.fromkeys(codes, 1), build,
+                                lambda: cv.thrust_to_msg(forces))
+
+
+def planner_step_serialized(t: float, plan_stamp: Time | None) -> bytes:
+    """The planner's step note (std_msgs/Header, :func:`conversions.planner_step_to_msg`) as CDR bytes
+    (little-endian; alignment padding none: a Header is 4-byte fields then one string)."""
+    stamp = cv.sec_to_time(t)
+    key = b"" if plan_stamp is None else cv.stamp_key(plan_stamp).encode("ascii")
+    return b"".join((b"\0\1\0\0", _HEADER.pack(stamp.sec, stamp.nanosec, len(key) + 1), key, b"\0"))
+
+
+_HEADER = struct.Struct("<iII")

@@ -81,6 +81,7 @@ from auv_msgs_py.node_runtime import (
     steady_clock,
 )
 from auv_msgs_py.params import READ_ONLY_PARAMETERS, declare_dataclass, refuse_undeclared
+from auv_msgs_py.wire import ObstacleWire, planner_step_serialized
 
 #: The diagnostics task of the planner's own status.
 TASK = "planning"
@@ -231,6 +232,7 @@ class PlannerNode(ManagedNode):
             self.scan_used = None
             self.estimates_pub = self.create_lifecycle_publisher(MarkerArray, topics.OBSTACLES_ESTIMATED,
                                                                  topics.CONTROL_QOS)
+            self.estimates_wire = ObstacleWire(self.frames.world)
         p = self.planner.params
         self.get_logger().info(
             f"EMPC planner up (configured): solver {p.solver}, N_p = {p.N_p}, T = {p.T} s, "
@@ -334,7 +336,7 @@ class PlannerNode(ManagedNode):
                 self.period_guard.observe(t)
             self.last_done = t
             estimates = self.tracks.estimates(t)
-            self.estimates_pub.publish(cv.obstacles_to_markers(estimates, t, self.frames.world))
+            self.estimates_pub.publish(self.estimates_wire.serialized(estimates, t))  # obstacles_to_markers
             self._step(t, self.odom.value, estimates)
             return
         obstacles_at = None  # the obstacles' stamp, when they must be predicted to t ("latest")
@@ -370,7 +372,7 @@ class PlannerNode(ManagedNode):
             raise
         except Exception as err:  # nothing escapes a step: keep the last plan while clear, or stop
             level, message, values = self._step_failed(t, x, obstacles, err)
-        self.step_pub.publish(cv.planner_step_to_msg(t, self.last_path_stamp))
+        self.step_pub.publish(planner_step_serialized(t, self.last_path_stamp))  # cv.planner_step_to_msg's
         if self.rate.due(t, level):
             values.update(self._counters())
             values["v_max"] = self.planner.params.v_max

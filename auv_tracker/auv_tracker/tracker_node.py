@@ -60,6 +60,7 @@ from auv_msgs_py.lifecycle import ManagedNode
 from auv_msgs_py.live_params import LiveParameters
 from auv_msgs_py.node_runtime import ControlLoop, LockstepPeriodGuard, NodeGroups, main_for, steady_clock
 from auv_msgs_py.params import READ_ONLY_PARAMETERS, declare_dataclass, refuse_undeclared
+from auv_msgs_py.wire import ThrustWire, WrenchWire
 
 #: planner_step notes kept while waiting for their step (older ones are dropped first).
 MAX_ACKS = 64
@@ -183,6 +184,7 @@ class TrackerNode(ManagedNode):
         """Build the tracker (its solver compiled or loaded from the cache) and the allocator."""
         self.tracker = LmpcTracker(self.tracker_params, model=self.model, gains=self.gains)
         self.allocator = ThrustAllocator(self.model, self.allocation_params)
+        self.wrench_wire, self.thrust_wire = WrenchWire(self.frames.body), ThrustWire()
         self.wrench_pub = self.create_lifecycle_publisher(WrenchStamped, topics.WRENCH, topics.CONTROL_QOS)
         self.thrust_pub = self.create_lifecycle_publisher(Float64MultiArray, topics.THRUST_CMD,
                                                           topics.CONTROL_QOS)
@@ -434,18 +436,18 @@ class TrackerNode(ManagedNode):
         if self.wrench_pub is None or allocator is None:
             return
         try:
-            msg = cv.tau_to_wrench(tau, t, self.frames.body)
+            msg = self.wrench_wire.serialized(tau, t)  # cv.tau_to_wrench's message, as bytes (wire)
         except cv.MessageRejected as err:
             # Last line of defence: never a NaN on the wire; cut thrust instead and count it.
             self.non_finite_refused += 1
             self.get_logger().error(f"refused to publish {err}; publishing zero thrust")
             tau = np.zeros(3)
-            msg = cv.tau_to_wrench(tau, t, self.frames.body)
+            msg = self.wrench_wire.serialized(tau, t)
         self.wrench_pub.publish(msg)
         start = time.perf_counter()
         forces = allocator.allocate(tau).forces
         self.allocation_ms = (time.perf_counter() - start) * 1e3
-        self.thrust_pub.publish(cv.thrust_to_msg(forces))
+        self.thrust_pub.publish(self.thrust_wire.serialized(forces))  # cv.thrust_to_msg's, as bytes
 
     def _status_values(self, extra: dict) -> dict:
         values = {

@@ -83,3 +83,26 @@ def test_a_layout_that_cannot_be_patched_is_published_the_usual_way():
         lambda: Clock(clock=cv.Time(sec=5, nanosec=7)))
     assert builder.fallbacks == 1
     assert read(data, Clock).clock == cv.Time(sec=5, nanosec=7)
+
+
+def test_tracker_commands_and_the_planner_step_note_equal_the_usual_ones():
+    from geometry_msgs.msg import WrenchStamped
+    from std_msgs.msg import Float64MultiArray, Header
+
+    rng = np.random.default_rng(3)
+    wrench, thrust = wire.WrenchWire("falcon/base_link"), wire.ThrustWire()
+    for k in range(40):
+        tau, t = rng.normal(0.0, 300.0, 3), float(rng.uniform(0.0, 1e4))
+        assert read(wrench.serialized(tau, t), WrenchStamped) == usual(
+            cv.tau_to_wrench(tau, t, "falcon/base_link"))
+        forces = rng.normal(0.0, 200.0, 4 + k % 3)  # the number of thrusters decides the layout
+        assert read(thrust.serialized(forces), Float64MultiArray) == usual(cv.thrust_to_msg(forces))
+        plan = None if k % 4 == 0 else cv.sec_to_time(float(rng.uniform(0.0, 1e4)))
+        note = wire.planner_step_serialized(t, plan)
+        assert read(note, Header) == usual(cv.planner_step_to_msg(t, plan))
+        assert len(note) == len(serialize_message(cv.planner_step_to_msg(t, plan)))
+    assert wrench.fallbacks == thrust.fallbacks == 0
+    for bad in (lambda: wrench.serialized([0.0, math.inf, 0.0], 1.0),
+                lambda: thrust.serialized([1.0, math.nan])):
+        with pytest.raises(cv.MessageRejected, match="non-finite"):
+            bad()
