@@ -9,20 +9,18 @@ import math
 import numpy as np
 import pytest
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Path
 from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import Header
+from topic_log import Capture
 
 from auv_core.obstacles import ObstacleState
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
 
 pytestmark = pytest.mark.ros
-
-
-class Capture(list):
-    """Stands in for a publisher: keeps what is published."""
-
-    def publish(self, msg):
-        self.append(msg)
 
 
 def status_of(array) -> tuple[int, str, dict]:
@@ -51,7 +49,7 @@ def planner(ros_args):
 
     ros_args("goal:=[2.5, 2.0, 0.0]")
     node = PlannerNode()
-    node.path_pub, node.step_pub, node.diag_pub = Capture(), Capture(), Capture()
+    node.path_pub, node.step_pub, node.diag_pub = Capture(Path), Capture(Header), Capture(DiagnosticArray)
     yield node
     node.close()
     node.destroy_node()
@@ -63,7 +61,7 @@ def tracker(ros_args):
 
     ros_args()
     node = TrackerNode()
-    node.wrench_pub, node.diag_pub = Capture(), Capture()
+    node.wrench_pub, node.diag_pub = Capture(WrenchStamped), Capture(DiagnosticArray)
     yield node
     node.close()
     node.destroy_node()

@@ -7,16 +7,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
 from rclpy.signals import SignalHandlerOptions
+from topic_log import Capture
 
 pytestmark = pytest.mark.ros
-
-
-class Capture(list):
-    """Stands in for a publisher: keeps what is published."""
-
-    def publish(self, msg):
-        self.append(msg)
 
 
 def values_of(array) -> dict:
@@ -30,7 +26,7 @@ def make_node(*params: str):
     args = ["--ros-args"] + [a for p in params for a in ("-p", p)]
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = TrackerNode()
-    node.wrench_pub, node.diag_pub = Capture(), Capture()
+    node.wrench_pub, node.diag_pub = Capture(WrenchStamped), Capture(DiagnosticArray)
     return node
 
 

@@ -40,3 +40,18 @@ class Seen:
                 return bool(found)
 
             return found[0] if self._cv.wait_for(check, timeout) else None
+
+
+class Capture(list):
+    """Stands in for a node's publisher of ``msg_type`` in a node built in the test's process: keeps
+    what is published as a subscriber gets it (the nodes publish their per-step messages as serialized
+    bytes, auv_msgs_py.wire: those are deserialized)."""
+
+    def __init__(self, msg_type):
+        super().__init__()
+        self.msg_type = msg_type
+
+    def publish(self, msg):
+        from rclpy.serialization import deserialize_message
+
+        self.append(deserialize_message(msg, self.msg_type) if isinstance(msg, bytes) else msg)
