@@ -253,6 +253,7 @@ class LmpcTracker:
         self.model = model
         self.gains = gains or IsmcGains()
         self._tau_max = np.asarray(self.params.tau_max, dtype=float)
+        self._neg_tau_max = -self._tau_max
         n = self.params.horizon
         self._offsets = np.arange(n) * self.params.sample_time
         self._tau_scale_seq = np.tile(self._tau_max, n)
@@ -420,6 +421,7 @@ class LmpcTracker:
         if changed <= set(self.STEP_FIELDS):
             return "swapped"
         self._tau_max = np.asarray(params.tau_max, dtype=float)
+        self._neg_tau_max = -self._tau_max
         self._tau_scale_seq = np.tile(self._tau_max, params.horizon)
         self._rate_penalty = max(params.input_rate_weights) > 0.0
         self._build_problem()
@@ -526,7 +528,7 @@ class LmpcTracker:
         if self._reference is None:
             raise RuntimeError("LmpcTracker.step: no reference set (call set_reference or hold_station)")
         x = np.asarray(x, dtype=float).reshape(-1)
-        if x.shape != (6,) or not np.all(np.isfinite(x)):
+        if x.shape != (6,) or not np.isfinite(x).all():
             raise ValueError(f"measured state must be 6 finite numbers, got {x!r}")
         t = float(t)
         prepared, self._prepared = self._prepared, None
@@ -539,11 +541,12 @@ class LmpcTracker:
         sample = self._reference.sample(t + self._offsets)
         terms0 = sample.terms[0]
         self._ismc.advance(t, x, terms0)
-        par = self._parameter_vector(x, terms0, sample)
+        par = self._parameter_vector(x, terms0, sample, self._step_data.inputs[1])
         if self._warm is None:
             self._warm = self._tau_h_rollout(x, sample) / self._tau_scale_seq
-        data = self._evaluate_step_data(self._warm, par)
-        law = [a.copy() for a in data[4:10]]  # sat τ_h, V, sᵀG, sᵀa, V̇_h, bound (buffers: reused by _solve)
+        self._step_data.inputs[0][:] = self._warm
+        data = self._step_data()
+        law = _law_values(data[4:10])  # copied: the buffers are reused by _solve
 
         solve_started = time.perf_counter()
         u_opt, iterations, failure = self._solve(par, data)
@@ -614,8 +617,9 @@ class LmpcTracker:
             x = self._observer.update(t, x, applied).state
         terms0 = prep.sample.terms[0]
         self._ismc.advance(t, x, terms0)
-        self._law.inputs[0][:] = self._parameter_vector(x, terms0, prep.sample)
-        row, upper, *law = self._law()
+        self._parameter_vector(x, terms0, prep.sample, self._law.inputs[0])
+        row, upper, *outputs = self._law()
+        law = _law_values(outputs)
         delta = x - prep.x
         if self._estimating:
             delta = np.concatenate([delta, self.disturbance - prep.disturbance])
@@ -635,34 +639,41 @@ class LmpcTracker:
         return self._finish(t, x, prep.sample, law, u_opt, max(int(stats.get("iter_count", 1)), 1), failure,
                             solve_time, started, True)
 
-    def _finish(self, t: float, x: np.ndarray, sample: ReferenceSample, law: Sequence[np.ndarray],
+    def _finish(self, t: float, x: np.ndarray, sample: ReferenceSample, law: _LawValues,
                 u_opt: np.ndarray, iterations: int, failure: str | None, solve_time: float, started: float,
                 prepared: bool) -> TrackerStep:
         """Accept the solver's output or fall back to sat(τ_h) (SPEC §8), shift the guess, count, report.
-        ``law``: [sat τ_h, V, sᵀG, sᵀa, V̇_h, bound] at the step's state (flat arrays)."""
-        tau_h_sat = law[0].copy()
-        v_val, s_a, bound = float(law[1][0]), float(law[3][0]), float(law[5][0])
-        s_g = law[2].copy()
-        if not np.all(np.isfinite(tau_h_sat)):
+        ``law``: sat τ_h, V, sᵀG, sᵀa, bound at the step's state (:func:`_law_values`)."""
+        tau_h_sat, v_val, s_g, s_a, bound = law
+        if not np.isfinite(tau_h_sat).all():
             tau_h_sat = np.zeros(3)  # unreachable for a finite state; never hand out NaN
         tol = self.params.contraction_tol * (1.0 + abs(s_a) + abs(bound))
         if failure is None and solve_time > self.params.max_solve_time:
             failure = f"time budget exceeded ({solve_time * 1e3:.2f} ms)"
-        if failure is None and not np.all(np.isfinite(u_opt)):
-            failure = "non-finite solver output"
-        if failure is None and np.max(np.abs(u_opt)) > 1.0 + self.params.bound_tol:
-            failure = f"bounds violated (|τ|/τ_max = {np.max(np.abs(u_opt)):.6g})"
         if failure is None:
-            tau0 = np.clip(u_opt[:3] * self._tau_max, -self._tau_max, self._tau_max)
-            if self.params.use_contraction and s_a + float(s_g @ tau0) > bound + tol:
-                failure = f"contraction violated by {s_a + float(s_g @ tau0) - bound:.3g}"
+            # one reduction for two checks: max |u| is NaN/inf exactly when an entry is not finite
+            peak = float(np.abs(u_opt).max())
+            if not math.isfinite(peak):
+                failure = "non-finite solver output"
+            elif peak > 1.0 + self.params.bound_tol:
+                failure = f"bounds violated (|τ|/τ_max = {peak:.6g})"
+        vdot = 0.0
+        if failure is None:
+            tau = np.minimum(np.maximum(u_opt[:3] * self._tau_max, self._neg_tau_max), self._tau_max)
+            vdot = s_a + float(s_g @ tau)
+            if self.params.use_contraction and vdot > bound + tol:
+                failure = f"contraction violated by {vdot - bound:.3g}"
 
         if failure is None:
-            tau = tau0
-            seq = np.clip(u_opt, -1.0, 1.0) * self._tau_scale_seq
-            self._warm = np.concatenate([u_opt[3:], u_opt[-3:]]).clip(-1.0, 1.0)
+            clipped = np.minimum(np.maximum(u_opt, -1.0), 1.0)
+            seq = clipped * self._tau_scale_seq
+            warm = np.empty_like(clipped)  # shifted by one step, the last wrench repeated
+            warm[:-3] = clipped[3:]
+            warm[-3:] = clipped[-3:]
+            self._warm = warm
         else:
             tau = tau_h_sat
+            vdot = s_a + float(s_g @ tau)
             seq = self._tau_h_rollout(x, sample)
             self._warm = None  # restart from a τ_h rollout next step
             self.fallback_count += 1
@@ -670,7 +681,6 @@ class LmpcTracker:
         self.step_count += 1
         self._last_tau = tau.copy()
         self._last_step = (t, x.copy())
-        vdot = s_a + float(s_g @ tau)
         disturbance = self._disturbance_or_none()
         return TrackerStep(
             tau=tau,
@@ -680,7 +690,7 @@ class LmpcTracker:
             lyapunov=v_val,
             vdot=vdot,
             vdot_bound=bound,
-            contraction_ok=bool(vdot <= bound + tol),
+            contraction_ok=vdot <= bound + tol,
             solve_time=solve_time,
             step_time=time.perf_counter() - started,
             iterations=iterations,
@@ -690,18 +700,31 @@ class LmpcTracker:
             prepared=prepared,
         )
 
-    def _parameter_vector(self, x: np.ndarray, terms0: np.ndarray, sample: ReferenceSample) -> np.ndarray:
-        """[x₀, z, terms₀, vec x_D, vec τ_D, ρ(, d̂)(, τ_applied)] (vectorised; ψ_D as sampled, the OCP
-        wraps the error; d̂ with estimation, the last wrench with R_Δ > 0)."""
-        parts: list[np.ndarray] = [x, self._ismc.integral, terms0, sample.state.ravel(),
-                                   sample.wrench.ravel(), np.array([self.params.rho])]
+    def _parameter_vector(self, x: np.ndarray, terms0: np.ndarray, sample: ReferenceSample,
+                          out: np.ndarray) -> np.ndarray:
+        """Write [x₀, z, terms₀, vec x_D, vec τ_D, ρ(, d̂)(, τ_applied)(, τ_delivered)] into ``out`` (a
+        compiled function's input buffer) and return it (ψ_D as sampled, the OCP wraps the error; d̂
+        with estimation, the last wrench with R_Δ > 0, the delivered one with a thruster lag)."""
+        n6, n3 = 6 * self.params.horizon, 3 * self.params.horizon
+        out[:6] = x
+        out[6:9] = self._ismc.integral
+        out[9:18] = terms0
+        out[18:18 + n6].reshape(-1, 6)[:] = sample.state  # vec of the (6, N) x_D = its rows in order
+        out[18 + n6:18 + n6 + n3].reshape(-1, 3)[:] = sample.wrench
+        k = 18 + n6 + n3
+        out[k] = self.params.rho
+        k += 1
         if self._estimating:
-            parts.append(self.disturbance)
+            out[k:k + 3] = self.disturbance
+            k += 3
         if self._rate_penalty:
-            parts.append(self._last_tau)
+            out[k:k + 3] = self._last_tau
+            k += 3
         if self._lag > 0.0:
-            parts.append(self._delivered)
-        return np.concatenate(parts)
+            out[k:k + 3] = self._delivered
+            k += 3
+        assert k == out.size, "the parameter layout of _build_problem"
+        return out
 
     def _advance_thrust(self, t: float) -> np.ndarray:
         """Bring the delivered wrench to time t [s] under the last command; return the mean wrench
@@ -741,14 +764,16 @@ class LmpcTracker:
             return u_opt, int(stats.get("iter_count", 0)), None
         iterations = 0
         qp_in = self._qp.inputs
+        hess = qp_in[0].reshape(u.size, u.size)  # a view: the product lands in the QP's buffer
         for k in range(p.sqp_iterations):
             if k > 0:
                 data = self._evaluate_step_data(u, par)
-            res, jac = data[0], data[1].reshape(-1, self._n_res).T  # J stored column-major
+            # J (n_res, 3N) is stored column-major, so its flat buffer read row-major is Jᵀ.
+            jac_t = data[1].reshape(-1, self._n_res)
+            twice_jac_t = 2.0 * jac_t
             # min ‖res + J(v − u)‖²  ⇔  min ½ vᵀ(2JᵀJ)v + (2Jᵀ(res − J u))ᵀ v: the QP variable is v itself.
-            hess = 2.0 * jac.T @ jac
-            qp_in[0][:] = hess.ravel()  # symmetric: row- and column-major agree
-            qp_in[1][:] = 2.0 * jac.T @ (res - jac @ u)
+            np.matmul(twice_jac_t, jac_t.T, out=hess)  # symmetric: row- and column-major agree
+            qp_in[1][:] = twice_jac_t @ (data[0] - jac_t.T @ u)
             if p.use_contraction:
                 qp_in[2][:] = data[2]
                 qp_in[4][:] = data[3]
@@ -772,6 +797,18 @@ class LmpcTracker:
             z = z + p.sample_time * np.array(law.e)  # forward Euler (the controller is trapezoidal): a guess
             xi = falcon_step(xi, tau if d is None else tau + d, p.sample_time, self.model)
         return np.concatenate(out)
+
+
+#: The contraction quantities of the law at a step's state: (sat τ_h (3) [N, N, N m], V = ½‖s‖²,
+#: sᵀG (3), sᵀa, bound = max(ρV̇_h, V̇_h)).
+_LawValues = tuple[np.ndarray, float, np.ndarray, float, float]
+
+
+def _law_values(outputs: Sequence[np.ndarray]) -> _LawValues:
+    """The law's outputs of a compiled call ([sat τ_h, V, sᵀG, sᵀa, V̇_h, bound], flat buffers that the
+    next call overwrites) as copies and plain floats."""
+    return (outputs[0].copy(), float(outputs[1][0]), outputs[2].copy(), float(outputs[3][0]),
+            float(outputs[5][0]))
 
 
 def _lag_weights(dt: float, time_constant: float) -> tuple[float, float]:
