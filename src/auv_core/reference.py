@@ -68,16 +68,19 @@ def feedforward_wrench(u_d: float | np.ndarray, udot_d: float | np.ndarray, r_d:
 
 
 def _assemble(times: np.ndarray, x: np.ndarray, y: np.ndarray, psi: np.ndarray, speed: np.ndarray,
-              speed_rate: np.ndarray, xdot: np.ndarray, ydot: np.ndarray, xddot: np.ndarray,
+              speed_rate: np.ndarray, xdot: np.ndarray | float, ydot: np.ndarray, xddot: np.ndarray | float,
               yddot: np.ndarray, r: np.ndarray, rdot: np.ndarray, params: FalconParams) -> ReferenceSample:
-    """Pack the per-time columns into a :class:`ReferenceSample` (v_D = 0 by construction).
+    """Pack the per-time columns (a float: the same at every time) into a :class:`ReferenceSample`
+    (v_D = 0 by construction).
 
-    One preallocated block, written column by column (the tracker samples every step: SPEC §12).
+    One preallocated block, written column by column (the tracker samples every step: SPEC §12); τ_D is
+    the inverse dynamics of :func:`feedforward_wrench`, written into its columns without a stack.
     """
     block = np.empty((times.size, 18))
     state, wrench, terms = block[:, :6], block[:, 6:9], block[:, 9:]
     state[:, 0], state[:, 1], state[:, 2], state[:, 3], state[:, 4], state[:, 5] = x, y, psi, speed, 0.0, r
-    wrench[:] = feedforward_wrench(speed, speed_rate, r, rdot, params)
+    wrench[:, 0], wrench[:, 1], wrench[:, 2] = falcon_wrench([speed, 0.0, r], [speed_rate, 0.0, rdot], params,
+                                                             NUMPY)
     terms[:, :3] = state[:, :3]
     terms[:, 3], terms[:, 4], terms[:, 5], terms[:, 6] = xdot, ydot, xddot, yddot
     terms[:, 7], terms[:, 8] = r, rdot
@@ -110,18 +113,20 @@ class SineReference:
         a, amp, w = self.x_speed, self.amplitude, self.frequency
         sin, cos = np.sin(w * t), np.cos(w * t)
         x, y = a * t, amp * sin
-        xd, yd = np.full_like(t, a), amp * w * cos
-        xdd, ydd = np.zeros_like(t), -amp * w * w * sin
+        # ẋ = a and ẍ = 0 are constants: the products with them are written out (the same numbers)
+        yd = amp * w * cos
+        ydd = -amp * w * w * sin
         yddd = -amp * w**3 * cos  # x''' = 0
-        speed_sq = xd * xd + yd * yd
+        speed_sq = a * a + yd * yd
         speed = np.sqrt(speed_sq)
-        cross = xd * ydd - yd * xdd
-        speed_rate = (xd * xdd + yd * ydd) / speed
+        cross = a * ydd  # ẋÿ − ẏẍ
+        along = yd * ydd  # ẋẍ + ẏÿ
+        speed_rate = along / speed
         r = cross / speed_sq
         # d/dt (cross / speed²): cross' = ẋ y''' − ẏ x''' (the ẍÿ terms cancel), (speed²)' = 2(ẋẍ + ẏÿ).
-        rdot = (xd * yddd) / speed_sq - cross * 2.0 * (xd * xdd + yd * ydd) / speed_sq**2
-        psi = np.arctan2(yd, xd)
-        return _assemble(t, x, y, psi, speed, speed_rate, xd, yd, xdd, ydd, r, rdot, self.params)
+        rdot = (a * yddd) / speed_sq - cross * 2.0 * along / speed_sq**2
+        psi = np.arctan2(yd, a)
+        return _assemble(t, x, y, psi, speed, speed_rate, a, yd, 0.0, ydd, r, rdot, self.params)
 
 
 def inputs_from_poses(times: npt.ArrayLike, poses: npt.ArrayLike) -> np.ndarray:
@@ -256,32 +261,31 @@ class PlanReference:
             self._wdot = np.append(np.diff(self._w) / dt[:-1], 0.0)
         else:
             self._vdot = self._wdot = np.zeros(0)
+        # Per plan, once: one row per interval of searchsorted(times, t, "right") — 0 before the first
+        # stamp, i for segment i − 1, len(times) after the last stamp — of (base x, y, ψ, segment start
+        # t_i, v, ω, v̇, ω̇); the two hold rows are at rest. A sample is then one gather.
+        nseg = self._v.size
+        table = np.zeros((nseg + 2, 8))
+        table[0, :3], table[-1, :3] = poses[0], poses[-1]
+        table[0, 3], table[-1, 3] = times[0], times[-1]
+        table[1:-1, :3], table[1:-1, 3] = poses[:nseg], times[:nseg]
+        table[1:-1, 4], table[1:-1, 5], table[1:-1, 6], table[1:-1, 7] = self._v, self._w, self._vdot, self._wdot
+        self._table = table
 
     def sample(self, times: npt.ArrayLike) -> ReferenceSample:
-        """The reference at ``times`` (K,) [s], vectorised (one searchsorted, no Python loop)."""
+        """The reference at ``times`` (K,) [s], vectorised (one searchsorted, one gather, no Python loop)."""
         t = np.atleast_1d(np.asarray(times, dtype=float))
-        nseg = self._v.size
-        before = t < self._times[0]
-        after = t >= self._times[-1]
-        moving = ~(before | after)
-        seg = np.clip(np.searchsorted(self._times, t, side="right") - 1, 0, max(nseg - 1, 0))
-        anchor = np.where(after, len(self._times) - 1, np.where(before, 0, seg))
-        base = self._poses[anchor]
-        if nseg == 0:
-            zeros = np.zeros_like(t)
-            v = w = vdot = wdot = tau = zeros
-        else:
-            v = np.where(moving, self._v[seg], 0.0)
-            w = np.where(moving, self._w[seg], 0.0)
-            vdot = np.where(moving, self._vdot[seg], 0.0)
-            wdot = np.where(moving, self._wdot[seg], 0.0)
-            tau = np.where(moving, t - self._times[seg], 0.0)
+        rows = self._table[np.searchsorted(self._times, t, side="right")]
+        # inside the plan (and NaN, which propagates as it did): t − t_i along the segment; else at rest
+        moving = ~((t < self._times[0]) | (t >= self._times[-1]))
+        v, w, vdot, wdot = rows[:, 4], rows[:, 5], rows[:, 6], rows[:, 7]
+        tau = np.where(moving, t - rows[:, 3], 0.0)
         turn = w * tau
-        chord_heading = base[:, 2] + 0.5 * turn
+        chord_heading = rows[:, 2] + 0.5 * turn
         chord = v * tau * np.sinc(0.5 * turn / np.pi)
-        x = base[:, 0] + chord * np.cos(chord_heading)
-        y = base[:, 1] + chord * np.sin(chord_heading)
-        psi = base[:, 2] + turn
+        x = rows[:, 0] + chord * np.cos(chord_heading)
+        y = rows[:, 1] + chord * np.sin(chord_heading)
+        psi = rows[:, 2] + turn
         c, s = np.cos(psi), np.sin(psi)
         xd, yd = v * c, v * s
         xdd = vdot * c - v * w * s
