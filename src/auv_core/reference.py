@@ -269,7 +269,7 @@ class PlanReference:
         table[0, :3], table[-1, :3] = poses[0], poses[-1]
         table[0, 3], table[-1, 3] = times[0], times[-1]
         table[1:-1, :3], table[1:-1, 3] = poses[:nseg], times[:nseg]
-        table[1:-1, 4], table[1:-1, 5], table[1:-1, 6], table[1:-1, 7] = self._v, self._w, self._vdot, self._wdot
+        table[1:-1, 4:] = np.stack([self._v, self._w, self._vdot, self._wdot], axis=1)
         self._table = table
 
     def sample(self, times: npt.ArrayLike) -> ReferenceSample:

@@ -370,7 +370,8 @@ class LmpcTracker:
         a_sp = row.sparsity() if nc else ca.Sparsity(0, nu)
         opts: dict[str, Any]
         if p.solver == "rti-daqp":
-            opts = {"daqp": {"iter_limit": p.max_qp_iterations}, "error_on_fail": False}
+            # error_on_fail: a failed QP raises, so a solved one needs no stats query (_run_qp)
+            opts = {"daqp": {"iter_limit": p.max_qp_iterations}, "error_on_fail": True}
             self._qp = BufferedCall(ca.conic("lmpc_qp", "daqp", {"h": hess_sparsity, "a": a_sp}, opts))
         elif p.solver == "rti-qrqp":
             opts = {"max_iter": p.max_qp_iterations, "print_iter": False, "print_header": False,
@@ -632,12 +633,9 @@ class LmpcTracker:
             qp_in[4][:] = upper
         qp_in[7][:] = prep.u
         solve_started = time.perf_counter()
-        u_opt = self._qp()[0].copy()
-        stats = self._qp.stats()
+        u_opt, iterations, failure = self._run_qp()
         solve_time = time.perf_counter() - solve_started
-        failure = None if stats["success"] else f"solver failed ({stats.get('return_status', 'unknown')})"
-        return self._finish(t, x, prep.sample, law, u_opt, max(int(stats.get("iter_count", 1)), 1), failure,
-                            solve_time, started, True)
+        return self._finish(t, x, prep.sample, law, u_opt, iterations, failure, solve_time, started, True)
 
     def _finish(self, t: float, x: np.ndarray, sample: ReferenceSample, law: _LawValues,
                 u_opt: np.ndarray, iterations: int, failure: str | None, solve_time: float, started: float,
@@ -778,11 +776,30 @@ class LmpcTracker:
                 qp_in[2][:] = data[2]
                 qp_in[4][:] = data[3]
             qp_in[7][:] = u
+            u, count, failure = self._run_qp()
+            iterations += count
+            if failure is not None:
+                return u, iterations, failure
+        return u, iterations, None
+
+    def _run_qp(self) -> tuple[np.ndarray, int, str | None]:
+        """One QP on the data in its input buffers: (v, iterations, failure message or None).
+
+        DAQP (``error_on_fail``) raises on a failure and reports no iteration count (CasADi's interface
+        gives −1: a QP counts as one iteration), so its statistics are read only when it failed; qrqp's
+        (which claims success in some failures: every output is checked in :meth:`_finish`) every time."""
+        try:
             u = self._qp()[0].copy()
+        except RuntimeError:  # DAQP failed: its status says why
             stats = self._qp.stats()
-            iterations += max(int(stats.get("iter_count", 1)), 1)
-            if not stats["success"]:
-                return u, iterations, f"solver failed ({stats.get('return_status', 'unknown')})"
+            return (self._qp.outputs[0].copy(), max(int(stats.get("iter_count", 1)), 1),
+                    f"solver failed ({stats.get('return_status', 'unknown')})")
+        if self.params.solver == "rti-daqp":
+            return u, 1, None
+        stats = self._qp.stats()
+        iterations = max(int(stats.get("iter_count", 1)), 1)
+        if not stats["success"]:
+            return u, iterations, f"solver failed ({stats.get('return_status', 'unknown')})"
         return u, iterations, None
 
     def _tau_h_rollout(self, x: np.ndarray, sample: ReferenceSample) -> np.ndarray:

@@ -84,7 +84,8 @@ def _assert_same(sample, old):
 def _query_times(plan: Plan, rng: np.random.Generator) -> np.ndarray:
     span = plan.end_time - plan.times[0]
     inside = rng.uniform(plan.times[0], plan.end_time, 40)
-    ends = [plan.times[0] - 1.0, plan.times[0], plan.end_time, plan.end_time + 2.0, np.nextafter(plan.end_time, 0)]
+    ends = [plan.times[0] - 1.0, plan.times[0], plan.end_time, plan.end_time + 2.0,
+            np.nextafter(plan.end_time, -np.inf)]
     return np.concatenate([inside, plan.times, ends, plan.times[0] + span * np.linspace(-0.2, 1.2, 11)])
 
 

@@ -92,6 +92,27 @@ def test_iteration_budget_zero_falls_back_to_clipped_tau_h():
     assert tracker.fallback_reasons["solver failed"] == 15
 
 
+def test_a_failed_daqp_qp_names_its_status_and_the_next_step_solves_again():
+    # DAQP raises on a failure (its stats are read only then): the step falls back with DAQP's status,
+    # the solver object stays usable, and a step whose QP is solvable is accepted (issue 16).
+    reference = SineReference()
+    tracker = LmpcTracker(TrackerParams(max_qp_iterations=0))
+    tracker.set_reference(reference)
+    failed = tracker.step(0.0, X0)
+    assert failed.fallback and failed.reason == "solver failed (-4)"  # DAQP_EXIT_ITERLIMIT
+    assert failed.iterations == 1
+    tracker = LmpcTracker(TrackerParams())
+    tracker.set_reference(reference)
+    assert not tracker.step(0.0, X0).fallback
+    tracker._qp.inputs[4][:] = -1e9  # the contraction row made infeasible in the buffers: DAQP fails
+    _, _, failure = tracker._run_qp()
+    assert failure is not None and failure.startswith("solver failed (")
+    solved = tracker.step(Timing.period, X0)  # the same solver object: the next QP is solved
+    assert not solved.fallback and solved.reason == "" and solved.iterations == 1
+    # the iteration count DAQP does not give: CasADi's interface reports -1 (counted as one QP)
+    assert tracker._qp.stats()["iter_count"] == -1 and tracker._qp.stats()["success"]
+
+
 def test_nan_solver_output_is_never_applied():
     tracker = LmpcTracker(TrackerParams())
     real_qp = tracker._qp
