@@ -27,6 +27,7 @@ import argparse
 import contextlib
 import io
 import json
+import os
 import time
 import warnings
 from pathlib import Path
@@ -301,15 +302,16 @@ def main(argv=None):
         if prepare_medians[name]:
             table[-1]["prepare_median_ms"] = float(np.median(prepare_medians[name]))
             table[-1]["prepare_median_spread"] = spread(prepare_medians[name])
+    load = os.getloadavg()  # the machine's 1/5/15-min load: absolute times follow it, ratios much less
     result = {"steps": args.steps, "repeats": args.repeats, "interleaved": "per step, shuffled",
-              "dompc_setup": DOMPC_SETUPS["best"], "rows": table}
+              "dompc_setup": DOMPC_SETUPS["best"], "load_average": list(load), "rows": table}
     head = (f"{'solver':<24} {'build[s]':>8} {'median[ms] (spread)':>21} {'p95[ms]':>8} {'max[ms]':>8} "
             f"{'×chosen (spread)':>18} {'RMSE[mm]':>9} {'ΔRMSE vs conv':>13} {'traj Δ[mm]':>10} "
             f"{'fallb.':>6}")
     print(f"Tracker step benchmark: Section 5.2 closed loop, {args.steps} steps, N = 10, "
           f"{args.repeats} runs, "
           "all solvers interleaved step by step in a shuffled order; medians over each run's steps, "
-          "median over runs (min–max)")
+          f"median over runs (min–max); load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} at the end")
     print(head)
     print("-" * len(head))
     for r in table:
