@@ -140,6 +140,19 @@ def _at_most(field: str, value: float, bound: float, unit: str, parameter: str) 
     return value
 
 
+def _inside(x: float, y: float, limits: InputLimits) -> bool:
+    """(x, y) finite and inside the work area: what :func:`_position` accepts (NaN compares false),
+    without building its field names; :func:`_position` then says why not."""
+    x_min, y_min, x_max, y_max = limits.work_area
+    return x_min <= x <= x_max and y_min <= y <= y_max
+
+
+def _frame_ok(frame_id: str, expected: str | None) -> bool:
+    """What :func:`_frame` accepts, in the common case (the exact configured frame, or any non-empty
+    frame when none is configured); anything else goes through :func:`_frame`."""
+    return bool(frame_id) and (expected is None or frame_id == expected)
+
+
 def _position(prefix: str, x: float, y: float, limits: InputLimits) -> tuple[float, float]:
     """(x, y) [m] of ``prefix``.x / ``prefix``.y: finite and inside the work area."""
     _finite(f"{prefix}.x", x)
@@ -174,7 +187,9 @@ def _outgoing_finite(field: str, values) -> list[float]:
 
 def yaw_from_quaternion(q: Quaternion, field: str = "orientation") -> float:
     """Heading psi [rad] of a quaternion (normalised first; zero or non-finite norm rejected)."""
-    comps = [_finite(f"{field}.{n}", getattr(q, n)) for n in ("x", "y", "z", "w")]
+    comps = [q.x, q.y, q.z, q.w]
+    if not all(map(math.isfinite, comps)):  # the field names are built only for a refusal
+        comps = [_finite(f"{field}.{n}", getattr(q, n)) for n in ("x", "y", "z", "w")]
     norm = math.sqrt(sum(c * c for c in comps))
     if norm < 1e-9:
         raise MessageRejected(field, tuple(comps), "quaternion of zero norm")
@@ -258,19 +273,21 @@ def state_from_odometry(msg: Odometry, world_frame: str | None = WORLD_FRAME, *,
     the work area, or faster than ``limits``."""
     _frame("header.frame_id", msg.header.frame_id, world_frame)
     _frame("child_frame_id", msg.child_frame_id, body_frame, "body_frame")
-    p = msg.pose.pose.position
+    pose = msg.pose.pose
+    p = pose.position
     tw = msg.twist.twist
-    x, y = _position("pose.pose.position", p.x, p.y, limits)
-    return np.array(
-        [
-            x,
-            y,
-            yaw_from_quaternion(msg.pose.pose.orientation, "pose.pose.orientation"),
-            _at_most("twist.twist.linear.x", tw.linear.x, limits.max_speed, "m/s", "max_speed"),
-            _at_most("twist.twist.linear.y", tw.linear.y, limits.max_speed, "m/s", "max_speed"),
-            _at_most("twist.twist.angular.z", tw.angular.z, limits.max_yaw_rate, "rad/s", "max_yaw_rate"),
-        ]
-    )
+    x, y = p.x, p.y
+    if not _inside(x, y, limits):
+        _position("pose.pose.position", x, y, limits)
+    psi = yaw_from_quaternion(pose.orientation, "pose.pose.orientation")
+    linear = tw.linear
+    u, v, r = linear.x, linear.y, tw.angular.z
+    speed, rate = limits.max_speed, limits.max_yaw_rate
+    if not (abs(u) <= speed and abs(v) <= speed and abs(r) <= rate):  # NaN compares false
+        _at_most("twist.twist.linear.x", u, speed, "m/s", "max_speed")
+        _at_most("twist.twist.linear.y", v, speed, "m/s", "max_speed")
+        _at_most("twist.twist.angular.z", r, rate, "rad/s", "max_yaw_rate")
+    return np.array([x, y, psi, u, v, r])
 
 
 def world_velocity(x) -> tuple[float, float]:
@@ -316,13 +333,24 @@ def path_poses_from_msg(msg: Path, world_frame: str | None = WORLD_FRAME, *,
         raise MessageRejected("poses", [], "empty path")
     stamps = np.empty(len(msg.poses))
     poses = np.empty((len(msg.poses), 3))
+    # Every check as below, in this order; a pose's field names are built only when a check refuses.
     for i, ps in enumerate(msg.poses):
-        if ps.header.frame_id:
-            _frame(f"poses[{i}].header.frame_id", ps.header.frame_id, world_frame)
-        stamps[i] = time_to_sec(ps.header.stamp)
-        poses[i, 0], poses[i, 1] = _position(f"poses[{i}].pose.position", ps.pose.position.x,
-                                             ps.pose.position.y, limits)
-        poses[i, 2] = yaw_from_quaternion(ps.pose.orientation, f"poses[{i}].pose.orientation")
+        header = ps.header
+        frame_id = header.frame_id
+        if frame_id and not _frame_ok(frame_id, world_frame):
+            _frame(f"poses[{i}].header.frame_id", frame_id, world_frame)
+        stamps[i] = time_to_sec(header.stamp)
+        pose = ps.pose
+        position = pose.position
+        x, y = position.x, position.y
+        if not _inside(x, y, limits):
+            _position(f"poses[{i}].pose.position", x, y, limits)
+        poses[i, 0], poses[i, 1] = x, y
+        try:
+            poses[i, 2] = yaw_from_quaternion(pose.orientation)
+        except MessageRejected:
+            yaw_from_quaternion(pose.orientation, f"poses[{i}].pose.orientation")  # refuses, naming the pose
+            raise
     if np.any(stamps != 0.0):
         steps = np.diff(stamps)
         if np.any(steps <= 0.0):
@@ -393,15 +421,24 @@ def obstacles_from_markers(msg: MarkerArray, world_frame: str | None = WORLD_FRA
     knows its source's estimates to have (0: exact, the ground truth).
     """
     centers, radii, velocities = {}, {}, {}
+    # Every check as below, in this order; a field's name is built only when its check refuses.
     for i, m in enumerate(msg.markers):
         if m.action in (Marker.DELETEALL, Marker.DELETE):
             continue
-        if m.ns == OBSTACLE_NS:
-            _frame(f"markers[{i}].header.frame_id", m.header.frame_id, world_frame)
+        ns = m.ns
+        if ns == OBSTACLE_NS:
+            frame_id = m.header.frame_id
+            if not _frame_ok(frame_id, world_frame):
+                _frame(f"markers[{i}].header.frame_id", frame_id, world_frame)
             if m.type != Marker.CYLINDER:
                 raise MessageRejected(f"markers[{i}].type", m.type, "obstacle marker must be CYLINDER")
-            cx, cy = _position(f"markers[{i}].pose.position", m.pose.position.x, m.pose.position.y, limits)
-            diameter = _finite(f"markers[{i}].scale.x", m.scale.x)
+            position = m.pose.position
+            cx, cy = position.x, position.y
+            if not _inside(cx, cy, limits):
+                _position(f"markers[{i}].pose.position", cx, cy, limits)
+            diameter = m.scale.x
+            if not math.isfinite(diameter):
+                _finite(f"markers[{i}].scale.x", diameter)
             if diameter <= 0.0:
                 raise MessageRejected(f"markers[{i}].scale.x", diameter, "obstacle radius must be > 0")
             if 0.5 * diameter > limits.max_obstacle_radius:
@@ -412,15 +449,18 @@ def obstacles_from_markers(msg: MarkerArray, world_frame: str | None = WORLD_FRA
                 raise MessageRejected(f"markers[{i}].id", m.id, "duplicate obstacle id")
             centers[m.id] = (cx, cy)
             radii[m.id] = 0.5 * diameter
-        elif m.ns == VELOCITY_NS:
-            if len(m.points) != 2:
-                raise MessageRejected(f"markers[{i}].points", len(m.points), "velocity arrow needs 2 points")
-            a, b = m.points
-            vals = [
-                _finite(f"markers[{i}].points[{k}].{c}", getattr(p, c))
-                for k, p in enumerate((a, b))
-                for c in ("x", "y")
-            ]
+        elif ns == VELOCITY_NS:
+            points = m.points
+            if len(points) != 2:
+                raise MessageRejected(f"markers[{i}].points", len(points), "velocity arrow needs 2 points")
+            a, b = points
+            vals = [a.x, a.y, b.x, b.y]
+            if not all(map(math.isfinite, vals)):
+                vals = [
+                    _finite(f"markers[{i}].points[{k}].{c}", getattr(p, c))
+                    for k, p in enumerate((a, b))
+                    for c in ("x", "y")
+                ]
             velocity = (vals[2] - vals[0], vals[3] - vals[1])
             speed = math.hypot(*velocity)  # inf when the difference overflows: refused below
             if not speed <= limits.max_obstacle_speed:
