@@ -69,9 +69,21 @@ $(CACHE_STAMP): $(BUILD_STAMP) $(wildcard src/auv_core/*.py src/auv_core/scenes/
 	$(RUN) $(PY) scripts/precompile.py --quiet
 	@touch $@
 
-build: $(BUILD_STAMP) $(CACHE_STAMP)
+# Our sources' bytecode, written here because the environment may set PYTHONDONTWRITEBYTECODE=1 (this
+# machine and CI do): every node process would otherwise compile ~40 modules from source at each start
+# (~0.1 s CPU per process; docs/PERFORMANCE.md "Start-up"). compileall writes .pyc regardless of that
+# variable and rewrites only those older than their source (a stale .pyc is never loaded: Python checks
+# the source's mtime and size). --symlink-install runs these trees in place, so their __pycache__ is the
+# one the nodes read. Cheap when up to date (a stat per file), so every build/mission/pytest runs it.
+BYTECODE_DIRS := src/auv_core auv_msgs_py/auv_msgs_py auv_sim/auv_sim auv_planner/auv_planner \
+	auv_tracker/auv_tracker scripts
+.PHONY: bytecode
+bytecode: $(VENV_STAMP)
+	@$(PY) -m compileall -q -j 0 $(BYTECODE_DIRS)
 
-mission: $(BUILD_STAMP) $(CACHE_STAMP)
+build: $(BUILD_STAMP) $(CACHE_STAMP) bytecode
+
+mission: $(BUILD_STAMP) $(CACHE_STAMP) bytecode
 	$(RUN) $(PY) scripts/run_mission.py $(MISSION_ARGS)
 
 # mypy (config: mypy.ini) on explicit paths from the repo root: lint checks the core (strictly) and the
@@ -88,7 +100,7 @@ lint: $(VENV_STAMP)
 typecheck-core: $(VENV_STAMP)
 	$(MYPY) $(MYPY_CORE)
 
-pytest: $(BUILD_STAMP) $(CACHE_STAMP)
+pytest: $(BUILD_STAMP) $(CACHE_STAMP) bytecode
 	$(RUN) $(PY) -m pytest $(PYTEST_ARGS)
 
 test: lint pytest

@@ -10,6 +10,9 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 export COLCON_DEFAULTS_FILE="${COLCON_DEFAULTS_FILE:-$root/colcon_defaults.yaml}"
 export PYTHONUNBUFFERED=1
+# Fast DDS: announce participants every 0.25 s, not 3 s, so a node that starts late is on the graph at
+# once (scripts/fastdds_profile.xml says why); a profile the user chose is kept.
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$root/scripts/fastdds_profile.xml}"
 # rclpy's own packages (message type support, rmw) live in the venv's share/ament_index.
 case ":${AMENT_PREFIX_PATH:-}:" in
   *":$venv:"*) ;;

@@ -300,8 +300,11 @@ def derived_in_params_file(path: Path) -> list[str]:
     return found
 
 
-#: The roles whose nodes are managed (lifecycle): started with autostart false and brought up in this
-#: order once all are on the graph (the simulator first: it waits for the controllers' topics).
+#: The roles whose nodes are managed (lifecycle): started with autostart false and brought up together
+#: once all are on the graph; a refusal is reported for the first in this order. Their order does not
+#: matter: configuring creates each node's own entities only, the simulator's step 0 waits for the
+#: controllers' subscriptions and wrench publisher to be matched, and a controller activated after
+#: step 0 answers the odometry it took in while inactive.
 MANAGED = ("sim", "planner", "tracker")
 #: Wall s a node may take to configure (the tracker compiles its solver on a cold cache).
 CONFIGURE_TIMEOUT_S = 120.0
@@ -346,18 +349,20 @@ def _recording_all(status_path: Path) -> bool:
 
 
 def bring_up(r: Run, monitor, timeout: float = CONFIGURE_TIMEOUT_S) -> bool:
-    """Configure the managed nodes in :data:`MANAGED` order, wait until the recorder has subscribed to
-    every topic of :data:`RECORDED_FROM_START` (their publishers exist once configured), then activate
-    them in the same order; False (outcome set) if one refuses or does not answer."""
+    """Configure the managed nodes of :data:`MANAGED` at once (all asked, then every answer waited
+    for: their builds overlap instead of adding up), wait until the recorder has subscribed to every
+    topic of :data:`RECORDED_FROM_START` (their publishers exist once configured), then activate them
+    at once; False (outcome set) if one refuses or does not answer (the first in MANAGED order)."""
     # alive: a node that exits while configuring (a refused parameter) ends the wait at once.
     clients = [LifecycleClient(monitor.node, f"/{NODES[role].node_name}", spin=True,
                                executor=monitor.executor, timeout=timeout, alive=r.children[role].alive)
                for role in MANAGED]
     try:
         for phase in ("configure", "activate"):
-            for role, client in zip(MANAGED, clients, strict=True):
+            answers = [client.begin(phase) for client in clients]
+            for role, answer in zip(MANAGED, answers, strict=True):
                 try:
-                    client.transition(phase)
+                    answer()
                 except LifecycleError as err:
                     child = r.children[role]
                     if not child.alive():

@@ -187,18 +187,44 @@ class LifecycleClient:
 
     def transition(self, label: str) -> str:
         """Ask for the transition ``label`` (one of :data:`TRANSITIONS`); the state reached."""
+        request = self._request(label)
+        return self._settle(label, lambda: self._call(self._change, request, label))
+
+    def begin(self, label: str) -> Callable[[], str]:
+        """Ask for the transition ``label`` now and return the wait for its answer: calling it returns
+        the state reached or raises :class:`LifecycleError` exactly as :meth:`transition` does. Several
+        nodes' transitions run at once when all are begun before any is waited for (a script's
+        bring-up; with ``spin``, waiting for one answer spins the node, which takes in the others')."""
+        request = self._request(label)
+        try:
+            sent = self._send(self._change, request, label)
+        except LifecycleError as err:  # no service: raised by the wait, as transition() would
+            failed = err
+
+            def answer():
+                raise failed
+        else:
+            def answer():
+                return self._answer(sent, label)
+        return lambda: self._settle(label, answer)
+
+    @staticmethod
+    def _request(label: str) -> ChangeState.Request:
         if label not in TRANSITIONS:
             raise ValueError(f"transition must be one of {', '.join(TRANSITIONS)}, got {label!r}")
-        request = ChangeState.Request(transition=Transition(label=label))
+        return ChangeState.Request(transition=Transition(label=label))
+
+    def _settle(self, label: str, answer: Callable[[], ChangeState.Response]) -> str:
+        """The state reached by the transition ``label`` whose response ``answer()`` waits for."""
         try:
-            answer = self._call(self._change, request, label)
+            response = answer()
         except LifecycleError:
             # Not answered: a transition is not asked twice (a second configure would be refused
             # once the first is done); its response may have been lost, so ask where the node is.
             if self.state() == GOAL_STATE[label]:
                 return GOAL_STATE[label]
             raise
-        if not answer.success:
+        if not response.success:
             raise LifecycleError(f"{self.target}: {label} refused or failed (now {self._state_now()})")
         return self.state()
 
@@ -235,12 +261,20 @@ class LifecycleClient:
         self.node.destroy_client(self._get)
 
     def _call(self, client, request, what: str, timeout: float | None = None):
-        timeout = self.timeout if timeout is None else timeout
+        return self._answer(self._send(client, request, what), what, timeout)
+
+    def _send(self, client, request, what: str):
+        """(client, future) of ``request`` once the service is there."""
         if not self._wait(lambda: client.wait_for_service(timeout_sec=self._slice(self.timeout)),
                           self.timeout):
             raise LifecycleError(f"{self.target}: no lifecycle service for {what} within {self.timeout:g} s "
                                  f"(not a managed node, or not running){self._gone()}")
-        future = client.call_async(request)
+        return client, client.call_async(request)
+
+    def _answer(self, sent, what: str, timeout: float | None = None):
+        """The response to ``sent`` (from :meth:`_send`), waited for at most ``timeout`` [s]."""
+        timeout = self.timeout if timeout is None else timeout
+        client, future = sent
         done = threading.Event()
         future.add_done_callback(lambda _: done.set())
 
@@ -248,7 +282,7 @@ class LifecycleClient:
             if self.spin:
                 rclpy.spin_until_future_complete(self.node, future, executor=self.executor,
                                                  timeout_sec=self._slice(timeout))
-            else:
+            elif not future.done():  # begun earlier: its answer may be in already
                 done.wait(self._slice(timeout))
             return future.done()
 

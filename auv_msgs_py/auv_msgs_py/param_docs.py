@@ -15,6 +15,14 @@ Both come from the one source the core already has, so nothing is typed twice:
 
 Both are cached per class, probe the class defaults, and ignore tuple, string, bool and optional fields
 (ROS applies ranges to scalar integers and doubles only).
+
+Working both out reads and parses the class's source and builds the class ~100 times: ~0.1-0.25 s CPU
+per node at every start, for the same answer each time. So the answer is also kept on disk
+(``<cache>/param_docs/<module>.<class>-<key>.json``, ``auv_core.cache_dir``), keyed by a hash of the
+Python version and the sources of every module that can change it: this file and the packages
+``auv_core``, ``auv_msgs_py`` and the class's own (an edit anywhere there is a new key; the old file is
+removed when the new one is written). Classes without a source file or defined inside a function (two
+may share a name) are not kept. A cache that cannot be read or written is recomputed, never an error.
 """
 
 from __future__ import annotations
@@ -22,16 +30,24 @@ from __future__ import annotations
 import ast
 import dataclasses
 import functools
+import glob
+import hashlib
 import inspect
 import io
+import json
 import math
+import os
 import re
 import struct
 import sys
+import tempfile
 import textwrap
 import tokenize
 import typing
 import warnings
+from pathlib import Path
+
+from auv_core.cache_dir import default_cache_dir
 
 #: rcl's integer parameters are int64.
 INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
@@ -117,9 +133,12 @@ def _unit_hint(texts: list[str], name: str) -> str:
     return ""
 
 
-@functools.cache
 def field_docs(cls) -> dict[str, str]:
     """{field name: description with units} for every init field of the dataclass ``cls``."""
+    return _described(cls)[0]
+
+
+def _field_docs(cls) -> dict[str, str]:
     comments = _comments(cls)
     doc = inspect.getdoc(cls) or ""
     module_doc = getattr(sys.modules.get(cls.__module__), "__doc__", None) or ""
@@ -232,10 +251,13 @@ def _bound(probe: _Probe, name: str, default, far, message: str) -> float | int:
     return refused if refused == float(f"{refused:.12g}") else _float(good_k)
 
 
-@functools.cache
 def field_bounds(cls) -> dict[str, tuple[float | int | None, float | int | None]]:
     """{field: (lowest, highest) accepted} for the scalar int and float fields of ``cls`` that have a
     bound on at least one side (None on an unbounded side); see the module docstring."""
+    return _described(cls)[1]
+
+
+def _field_bounds(cls) -> dict[str, tuple[float | int | None, float | int | None]]:
     try:
         defaults = cls()
     except (TypeError, ValueError):
@@ -255,3 +277,108 @@ def field_bounds(cls) -> dict[str, tuple[float | int | None, float | int | None]
         if low is not None or high is not None:
             out[name] = (low, high)
     return out
+
+
+# --- the cache on disk ----------------------------------------------------------------------------
+
+Bounds = dict[str, tuple[float | int | None, float | int | None]]
+
+#: The packages whose sources key every class's entry (besides the class's own package).
+KEY_PACKAGES = ("auv_core", "auv_msgs_py")
+
+
+@functools.cache
+def _described(cls) -> tuple[dict[str, str], Bounds]:
+    """(field_docs, field_bounds) of ``cls``: from the disk cache when it holds them for these sources,
+    else worked out (and stored)."""
+    path = _cache_file(cls)
+    cached = _read(path) if path is not None else None
+    if cached is not None:
+        return cached
+    docs, bounds = _field_docs(cls), _field_bounds(cls)
+    if path is not None:
+        _write(path, docs, bounds)
+    return docs, bounds
+
+
+def cache_directory() -> Path:
+    """Where the entries are kept."""
+    return default_cache_dir() / "param_docs"
+
+
+@functools.cache
+def _package_digest(package: str) -> str:
+    """sha256 of the .py files of the top-level package (or module) ``package`` as imported ("" when it
+    has no source on disk)."""
+    module = sys.modules.get(package)
+    if module is None:
+        return ""
+    roots = [Path(p) for p in getattr(module, "__path__", [])]
+    if not roots:
+        file = getattr(module, "__file__", None)
+        if not file:
+            return ""
+        roots = [Path(file)]
+    digest = hashlib.sha256()
+    for root in roots:
+        files = sorted(root.rglob("*.py")) if root.is_dir() else [root]
+        for file in files:
+            try:
+                digest.update(str(file.relative_to(root)).encode() + b"\0" + file.read_bytes() + b"\0")
+            except (OSError, ValueError):
+                return ""
+    return digest.hexdigest()
+
+
+def _cache_file(cls) -> Path | None:
+    """The entry of ``cls`` for the current sources; None for a class that is not kept."""
+    if "<locals>" in cls.__qualname__:
+        return None
+    top = cls.__module__.partition(".")[0]
+    digests = [_package_digest(p) for p in dict.fromkeys((*KEY_PACKAGES, top))]
+    if not all(digests):
+        return None
+    key = hashlib.sha256("\0".join([sys.version, *digests]).encode()).hexdigest()[:20]
+    return cache_directory() / f"{cls.__module__}.{cls.__qualname__}-{key}.json"
+
+
+def _read(path: Path) -> tuple[dict[str, str], Bounds] | None:
+    """The entry at ``path``; None when absent or not the shape written by :func:`_write`."""
+    try:
+        data = json.loads(path.read_text())
+        docs, bounds = data["docs"], data["bounds"]
+        if not (isinstance(docs, dict) and all(isinstance(v, str) for v in docs.values())
+                and isinstance(bounds, dict)):
+            return None
+        out: Bounds = {}
+        for name, pair in bounds.items():
+            low, high = pair
+            if not all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
+                       for v in (low, high)):
+                return None
+            out[name] = (low, high)
+        return docs, out
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
+
+
+def _write(path: Path, docs: dict[str, str], bounds: Bounds) -> None:
+    """Store an entry (atomically: readers in other processes see the old state or the whole new one)
+    and remove the class's entries for other sources. Failing to is not an error."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".json")
+        try:
+            with os.fdopen(fd, "w") as f:
+                json.dump({"docs": docs, "bounds": bounds}, f)
+            os.replace(tmp, path)
+        except BaseException:
+            os.unlink(tmp)
+            raise
+        stem = path.name.rsplit("-", 1)[0]
+        for old in path.parent.glob(f"{glob.escape(stem)}-*.json"):
+            if old != path and old.name.rsplit("-", 1)[0] == stem:
+                old.unlink(missing_ok=True)
+    except OSError:
+        pass
+

@@ -20,13 +20,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-
-def default_cache_dir() -> Path:
-    """``<repo>/.cache/auv_core`` when the package runs from a source tree, else ``~/.cache/auv_core``."""
-    repo = Path(__file__).resolve().parents[2]
-    if (repo / ".git").exists() or (repo / "ruff.toml").exists():
-        return repo / ".cache" / "auv_core"
-    return Path.home() / ".cache" / "auv_core"
+from .cache_dir import default_cache_dir
 
 
 def compiled(function: ca.Function, cache_dir: str | os.PathLike[str] | None = None) -> ca.Function:

@@ -26,13 +26,12 @@ and the obstacles as a ``geometry.obstacle_array`` (x, y, vx, vy, r) [m, m/s].
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix  # type: ignore[import-untyped]
-from scipy.sparse.csgraph import dijkstra  # type: ignore[import-untyped]
 
 from .planner_params import PlannerParams
 from .trigger import CAUSE_GUIDE_BLOCKED, CAUSE_GUIDE_STALLED, CAUSE_GUIDE_WAYPOINT
@@ -187,9 +186,23 @@ def search_guide(start: np.ndarray, target: np.ndarray, o: np.ndarray, params: P
     return None
 
 
+def require_search() -> None:
+    """Raise ImportError unless the search's graph library (scipy) is installed: checked when a guide
+    is built (a planner's configure), so a missing dependency refuses the start instead of failing the
+    first search mid-mission. Only looked up, not imported: importing scipy.sparse.csgraph costs
+    ~0.25 s CPU, paid at the first search (:func:`_dijkstra`) by a run that needs one — many never do
+    (the target in sight throughout) and every planner process started paying it before step 0."""
+    if importlib.util.find_spec("scipy") is None:
+        raise ImportError("the global guide (PlannerParams.guidance true) needs scipy, which is not "
+                          "installed (pip install -r requirements/requirements.txt)")
+
+
 def _dijkstra(start: np.ndarray, target: np.ndarray, free: np.ndarray, phi: np.ndarray, lo: np.ndarray,
               cell: float) -> tuple[np.ndarray, np.ndarray] | None:
     """(cost-to-go field (ny, nx), path cells (K, 2) as (row, column) from start to target), or None."""
+    from scipy.sparse import coo_matrix  # type: ignore[import-untyped]  # lazily: see require_search
+    from scipy.sparse.csgraph import dijkstra  # type: ignore[import-untyped]
+
     ny, nx = free.shape
     s = _snap(start, free, lo, cell)
     g = _snap(target, free, lo, cell)
@@ -245,6 +258,8 @@ class GlobalGuide:
     is always the target and no event fires — the paper's method."""
 
     def __init__(self, params: PlannerParams) -> None:
+        if params.guidance:
+            require_search()
         self.params = params
         self.target: np.ndarray | None = None
         self.reset(None)

@@ -141,3 +141,25 @@ def test_soak_seed_424309_an_obstacle_starting_to_move_beside_a_guided_pass_is_n
     r = run_closed_loop(Mission(scene), tracker)
     assert r.outcome == "reached", r.reason
     assert r.min_clearance > 0.0
+
+
+def test_a_planner_process_loads_scipy_only_for_a_search_and_a_missing_one_refuses_the_guide(monkeypatch):
+    """Importing scipy.sparse.csgraph costs ~0.25 s CPU per planner start; a run whose target stays in
+    sight never needs it. Its absence must still refuse the guide when it is built (configure)."""
+    import subprocess
+    import sys
+
+    from auv_core import guidance
+
+    code = ("import sys, auv_core.planner, auv_core.fleet; assert 'scipy' not in sys.modules, 'loaded'; "
+            "from auv_core.guidance import search_guide; import numpy as np; "
+            "from auv_core.planner_params import PlannerParams; "
+            "assert search_guide(np.array([-3.0, 0.0]), np.array([3.0, 0.0]), "
+            "np.array([[0.0, 0.0, 0.0, 0.0, 1.0]]), PlannerParams(), []) is not None; "
+            "assert 'scipy.sparse.csgraph' in sys.modules")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    monkeypatch.setattr(guidance.importlib.util, "find_spec", lambda name: None)
+    with pytest.raises(ImportError, match="needs scipy"):
+        guidance.GlobalGuide(PlannerParams())
+    assert guidance.GlobalGuide(PlannerParams(guidance=False)).state == GUIDE_OFF

@@ -87,6 +87,26 @@ def test_a_refused_configure_keeps_the_node_unconfigured(launch, observer):
 
 
 @pytest.mark.ros
+def test_transitions_begun_together_each_get_their_own_answer(launch, observer):
+    """run_mission's bring-up asks every node before waiting for any (begin): each wait gives that
+    node's own outcome, a refusal included, as transition() would."""
+    node, commands = observer
+    for name, gain in (("good_peer", "2.5"), ("bad_peer", "-1.0")):
+        launch([sys.executable, PEER, "--ros-args", "-r", f"__node:={name}", "-p", "autostart:=false",
+                "-p", f"gain:={gain}"], name)
+    good, bad = (LifecycleClient(node, f"/{name}", timeout=TIMEOUT_S) for name in ("good_peer", "bad_peer"))
+    waits = [good.begin("configure"), bad.begin("configure")]
+    assert waits[0]() == INACTIVE
+    with pytest.raises(LifecycleError, match="/bad_peer: configure refused or failed"):
+        waits[1]()
+    assert bad.state() == UNCONFIGURED
+    assert good.begin("activate")() == ACTIVE
+    assert commands.wait_for(lambda v: 2.5 in v), "no command once active"
+    with pytest.raises(ValueError, match="transition must be one of"):
+        good.begin("start")
+
+
+@pytest.mark.ros
 def test_autostart_brings_the_node_up_alone_and_a_bad_value_stops_it(launch, observer):
     node, commands = observer
     launch([sys.executable, PEER], "peer")
