@@ -43,7 +43,6 @@ from struct import error as struct_error
 import rclpy
 import yaml
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -519,6 +518,7 @@ def main(argv: list[str] | None = None) -> int:
     except FileExistsError as err:
         print(f"bag_recorder: {err}", file=sys.stderr)
         return 2
+    from auv_msgs_py.executor import GroupExecutor
     from auv_msgs_py.node_runtime import ThreadProfiles
 
     if args.nice:
@@ -531,12 +531,15 @@ def main(argv: list[str] | None = None) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, lambda signum, _frame: stop.append(signum))
     node = Recorder(args, bag)
-    executor = SingleThreadedExecutor()
+    # The nodes' executor: its thread waits on the recorder's subscriptions alone and keeps its wait
+    # set between messages (rclpy's rebuilt it in Python for every message: most of the recorder's CPU).
+    executor = GroupExecutor()
     executor.add_node(node)
     try:
         while not stop:
             executor.spin_once(timeout_sec=0.1)  # the signal handler runs when this returns
     finally:
+        executor.shutdown(timeout_sec=5.0)  # no callback writes to the bag once it closes
         bag.close()
         node.status.write(bag, closed=True)
         executor.remove_node(node)

@@ -51,7 +51,10 @@ def run_node(make_node, args=None) -> int:
             if not rclpy.ok():
                 return EXIT_OK  # stopped (SIGINT/SIGTERM) while still building its solvers
             raise
-        executor = node_executor(node)
+        try:
+            executor = node_executor(node)
+        except ValueError as err:
+            return _bad_config(err)
         _spin_guarded(executor, node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -226,16 +229,31 @@ def _init_ros(args) -> int | None:
     return None
 
 
-def node_executor(node) -> MultiThreadedExecutor:
-    """The executor every node spins in: one worker per callback group of :class:`NodeGroups` plus the
-    default group (parameter services, rclpy's /clock), so validating a flood of inputs, the control
-    step and the watchdog never wait for each other (each group is mutually exclusive in itself)."""
-    executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
+def node_executor(node):
+    """The executor every node spins in: one thread per callback group of :class:`NodeGroups` plus the
+    default group (parameter and lifecycle services, rclpy's /clock), so validating a flood of inputs,
+    the control step and the watchdog never wait for each other (each group is mutually exclusive in
+    itself). :class:`auv_msgs_py.executor.GroupExecutor` unless :data:`EXECUTOR_ENV` says
+    ``multithreaded`` (rclpy's MultiThreadedExecutor, the one before it)."""
+    import os
+
+    choice = os.environ.get(EXECUTOR_ENV, "group")
+    if choice == "multithreaded":
+        executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
+    elif choice == "group":
+        from .executor import GroupExecutor
+
+        executor = GroupExecutor()
+    else:
+        raise ValueError(f"environment variable {EXECUTOR_ENV}={choice!r}: expected 'group' or 'multithreaded'")
     executor.add_node(node)
     return executor
 
 
-#: Worker threads of :func:`node_executor`: inputs, control, watchdog, rclpy's default group.
+#: Environment variable choosing the nodes' executor: ``group`` (default) or ``multithreaded``.
+EXECUTOR_ENV = "AUV_EXECUTOR"
+
+#: Worker threads of the multi-threaded executor: inputs, control, watchdog, rclpy's default group.
 EXECUTOR_THREADS = 4
 
 #: The GIL switch interval of node processes [s]: Python's default (5 ms) would let a thread that

@@ -1,0 +1,379 @@
+"""The executor every node spins in: one thread per callback group, each waiting on its own entities.
+
+rclpy's ``MultiThreadedExecutor`` waits on every entity of the node in one thread, rebuilding the
+wait set in Python from all of them (≈ 25 here: parameter and lifecycle services, timers, inputs,
+guard conditions) at every wake-up, then hands each ready callback to a worker thread through a
+``Task`` and a thread pool; every callback then triggers the executor's guard twice, and each trigger
+is one more rebuild. Profiled in a lock-step mission that was half of all the nodes' CPU, and two
+such wake-ups per message (docs/PERFORMANCE.md).
+
+:class:`GroupExecutor` gives each callback group its own thread that waits on that group's entities
+alone and runs what is ready itself, so
+
+- a group's callbacks never overlap (one thread: what a ``MutuallyExclusiveCallbackGroup`` asks), while
+  different groups run in parallel as under the multi-threaded executor (a flood of inputs, the control
+  step and the watchdog never wait for each other);
+- a wake-up costs refilling one small wait set kept from the last (the entities only change when the
+  node creates or destroys one: rclpy then calls :meth:`wake`), no Task, no pool, no guard trigger;
+- the hop from an Inbox to the control loop is one guard trigger waking the control thread directly.
+
+The QoS event handlers rclpy gives every publisher and subscription (incompatible QoS or type)
+wait in their entity's group thread, as under rclpy: Fast DDS wakes one waiter per entity for its data
+and its events alike, so a subscription's events waited on in another thread made that thread wake at
+every message (tried: 15 000 empty wake-ups in one Fig. 4 mission) and could take the data's wake-up
+from the subscription's own thread. For the same reason no entity is shared between two threads: each
+group thread waits on its own guard condition, not on rclpy's SIGINT guard (a shutdown wakes them
+through :meth:`GroupExecutor.wake`).
+
+A ``ReentrantCallbackGroup`` is served by one thread too (its callbacks run one after the other: a
+stricter guarantee than it asks for; the nodes here use none). Callbacks may be coroutines that do
+not wait (rclpy's waitables are ``async def``); a coroutine that waits on a future is driven again at
+the next wake-ups of its thread. Exceptions from callbacks reach the spinning thread, which re-raises
+them from :meth:`spin_once` (as rclpy's executors do), so ``node_runtime`` decides what ends the node.
+
+``AUV_EXECUTOR=multithreaded`` in the environment makes :func:`auv_msgs_py.node_runtime.node_executor`
+fall back to rclpy's ``MultiThreadedExecutor`` (for comparison, or should this one misbehave on an
+install it was not tested on).
+"""
+
+from __future__ import annotations
+
+import inspect
+import queue
+import threading
+from contextlib import ExitStack
+
+from rclpy.exceptions import InvalidHandle
+from rclpy.executors import Executor, ExternalShutdownException, TimeoutException
+from rclpy.guard_condition import GuardCondition
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.subscription import Subscription
+from rclpy.waitable import NumberOfEntities
+
+#: How long a group thread waits at most [ns] before it looks again: a bound for what rcl's wait does
+#: not wake for by itself (a timer on ROS time when /clock jumps, a coroutine's future set elsewhere).
+_WAIT_NS = 100_000_000
+
+#: The Node properties listing each kind of entity.
+_NODE_LISTS = {"sub": "subscriptions", "timer": "timers", "guard": "guards", "client": "clients",
+               "service": "services", "waitable": "waitables"}
+
+
+def _run_coroutine(coro) -> object | None:
+    """Drive ``coro`` once: its result when it finishes, else the coroutine (it awaits something)."""
+    try:
+        coro.send(None)
+    except StopIteration as done:
+        return done.value
+    return coro
+
+
+class _GroupThread:
+    """One callback group's thread: wait on the group's entities, run what is ready, repeat."""
+
+    def __init__(self, executor: GroupExecutor, group) -> None:
+        self.executor = executor
+        self.group = group
+        self._wake = GuardCondition(callback=None, callback_group=None, context=executor.context)
+        self._dirty = True
+        self._pending: list = []  # coroutines of this group waiting on something
+        self.thread = threading.Thread(target=self._main, name=f"group-{id(group):x}", daemon=True)
+
+    def start(self) -> None:
+        self.thread.start()
+
+    def wake(self, rebuild: bool = False) -> None:
+        if rebuild:
+            self._dirty = True
+        try:
+            self._wake.trigger()
+        except InvalidHandle:  # destroyed on shutdown
+            pass
+
+    def destroy(self) -> None:
+        self._wake.destroy()
+
+    # -- the loop ---------------------------------------------------------------------------------
+
+    def _main(self) -> None:
+        executor = self.executor
+        stack = ExitStack()
+        try:
+            while not executor.stopping():
+                if self._dirty:
+                    stack.close()
+                    stack = ExitStack()
+                    self._dirty = False
+                    plan = self._collect(stack)
+                if not self._wait_and_run(plan):
+                    break
+        except Exception as err:  # the loop itself failed (not a callback): the node cannot go on
+            if not executor.stopping():
+                executor.report(err)
+        finally:
+            stack.close()
+
+    def _serves(self, entity) -> bool:
+        return entity.callback_group is self.group and self.group.can_execute(entity)
+
+    def _collect(self, stack: ExitStack):
+        """The group's entities, their handles held (entered) until the next rebuild, and a wait set
+        sized for them (refilled at every wake-up, rebuilt only when the entities change)."""
+        subs, timers, guards, clients, services, waitables = [], [], [], [], [], []
+        for node in self.executor.get_nodes():
+            for kind, out in (("sub", subs), ("timer", timers), ("guard", guards), ("client", clients),
+                              ("service", services), ("waitable", waitables)):
+                for entity in getattr(node, _NODE_LISTS[kind]):
+                    if not self._serves(entity):
+                        continue
+                    try:
+                        stack.enter_context(entity if kind == "waitable" else entity.handle)
+                    except InvalidHandle:  # destroyed meanwhile
+                        continue
+                    out.append(entity)
+        # Only this thread's own guard: an rmw entity wakes one wait at a time, so none is shared
+        # between the group threads (rclpy's SIGINT guard neither: a shutdown wakes them via wake()).
+        stack.enter_context(self._wake.handle)
+        stack.enter_context(self.executor.context.handle)
+        count = NumberOfEntities(len(subs), len(guards) + 1, len(timers), len(clients), len(services))
+        for waitable in waitables:
+            count += waitable.get_num_entities()
+        wait_set = _rclpy.WaitSet(count.num_subscriptions, count.num_guard_conditions, count.num_timers,
+                                  count.num_clients, count.num_services, count.num_events,
+                                  self.executor.context.handle)
+        return wait_set, subs, timers, guards, clients, services, waitables, self._wake.handle
+
+    def _wait_and_run(self, plan) -> bool:
+        wait_set, subs, timers, guards, clients, services, waitables, own = plan
+        wait_set.clear_entities()
+        for sub in subs:
+            wait_set.add_subscription(sub.handle)
+        for tmr in timers:
+            wait_set.add_timer(tmr.handle)
+        for gc in guards:
+            wait_set.add_guard_condition(gc.handle)
+        wait_set.add_guard_condition(own)
+        for cli in clients:
+            wait_set.add_client(cli.handle)
+        for srv in services:
+            wait_set.add_service(srv.handle)
+        for waitable in waitables:
+            waitable.add_to_wait_set(wait_set)
+        try:
+            wait_set.wait(_WAIT_NS)
+        except Exception:
+            if not self.executor.context.ok():
+                return False  # shut down while waiting
+            raise
+        if self.executor.stopping():
+            return False
+        run = self._run
+        if timers:
+            ready = wait_set.get_ready_entities("timer")
+            for tmr in timers:
+                if tmr.handle.pointer in ready and tmr.handle.is_timer_ready():
+                    tmr.handle.call_timer()
+                    run(tmr.callback)
+        if subs:
+            ready = wait_set.get_ready_entities("subscription")
+            for sub in subs:
+                if sub.handle.pointer in ready:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if taken is not None:
+                        if sub._callback_type is Subscription.CallbackType.MessageOnly:
+                            run(sub.callback, taken[0])
+                        else:
+                            run(sub.callback, *taken)
+        if guards:
+            ready = wait_set.get_ready_entities("guard_condition")
+            for gc in guards:
+                if gc.handle.pointer in ready:
+                    gc._executor_triggered = False
+                    run(gc.callback)
+        if services:
+            ready = wait_set.get_ready_entities("service")
+            for srv in services:
+                if srv.handle.pointer in ready:
+                    request, header = srv.handle.service_take_request(srv.srv_type.Request)
+                    if header is not None:
+                        self._serve(srv, request, header)
+        if clients:
+            ready = wait_set.get_ready_entities("client")
+            for cli in clients:
+                if cli.handle.pointer in ready:
+                    header, response = cli.handle.take_response(cli.srv_type.Response)
+                    if header is not None:
+                        self._answer(cli, header, response)
+        for waitable in waitables:
+            if waitable.is_ready(wait_set):
+                data = waitable.take_data()
+                for future in waitable._futures:
+                    future._set_executor(self.executor)
+                run(waitable.execute, data)
+        if self._pending:
+            pending, self._pending = self._pending, []
+            for coro in pending:
+                self._drive(coro)
+        if self.executor.task_thread() is self:
+            self.executor.run_tasks()
+        return True
+
+    def _run(self, callback, *args) -> None:
+        try:
+            result = callback(*args)
+            if inspect.iscoroutine(result):
+                self._drive(result)
+        except Exception as err:
+            self.executor.report(err)
+
+    def _drive(self, coro) -> None:
+        try:
+            if _run_coroutine(coro) is coro:
+                self._pending.append(coro)
+        except Exception as err:
+            self.executor.report(err)
+
+    def _serve(self, srv, request, header) -> None:
+        try:
+            response = srv.callback(request, srv.srv_type.Response())
+            if inspect.iscoroutine(response):
+                response = _run_coroutine(response)
+                if inspect.iscoroutine(response):
+                    response.close()
+                    raise RuntimeError(f"service {srv.srv_name}: a callback that waits is not supported")
+            srv.send_response(response, header)
+        except Exception as err:
+            self.executor.report(err)
+
+    def _answer(self, cli, header, response) -> None:
+        try:
+            future = cli.get_pending_request(header.request_id.sequence_number)
+        except KeyError:  # the request was cancelled
+            return
+        future._set_executor(self.executor)
+        future.set_result(response)
+
+
+class GroupExecutor(Executor):
+    """An rclpy executor with one thread per callback group (module docstring). ``spin_once`` in the
+    spinning thread starts the group threads (and any new group's), then waits up to ``timeout_sec``
+    for a callback's exception and raises it."""
+
+    def __init__(self, *, context=None) -> None:
+        super().__init__(context=context)
+        self._threads: dict[int, _GroupThread] = {}
+        self._threads_lock = threading.Lock()
+        self._errors: queue.SimpleQueue = queue.SimpleQueue()
+        self._task_thread: _GroupThread | None = None
+
+    # -- what rclpy's Node and Executor call -----------------------------------------------------
+
+    def add_node(self, node) -> bool:
+        added = super().add_node(node)
+        self.wake()
+        return added
+
+    def remove_node(self, node) -> None:
+        super().remove_node(node)
+        self.wake()
+
+    def wake(self) -> None:
+        """An entity was created or destroyed (rclpy's Node calls this), or the context shut down:
+        every group thread rebuilds its wait set; a new group gets its thread at the next spin."""
+        super().wake()
+        with self._threads_lock:
+            threads = list(self._threads.values())
+        for thread in threads:
+            thread.wake(rebuild=True)
+
+    def create_task(self, callback, *args, **kwargs):
+        task = super().create_task(callback, *args, **kwargs)
+        thread = self._task_thread
+        if thread is not None:
+            thread.wake()
+        return task
+
+    def spin_once(self, timeout_sec: float | None = None) -> None:
+        if self.stopping():
+            return
+        self._start_groups()
+        try:
+            err = self._errors.get(timeout=timeout_sec if timeout_sec is None or timeout_sec > 0 else 0.0)
+        except queue.Empty:
+            if not self._context.ok():
+                raise ExternalShutdownException() from None
+            if timeout_sec == 0:
+                raise TimeoutException() from None
+            return
+        raise err
+
+    def spin_once_until_future_complete(self, future, timeout_sec: float | None = None) -> None:
+        self.spin_once(timeout_sec)
+
+    def shutdown(self, timeout_sec: float | None = None) -> bool:
+        """Stop the group threads and wait for them (a running callback finishes first)."""
+        with self._shutdown_lock:
+            self._is_shutdown = True
+        with self._threads_lock:
+            threads = list(self._threads.values())
+        for thread in threads:
+            thread.wake()
+        finished = True
+        for thread in threads:
+            if thread.thread.is_alive() and thread.thread is not threading.current_thread():
+                thread.thread.join(timeout_sec)
+                finished = finished and not thread.thread.is_alive()
+        if finished:
+            for thread in threads:
+                thread.destroy()
+        return super().shutdown(timeout_sec=0) and finished
+
+    # -- for the group threads -------------------------------------------------------------------
+
+    def stopping(self) -> bool:
+        return self._is_shutdown or not self._context.ok()
+
+    def report(self, err: BaseException) -> None:
+        self._errors.put(err)
+
+    def task_thread(self) -> _GroupThread | None:
+        return self._task_thread
+
+    def run_tasks(self) -> None:
+        """Run the tasks given to :meth:`create_task` (futures' done callbacks: rclpy's Future hands
+        them to its executor) in the default group's thread, again each wake-up until they finish."""
+        with self._tasks_lock:
+            tasks = [entry[0] for entry in self._tasks]
+        if not tasks:
+            return
+        for task in tasks:
+            if not task.done() and not task.executing():
+                try:
+                    task()
+                except Exception as err:
+                    self.report(err)
+        with self._tasks_lock:
+            self._tasks = [entry for entry in self._tasks if not entry[0].done()]
+
+    def _start_groups(self) -> None:
+        """Give every callback group of the nodes its thread (once per group)."""
+        groups = {}
+        for node in self.get_nodes():
+            groups[id(node.default_callback_group)] = node.default_callback_group
+            for listing in _NODE_LISTS.values():
+                for entity in getattr(node, listing):
+                    group = entity.callback_group
+                    if group is not None and id(group) not in groups and group.can_execute(entity):
+                        groups[id(group)] = group
+        started = []
+        with self._threads_lock:
+            for key, group in groups.items():
+                if key not in self._threads:
+                    self._threads[key] = thread = _GroupThread(self, group)
+                    started.append(thread)
+            if self._task_thread is None:
+                nodes = self.get_nodes()
+                if nodes:
+                    self._task_thread = self._threads.get(id(nodes[0].default_callback_group))
+        for thread in started:
+            thread.start()
