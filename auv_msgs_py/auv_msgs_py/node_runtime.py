@@ -245,7 +245,7 @@ def node_executor(node):
 
         executor = GroupExecutor()
     else:
-        raise ValueError(f"environment variable {EXECUTOR_ENV}={choice!r}: expected 'group' or 'multithreaded'")
+        raise ValueError(f"environment variable {EXECUTOR_ENV}={choice!r}: expected group or multithreaded")
     executor.add_node(node)
     return executor
 
