@@ -119,7 +119,12 @@ class _GroupThread:
     def _collect(self, stack: ExitStack):
         """The group's entities, their handles held (entered) until the next rebuild, and a wait set
         sized for them (refilled at every wake-up, rebuilt only when the entities change)."""
-        subs, timers, guards, clients, services, waitables = [], [], [], [], [], []
+        subs: list = []
+        timers: list = []
+        guards: list = []
+        clients: list = []
+        services: list = []
+        waitables: list = []
         for node in self.executor.get_nodes():
             for kind, out in (("sub", subs), ("timer", timers), ("guard", guards), ("client", clients),
                               ("service", services), ("waitable", waitables)):
@@ -134,7 +139,7 @@ class _GroupThread:
         # Only this thread's own guard: an rmw entity wakes one wait at a time, so none is shared
         # between the group threads (rclpy's SIGINT guard neither: a shutdown wakes them via wake()).
         stack.enter_context(self._wake.handle)
-        stack.enter_context(self.executor.context.handle)
+        stack.enter_context(self.executor.context.handle)  # type: ignore[arg-type]
         count = NumberOfEntities(len(subs), len(guards) + 1, len(timers), len(clients), len(services))
         for waitable in waitables:
             count += waitable.get_num_entities()
@@ -307,8 +312,9 @@ class GroupExecutor(Executor):
             return
         raise err
 
-    def spin_once_until_future_complete(self, future, timeout_sec: float | None = None) -> None:
-        self.spin_once(timeout_sec)
+    def spin_once_until_future_complete(self, future, timeout_sec=None) -> None:
+        self.spin_once(timeout_sec if isinstance(timeout_sec, (int, float)) or timeout_sec is None
+                       else timeout_sec.timeout)
 
     def shutdown(self, timeout_sec: float | None = None) -> bool:
         """Stop the group threads and wait for them (a running callback finishes first)."""
