@@ -1,0 +1,225 @@
+"""auv_msgs_py.executor.GroupExecutor, in process on a private domain: what the nodes rely on from their
+executor (groups in parallel, one callback at a time per group, services and lifecycle answered,
+entities made while spinning served, callback errors raised where the node decides, a clean stop)."""
+
+from __future__ import annotations
+
+import threading
+
+import pytest
+import rclpy
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from rclpy.signals import SignalHandlerOptions
+from ros_client import call, client_nodes, set_parameters
+from std_msgs.msg import String
+
+from auv_msgs_py.executor import GroupExecutor
+
+WAIT_S = 10.0  # [s] a wait that fails only when the event does not come
+
+
+class Spun:
+    """A node on its own context, spun by a GroupExecutor in a thread as node_runtime spins it."""
+
+    def __init__(self, domain_id: int, make_node):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = make_node(self.context)
+        self.executor = GroupExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.errors: list[BaseException] = []
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while not self._stop.is_set():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except Exception as err:  # a callback's, raised here as node_runtime expects
+                self.errors.append(err)
+
+    def close(self):
+        self._stop.set()
+        self.thread.join(WAIT_S)
+        self.executor.shutdown(timeout_sec=WAIT_S)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def domain():
+    from domain_coordinator import domain_id
+
+    with domain_id() as did:
+        yield did
+
+
+@pytest.fixture
+def spun(domain):
+    made = []
+
+    def _spun(make_node):
+        made.append(Spun(domain, make_node))
+        return made[-1]
+
+    yield _spun
+    for s in made:
+        s.close()
+
+
+def test_groups_run_in_parallel_while_a_group_runs_one_callback_at_a_time(spun):
+    # Group A: a guard whose callback blocks until released, and a timer of the same group. Group B: a
+    # timer that must run while A is blocked (the control step and the watchdog never wait for each other).
+    state = {"active_a": 0, "max_a": 0, "b_runs_while_a_blocked": 0}
+    lock = threading.Lock()
+    a_blocked, b_ran, release = threading.Event(), threading.Event(), threading.Event()
+
+    def enter_a():
+        with lock:
+            state["active_a"] += 1
+            state["max_a"] = max(state["max_a"], state["active_a"])
+
+    def leave_a():
+        with lock:
+            state["active_a"] -= 1
+
+    def blocking_guard():
+        enter_a()
+        a_blocked.set()
+        release.wait(WAIT_S)
+        leave_a()
+
+    def a_timer():
+        enter_a()
+        leave_a()
+
+    def b_timer():
+        if a_blocked.is_set() and not release.is_set():
+            state["b_runs_while_a_blocked"] += 1
+            b_ran.set()
+
+    def make(context):
+        node = rclpy.create_node("group_test", context=context)
+        a, b = MutuallyExclusiveCallbackGroup(), MutuallyExclusiveCallbackGroup()
+        node.guard = node.create_guard_condition(blocking_guard, callback_group=a)
+        node.create_timer(0.01, a_timer, callback_group=a)
+        node.create_timer(0.01, b_timer, callback_group=b)
+        return node
+
+    s = spun(make)
+    s.node.guard.trigger()
+    assert a_blocked.wait(WAIT_S), "group A's guard callback never ran"
+    assert b_ran.wait(WAIT_S), "group B's timer did not run while group A was busy"
+    release.set()
+    assert state["max_a"] == 1, "two callbacks of one mutually exclusive group overlapped"
+    assert not s.errors
+
+
+class Managed(LifecycleNode):
+    def __init__(self, context):
+        super().__init__("managed_test", context=context)
+        self.declare_parameter("gain", 1.0)
+        self.configured = threading.Event()
+
+    def on_configure(self, state):
+        self.configured.set()
+        return TransitionCallbackReturn.SUCCESS
+
+
+def test_lifecycle_and_parameter_services_are_answered(spun, domain):
+    # rclpy's C++ EventsExecutor did not answer get_state: a managed mission could not start with it.
+    s = spun(Managed)
+    with client_nodes(domain, "client") as (client,):
+        assert call(client, GetState, "/managed_test/get_state", GetState.Request()).current_state.label \
+            == "unconfigured"
+        request = ChangeState.Request()
+        request.transition.id = Transition.TRANSITION_CONFIGURE
+        assert call(client, ChangeState, "/managed_test/change_state", request).success
+        assert s.node.configured.is_set()
+        assert call(client, GetState, "/managed_test/get_state", GetState.Request()).current_state.label \
+            == "inactive"
+        assert set_parameters(client, "/managed_test", ("gain", 2.5))[0].successful
+        assert s.node.get_parameter("gain").value == 2.5
+
+
+def test_a_subscription_made_while_spinning_is_served(spun, domain):
+    s = spun(lambda context: rclpy.create_node("late_sub", context=context))
+    got = threading.Event()
+    received = []
+
+    def on_msg(msg):
+        received.append(msg.data)
+        got.set()
+
+    s.node.create_subscription(String, "chatter", on_msg, 10)  # after spinning started
+    with client_nodes(domain, "talker") as (talker,):
+        pub = talker.create_publisher(String, "chatter", 10)
+        # Publish until it arrives: discovery of the late subscription takes a moment.
+        for _ in range(int(WAIT_S / 0.05)):
+            pub.publish(String(data="hello"))
+            if got.wait(0.05):
+                break
+    assert received and received[0] == "hello"
+
+
+def test_a_callback_error_reaches_the_spinning_thread_and_the_group_goes_on(spun):
+    ran_after = threading.Event()
+    calls = []
+
+    def flaky():
+        calls.append(1)
+        if len(calls) == 1:
+            raise ValueError("first call fails")
+        ran_after.set()
+
+    def make(context):
+        node = rclpy.create_node("error_test", context=context)
+        node.guard = node.create_guard_condition(flaky)
+        return node
+
+    s = spun(make)
+    s.node.guard.trigger()
+    s.node.guard.trigger()
+    for _ in range(int(WAIT_S / 0.05)):
+        if ran_after.wait(0.05):
+            break
+        s.node.guard.trigger()
+    assert ran_after.is_set(), "the group stopped after its callback raised"
+    assert [type(e).__name__ for e in s.errors][:1] == ["ValueError"]
+    assert "first call fails" in str(s.errors[0])
+
+
+def test_shutdown_waits_for_the_running_callback(domain):
+    started, release = threading.Event(), threading.Event()
+    order: list[str] = []
+
+    def slow():
+        started.set()
+        release.wait(WAIT_S)
+        order.append("callback finished")
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("shutdown_test", context=context)
+    guard = node.create_guard_condition(slow)
+    executor = GroupExecutor(context=context)
+    executor.add_node(node)
+    try:
+        executor.spin_once(timeout_sec=0)  # starts the group threads
+    except Exception:
+        pass
+    guard.trigger()
+    assert started.wait(WAIT_S)
+
+    # A short stop cannot finish while the callback runs, and says so; a patient one waits for it.
+    assert executor.shutdown(timeout_sec=0.2) is False
+    release.set()
+    assert executor.shutdown(timeout_sec=WAIT_S) is True
+    order.append("shutdown returned")
+    node.destroy_node()
+    rclpy.try_shutdown(context=context)
+    assert order == ["callback finished", "shutdown returned"]
