@@ -27,7 +27,19 @@ from typing import Any
 MATCH_TIMEOUT_S = 60.0
 
 
-def _clock_role(steps: int, dt: float) -> int:
+def _executor(node, executor: str):
+    """The executor spinning ``node``: rclpy's SingleThreadedExecutor, what ``rclpy.spin`` uses (the
+    baseline), or the nodes' GroupExecutor."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    from auv_msgs_py.executor import GroupExecutor
+
+    chosen = SingleThreadedExecutor() if executor == "rclpy" else GroupExecutor()
+    chosen.add_node(node)
+    return chosen
+
+
+def _clock_role(steps: int, dt: float, executor: str) -> int:
     import rclpy
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
@@ -62,9 +74,10 @@ def _clock_role(steps: int, dt: float) -> int:
         publish(state["k"])
 
     wrench_sub = node.create_subscription(WrenchStamped, topics.WRENCH, on_wrench, topics.INPUT_QOS)
+    spinner = _executor(node, executor)
     deadline = time.monotonic() + MATCH_TIMEOUT_S
     while odom_pub.get_subscription_count() < 1 or wrench_sub.get_publisher_count() < 1:
-        rclpy.spin_once(node, timeout_sec=0.05)
+        spinner.spin_once(timeout_sec=0.05)
         if time.monotonic() > deadline:
             print("bare_lockstep: the controller did not match", file=sys.stderr)
             return 1
@@ -72,7 +85,7 @@ def _clock_role(steps: int, dt: float) -> int:
     publish(0)
     deadline = time.monotonic() + MATCH_TIMEOUT_S
     while state["t_end"] is None and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.5)
+        spinner.spin_once(timeout_sec=0.5)
     if state["t_end"] is None:
         print(f"bare_lockstep: stalled at step {state['k']}", file=sys.stderr)
         return 1
@@ -80,12 +93,13 @@ def _clock_role(steps: int, dt: float) -> int:
     sim = steps * dt
     print(json.dumps({"steps": steps, "sim_s": sim, "wall_s": wall, "rtf": sim / wall,
                       "step_ms": 1000.0 * wall / steps}), flush=True)
+    spinner.shutdown()
     node.destroy_node()
     rclpy.shutdown()
     return 0
 
 
-def _controller_role() -> int:
+def _controller_role(executor: str) -> int:
     import rclpy
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
@@ -106,14 +120,17 @@ def _controller_role() -> int:
         pub.publish(wrench)
 
     node.create_subscription(Odometry, topics.ODOM, on_odom, topics.INPUT_QOS)
+    spinner = _executor(node, executor)
     try:
-        rclpy.spin(node)
+        while rclpy.ok():
+            spinner.spin_once(timeout_sec=0.5)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     return 0
 
 
-def run_pair(steps: int, dt: float, env: dict[str, str] | None = None, timeout: float = 120.0) -> dict:
+def run_pair(steps: int, dt: float, env: dict[str, str] | None = None, timeout: float = 120.0,
+             executor: str = "rclpy") -> dict:
     """One bare lock-step measurement (two fresh processes on a free ROS_DOMAIN_ID); its JSON result.
     Raises RuntimeError when the clock process fails."""
     from domain_coordinator import domain_id
@@ -121,12 +138,12 @@ def run_pair(steps: int, dt: float, env: dict[str, str] | None = None, timeout: 
     me = Path(__file__).resolve()
     with domain_id() as did:
         child_env = dict(env or os.environ, ROS_DOMAIN_ID=str(did), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-        controller = subprocess.Popen([sys.executable, str(me), "--role", "controller"], env=child_env,
+        role = [sys.executable, str(me), "--executor", executor, "--role"]
+        controller = subprocess.Popen(role + ["controller"], env=child_env,
                                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         try:
-            clock = subprocess.run([sys.executable, str(me), "--role", "clock", "--steps", str(steps),
-                                    "--dt", str(dt)], env=child_env, capture_output=True, text=True,
-                                   timeout=timeout, check=False)
+            clock = subprocess.run(role + ["clock", "--steps", str(steps), "--dt", str(dt)], env=child_env,
+                                   capture_output=True, text=True, timeout=timeout, check=False)
         finally:
             controller.terminate()
             try:
@@ -145,14 +162,17 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--dt", type=float, default=0.2, help="sim s per step (the mission's period)")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--executor", choices=["rclpy", "group"], default="rclpy",
+                    help="rclpy: rclpy's own executor, the baseline bench_mission.py compares against; "
+                         "group: the nodes' GroupExecutor (auv_msgs_py.executor)")
     args = ap.parse_args(argv)
     if args.steps < 1 or not args.dt > 0:
         ap.error(f"--steps must be >= 1 and --dt > 0, got {args.steps}, {args.dt}")
     if args.role == "clock":
-        return _clock_role(args.steps, args.dt)
+        return _clock_role(args.steps, args.dt, args.executor)
     if args.role == "controller":
-        return _controller_role()
-    result = run_pair(args.steps, args.dt)
+        return _controller_role(args.executor)
+    result = run_pair(args.steps, args.dt, executor=args.executor)
     if args.json:
         print(json.dumps(result))
     else:

@@ -5,11 +5,14 @@
 
 Runs scripts/run_mission.py ``--runs`` times, interleaved with as many runs of the bare two-process
 lock-step (scripts/bare_lockstep.py: the suite's /clock and odometry writers and an acking controller,
-no computation; the order alternates between rounds so the machine's load hits both alike), and prints,
+no computation, on rclpy's own executor: the baseline; and the same with the nodes' GroupExecutor, the
+floor with it; each round runs the three in turn, each first in turn, so the machine's load hits all
+alike), and prints,
 per run, sim time, wall time of the stepping (the simulator's own publish times of step 0 and the last
 step) and their ratio, the mission's median against the target of 20x real time and against the bare
 lock-step's (target >= 25 %), and start-up to step 0 with its phases (target <= 3 s warm). ``--json``:
-one JSON object instead (``rtf_median``, ``bare_lockstep_rtf``, ``ratio``, spreads, ``startup_s``,
+one JSON object instead (``rtf_median``, ``bare_lockstep_rtf``, ``ratio``, ``bare_group_lockstep_rtf``,
+``ratio_to_bare_group``, spreads, ``startup_s``,
 ``startup_phases_s``, the runs); with ``--make`` it also times the README's main command
 (`make mission`) end to end, against the target of 30 s on a warm venv.
 
@@ -103,9 +106,10 @@ def interleaved(args) -> dict | None:
     ratios (None when a run failed)."""
     import bare_lockstep
 
-    missions, bares = [], []
+    missions, bares, group_bares = [], [], []
+    kinds = ["mission", "bare", "bare_group"]
     for i in range(args.runs):
-        for which in (("mission", "bare") if i % 2 == 0 else ("bare", "mission")):
+        for which in kinds[i % 3:] + kinds[:i % 3]:  # each kind first in turn
             if which == "mission":
                 summary = _mission(args.scene, args.mission_args)
                 if summary is None:
@@ -113,18 +117,26 @@ def interleaved(args) -> dict | None:
                 missions.append(summary)
             else:
                 try:
-                    bares.append(bare_lockstep.run_pair(args.bare_steps, 0.2))
+                    if which == "bare":
+                        bares.append(bare_lockstep.run_pair(args.bare_steps, 0.2))
+                    else:
+                        group_bares.append(bare_lockstep.run_pair(args.bare_steps, 0.2, executor="group"))
                 except RuntimeError as err:
                     print(err, file=sys.stderr)
                     return None
     rtf = [m["sim_time_s"] / m["wall_time_s"] for m in missions]
     bare = [b["rtf"] for b in bares]
+    group_bare = [b["rtf"] for b in group_bares]
     rtf_median, bare_median = statistics.median(rtf), statistics.median(bare)
     phases = [m.get("startup_phases_s", {}) for m in missions]
     return {
         "scene": args.scene, "runs": args.runs,
         "rtf_median": rtf_median, "bare_lockstep_rtf": bare_median, "ratio": rtf_median / bare_median,
         "rtf": _spread(rtf), "bare_rtf": _spread(bare),
+        # The same bare lock-step with the nodes' executor (auv_msgs_py.executor) in both processes: what
+        # the floor would be with it; the issue's baseline above is rclpy's own.
+        "bare_group_lockstep_rtf": statistics.median(group_bare),
+        "ratio_to_bare_group": rtf_median / statistics.median(group_bare), "bare_group_rtf": _spread(group_bare),
         "ratio_per_round": [m / b for m, b in zip(rtf, bare, strict=True)],
         "step_ms": _spread([1000.0 * m["wall_time_s"] / max(1, m["steps"]) for m in missions]),
         "bare_step_ms": _spread([b["step_ms"] for b in bares]),
@@ -133,6 +145,7 @@ def interleaved(args) -> dict | None:
         "missions": [{k: m.get(k) for k in ("outcome", "sim_time_s", "wall_time_s", "startup_s", "steps",
                                             "planner_solves")} for m in missions],
         "bare": bares,
+        "bare_group": group_bares,
     }
 
 
@@ -152,6 +165,10 @@ def report(res: dict) -> None:
     print(f"ratio mission / bare: {res['ratio']:.3f} (per round "
           f"{', '.join(f'{r:.3f}' for r in res['ratio_per_round'])}; target >= {TARGET_RATIO:.2f}: "
           f"{'met' if res['ratio'] >= TARGET_RATIO else 'NOT met'})")
+    group = res["bare_group_rtf"]
+    print(f"the bare lock-step with the nodes' GroupExecutor instead of rclpy's: median "
+          f"{res['bare_group_lockstep_rtf']:.1f}x ({group['min']:.1f}..{group['max']:.1f}); mission / that: "
+          f"{res['ratio_to_bare_group']:.3f}")
     phases = ", ".join(f"{k} {v:.2f}" for k, v in res["startup_phases_s"].items())
     print(f"start-up to step 0: median {up['median']:.2f} s ({up['min']:.2f}..{up['max']:.2f}; target <= "
           f"{TARGET_STARTUP_S:.0f} s warm: {'met' if up['median'] <= TARGET_STARTUP_S else 'NOT met'}); "

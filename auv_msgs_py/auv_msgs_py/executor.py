@@ -38,9 +38,11 @@ install it was not tested on).
 
 from __future__ import annotations
 
+import atexit
 import inspect
 import queue
 import threading
+import weakref
 from contextlib import ExitStack
 
 from rclpy.exceptions import InvalidHandle
@@ -259,6 +261,17 @@ class _GroupThread:
         future.set_result(response)
 
 
+#: Executors whose threads may still run: stopped at interpreter exit (a group thread still inside
+#: rcl's wait when Python tears down aborts the process: "terminate called without an active exception").
+_LIVE: weakref.WeakSet = weakref.WeakSet()
+
+
+@atexit.register
+def _stop_live_executors() -> None:
+    for executor in list(_LIVE):
+        executor.shutdown(timeout_sec=1.0)
+
+
 class GroupExecutor(Executor):
     """An rclpy executor with one thread per callback group (module docstring). ``spin_once`` in the
     spinning thread starts the group threads (and any new group's), then waits up to ``timeout_sec``
@@ -270,6 +283,7 @@ class GroupExecutor(Executor):
         self._threads_lock = threading.Lock()
         self._errors: queue.SimpleQueue = queue.SimpleQueue()
         self._task_thread: _GroupThread | None = None
+        _LIVE.add(self)
 
     # -- what rclpy's Node and Executor call -----------------------------------------------------
 
