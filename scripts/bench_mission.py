@@ -136,7 +136,8 @@ def interleaved(args) -> dict | None:
         # The same bare lock-step with the nodes' executor (auv_msgs_py.executor) in both processes: what
         # the floor would be with it; the issue's baseline above is rclpy's own.
         "bare_group_lockstep_rtf": statistics.median(group_bare),
-        "ratio_to_bare_group": rtf_median / statistics.median(group_bare), "bare_group_rtf": _spread(group_bare),
+        "ratio_to_bare_group": rtf_median / statistics.median(group_bare),
+        "bare_group_rtf": _spread(group_bare),
         "ratio_per_round": [m / b for m, b in zip(rtf, bare, strict=True)],
         "step_ms": _spread([1000.0 * m["wall_time_s"] / max(1, m["steps"]) for m in missions]),
         "bare_step_ms": _spread([b["step_ms"] for b in bares]),
