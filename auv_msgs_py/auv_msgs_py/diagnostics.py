@@ -167,20 +167,42 @@ def _cdr_string(text: str) -> bytes:
     return _U32(len(data) + 1) + data + b"\0"
 
 
+def _aligned(piece: bytes) -> bytes:
+    """``piece`` (starting 4-aligned) padded to a multiple of 4 bytes: the next string's alignment."""
+    return piece + _PAD[-len(piece) & 3]
+
+
+#: Value types whose encoding is kept between steps (compared by value and type; anything else, e.g. a
+#: numpy scalar, is encoded afresh every time).
+_KEPT_TYPES = frozenset((str, int, float, bool))
+
+
 class OwnStatusWire:
     """A node's own status as the bytes of the one-status DiagnosticArray :func:`own_status` builds
-    (CDR little-endian; publishers take bytes as they are), for the per-step status: the name, the
-    hardware id and the keys are encoded once, a step encodes its values only (~4x cheaper than
-    building and serializing the message). A subscriber gets the same message field for field
-    (``test/msgs/test_diagnostics_wire.py``); the alignment padding is zeros."""
+    (CDR little-endian; publishers take bytes as they are), for the per-step status. Every string of a
+    status starts 4-aligned, so each key/value pair is one padded piece: encoded once per key and
+    kept while its value stays the same (counters, modes, flags); a step encodes only the values that
+    changed (~4x cheaper than building and serializing the message). A subscriber gets the same
+    message field for field (``test/msgs/test_diagnostics_wire.py``); the alignment padding is zeros."""
 
     def __init__(self, node, task: str, naming: str, hardware: str = DEFAULT_HARDWARE_ID) -> None:
         self._node = node
-        # the array header's frame_id ("") and the status count (1): fixed, 16 bytes from offset 8
+        # the array header's frame_id ("") and the status count (1): fixed, payload bytes 8..20
         self._head = _cdr_string("") + _PAD[3] + _U32(1)
-        self._name = _cdr_string(own_status_name(node, task, naming))
-        self._hardware = _cdr_string(hardware)
-        self._keys: dict[str, bytes] = {}
+        # the name starts at payload byte 24 (after the level octet and its padding): aligned
+        self._name = _aligned(_cdr_string(own_status_name(node, task, naming)))
+        self._hardware = _aligned(_cdr_string(hardware))
+        self._messages: dict[str, bytes] = {}
+        self._pairs: dict[str, tuple[object, bytes, int]] = {}
+
+    def _pair(self, key: str, value) -> tuple[object, bytes, int]:
+        """(value, the pair's padded piece, its padding)."""
+        piece = _aligned(_cdr_string(key)) + _cdr_string(_text(value))
+        pad = -len(piece) & 3
+        pair = (value, piece + _PAD[pad], pad)
+        if value.__class__ in _KEPT_TYPES:
+            self._pairs[key] = pair
+        return pair
 
     def serialized(self, level: int, message: str, values: dict, stamp=None) -> bytes:
         """The status at ``stamp`` (builtin_interfaces/Time; None: the node's clock now)."""
@@ -189,26 +211,25 @@ class OwnStatusWire:
         octet = level if isinstance(level, bytes) else bytes((level,))  # DiagnosticStatus levels are bytes
         if len(octet) != 1:
             raise ValueError(f"diagnostics level must be one byte, got {level!r}")
-        parts = [b"\0\1\0\0", _STAMP(stamp.sec, stamp.nanosec), self._head, octet, _PAD[3],
-                 self._name]
-        pos = 24 + len(self._name)  # payload offset (after the 4-byte encapsulation header)
-        keys = self._keys
-        for piece in (_cdr_string(message), self._hardware):
-            pad = -pos & 3
-            parts += (_PAD[pad], piece)
-            pos += pad + len(piece)
-        pad = -pos & 3
-        parts += (_PAD[pad], _U32(len(values)))
-        pos += pad + 4
+        text = self._messages.get(message)
+        if text is None:
+            text = _aligned(_cdr_string(message))
+            if len(self._messages) < 64:  # messages are a few fixed texts; an odd one is not kept
+                self._messages[message] = text
+        parts = [b"\0\1\0\0", _STAMP(stamp.sec, stamp.nanosec), self._head, octet, _PAD[3], self._name,
+                 text, self._hardware, _U32(len(values))]
+        pairs = self._pairs
+        pad = 0
         for key, value in values.items():
-            encoded = keys.get(key)
-            if encoded is None:
-                encoded = keys[key] = _cdr_string(key)
-            for piece in (encoded, _cdr_string(_text(value))):
-                pad = -pos & 3
-                parts += (_PAD[pad], piece)
-                pos += pad + len(piece)
-        return b"".join(parts)
+            pair = pairs.get(key)
+            # kept while equal and of the same type (True == 1 == 1.0 would print differently)
+            if pair is None or pair[0] != value or pair[0].__class__ is not value.__class__:
+                pair = self._pair(key, value)
+            parts.append(pair[1])
+            pad = pair[2]
+        data = b"".join(parts)
+        # the last string is not followed by padding (nothing follows it)
+        return data[: len(data) - pad] if pad else data
 
 
 def input_status(node, inputs, naming: str = "legacy",

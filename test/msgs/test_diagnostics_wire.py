@@ -67,3 +67,17 @@ def test_stamp_from_the_node_clock_when_none_and_names_as_configured():
 def test_a_level_that_is_not_one_byte_is_refused():
     with pytest.raises(ValueError, match="one byte"):
         diag.OwnStatusWire(node(), "planning", "task").serialized(b"\x00\x01", "", {}, Time())
+
+
+def test_a_kept_value_is_re_encoded_when_it_changes_value_or_type():
+    n = node()
+    stream = diag.OwnStatusWire(n, "planning", "task")
+    for value in (1, True, 1.0, "1", 1, math.nan, math.nan, np.float64(2.5), 2.5, ""):
+        for extra in ({}, {"last": ""}, {"last": "x"}):
+            values = {"v": value, "steps": 3, **extra}
+            data = stream.serialized(diag.OK, "running", values, NOW)
+            usual = serialize_message(diag.own_status(n, diag.OK, "running", values, "planning", "task",
+                                                      stamp=NOW))
+            assert len(data) == len(usual)
+            got = received(data).status[0].values
+            assert [(kv.key, kv.value) for kv in got] == [(k, diag._text(v)) for k, v in values.items()]
