@@ -66,6 +66,7 @@ from auv_msgs_py.node_runtime import ControlLoop, FatalNodeError, NodeGroups, ma
 from auv_msgs_py.params import declare_dataclass, refuse_undeclared
 from auv_msgs_py.processes import write_json_atomic
 from auv_msgs_py.tf import tf_message, tf_publisher
+from auv_msgs_py.wire import ClockWire, ObstacleWire, OdometryWire
 
 TASK = "simulation"
 
@@ -108,6 +109,8 @@ class _Vehicle:
     odom_pub: Any = None
     obstacle_pub: Any = None
     sonar_pub: Any = None  # <name>/sonar when sonar.enabled
+    obstacle_wire: Any = None  # its obstacles and odometry as bytes (auv_msgs_py.wire)
+    odom_wire: Any = None
     wrench: Any = None  # its Inbox
     tau: np.ndarray | None = None  # this step's wrench, once it has come
     reached_at: float | None = None
@@ -143,7 +146,8 @@ class FleetSimNode(Node):
             frames = Frames(topics.WORLD_FRAME, f"{spec.name}/{topics.BODY_FRAME}")
             # Vehicle i's sonar draws its own noise (seed + i): n sonars of one seed would err alike.
             plant = replace(mission.sim_params, sonar=replace(sonar, seed=(sonar.seed + i) % (SEED_MAX + 1)))
-            v = _Vehicle(i, spec.name, mission, Simulator(mission.scene, plant), frames)
+            v = _Vehicle(i, spec.name, mission, Simulator(mission.scene, plant), frames,
+                         obstacle_wire=ObstacleWire(frames.world), odom_wire=OdometryWire(frames))
             v.odom_pub = self.create_publisher(Odometry, f"{spec.name}/{topics.ODOM}", topics.CONTROL_QOS)
             v.obstacle_pub = self.create_publisher(MarkerArray, f"{spec.name}/{topics.OBSTACLES}",
                                                    topics.CONTROL_QOS)
@@ -161,6 +165,8 @@ class FleetSimNode(Node):
                              default=math.inf)
         self.touching: set[tuple[int, int]] = set()
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, 10)
+        self.clock_wire = ClockWire()
+        self.status_wire = diag.OwnStatusWire(self, TASK, "task", diag.DEFAULT_HARDWARE_ID)
         self.tf_pub = tf_publisher(self)
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
         self.started = self.finished = False
@@ -178,7 +184,7 @@ class FleetSimNode(Node):
 
     def _publish_state(self):
         t = self.t
-        self.clock_pub.publish(Clock(clock=cv.sec_to_time(t)))
+        self.clock_pub.publish(self.clock_wire.serialized(t))
         seen = []
         for v in self.vehicles:
             m = v.sim.measure_held()
@@ -190,13 +196,12 @@ class FleetSimNode(Node):
             others = [vehicle_obstacle(o.index, t, seen[o.index][0][:2], seen[o.index][1],
                                        o.sim.radius + self.cfg.vehicle_margin)[0]
                       for o in self.vehicles if o is not v]
-            v.obstacle_pub.publish(cv.obstacles_to_markers(v.sim.measured_obstacles() + others, t,
-                                                           v.frames.world))
+            v.obstacle_pub.publish(v.obstacle_wire.serialized(v.sim.measured_obstacles() + others, t))
             # Its sonar: the scene's obstacles and the other vehicles' hulls, true, in its body frame.
             scan = v.sim.scan(hull_circles(sims, v.index)) if v.sonar_pub is not None else None
             if scan is not None:
                 v.sonar_pub.publish(cv.scan_to_laserscan(scan, v.frames.body))
-            v.odom_pub.publish(cv.state_to_odometry(seen[v.index][0], t, v.frames.world, v.frames.body))
+            v.odom_pub.publish(v.odom_wire.serialized(seen[v.index][0], t))
             transforms.extend(tf_message(seen[v.index][0], t, v.frames).transforms)
         msg = tf_message(self.vehicles[0].sim.measure_held(), t, self.vehicles[0].frames)
         msg.transforms = transforms
@@ -207,10 +212,9 @@ class FleetSimNode(Node):
         for v in self.vehicles:
             values[f"{v.name}.true_state"] = ",".join(repr(float(x)) for x in v.sim.x)
             values[f"{v.name}.min_clearance_m"] = v.sim.min_clearance
-        self.diag_pub.publish(diag.own_status(
-            self, diag.ERROR if collided else diag.OK, "collision" if collided else
-            ("finished" if self.finished else "running"), values, TASK, "task",
-            diag.DEFAULT_HARDWARE_ID, stamp=cv.sec_to_time(t)))
+        self.diag_pub.publish(self.status_wire.serialized(
+            diag.ERROR if collided else diag.OK, "collision" if collided else
+            ("finished" if self.finished else "running"), values, stamp=cv.sec_to_time(t)))
         self.wait_since = time.monotonic()
         self._write_outcome_file()
 
