@@ -96,9 +96,14 @@ def tracking_errors(x: Any, terms: Any, ops: Ops) -> tuple[list[Any], list[Any]]
     (taking ψ̇_D = r_D). The heading error is wrapped (atan2 form under CasADi, derivative exactly 1).
     """
     rate = body_to_world_rate(x[2], [x[3], x[4], x[5]], ops)
-    e = [x[0] - terms[0], x[1] - terms[1], wrap_angle(x[2] - terms[2], ops)]
     edot = [rate[0] - terms[3], rate[1] - terms[4], rate[2] - terms[7]]
-    return e, edot
+    return pose_error(x, terms, ops), edot
+
+
+def pose_error(x: Any, terms: Any, ops: Ops) -> list[Any]:
+    """e = (x − x_D, y − y_D, wrap(ψ − ψ_D)) [m, m, rad], world frame ENU: the pose part of
+    :func:`tracking_errors` (all the integral state needs)."""
+    return [x[0] - terms[0], x[1] - terms[1], wrap_angle(x[2] - terms[2], ops)]
 
 
 def evaluate(x: Any, terms: Any, integral: Any, gains: IsmcGains, params: FalconParams,
@@ -162,7 +167,7 @@ class IsmcController:
         """Update z to time t [s] with the error at (x, terms); return the error e (3,).
 
         For a caller that evaluates the law elsewhere (the tracker's compiled OCP data)."""
-        e = np.array(tracking_errors(np.asarray(x, dtype=float), terms, NUMPY)[0], dtype=float)
+        e = np.array(pose_error(np.asarray(x, dtype=float), terms, NUMPY), dtype=float)
         self._accumulate(t, e)
         return e
 
@@ -189,6 +194,7 @@ __all__ = [
     "IsmcGains",
     "IsmcTerms",
     "evaluate",
+    "pose_error",
     "switching",
     "tracking_errors",
 ]
