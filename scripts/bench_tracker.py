@@ -16,7 +16,9 @@ constraint active at stage 0 only (coefficients from the same numpy τ_h law and
 scaled by τ_max, warm start from its previous solution and a τ_h rollout at the first step. A zero
 r-term is set and the initial guess is given (SPEC §12: do-mpc sleeps in setup / the first step
 otherwise). do-mpc runs in its best plain setup (``DOMPC_SETUPS["best"]``, docs/PERFORMANCE.md);
-``--dompc-plain`` adds the first benchmark's setup as a row.
+``--dompc-plain`` adds the first benchmark's setup as a row. ``--alone`` also times the chosen solver on its
+own closed loop, no other solver in between (its code and data stay in the caches: the interleaved rows pay
+for the other solvers' evicting them, docs/PERFORMANCE.md "Trimming the full step").
 
     scripts/ros_env.sh .venv/bin/python scripts/bench_tracker.py [--json FILE|-] [--repeats 3] [--skip-dompc]
 """
@@ -223,6 +225,8 @@ def main(argv=None):
                         help="whole interleaved runs; medians are over each run's steps, spread over runs")
     parser.add_argument("--seed", type=int, default=0, help="seed of the per-step solver order")
     parser.add_argument("--skip-dompc", action="store_true")
+    parser.add_argument("--alone", action="store_true",
+                        help="also time the chosen solver on its own loop (no other solver in between)")
     parser.add_argument("--dompc-plain", action="store_true",
                         help="also time do-mpc as first benchmarked (defaults, struct-filled tvp)")
     args = parser.parse_args(argv)
@@ -333,6 +337,21 @@ def main(argv=None):
         row = next(r for r in table if r["solver"] == name)
         print(f"{name} / chosen, median step time: {row['ratio_median_to_chosen']:.1f}× "
               f"(runs: {row['ratio_spread'][0]:.1f}–{row['ratio_spread'][1]:.1f}×)")
+    if args.alone:
+        alone = []
+        for _ in range(args.repeats):
+            tracker = controllers[CHOSEN]
+            tracker.reset()
+            tracker.set_reference(reference)
+            timed_alone = TimedTracker(tracker)
+            loop = TrackingLoop(timed_alone, reference, X0, Timing.period, Timing.plant_substeps, model)
+            for _ in range(args.steps):
+                loop.advance()
+            alone.append(float(np.median(timed_alone.times)) * 1e3)
+        result["chosen_alone_median_ms"] = float(np.median(alone))
+        result["chosen_alone_spread"] = spread(alone)
+        print(f"{CHOSEN} alone (no other solver between its steps): {np.median(alone):.3f} ms median "
+              f"({min(alone):.3f}–{max(alone):.3f})")
     if args.json and str(args.json) == "-":
         print(json.dumps(result, indent=1))
     elif args.json:
