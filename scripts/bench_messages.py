@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections.abc import Callable
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -32,14 +33,14 @@ from auv_msgs_py.tf import tf_message
 class _Node:
     """What the diagnostics need of a node."""
 
-    def get_fully_qualified_name(self):
+    def get_fully_qualified_name(self) -> str:
         return "/empc_planner"
 
-    def get_namespace(self):
+    def get_namespace(self) -> str:
         return "/"
 
 
-def _cpu_us(fn, repeat: int) -> float:
+def _cpu_us(fn: Callable[[], object], repeat: int) -> float:
     best = float("inf")
     for _ in range(3):
         start = time.process_time()
@@ -63,10 +64,10 @@ def measure(repeat: int) -> dict[str, dict[str, float]]:
     status = diag.OwnStatusWire(node, "planning", "task")
     step = [0]
     # 64 steps' values, made before timing: 10 counters and 10 texts that stay, 10 floats that change
-    steps = [{**{f"counter_{i}": 7 for i in range(10)}, **{f"mode_{i}": "markers" for i in range(10)},
+    steps: list[dict[str, object]] = [{**{f"counter_{i}": 7 for i in range(10)}, **{f"mode_{i}": "markers" for i in range(10)},
               **{f"value_{i}": 0.001 * k + i for i in range(10)}} for k in range(64)]
 
-    def values():
+    def values() -> dict[str, object]:
         step[0] += 1
         return steps[step[0] % 64]
 
@@ -102,7 +103,7 @@ def measure(repeat: int) -> dict[str, dict[str, float]]:
     return out
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeat", type=int, default=3000, help="calls per round (best of 3 rounds)")
     ap.add_argument("--json", action="store_true")
