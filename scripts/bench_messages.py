@@ -64,8 +64,9 @@ def measure(repeat: int) -> dict[str, dict[str, float]]:
     status = diag.OwnStatusWire(node, "planning", "task")
     step = [0]
     # 64 steps' values, made before timing: 10 counters and 10 texts that stay, 10 floats that change
-    steps: list[dict[str, object]] = [{**{f"counter_{i}": 7 for i in range(10)}, **{f"mode_{i}": "markers" for i in range(10)},
-              **{f"value_{i}": 0.001 * k + i for i in range(10)}} for k in range(64)]
+    steps: list[dict[str, object]] = [
+        {**{f"counter_{i}": 7 for i in range(10)}, **{f"mode_{i}": "markers" for i in range(10)},
+         **{f"value_{i}": 0.001 * k + i for i in range(10)}} for k in range(64)]
 
     def values() -> dict[str, object]:
         step[0] += 1
