@@ -46,7 +46,7 @@ import weakref
 from contextlib import ExitStack
 
 from rclpy.exceptions import InvalidHandle
-from rclpy.executors import Executor, ExternalShutdownException, TimeoutException
+from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
@@ -321,8 +321,6 @@ class GroupExecutor(Executor):
         except queue.Empty:
             if not self._context.ok():
                 raise ExternalShutdownException() from None
-            if timeout_sec == 0:
-                raise TimeoutException() from None
             return
         raise err
 
