@@ -9,8 +9,8 @@ preparation after publishing) — and feeds it from this process as the simulato
 odometry stamped t_k; the latency of a step is the wall time from handing the odometry to DDS to the
 arrival here of the wrench stamped t_k (both DDS hops, the node's inbox, validation, the tracker step,
 conversion and this process's wake-up: it receives on the simulator's executor, GroupExecutor). The
-plant between steps is the Falcon model under the wrench received; the tracker follows a straight plan at 0.3 m/s from an offset start (so the QP is never
-trivial). ``--gap-ms`` of wall time pass between a wrench and the next odometry, as the plant's period
+plant between steps is the Falcon model under the wrench received; the tracker follows a straight plan
+at 0.3 m/s from an offset start (so the QP is never trivial). ``--gap-ms`` of wall time pass between a wrench and the next odometry, as the plant's period
 would (the lock-step simulator integrates meanwhile; in real time it is 200 ms): the preparation phase
 runs there. The first ``--warmup`` steps (compiled-code loading, DDS discovery) are not counted.
 """
