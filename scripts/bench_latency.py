@@ -10,9 +10,10 @@ odometry stamped t_k; the latency of a step is the wall time from handing the od
 arrival here of the wrench stamped t_k (both DDS hops, the node's inbox, validation, the tracker step,
 conversion and this process's wake-up: it receives on the simulator's executor, GroupExecutor). The
 plant between steps is the Falcon model under the wrench received; the tracker follows a straight plan
-at 0.3 m/s from an offset start (so the QP is never trivial). ``--gap-ms`` of wall time pass between a wrench and the next odometry, as the plant's period
-would (the lock-step simulator integrates meanwhile; in real time it is 200 ms): the preparation phase
-runs there. The first ``--warmup`` steps (compiled-code loading, DDS discovery) are not counted.
+at 0.3 m/s from an offset start (so the QP is never trivial). ``--gap-ms`` of wall time pass between a
+wrench and the next odometry, as the plant's period would (the lock-step simulator integrates meanwhile;
+in real time it is 200 ms): the preparation phase runs there. The first ``--warmup`` steps
+(compiled-code loading, DDS discovery) are not counted.
 """
 
 from __future__ import annotations
