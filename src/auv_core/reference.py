@@ -14,13 +14,14 @@ and :class:`SineReference` (the analytic sine of Section 5.2: x_D = 0.5 t, y_D =
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Protocol
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
-from .backend import NUMPY
+from .backend import NUMPY, Ops
 from .geometry import wrap_angle
 from .models import DEFAULT_FALCON, FalconParams, falcon_wrench
 from .plan import Plan
@@ -34,19 +35,28 @@ REFERENCE_TERMS = ("x_D", "y_D", "psi_D", "xdot_D", "ydot_D", "xddot_D", "yddot_
 class ReferenceSample:
     """The reference at K query times (SPEC §6); every array has K rows.
 
-    ``times`` (K,) [s]; ``state`` (K, 6) x_D; ``wrench`` (K, 3) τ_D; ``terms`` (K, 9) in the order of
-    :data:`REFERENCE_TERMS` (pose, world velocity, world acceleration, r_D, ṙ_D).
+    ``times`` (K,) [s]; ``state`` (K, 6) x_D; ``terms`` (K, 9) in the order of :data:`REFERENCE_TERMS`
+    (pose, world velocity, world acceleration, r_D, ṙ_D); ``speed_rate`` (K,) u̇_D [m/s²]; ``params`` the
+    model of τ_D. :attr:`wrench` (K, 3) τ_D [N, N, N m] is formed at its first use
+    (:func:`feedforward_wrench`): the tracker's compiled OCP forms it from (u_D, u̇_D, r_D, ṙ_D) itself.
     """
 
     times: np.ndarray
     state: np.ndarray
-    wrench: np.ndarray
     terms: np.ndarray
+    speed_rate: np.ndarray
+    params: FalconParams = field(default=DEFAULT_FALCON, repr=False)
 
     @property
     def pose(self) -> np.ndarray:
         """(K, 3) rows (x_D, y_D, ψ_D)."""
         return self.state[:, :3]
+
+    @cached_property
+    def wrench(self) -> np.ndarray:
+        """(K, 3) τ_D [N, N, N m], body frame FLU: the model's inverse dynamics at ν_D, ν̇_D (SPEC §6)."""
+        return feedforward_wrench(self.state[:, 3], self.speed_rate, self.state[:, 5], self.terms[:, 8],
+                                  self.params)
 
 
 class Reference(Protocol):
@@ -55,15 +65,22 @@ class Reference(Protocol):
     def sample(self, times: npt.ArrayLike) -> ReferenceSample: ...
 
 
-def feedforward_wrench(u_d: float | np.ndarray, udot_d: float | np.ndarray, r_d: float | np.ndarray,
-                       rdot_d: float | np.ndarray, params: FalconParams) -> np.ndarray:
-    """τ_D (K, 3) [N, N, N m] from the body reference ν_D = (u_D, 0, r_D) [m/s, m/s, rad/s] and its rate
-    (u̇_D, 0, ṙ_D), each (K,) (SPEC §6): the model's inverse dynamics τ_D = M ν̇_D + n(ν_D).
+def feedforward_terms(u_d: Any, udot_d: Any, r_d: Any, rdot_d: Any, params: FalconParams,
+                      ops: Ops) -> list[Any]:
+    """τ_D (τ_uD [N], τ_vD [N], τ_rD [N m]) from the body reference ν_D = (u_D, 0, r_D) [m/s, m/s, rad/s]
+    and its rate (u̇_D, 0, ṙ_D) (SPEC §6): the model's inverse dynamics τ_D = M ν̇_D + n(ν_D), in ``ops``
+    (numpy for :func:`feedforward_wrench`, CasADi inside the tracker's OCP: the same numbers).
 
     With v_D = 0 this is τ_uD = M_x u̇_D + X_u u_D + D_u u_D|u_D|, τ_vD = M_x u_D r_D,
     τ_rD = M_ψ ṙ_D + N_r r_D + D_r r_D|r_D| (the Coriolis term M_x u r is all that sway needs).
     """
-    tau = falcon_wrench([u_d, 0.0, r_d], [udot_d, 0.0, rdot_d], params, NUMPY)
+    return falcon_wrench([u_d, 0.0, r_d], [udot_d, 0.0, rdot_d], params, ops)
+
+
+def feedforward_wrench(u_d: float | np.ndarray, udot_d: float | np.ndarray, r_d: float | np.ndarray,
+                       rdot_d: float | np.ndarray, params: FalconParams) -> np.ndarray:
+    """τ_D (K, 3) [N, N, N m] of :func:`feedforward_terms` for K times (each argument (K,) or a float)."""
+    tau = feedforward_terms(u_d, udot_d, r_d, rdot_d, params, NUMPY)
     return np.stack(np.broadcast_arrays(*tau), axis=1)
 
 
@@ -74,17 +91,16 @@ def _assemble(times: np.ndarray, x: np.ndarray, y: np.ndarray, psi: np.ndarray, 
     (v_D = 0 by construction).
 
     One preallocated block, written column by column (the tracker samples every step: SPEC §12); τ_D is
-    the inverse dynamics of :func:`feedforward_wrench`, written into its columns without a stack.
+    left to the first use of :attr:`ReferenceSample.wrench`.
     """
-    block = np.empty((times.size, 18))
-    state, wrench, terms = block[:, :6], block[:, 6:9], block[:, 9:]
+    block = np.empty((times.size, 15))
+    state, terms = block[:, :6], block[:, 6:]
     state[:, 0], state[:, 1], state[:, 2], state[:, 3], state[:, 4], state[:, 5] = x, y, psi, speed, 0.0, r
-    wrench[:, 0], wrench[:, 1], wrench[:, 2] = falcon_wrench([speed, 0.0, r], [speed_rate, 0.0, rdot], params,
-                                                             NUMPY)
     terms[:, :3] = state[:, :3]
     terms[:, 3], terms[:, 4], terms[:, 5], terms[:, 6] = xdot, ydot, xddot, yddot
     terms[:, 7], terms[:, 8] = r, rdot
-    return ReferenceSample(times=times, state=state, wrench=wrench, terms=terms)
+    return ReferenceSample(times=times, state=state, terms=terms,
+                           speed_rate=np.asarray(speed_rate, dtype=float), params=params)
 
 
 class SineReference:
@@ -304,6 +320,7 @@ __all__ = [
     "PlanReference",
     "ReferenceSample",
     "SineReference",
+    "feedforward_terms",
     "feedforward_wrench",
     "inputs_from_poses",
     "has_own_timing",

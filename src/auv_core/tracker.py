@@ -41,7 +41,7 @@ from .disturbance import DisturbanceObserver, ObserverParams
 from .geometry import wrap_angle
 from .ismc import IsmcController, IsmcGains, evaluate
 from .models import DEFAULT_FALCON, FalconParams, falcon_rhs, falcon_step, rk4_step
-from .reference import Reference, ReferenceSample, station_reference
+from .reference import Reference, ReferenceSample, feedforward_terms, station_reference
 from .validation import (
     require_int_at_least,
     require_non_negative,
@@ -289,14 +289,14 @@ class LmpcTracker:
         z = ca.SX.sym("z", 3)
         terms0 = ca.SX.sym("terms0", 9)
         xref = ca.SX.sym("xref", 6, n)
-        tauref = ca.SX.sym("tauref", 3, n)
+        nudot_ref = ca.SX.sym("nudot_ref", 2, n)  # (u̇_D, ṙ_D) per stage: τ_D is formed here, from the model
         rho = ca.SX.sym("rho")  # a parameter, not a constant: one compiled function serves every ρ
         dist = ca.SX.sym("dist", 3)  # d̂, body FLU [N, N, N m] (in the graph only when estimating)
         tau_prev = ca.SX.sym("tau_prev", 3)  # the wrench applied last (only with R_Δ > 0)
         delivered = ca.SX.sym("delivered", 3)  # the wrench the thrusters deliver now (only with a lag)
         extra = (([dist] if self._estimating else []) + ([tau_prev] if self._rate_penalty else [])
                  + ([delivered] if self._lag > 0.0 else []))
-        par = ca.vertcat(x0, z, terms0, ca.vec(xref), ca.vec(tauref), rho, *extra)
+        par = ca.vertcat(x0, z, terms0, ca.vec(xref), ca.vec(nudot_ref), rho, *extra)
         self._n_par = par.numel()
 
         tau_max = ca.DM(self._tau_max)
@@ -325,7 +325,11 @@ class LmpcTracker:
             # heading error wrapped inside the model (derivative 1): ψ_D needs no unwrapping per step
             err = ca.vertcat(err[:2], wrap_angle(err[2], CASADI), err[3:])
             residuals.append(sq_q * err)
-        # τ_D is the wrench the reference needs; with d̂ acting, the thrusters owe τ_D − d̂ of it.
+        # τ_D is the wrench the reference needs (SPEC §6, the same formula as ReferenceSample.wrench); with
+        # d̂ acting, the thrusters owe τ_D − d̂ of it.
+        tauref = ca.horzcat(*[ca.vertcat(*feedforward_terms(xref[3, i], nudot_ref[0, i], xref[5, i],
+                                                             nudot_ref[1, i], self.model, CASADI))
+                              for i in range(n)])
         thrust_ref = tauref - ca.repmat(dist, 1, n) if self._estimating else tauref
         residuals += [sq_r * (taus[i] - thrust_ref[:, i]) for i in range(n)]
         if self._rate_penalty:
@@ -586,16 +590,9 @@ class LmpcTracker:
         sample = self._reference.sample(t + self._offsets)
         u = (self._warm if self._warm is not None
              else self._tau_h_rollout(x_pred, sample) / self._tau_scale_seq)
-        parts = [x_pred, self._ismc.integral, sample.terms[0], sample.state.ravel(), sample.wrench.ravel(),
-                 np.array([p.rho])]
-        if self._estimating:
-            parts.append(self.disturbance)
-        if self._rate_penalty:
-            parts.append(tau)
-        if self._lag > 0.0:
-            parts.append(delivered)
         self._prep_data.inputs[0][:] = u
-        self._prep_data.inputs[1][:] = np.concatenate(parts)
+        self._parameter_vector(x_pred, sample.terms[0], sample, self._prep_data.inputs[1],
+                               delivered=delivered)
         res, jac_flat, jac_fb_flat = self._prep_data()
         jac = jac_flat.reshape(-1, self._n_res).T  # stored column-major
         jac_fb = jac_fb_flat.reshape(-1, self._n_res).T
@@ -699,17 +696,19 @@ class LmpcTracker:
         )
 
     def _parameter_vector(self, x: np.ndarray, terms0: np.ndarray, sample: ReferenceSample,
-                          out: np.ndarray) -> np.ndarray:
-        """Write [x₀, z, terms₀, vec x_D, vec τ_D, ρ(, d̂)(, τ_applied)(, τ_delivered)] into ``out`` (a
-        compiled function's input buffer) and return it (ψ_D as sampled, the OCP wraps the error; d̂
-        with estimation, the last wrench with R_Δ > 0, the delivered one with a thruster lag)."""
-        n6, n3 = 6 * self.params.horizon, 3 * self.params.horizon
+                          out: np.ndarray, delivered: np.ndarray | None = None) -> np.ndarray:
+        """Write [x₀, z, terms₀, vec x_D, vec (u̇_D, ṙ_D), ρ(, d̂)(, τ_applied)(, τ_delivered)] into ``out``
+        (a compiled function's input buffer) and return it (ψ_D as sampled, the OCP wraps the error and
+        forms τ_D; d̂ with estimation, the last wrench with R_Δ > 0, with a thruster lag the delivered one:
+        ``delivered``, or the thrusters' now)."""
+        n = self.params.horizon
         out[:6] = x
         out[6:9] = self._ismc.integral
         out[9:18] = terms0
-        out[18:18 + n6].reshape(-1, 6)[:] = sample.state  # vec of the (6, N) x_D = its rows in order
-        out[18 + n6:18 + n6 + n3].reshape(-1, 3)[:] = sample.wrench
-        k = 18 + n6 + n3
+        out[18:18 + 6 * n].reshape(-1, 6)[:] = sample.state  # vec of the (6, N) x_D = its rows in order
+        rates = out[18 + 6 * n:18 + 8 * n].reshape(-1, 2)
+        rates[:, 0], rates[:, 1] = sample.speed_rate, sample.terms[:, 8]
+        k = 18 + 8 * n
         out[k] = self.params.rho
         k += 1
         if self._estimating:
@@ -719,7 +718,7 @@ class LmpcTracker:
             out[k:k + 3] = self._last_tau
             k += 3
         if self._lag > 0.0:
-            out[k:k + 3] = self._delivered
+            out[k:k + 3] = self._delivered if delivered is None else delivered
             k += 3
         assert k == out.size, "the parameter layout of _build_problem"
         return out

@@ -113,6 +113,26 @@ def test_a_failed_daqp_qp_names_its_status_and_the_next_step_solves_again():
     assert tracker._qp.stats()["iter_count"] == -1 and tracker._qp.stats()["success"]
 
 
+def test_the_ocp_forms_the_references_feedforward_wrench():
+    # τ_D is formed inside the compiled OCP from (u_D, u̇_D, r_D, ṙ_D) (issue 16): at u = 0 the input
+    # residuals are −√R·τ_D, which must be the sample's own τ_D (ReferenceSample.wrench) to round-off.
+    from auv_core.reference import PlanReference, time_parameterise
+
+    rng = np.random.default_rng(5)
+    model = FalconParams(M_x=300.0, D_u=80.0)
+    tracker = LmpcTracker(TrackerParams(input_rate_weights=(0.0, 0.0, 0.0), compile=False), model)
+    n = tracker.params.horizon
+    plan = time_parameterise(np.cumsum(rng.normal(0.0, 0.5, (8, 3)), axis=0), 0.0, nominal_speed=0.8)
+    for reference in (SineReference(0.7, 1.5, 0.8, model), PlanReference(plan, model)):
+        sample = reference.sample(1.3 + np.arange(n) * tracker.params.sample_time)
+        tracker._parameter_vector(X0, sample.terms[0], sample, tracker._step_data.inputs[1])
+        tracker._step_data.inputs[0][:] = 0.0
+        res = tracker._step_data()[0]
+        tau_d = -res[-3 * n:].reshape(n, 3) / np.sqrt(tracker.params.input_weights)
+        assert np.any(np.abs(sample.wrench) > 1.0)
+        np.testing.assert_allclose(tau_d, sample.wrench, rtol=1e-9, atol=1e-9)
+
+
 def test_nan_solver_output_is_never_applied():
     tracker = LmpcTracker(TrackerParams())
     real_qp = tracker._qp
