@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from .config import Timing, Vehicle
-from .geometry import clearance
+from .geometry import clearance, gaps
 from .models import FalconParams, allocate_thrust, falcon_rhs, rk4_step, saturate_through_thrusters
 from .obstacles import ObstacleState
 from .scene import Scene, obstacles_at
@@ -220,16 +220,21 @@ class Simulator:
 
         path = np.empty((self.params.substeps + 1, 2))
         path[0] = self.x[:2]
+        specs = self.scene.obstacles
         for i in range(self.params.substeps):
             self.x = rk4_step(rhs, self.x, wrenches[i], h)
             path[i + 1] = self.x[:2]
             t_sub = self.t + (i + 1) * h
-            present = obstacles_at(self.scene, t_sub)
-            gap = clearance(self.x[:2], present, self.radius)
-            self.min_clearance = min(self.min_clearance, gap)
-            if gap < 0.0:
-                self.contact_ids.update(o.id for o in present
-                                        if clearance(self.x[:2], [o], self.radius) < 0.0)
+            # The scene's motion (centre_at, present_at) as obstacles_at gives it, without building an
+            # ObstacleState per obstacle and substep (most of a plant step's CPU): the same numbers.
+            present = [o for o in specs if o.present_at(t_sub)]
+            if not present:
+                continue
+            rows = np.array([(*o.center_at(t_sub), 0.0, 0.0, o.radius) for o in present], dtype=float)
+            gap_row = gaps(self.x[:2], rows, self.radius)[0]
+            self.min_clearance = min(self.min_clearance, float(gap_row.min()))
+            if gap_row.min() < 0.0:
+                self.contact_ids.update(o.id for o, g in zip(present, gap_row, strict=True) if g < 0.0)
         self.substep_positions = path
         self.steps += 1
         self.t = self.steps * self.params.dt  # no drift from repeated addition

@@ -34,6 +34,34 @@ def test_collision_between_samples_is_caught():
     assert sim.collided and sim.min_clearance < 0
 
 
+def test_substep_clearance_and_contacts_are_those_of_the_scene_motion():
+    # Moving, appearing and disappearing obstacles the vehicle passes through: the clearance kept at every
+    # substep and the contacted ids are exactly what obstacles_at (the one motion definition) and
+    # geometry.clearance give at the substep positions.
+    from auv_core.geometry import clearance
+    from auv_core.scene import obstacles_at
+
+    obstacles = [
+        {"id": 1, "center": [0.6, 0.05], "radius": 0.1},
+        {"id": 2, "center": [1.5, 1.0], "radius": 0.2, "velocity": [0.0, -0.5]},
+        {"id": 3, "center": [2.4, 0.0], "radius": 0.15, "appears_at": 1.0},
+        {"id": 4, "center": [0.3, -0.1], "radius": 0.1, "disappears_at": 0.3},
+    ]
+    sim = Simulator(_scene(obstacles), SimParams(dt=0.2, substeps=10), x0=[0, 0, 0, 1.0, 0, 0])
+    expected_min, expected_contacts = np.inf, set()
+    for k in range(25):
+        t0 = sim.t
+        sim.step([200.0, 0.0, 0.0] if k < 12 else [0.0, 0.0, 0.0])
+        h = sim.params.dt / sim.params.substeps
+        for i, p in enumerate(sim.substep_positions[1:]):
+            present = obstacles_at(sim.scene, t0 + (i + 1) * h)
+            expected_min = min(expected_min, clearance(p, present, sim.radius))
+            expected_contacts |= {o.id for o in present if clearance(p, [o], sim.radius) < 0.0}
+        assert sim.min_clearance == expected_min
+    assert sim.contact_ids == expected_contacts and len(expected_contacts) >= 2
+    assert sim.collided
+
+
 def test_non_finite_command_is_refused_and_state_kept():
     sim = Simulator(_scene())
     before = sim.x.copy()
