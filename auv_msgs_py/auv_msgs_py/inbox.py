@@ -121,6 +121,25 @@ def marker_count(data: bytes) -> int | None:
     return _u32(data, 0)
 
 
+def _reader_for(msg_type) -> Callable[[bytes], object]:
+    """bytes -> message: :mod:`cdr_read`'s reader where there is one for the type (the usual
+    deserialization where it cannot read the bytes), else rclpy's deserialization."""
+    from visualization_msgs.msg import MarkerArray
+
+    from .cdr_read import Unreadable, marker_array
+
+    if msg_type is not MarkerArray:
+        return lambda data: deserialize_message(data, msg_type)
+
+    def read(data: bytes) -> object:
+        try:
+            return marker_array(data)
+        except Unreadable:
+            return deserialize_message(data, MarkerArray)
+
+    return read
+
+
 # --- take with the publisher's gid --------------------------------------------------------------
 
 
@@ -527,6 +546,7 @@ class Inbox:
         self.subscription = self._node.create_subscription(msg_type, topic, self._never_called, qos,
                                                            callback_group=_NeverGroup())
         self._take = _SerializedTake(self.subscription, max_bytes)
+        self._read = _reader_for(msg_type)
         self._waitable = _InboxWaitable(self.drain, self.subscription, inputs.group)
         self._node.add_waitable(self._waitable)
         #: messages of reliable publishers that also reached the best-effort reader (dropped unread)
@@ -707,7 +727,7 @@ class Inbox:
                 if n is not None and n > limit:
                     raise MessageRejected(field, f"{n} elements",
                                           f"more than {limit} (parameter {parameter})")
-            msg = deserialize_message(data, self.msg_type)
+            msg = self._read(data)
             if self._count is not None and len(getattr(msg, self._count[0])) > self._count[3]:
                 field, parameter, _reader, limit = self._count
                 raise MessageRejected(field, f"{len(getattr(msg, field))} elements",

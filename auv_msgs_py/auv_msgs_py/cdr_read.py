@@ -1,0 +1,150 @@
+"""Reading a serialized visualization_msgs/MarkerArray straight from its CDR bytes.
+
+rclpy's ``deserialize_message`` builds every nested message through its generated Python class (each
+``__init__`` imports its field types and checks every value in Python setters): for the five-marker
+obstacle array the planner takes every step that was ≈ 0.15–0.27 ms, the largest cost left in its
+step (docs/PERFORMANCE.md). :func:`marker_array` reads the same bytes into light objects with the
+message's attribute names (``types.SimpleNamespace``s: ``markers[i].header.frame_id``,
+``.pose.position.x``, ``.points[k].y``, …), so ``conversions.obstacles_from_markers`` runs on them
+unchanged: every check, its order and its message stay where they are.
+
+It reads plain little-endian CDR (encapsulation 0x0001: what Fast DDS writes for ROS 2), with the
+alignment rules of XCDR1 (each primitive aligned to its size from the start of the payload). Anything
+else — another encapsulation, a length running past the end, a string without its NUL or not UTF-8,
+bytes left over — raises :class:`Unreadable`, and the Inbox then deserializes the message the usual
+way, which gives the authoritative value or error. So this reader only has to be right where it
+succeeds, and that is tested against rclpy on random and corrupted arrays (test/msgs/test_cdr_read.py).
+"""
+
+from __future__ import annotations
+
+import struct
+from types import SimpleNamespace as Obj
+
+_CDR_LE = b"\x00\x01"  # encapsulation kind of plain little-endian CDR (then two option bytes)
+
+_I32x3 = struct.Struct("<iii")
+_I32_U32 = struct.Struct("<iI")
+_U32 = struct.Struct("<I")
+_F64x3 = struct.Struct("<3d")
+_F64x4 = struct.Struct("<4d")
+_F32x4 = struct.Struct("<4f")
+_F32x2 = struct.Struct("<2f")
+# A marker's fixed block after id/type/action, from its 8-aligned start: pose (position, orientation),
+# scale, color, lifetime, frame_locked; no padding inside it.
+_MARKER_BLOCK = struct.Struct("<10d4fiI?")
+
+
+class Unreadable(ValueError):
+    """The bytes are not what this reader reads; the caller deserializes them the usual way."""
+
+
+class _Reader:
+    __slots__ = ("data", "pos", "end")
+
+    def __init__(self, data: bytes) -> None:
+        if len(data) < 4 or data[:2] != _CDR_LE:
+            raise Unreadable("not plain little-endian CDR")
+        self.data = data
+        self.pos = 4
+        self.end = len(data)
+
+    def align(self, n: int) -> None:
+        # Alignment counts from the payload's start (after the 4-byte encapsulation header).
+        self.pos += (-(self.pos - 4)) % n
+
+    def take(self, fmt: struct.Struct, align: int) -> tuple:
+        self.align(align)
+        pos = self.pos
+        if pos + fmt.size > self.end:
+            raise Unreadable("truncated")
+        self.pos = pos + fmt.size
+        return fmt.unpack_from(self.data, pos)
+
+    def u32(self) -> int:
+        value: int = self.take(_U32, 4)[0]
+        return value
+
+    def count(self, element_size: int) -> int:
+        n = self.u32()
+        if n * element_size > self.end - self.pos:
+            raise Unreadable("sequence runs past the end")
+        return n
+
+    def string(self) -> str:
+        n = self.count(1)
+        if n == 0:
+            raise Unreadable("string without its NUL")
+        pos = self.pos
+        raw = self.data[pos:pos + n]
+        if raw[-1] != 0:
+            raise Unreadable("string without its NUL")
+        self.pos = pos + n
+        try:
+            return raw[:-1].decode("utf-8")
+        except UnicodeDecodeError as err:
+            raise Unreadable(str(err)) from None
+
+    def octets(self) -> bytes:
+        n = self.count(1)
+        pos = self.pos
+        self.pos = pos + n
+        return self.data[pos:pos + n]
+
+    def boolean(self) -> bool:
+        if self.pos >= self.end:
+            raise Unreadable("truncated")
+        value = self.data[self.pos]
+        if value > 1:
+            raise Unreadable("boolean not 0 or 1")
+        self.pos += 1
+        return bool(value)
+
+    def header(self) -> Obj:
+        sec, nanosec = self.take(_I32_U32, 4)
+        return Obj(stamp=Obj(sec=sec, nanosec=nanosec), frame_id=self.string())
+
+    def point(self) -> Obj:
+        x, y, z = self.take(_F64x3, 8)
+        return Obj(x=x, y=y, z=z)
+
+    def color(self) -> Obj:
+        r, g, b, a = self.take(_F32x4, 4)
+        return Obj(r=r, g=g, b=b, a=a)
+
+    def marker(self) -> Obj:
+        header = self.header()
+        ns = self.string()
+        marker_id, marker_type, action = self.take(_I32x3, 4)
+        (px, py, pz, qx, qy, qz, qw, sx, sy, sz, r, g, b, a, sec, nanosec,
+         locked) = self.take(_MARKER_BLOCK, 8)
+        if self.data[self.pos - 1] > 1:  # frame_locked: '?' would take any byte for True
+            raise Unreadable("boolean not 0 or 1")
+        points = [self.point() for _ in range(self.count(24))]
+        colors = [self.color() for _ in range(self.count(16))]
+        texture_resource = self.string()
+        texture = Obj(header=self.header(), format=self.string(), data=self.octets())
+        uv = [Obj(u=u, v=v) for u, v in (self.take(_F32x2, 4) for _ in range(self.count(8)))]
+        text = self.string()
+        mesh_resource = self.string()
+        mesh_file = Obj(filename=self.string(), data=self.octets())
+        return Obj(header=header, ns=ns, id=marker_id, type=marker_type, action=action,
+                   pose=Obj(position=Obj(x=px, y=py, z=pz), orientation=Obj(x=qx, y=qy, z=qz, w=qw)),
+                   scale=Obj(x=sx, y=sy, z=sz), color=Obj(r=r, g=g, b=b, a=a),
+                   lifetime=Obj(sec=sec, nanosec=nanosec), frame_locked=locked, points=points,
+                   colors=colors, texture_resource=texture_resource, texture=texture, uv_coordinates=uv,
+                   text=text, mesh_resource=mesh_resource, mesh_file=mesh_file,
+                   mesh_use_embedded_materials=self.boolean())
+
+
+def marker_array(data: bytes) -> Obj:
+    """A serialized visualization_msgs/MarkerArray as light objects (module docstring); raises
+    :class:`Unreadable` where the usual deserialization has to decide."""
+    reader = _Reader(data)
+    n = reader.count(4)
+    markers = [reader.marker() for _ in range(n)]
+    # At most the padding to a multiple of 4 may follow (rclpy leaves it uninitialised); anything more
+    # is not what was written.
+    if reader.end - reader.pos > 3:
+        raise Unreadable("bytes after the message")
+    return Obj(markers=markers)

@@ -1,0 +1,147 @@
+"""auv_msgs_py.cdr_read: a MarkerArray read from its CDR bytes is the message rclpy deserializes, field
+by field, for random arrays; corrupted bytes it reads give what rclpy gives, and what rclpy refuses it
+refuses too; the Inbox's reader hands the obstacle conversion the same obstacles and errors."""
+
+from __future__ import annotations
+
+import array
+import math
+import random
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import Point
+from rclpy.serialization import deserialize_message, serialize_message
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray, UVCoordinate
+
+from auv_core.obstacles import ObstacleState
+from auv_msgs_py import conversions as cv
+from auv_msgs_py.cdr_read import Unreadable, marker_array
+from auv_msgs_py.conversions import MessageRejected
+from auv_msgs_py.inbox import _reader_for
+
+WORDS = ["", "map", "obstacles", "obstacle_velocities", "ünïcödé", "a" * 37, "odom/base_link"]
+
+
+def _float(rng: random.Random) -> float:
+    return rng.choice([0.0, -0.0, 1.5, -3.25, 1e300, -1e-300, math.inf, -math.inf, math.nan,
+                       rng.uniform(-50, 50)])
+
+
+def _f32(rng: random.Random) -> float:
+    return float(np.float32(rng.choice([0.0, 1.0, 0.5, rng.uniform(-2, 2), math.inf])))
+
+
+def random_marker(rng: random.Random) -> Marker:
+    m = Marker()
+    m.header.stamp.sec = rng.randint(-2**31, 2**31 - 1)
+    m.header.stamp.nanosec = rng.randint(0, 2**32 - 1)
+    m.header.frame_id = rng.choice(WORDS)
+    m.ns = rng.choice(WORDS)
+    m.id, m.type, m.action = (rng.randint(-2**31, 2**31 - 1) for _ in range(3))
+    for part in (m.pose.position, m.scale):
+        part.x, part.y, part.z = (_float(rng) for _ in range(3))
+    o = m.pose.orientation
+    o.x, o.y, o.z, o.w = (_float(rng) for _ in range(4))
+    m.color.r, m.color.g, m.color.b, m.color.a = (_f32(rng) for _ in range(4))
+    m.lifetime.sec, m.lifetime.nanosec = rng.randint(-5, 5), rng.randint(0, 10**9 - 1)
+    m.frame_locked = rng.random() < 0.5
+    m.points = [Point(x=_float(rng), y=_float(rng), z=_float(rng))
+                for _ in range(rng.choice([0, 1, 2, 5]))]
+    m.colors = [ColorRGBA(r=_f32(rng), g=_f32(rng), b=_f32(rng), a=_f32(rng))
+                for _ in range(rng.choice([0, 2]))]
+    m.texture_resource = rng.choice(WORDS)
+    m.texture.header.frame_id = rng.choice(WORDS)
+    m.texture.format = rng.choice(WORDS)
+    m.texture.data = bytes(rng.randrange(256) for _ in range(rng.choice([0, 3, 8])))
+    m.uv_coordinates = [UVCoordinate(u=_f32(rng), v=_f32(rng)) for _ in range(rng.choice([0, 1, 3]))]
+    m.text = rng.choice(WORDS)
+    m.mesh_resource = rng.choice(WORDS)
+    m.mesh_file.filename = rng.choice(WORDS)
+    m.mesh_file.data = bytes(rng.randrange(256) for _ in range(rng.choice([0, 5])))
+    m.mesh_use_embedded_materials = rng.random() < 0.5
+    return m
+
+
+def plain(value):
+    """A deserialized rclpy message or a cdr_read object as nested plain data (NaN as a string)."""
+    if hasattr(value, "get_fields_and_field_types"):
+        return {k: plain(getattr(value, k)) for k in value.get_fields_and_field_types()}
+    if hasattr(value, "__dict__"):
+        return {k: plain(v) for k, v in vars(value).items()}
+    if isinstance(value, (list, tuple)):
+        return [plain(v) for v in value]
+    if isinstance(value, (bytes, array.array, np.ndarray)):
+        return bytes(value)
+    if isinstance(value, float) and math.isnan(value):
+        return "nan"
+    return value
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_a_random_array_reads_as_rclpy_deserializes_it(seed):
+    rng = random.Random(seed)
+    msg = MarkerArray(markers=[random_marker(rng) for _ in range(rng.choice([0, 1, 2, 6]))])
+    data = serialize_message(msg)
+    assert plain(marker_array(data)) == plain(deserialize_message(data, MarkerArray))
+
+
+def test_corrupted_bytes_read_as_rclpy_reads_them_or_are_left_to_it():
+    rng = random.Random(7)
+    checked = refused_by_both = 0
+    for _ in range(400):
+        data = bytearray(serialize_message(MarkerArray(markers=[random_marker(rng) for _ in range(2)])))
+        kind = rng.randrange(3)
+        if kind == 0:
+            data = data[:rng.randrange(len(data))]  # truncated
+        else:
+            for _ in range(rng.randint(1, 4)):
+                data[rng.randrange(4, len(data))] = rng.randrange(256)
+        try:
+            expected = plain(deserialize_message(bytes(data), MarkerArray))
+        except Exception:
+            expected = None
+        try:
+            got = plain(marker_array(bytes(data)))
+        except Unreadable:
+            got = None
+        if expected is None:
+            assert got is None, "read bytes rclpy refuses"
+            refused_by_both += 1
+        elif got is not None:
+            assert got == expected
+            checked += 1
+    assert checked > 50 and refused_by_both > 50
+
+
+def test_other_encodings_are_left_to_rclpy():
+    data = serialize_message(MarkerArray(markers=[random_marker(random.Random(1))]))
+    with pytest.raises(Unreadable):
+        marker_array(b"\x00\x00" + data[2:])  # big-endian CDR: not this reader's
+    with pytest.raises(Unreadable):
+        marker_array(data + b"\x00" * 8)  # more than the padding after it
+
+
+def _obstacles():
+    return [ObstacleState(1, (2.0, 1.0), 0.4, (0.1, -0.2)), ObstacleState(2, (5.0, -1.5), 0.7, (0.0, 0.0))]
+
+
+def test_the_inbox_reader_gives_the_conversion_the_same_obstacles_and_refusals():
+    read = _reader_for(MarkerArray)
+    good = cv.obstacles_to_markers(_obstacles(), 3.0, "map")
+    data = serialize_message(good)
+    assert cv.obstacles_from_markers(read(data), "map") == cv.obstacles_from_markers(good, "map")
+    # A refusal names the same field and value either way.
+    bad = cv.obstacles_to_markers(_obstacles(), 3.0, "map")
+    bad.markers[0].scale.x = -1.0
+    bad.markers[1].header.frame_id = "elsewhere"
+    for msg in (bad,):
+        with pytest.raises(MessageRejected) as usual:
+            cv.obstacles_from_markers(msg, "map")
+        with pytest.raises(MessageRejected) as fast:
+            cv.obstacles_from_markers(read(serialize_message(msg)), "map")
+        assert str(fast.value) == str(usual.value)
+    # Bytes the reader leaves to rclpy still arrive (read the usual way).
+    padded = read(data + b"\x00" * 8)
+    assert cv.obstacles_from_markers(padded, "map") == cv.obstacles_from_markers(good, "map")
