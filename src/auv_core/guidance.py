@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import threading
 import time
 from dataclasses import dataclass
 
@@ -189,19 +190,41 @@ def search_guide(start: np.ndarray, target: np.ndarray, o: np.ndarray, params: P
 def require_search() -> None:
     """Raise ImportError unless the search's graph library (scipy) is installed: checked when a guide
     is built (a planner's configure), so a missing dependency refuses the start instead of failing the
-    first search mid-mission. Only looked up, not imported: importing scipy.sparse.csgraph costs
-    ~0.25 s CPU, paid at the first search (:func:`_dijkstra`) by a run that needs one — many never do
-    (the target in sight throughout) and every planner process started paying it before step 0."""
+    first search mid-mission. Only looked up here; :func:`warm_search` imports it."""
     if importlib.util.find_spec("scipy") is None:
         raise ImportError("the global guide (PlannerParams.guidance true) needs scipy, which is not "
                           "installed (pip install -r requirements/requirements.txt)")
 
 
+_WARMING: threading.Thread | None = None
+
+
+def warm_search() -> threading.Thread:
+    """Import scipy.sparse.csgraph in a background thread, once per process; the thread is returned.
+
+    The import costs ~0.25-0.45 s of CPU. With the guide on, the first solve always searches (its aim
+    at the initial solve), so paid there it lengthened a Fig. 4 lock-step mission's first step from
+    ~10 ms to ~330 ms (0.3 s of its 0.8 s of stepping). Paid at the planner's configure, it lengthened
+    the start-up. Started when a guide is built, it overlaps the rest of the bring-up (the other nodes'
+    configure, DDS discovery). A search that comes before it ends waits for it on the import lock."""
+    global _WARMING
+    if _WARMING is None:
+        def load() -> None:
+            try:
+                import scipy.sparse.csgraph  # type: ignore[import-untyped]  # noqa: F401
+            except Exception:  # noqa: BLE001 - a broken scipy fails the first search, with its own error
+                pass
+
+        _WARMING = threading.Thread(target=load, name="guide-search-import", daemon=True)
+        _WARMING.start()
+    return _WARMING
+
+
 def _dijkstra(start: np.ndarray, target: np.ndarray, free: np.ndarray, phi: np.ndarray, lo: np.ndarray,
               cell: float) -> tuple[np.ndarray, np.ndarray] | None:
     """(cost-to-go field (ny, nx), path cells (K, 2) as (row, column) from start to target), or None."""
-    from scipy.sparse import coo_matrix  # type: ignore[import-untyped]  # lazily: see require_search
-    from scipy.sparse.csgraph import dijkstra  # type: ignore[import-untyped]
+    from scipy.sparse import coo_matrix  # lazily: see warm_search
+    from scipy.sparse.csgraph import dijkstra
 
     ny, nx = free.shape
     s = _snap(start, free, lo, cell)
@@ -260,6 +283,7 @@ class GlobalGuide:
     def __init__(self, params: PlannerParams) -> None:
         if params.guidance:
             require_search()
+            warm_search()
         self.params = params
         self.target: np.ndarray | None = None
         self.reset(None)

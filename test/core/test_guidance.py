@@ -143,9 +143,11 @@ def test_soak_seed_424309_an_obstacle_starting_to_move_beside_a_guided_pass_is_n
     assert r.min_clearance > 0.0
 
 
-def test_a_planner_process_loads_scipy_only_for_a_search_and_a_missing_one_refuses_the_guide(monkeypatch):
-    """Importing scipy.sparse.csgraph costs ~0.25 s CPU per planner start; a run whose target stays in
-    sight never needs it. Its absence must still refuse the guide when it is built (configure)."""
+def test_a_planner_process_loads_scipy_in_the_background_of_building_a_guide_and_a_missing_one_refuses_it(
+        monkeypatch):
+    """Importing scipy.sparse.csgraph costs ~0.25-0.45 s CPU: not at import, not in the way of the
+    configure (a background thread started by building a guide) and not on the first solve's step. Its
+    absence must still refuse the guide when it is built (configure)."""
     import subprocess
     import sys
 
@@ -157,6 +159,12 @@ def test_a_planner_process_loads_scipy_only_for_a_search_and_a_missing_one_refus
             "assert search_guide(np.array([-3.0, 0.0]), np.array([3.0, 0.0]), "
             "np.array([[0.0, 0.0, 0.0, 0.0, 1.0]]), PlannerParams(), []) is not None; "
             "assert 'scipy.sparse.csgraph' in sys.modules")
+    warm = ("import sys, auv_core.guidance as g; from auv_core.planner_params import PlannerParams; "
+            "g.GlobalGuide(PlannerParams(guidance=False)); assert g._WARMING is None, 'warmed, no guide'; "
+            "g.GlobalGuide(PlannerParams()); t = g.warm_search(); assert t.name == 'guide-search-import'; "
+            "t.join(60); assert 'scipy.sparse.csgraph' in sys.modules")
+    proc = subprocess.run([sys.executable, "-c", warm], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
     monkeypatch.setattr(guidance.importlib.util, "find_spec", lambda name: None)
