@@ -52,7 +52,7 @@ from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from auv_core.fleet import is_vehicle_obstacle
-from auv_core.guidance import GUIDE_NO_WAY
+from auv_core.guidance import GUIDE_NO_WAY, wait_search_ready
 from auv_core.obstacle_tracking import ObstacleTracker, ObstacleTrackingParams
 from auv_core.planner import (
     STATUS_EVASIVE,
@@ -241,6 +241,9 @@ class PlannerNode(ManagedNode):
         )
 
     def activate_node(self):
+        # The guide's graph search loads in the background from configure on; the first solve searches,
+        # so it must be loaded before the first step, not in it (docs/PERFORMANCE.md, start-up).
+        wait_search_ready()
         self.active = True
         self.loop.post("activate", self._try_step)  # odometry that came while inactive
 

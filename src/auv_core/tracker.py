@@ -790,6 +790,15 @@ class LmpcTracker:
         try:
             u = self._qp()[0].copy()
         except RuntimeError:  # DAQP failed: its status says why
+            qp_in = self._qp.inputs  # H, g, A finite; the bounds (lba, uba, lbx, ubx) may be ±inf, not NaN
+            posed = all(np.all(np.isfinite(b)) for b in qp_in[:3]) and not any(np.isnan(b).any()
+                                                                            for b in qp_in[3:7])
+            if not posed:
+                # Not a failed solve but a step that cannot be posed (an absurd state overflowed the
+                # linearisation): raised, as CasADi's ill-posed-problem check raised before, so the caller
+                # resets the step's state (the integral that absorbed the absurd error) instead of
+                # falling back with it kept.
+                raise FloatingPointError("tracker QP data not finite (state out of range)") from None
             stats = self._qp.stats()
             return (self._qp.outputs[0].copy(), max(int(stats.get("iter_count", 1)), 1),
                     f"solver failed ({stats.get('return_status', 'unknown')})")
