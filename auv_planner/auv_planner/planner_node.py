@@ -52,7 +52,7 @@ from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from auv_core.fleet import is_vehicle_obstacle
-from auv_core.guidance import GUIDE_NO_WAY, wait_search_ready
+from auv_core.guidance import GUIDE_NO_WAY, wait_search_ready, warm_search
 from auv_core.obstacle_tracking import ObstacleTracker, ObstacleTrackingParams
 from auv_core.planner import (
     STATUS_EVASIVE,
@@ -139,6 +139,8 @@ class PlannerNode(ManagedNode):
         self.live = LiveParameters(self)
         self.planner_params = self.live.declare("planner", PlannerParams,
                                                 read_only=READ_ONLY_PARAMETERS["empc_planner"])
+        if self.planner_params.guidance:
+            warm_search()  # the guide's graph search loads from now on, beside the rest of the bring-up
         diag_cfg = declare_dataclass(self, DiagnosticsParams, prefix="diagnostics.",
                                      overrides={"naming": "task"}, read_only=("*",))
         self.naming = diag_cfg.naming
@@ -223,6 +225,10 @@ class PlannerNode(ManagedNode):
     def configure_node(self):
         """Build the planner (its OCP) and the (lifecycle) publishers."""
         self.planner = EventTriggeredPlanner(self.planner_params, fixed_point=self.cfg.fixed_point)
+        # The first solve searches: the search's import (begun at construction) must end before the first
+        # step, not in it; the simulator may step before this node is activated, so it is waited for here
+        # (docs/PERFORMANCE.md, start-up).
+        wait_search_ready()
         self.path_pub = self.create_lifecycle_publisher(Path, topics.PLAN, topics.LATCHED_QOS)
         self.step_pub = self.create_lifecycle_publisher(Header, topics.PLANNER_STEP, topics.STEP_QOS)
         self.diag_pub = self.create_lifecycle_publisher(DiagnosticArray, topics.DIAGNOSTICS,
@@ -241,9 +247,6 @@ class PlannerNode(ManagedNode):
         )
 
     def activate_node(self):
-        # The guide's graph search loads in the background from configure on; the first solve searches,
-        # so it must be loaded before the first step, not in it (docs/PERFORMANCE.md, start-up).
-        wait_search_ready()
         self.active = True
         self.loop.post("activate", self._try_step)  # odometry that came while inactive
 

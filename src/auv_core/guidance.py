@@ -206,8 +206,9 @@ def warm_search() -> threading.Thread:
     at the initial solve), so paid there it lengthened a Fig. 4 lock-step mission's first step from
     ~10 ms to ~330 ms (0.3 s of its 0.8 s of stepping). Paid at the planner's configure, it lengthened
     the start-up. Started when a guide is built, it overlaps the rest of the bring-up (the other nodes'
-    configure, DDS discovery); the planner node waits for it when it is activated
-    (:func:`wait_search_ready`). A search that comes before it ends waits for it on the import lock."""
+    configure, DDS discovery); the planner node starts it when constructed and waits for it in its
+    configure (:func:`wait_search_ready`). A search that comes before it ends waits for it on the
+    import lock."""
     global _WARMING
     if _WARMING is None:
         def load() -> None:
@@ -223,7 +224,8 @@ def warm_search() -> threading.Thread:
 
 def wait_search_ready(timeout: float = 10.0) -> None:
     """Wait up to ``timeout`` [s] for :func:`warm_search`'s import, if one was started: a planner node
-    calls it when it is activated, so the import is done before its first step and not in it."""
+    starts it when it is constructed and waits for it in its configure, so the import is done before
+    its first step and not in it."""
     if _WARMING is not None:
         _WARMING.join(timeout)
 
