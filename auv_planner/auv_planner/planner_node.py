@@ -286,6 +286,9 @@ class PlannerNode(ManagedNode):
             return
         self.pending_goal = None
         self._set_goal(pose)
+        # Plan on the odometry and obstacles already here: a goal taken after the last of them (the
+        # inputs are handled in their waitables' order within one wake-up) must not wait for the next.
+        self._try_step()
 
     def _on_obstacles(self, _obstacles):
         if self.planner is None:
