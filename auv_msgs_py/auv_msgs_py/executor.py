@@ -42,6 +42,7 @@ import atexit
 import inspect
 import queue
 import threading
+import time
 import weakref
 from contextlib import ExitStack
 
@@ -55,6 +56,9 @@ from rclpy.waitable import NumberOfEntities
 #: How long a group thread waits at most [ns] before it looks again: a bound for what rcl's wait does
 #: not wake for by itself (a timer on ROS time when /clock jumps, a coroutine's future set elsewhere).
 _WAIT_NS = 100_000_000
+
+#: How often a thread waiting for a future looks at it [s].
+_FUTURE_POLL_S = 0.005
 
 #: The Node properties listing each kind of entity.
 _NODE_LISTS = {"sub": "subscriptions", "timer": "timers", "guard": "guards", "client": "clients",
@@ -325,8 +329,25 @@ class GroupExecutor(Executor):
         raise err
 
     def spin_once_until_future_complete(self, future, timeout_sec=None) -> None:
-        self.spin_once(timeout_sec if isinstance(timeout_sec, (int, float)) or timeout_sec is None
-                       else timeout_sec.timeout)
+        """Return once ``future`` is done or ``timeout_sec`` passed (the group threads do the work; this
+        thread looks every 5 ms), raising a callback's exception as :meth:`spin_once` does."""
+        timeout = timeout_sec if timeout_sec is None or isinstance(timeout_sec, (int, float)) \
+            else timeout_sec.timeout
+        if self.stopping():
+            return
+        self._start_groups()
+        end = None if timeout is None or timeout < 0 else time.monotonic() + timeout
+        while not future.done():
+            left = _FUTURE_POLL_S if end is None else min(_FUTURE_POLL_S, end - time.monotonic())
+            if left <= 0.0:
+                return
+            try:
+                err = self._errors.get(timeout=left)
+            except queue.Empty:
+                if not self._context.ok():
+                    raise ExternalShutdownException() from None
+                continue
+            raise err
 
     def shutdown(self, timeout_sec: float | None = None) -> bool:
         """Stop the group threads and wait for them (a running callback finishes first)."""

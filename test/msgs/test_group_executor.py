@@ -223,3 +223,35 @@ def test_shutdown_waits_for_the_running_callback(domain):
     node.destroy_node()
     rclpy.try_shutdown(context=context)
     assert order == ["callback finished", "shutdown returned"]
+
+
+def test_spin_until_future_complete_returns_when_the_answer_comes(spun, domain):
+    # rclpy.spin_until_future_complete(node, future, executor=...) as LifecycleClient(spin=True) uses it:
+    # without a timeout it must return once the future is done (not wait for an error that never comes),
+    # with one it must not wait out the whole timeout after the answer.
+    s = spun(Managed)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("future_client", context=context)
+    executor = GroupExecutor(context=context)
+    executor.add_node(node)
+    try:
+        client = node.create_client(GetState, "/managed_test/get_state")
+        assert client.wait_for_service(timeout_sec=WAIT_S)
+        for timeout in (None, WAIT_S):
+            future = client.call_async(GetState.Request())
+            finished = threading.Event()
+
+            def wait(future=future, timeout=timeout, finished=finished):
+                rclpy.spin_until_future_complete(node, future, executor=executor, timeout_sec=timeout)
+                finished.set()
+
+            waiter = threading.Thread(target=wait, daemon=True)
+            waiter.start()
+            assert finished.wait(WAIT_S), f"spin_until_future_complete (timeout {timeout}) never returned"
+            assert future.done() and future.result().current_state.label == "unconfigured"
+    finally:
+        executor.shutdown(timeout_sec=WAIT_S)
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    assert not s.errors
