@@ -65,6 +65,14 @@ _NODE_LISTS = {"sub": "subscriptions", "timer": "timers", "guard": "guards", "cl
                "service": "services", "waitable": "waitables"}
 
 
+def _ready(wait_set, kind: str, entities: list) -> list:
+    """The ``entities`` (all of one ``kind`` of the wait set) that the last wait found ready."""
+    if not entities:
+        return entities
+    ready = wait_set.get_ready_entities(kind)
+    return [e for e in entities if e.handle.pointer in ready]
+
+
 def _run_coroutine(coro) -> object | None:
     """Drive ``coro`` once: its result when it finishes, else the coroutine (it awaits something)."""
     try:
@@ -179,42 +187,28 @@ class _GroupThread:
         if self.executor.stopping():
             return False
         run = self._run
-        if timers:
-            ready = wait_set.get_ready_entities("timer")
-            for tmr in timers:
-                if tmr.handle.pointer in ready and tmr.handle.is_timer_ready():
-                    tmr.handle.call_timer()
-                    run(tmr.callback)
-        if subs:
-            ready = wait_set.get_ready_entities("subscription")
-            for sub in subs:
-                if sub.handle.pointer in ready:
-                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                    if taken is not None:
-                        if sub._callback_type is Subscription.CallbackType.MessageOnly:
-                            run(sub.callback, taken[0])
-                        else:
-                            run(sub.callback, *taken)
-        if guards:
-            ready = wait_set.get_ready_entities("guard_condition")
-            for gc in guards:
-                if gc.handle.pointer in ready:
-                    gc._executor_triggered = False
-                    run(gc.callback)
-        if services:
-            ready = wait_set.get_ready_entities("service")
-            for srv in services:
-                if srv.handle.pointer in ready:
-                    request, header = srv.handle.service_take_request(srv.srv_type.Request)
-                    if header is not None:
-                        self._serve(srv, request, header)
-        if clients:
-            ready = wait_set.get_ready_entities("client")
-            for cli in clients:
-                if cli.handle.pointer in ready:
-                    header, response = cli.handle.take_response(cli.srv_type.Response)
-                    if header is not None:
-                        self._answer(cli, header, response)
+        for tmr in _ready(wait_set, "timer", timers):
+            if tmr.handle.is_timer_ready():
+                tmr.handle.call_timer()
+                run(tmr.callback)
+        for sub in _ready(wait_set, "subscription", subs):
+            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is not None:
+                if sub._callback_type is Subscription.CallbackType.MessageOnly:
+                    run(sub.callback, taken[0])
+                else:
+                    run(sub.callback, *taken)
+        for gc in _ready(wait_set, "guard_condition", guards):
+            gc._executor_triggered = False
+            run(gc.callback)
+        for srv in _ready(wait_set, "service", services):
+            request, header = srv.handle.service_take_request(srv.srv_type.Request)
+            if header is not None:
+                self._serve(srv, request, header)
+        for cli in _ready(wait_set, "client", clients):
+            header, response = cli.handle.take_response(cli.srv_type.Response)
+            if header is not None:
+                self._answer(cli, header, response)
         for waitable in waitables:
             if waitable.is_ready(wait_set):
                 data = waitable.take_data()
