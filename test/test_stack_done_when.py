@@ -177,10 +177,14 @@ def test_three_nodes_in_a_namespace_best_effort_odometry_live_changes_tf_thrust_
     mark_p = seen["plan"].mark()
     status = seen["diag"].wait_for(lambda a: _value(a, "empc_planner", "planning", "v_max") == "0.3")
     assert status is not None, "the new v_max never reached a planner step"
-    slow = seen["plan"].wait_for(lambda m: True, since=mark_p)
+    # In effect from the step that reports it (t_change) on: a plan of an earlier step, still in flight
+    # when the parameter service answered, may arrive after the mark.
+    t_change = float(_value(status, "empc_planner", "planning", "t"))
+    slow = seen["plan"].wait_for(lambda m: cv.time_to_sec(m.header.stamp) >= t_change - 1e-9, since=mark_p)
     assert slow is not None, "no plan after the v_max change"
     for plan in seen["plan"].since(mark_p):
-        assert _max_speed(plan) <= 0.3 * (1 + 1e-6) + 1e-9, _max_speed(plan)
+        if cv.time_to_sec(plan.header.stamp) >= t_change - 1e-9:
+            assert _max_speed(plan) <= 0.3 * (1 + 1e-6) + 1e-9, _max_speed(plan)
     result = _set(node, f"{NS}/empc_planner", "v_max", -1.0)
     assert not result.successful and "v_max" in result.reason and "-1.0" in result.reason
     result = _set(node, f"{NS}/empc_planner", "N_p", 5)
