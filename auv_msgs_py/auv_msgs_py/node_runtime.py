@@ -17,7 +17,7 @@ from collections.abc import Callable, Hashable
 import rclpy
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import NameValidationException, ParameterException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, MultiThreadedExecutor
 
 EXIT_OK, EXIT_BAD_CONFIG, EXIT_FATAL = 0, 2, 3
 
@@ -35,6 +35,10 @@ def run_node(make_node, args=None) -> int:
     arguments rcl cannot parse (its RCLError from rclpy.init), and, from the node's constructor, a bad
     value or an undeclared name (``ValueError``, e.g. ``params.ParameterError`` from
     ``refuse_undeclared``), rclpy's ``ParameterException`` or an invalid node, namespace or topic name."""
+    try:
+        choice = _executor_choice()
+    except ValueError as err:
+        return _bad_config(err)
     refused = _init_ros(args)
     if refused is not None:
         return refused
@@ -51,10 +55,7 @@ def run_node(make_node, args=None) -> int:
             if not rclpy.ok():
                 return EXIT_OK  # stopped (SIGINT/SIGTERM) while still building its solvers
             raise
-        try:
-            executor = node_executor(node)
-        except ValueError as err:
-            return _bad_config(err)
+        executor = node_executor(node, choice)
         _spin_guarded(executor, node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -229,23 +230,29 @@ def _init_ros(args) -> int | None:
     return None
 
 
-def node_executor(node):
-    """The executor every node spins in: one thread per callback group of :class:`NodeGroups` plus the
-    default group (parameter and lifecycle services, rclpy's /clock), so validating a flood of inputs,
-    the control step and the watchdog never wait for each other (each group is mutually exclusive in
-    itself). :class:`auv_msgs_py.executor.GroupExecutor` unless :data:`EXECUTOR_ENV` says
-    ``multithreaded`` (rclpy's MultiThreadedExecutor, the one before it)."""
+def _executor_choice() -> str:
+    """:data:`EXECUTOR_ENV`'s value, checked (before a node is built): ``group`` or ``multithreaded``."""
     import os
 
     choice = os.environ.get(EXECUTOR_ENV, "group")
+    if choice not in ("group", "multithreaded"):
+        raise ValueError(f"environment variable {EXECUTOR_ENV}={choice!r}: expected group or multithreaded")
+    return choice
+
+
+def node_executor(node, choice: str = "group"):
+    """The executor every node spins in: one thread per callback group of :class:`NodeGroups` plus the
+    default group (parameter and lifecycle services, rclpy's /clock), so validating a flood of inputs,
+    the control step and the watchdog never wait for each other (each group is mutually exclusive in
+    itself). :class:`auv_msgs_py.executor.GroupExecutor`, or for ``choice`` ``multithreaded`` (see
+    :data:`EXECUTOR_ENV`) rclpy's MultiThreadedExecutor, the one before it."""
+    executor: Executor
     if choice == "multithreaded":
         executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
-    elif choice == "group":
+    else:
         from .executor import GroupExecutor
 
         executor = GroupExecutor()
-    else:
-        raise ValueError(f"environment variable {EXECUTOR_ENV}={choice!r}: expected group or multithreaded")
     executor.add_node(node)
     return executor
 
@@ -264,7 +271,7 @@ SWITCH_INTERVAL_S = 0.0005
 def _spin_guarded(executor, node):
     """Spin until shutdown; a message rclpy itself cannot take (a RuntimeError inside
     ``take_message``) is logged, counted and skipped instead of ending the process. A callback's
-    exception reaches here (the multi-threaded executor re-raises it in this thread): FatalNodeError
+    exception reaches here (both executors re-raise it from ``spin_once`` in this thread): FatalNodeError
     ends the node, anything else is logged and counted. The executor's workers are stopped on the way
     out, before the node is destroyed."""
     sys.setswitchinterval(SWITCH_INTERVAL_S)
