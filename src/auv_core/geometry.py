@@ -9,7 +9,8 @@ Obstacles are circles; a set of them at one instant is an *obstacle array*, rows
 - :func:`predict_centres`: constant-velocity prediction of centres, the one formula (numpy or CasADi).
 - :func:`gaps`, :func:`clearance`: vehicle hull to obstacle surface, at one instant or along predicted
   motion (sampled points; a caller checks *between* samples by passing its dense path, see
-  :func:`unicycle_rollout`).
+  :func:`unicycle_rollout`); :func:`gaps_to_centres` its formula, with each point's own centres (the
+  plant's substeps against the scene's motion).
 - :func:`unicycle_rollout`: the planner's kinematic model (SPEC §1) integrated by RK4, at the samples or
   with substeps in between, numpy or CasADi.
 """
@@ -76,12 +77,20 @@ def gaps(points: npt.ArrayLike, obstacles: Sequence[ObstacleState] | np.ndarray,
     all points at that instant.
     """
     o = obstacle_array(obstacles)
-    p = np.asarray(points, dtype=float).reshape(-1, np.shape(points)[-1])
     if dt is None:
         ox, oy = o[None, :, 0], o[None, :, 1]
     else:
         ox, oy = predicted_centres(o, dt)
-    distance: np.ndarray = np.hypot(p[:, 0:1] - ox, p[:, 1:2] - oy) - o[None, :, 4] - r_auv
+    return gaps_to_centres(points, ox, oy, o[None, :, 4], r_auv)
+
+
+def gaps_to_centres(points: npt.ArrayLike, ox: np.ndarray, oy: np.ndarray, radius: np.ndarray,
+                    r_auv: float) -> np.ndarray:
+    """:func:`gaps` with the obstacles' centres given per point: ‖p_k − (ox_kj, oy_kj)‖ − r_j − r_auv
+    [m], (K, M). ``points`` (K, ≥2); ``ox``, ``oy`` [m] broadcastable to (K, M) (e.g. each obstacle
+    where the scene moves it at point k's time); ``radius`` (M,) [m]."""
+    p = np.asarray(points, dtype=float).reshape(-1, np.shape(points)[-1])
+    distance: np.ndarray = np.hypot(p[:, 0:1] - ox, p[:, 1:2] - oy) - radius - r_auv
     return distance
 
 
@@ -129,6 +138,7 @@ __all__ = [
     "OBSTACLE_COLUMNS",
     "clearance",
     "gaps",
+    "gaps_to_centres",
     "obstacle_array",
     "predict_centres",
     "predicted_centres",

@@ -17,6 +17,7 @@ surge ``u`` forward, sway ``v`` to port (left), yaw rate ``r`` counter-clockwise
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -102,6 +103,20 @@ class FalconParams:
     def _inertia(self) -> tuple[float, float, float]:
         # Python floats, not a numpy array: a numpy scalar times a CasADi SX does not give an SX.
         return (self.M_x, self.M_y, self.M_psi)
+
+    @functools.cached_property
+    def _thrust_array(self) -> np.ndarray:
+        """B as a read-only (3, n) float array (built once: the plant allocates every step)."""
+        b = np.asarray(self.thrust_matrix, dtype=float)
+        b.setflags(write=False)
+        return b
+
+    @functools.cached_property
+    def _thrust_pinv(self) -> np.ndarray:
+        """B⁺ (n, 3), read-only: the same SVD every call would compute, computed once."""
+        pinv: np.ndarray = np.linalg.pinv(self._thrust_array)
+        pinv.setflags(write=False)
+        return pinv
 
 
 #: The Falcon of SPEC §5: the one default model object of every component.
@@ -286,14 +301,13 @@ def falcon_step(x: Sequence[float] | np.ndarray, tau: Sequence[float] | np.ndarr
 
 def allocate_thrust(tau: Sequence[float] | np.ndarray, params: FalconParams = DEFAULT_FALCON) -> np.ndarray:
     """Thruster forces f = B⁺ τ [N], each clipped to ±thrust_max (SPEC §5, §11)."""
-    b = np.asarray(params.thrust_matrix, dtype=float)
-    f: npt.NDArray[np.float64] = np.linalg.pinv(b) @ np.asarray(tau, dtype=float)
+    f: npt.NDArray[np.float64] = params._thrust_pinv @ np.asarray(tau, dtype=float)
     return np.clip(f, -params.thrust_max, params.thrust_max)
 
 
 def thrust_to_wrench(f: Sequence[float] | np.ndarray, params: FalconParams = DEFAULT_FALCON) -> np.ndarray:
     """Body wrench τ = B f [N, N, N m] delivered by thruster forces f [N]."""
-    tau: np.ndarray = np.asarray(params.thrust_matrix, dtype=float) @ np.asarray(f, dtype=float)
+    tau: np.ndarray = params._thrust_array @ np.asarray(f, dtype=float)
     return tau
 
 

@@ -64,12 +64,13 @@ silently keep the last); ``1e300`` is read as the number it is (YAML 1.2), not a
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, overload
+from typing import Any, Literal, NamedTuple, overload
 
 import numpy as np
 import yaml
@@ -140,6 +141,41 @@ class VehicleSpec:
     radius: float | None = None
 
 
+class _Schedule(NamedTuple):
+    """An obstacle's motion as data: segment k starts at ``starts[k]`` [s] from (``base_x[k]``,
+    ``base_y[k]``) [m] and moves at (``vx[k]``, ``vy[k]``) [m/s] (ENU)."""
+
+    starts: tuple[float, ...]
+    base_x: tuple[float, ...]
+    base_y: tuple[float, ...]
+    vx: tuple[float, ...]
+    vy: tuple[float, ...]
+
+
+def _along(base: Any, velocity: Any, start: Any, t: Any) -> Any:
+    """base + velocity·(t − start): a position [m] moving at ``velocity`` [m/s] from ``base`` at
+    ``start`` [s]; floats or arrays (the one formula of the scene's motion)."""
+    return base + velocity * (t - start)
+
+
+def _moving_segments(t: float, starts: Sequence[float]) -> int:
+    """How many segments have begun at t [s]: they are taken in order up to the first start ≥ t, so
+    t = start is still at rest in it (the position is continuous there either way)."""
+    for k, start in enumerate(starts):
+        if t <= start:
+            return k
+    return len(starts)
+
+
+def _present(t: Any, appears: Any, disappears: Any, never_disappears: Any) -> Any:
+    """appears ≤ t < disappears (or no end): floats or arrays (the one presence formula)."""
+    return (t >= appears) & ((t < disappears) | never_disappears)
+
+
+def _end_or_inf(disappears_at: float | None) -> float:
+    return math.inf if disappears_at is None else disappears_at
+
+
 @dataclass(frozen=True)
 class VelocityChange:
     """From time ``at`` [s] on, the obstacle moves at ``velocity`` [m/s] (ENU)."""
@@ -174,21 +210,31 @@ class ObstacleSpec:
         return current
 
     def center_at(self, t: float) -> tuple[float, float]:
-        """Position [m] at time t [s]: the integral of the velocity schedule from t = 0."""
-        x, y = self.center
+        """Position [m] at time t [s]: the integral of the velocity schedule from t = 0 (the position
+        where the segment containing t began, plus its velocity times the time since,
+        :func:`_along`; :class:`ObstacleMotion` evaluates the same on arrays)."""
+        s = self._schedule
+        k = _moving_segments(t, s.starts)
+        if k == 0:
+            x, y = self.center
+            return (x, y)
+        j = k - 1
+        return (_along(s.base_x[j], s.vx[j], s.starts[j], t), _along(s.base_y[j], s.vy[j], s.starts[j], t))
+
+    @functools.cached_property
+    def _schedule(self) -> _Schedule:
+        """The velocity schedule with the position where each segment begins (built once)."""
         segs = self.segments()
-        for k, (start, vel) in enumerate(segs):
-            if t <= start:
-                break
-            end = segs[k + 1][0] if k + 1 < len(segs) else math.inf
-            dt = min(t, end) - start
-            x += vel[0] * dt
-            y += vel[1] * dt
-        return (x, y)
+        base_x, base_y = [self.center[0]], [self.center[1]]
+        for (start, vel), (end, _) in zip(segs[:-1], segs[1:], strict=True):  # whole: t past its end
+            base_x.append(_along(base_x[-1], vel[0], start, end))
+            base_y.append(_along(base_y[-1], vel[1], start, end))
+        return _Schedule(tuple(start for start, _ in segs), tuple(base_x), tuple(base_y),
+                         tuple(vel[0] for _, vel in segs), tuple(vel[1] for _, vel in segs))
 
     def present_at(self, t: float) -> bool:
         """Whether the obstacle exists (is sensed) at time t [s]."""
-        return t >= self.appears_at and (self.disappears_at is None or t < self.disappears_at)
+        return bool(_present(t, self.appears_at, _end_or_inf(self.disappears_at), self.disappears_at is None))
 
     def state_at(self, t: float) -> ObstacleState:
         return ObstacleState(self.id, self.center_at(t), self.radius, self.velocity_at(t))
@@ -244,6 +290,50 @@ def vehicle_scene(scene: Scene, index: int) -> Scene:
     radius = v.radius if v.radius is not None else scene.auv_radius
     return dataclasses.replace(scene, name=f"{scene.name}:{v.name}", start=v.start, target=v.target,
                                auv_radius=radius, vehicles=())
+
+
+class ObstacleMotion:
+    """The motion of ``specs`` (:meth:`ObstacleSpec.present_at`, :meth:`ObstacleSpec.center_at`, the
+    same schedules and formulas) at many times for all obstacles at once: the plant's substeps.
+
+    ``ids`` and ``radius`` [m] (M,) are the obstacles' in the order of ``specs``."""
+
+    def __init__(self, specs: Sequence[ObstacleSpec]) -> None:
+        self.specs = specs
+        schedules = [o._schedule for o in self.specs]
+        m, n = len(schedules), max((len(s.starts) for s in schedules), default=1)
+        self.ids = [o.id for o in self.specs]
+        self.radius = np.array([o.radius for o in self.specs], dtype=float)
+        self._center = np.array([o.center for o in self.specs], dtype=float).reshape(m, 2)
+        self._appears = np.array([o.appears_at for o in self.specs], dtype=float)
+        self._disappears = np.array([_end_or_inf(o.disappears_at) for o in self.specs], dtype=float)
+        self._never = np.array([o.disappears_at is None for o in self.specs], dtype=bool)
+        # Obstacle i's rows of the table (start, base_x, base_y, vx, vy) are i·(n + 1) + begun, for the
+        # number of its segments begun at t (row 0, none begun, is not read: the centre is); past its
+        # last segment the rows repeat it, with a lookup bound of +inf (never begun, but where a NaN
+        # time ends up, as in center_at).
+        self._table = np.zeros((m * (n + 1), 5))
+        bounds = np.full((m, n), math.inf)
+        for i, s in enumerate(schedules):
+            segments = np.column_stack([s.starts, s.base_x, s.base_y, s.vx, s.vy])
+            repeated = segments[np.minimum(np.arange(n), len(segments) - 1)]
+            self._table[i * (n + 1) + 1:(i + 1) * (n + 1)] = repeated
+            # _moving_segments takes the segments in order up to the first start ≥ t: with the running
+            # maximum of the starts that is a count (the same for increasing starts, as parse_scene
+            # requires).
+            bounds[i, :len(s.starts)] = np.maximum.accumulate(np.asarray(s.starts, dtype=float))
+        self._bounds, self._offsets = bounds, np.arange(m) * (n + 1)
+
+    def at(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """At times (K,) [s]: whether each obstacle is present, and its centre x, y [m]: three (K, M)."""
+        t = np.asarray(times, dtype=float).reshape(-1, 1)
+        present = _present(t, self._appears, self._disappears, self._never)
+        begun = np.add.reduce(~(t[:, :, None] <= self._bounds), axis=2)  # (K, M), as _moving_segments
+        seg = self._table[begun + self._offsets]  # (K, M, 5)
+        moving = begun > 0
+        x = np.where(moving, _along(seg[..., 1], seg[..., 3], seg[..., 0], t), self._center[:, 0])
+        y = np.where(moving, _along(seg[..., 2], seg[..., 4], seg[..., 0], t), self._center[:, 1])
+        return present, x, y
 
 
 def obstacles_at(scene: Scene | Sequence[ObstacleSpec], t: float) -> list[ObstacleState]:
@@ -707,6 +797,7 @@ def _random_velocity(rng: np.random.Generator, speed: tuple[float, float]) -> tu
 __all__ = [
     "SCENE_LIMITS",
     "VEHICLE_OBSTACLE_ID_BASE",
+    "ObstacleMotion",
     "ObstacleSpec",
     "Scene",
     "SceneError",

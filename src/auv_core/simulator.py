@@ -13,11 +13,12 @@ from typing import Any
 
 import numpy as np
 
+from .backend import FLOATS
 from .config import Timing, Vehicle
-from .geometry import clearance, gaps
+from .geometry import clearance, gaps_to_centres
 from .models import FalconParams, allocate_thrust, falcon_rhs, rk4_step, saturate_through_thrusters
 from .obstacles import ObstacleState
-from .scene import Scene, obstacles_at
+from .scene import ObstacleMotion, Scene, obstacles_at
 from .sensing import SensingParams, Sensor
 from .sonar import Scan, Sonar, SonarParams
 from .validation import require_int_at_least, require_non_negative, require_positive
@@ -129,6 +130,7 @@ class Simulator:
         self.sonar = Sonar(self.params.sonar) if self.params.sonar.enabled else None
         self._scan_every = self.params.sonar.steps_per_scan(self.params.dt) if self.sonar else 0
         self._scan: tuple[int, Scan | None] | None = None
+        self._motion = ObstacleMotion(scene.obstacles)  # the scene's motion at the substeps, as arrays
 
     def scan(self, others: Sequence[ObstacleState] = ()) -> Scan | None:
         """This step's sonar scan of the true obstacles from the true pose (body frame), or None: no
@@ -213,28 +215,21 @@ class Simulator:
         if limited:
             self.limited_steps += 1
         self.applied_tau = applied
-        current = None if self.params.current.is_still_water else self.water.velocity
+        current = None if self.params.current.is_still_water else tuple(map(float, self.water.velocity))
 
+        # The model on Python floats (backend.FLOATS: numpy's arithmetic, bit for bit, without its
+        # per-scalar cost: 40 evaluations per step).
         def rhs(x: Any, u: Any) -> Any:
-            return falcon_rhs(x, u, falcon, current=current)
+            return falcon_rhs(x.tolist(), u, falcon, FLOATS, current=current)
 
         path = np.empty((self.params.substeps + 1, 2))
         path[0] = self.x[:2]
-        specs = self.scene.obstacles
+        x = self.x
         for i in range(self.params.substeps):
-            self.x = rk4_step(rhs, self.x, wrenches[i], h)
-            path[i + 1] = self.x[:2]
-            t_sub = self.t + (i + 1) * h
-            # The scene's motion (centre_at, present_at) as obstacles_at gives it, without building an
-            # ObstacleState per obstacle and substep (most of a plant step's CPU): the same numbers.
-            present = [o for o in specs if o.present_at(t_sub)]
-            if not present:
-                continue
-            rows = np.array([(*o.center_at(t_sub), 0.0, 0.0, o.radius) for o in present], dtype=float)
-            gap_row = gaps(self.x[:2], rows, self.radius)[0]
-            self.min_clearance = min(self.min_clearance, float(gap_row.min()))
-            if gap_row.min() < 0.0:
-                self.contact_ids.update(o.id for o, g in zip(present, gap_row, strict=True) if g < 0.0)
+            x = rk4_step(rhs, x, wrenches[i].tolist(), h)
+            path[i + 1] = x[:2]
+        self.x = x
+        self._check_substeps(path[1:], self.t + np.arange(1, self.params.substeps + 1) * h)
         self.substep_positions = path
         self.steps += 1
         self.t = self.steps * self.params.dt  # no drift from repeated addition
@@ -243,18 +238,34 @@ class Simulator:
         self.sensor.sample(self.x)
         return self.x
 
+    def _check_substeps(self, points: np.ndarray, times: np.ndarray) -> None:
+        """Keep the least clearance and the obstacles touched over the hull centres ``points`` (K, 2) [m]
+        at ``times`` (K,) [s]: the scene's motion (present_at, center_at, as obstacles_at gives them)
+        at every substep, all at once."""
+        if self._motion.specs is not self.scene.obstacles:
+            self._motion = ObstacleMotion(self.scene.obstacles)
+        present, ox, oy = self._motion.at(times)
+        if not present.any():
+            return
+        gap = gaps_to_centres(points, ox, oy, self._motion.radius, self.radius)
+        least = float(np.min(gap, where=present, initial=math.inf))
+        self.min_clearance = min(self.min_clearance, least)
+        if least < 0.0:
+            touched = np.any(present & (gap < 0.0), axis=0)
+            self.contact_ids.update(i for i, hit in zip(self._motion.ids, touched, strict=True) if hit)
+
     def _lagged_wrenches(self, command: np.ndarray, h: float, lag: float) -> tuple[list[np.ndarray], bool]:
         """Per substep of length ``h`` [s], the wrench B f̄ of the thrusters' mean force over it under the
         first-order lag of time constant ``lag`` [s] towards f_cmd (exact: f(t) = f_cmd + (f₀ − f_cmd)
         e^(−t/T_f)); and whether the command was limited (envelope, or per thruster when saturating)."""
         falcon = self.params.falcon
-        b = np.asarray(falcon.thrust_matrix, dtype=float)
+        b = falcon._thrust_array
         if self.params.thruster_saturation:
             target = allocate_thrust(command, falcon)  # B⁺τ clipped at ±thrust_max per thruster
             limited = not np.allclose(b @ target, command, rtol=0.0, atol=1e-9)
         else:
             bounded = np.clip(command, -self._envelope, self._envelope)
-            target = np.linalg.pinv(b) @ bounded
+            target = falcon._thrust_pinv @ bounded
             limited = not np.array_equal(bounded, command)
         decay = math.exp(-h / lag)
         mean_weight = (lag / h) * (1.0 - decay)  # mean of e^(−t/T_f) over the substep
