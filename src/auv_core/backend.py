@@ -7,7 +7,8 @@ callers may pass a (n,) vector or an (n, K) batch of K column vectors.
 :data:`FLOATS` is numpy for one point given as Python floats (the plant's 6-vector, 40 model
 evaluations per control step): the same IEEE double arithmetic as :data:`NUMPY` on float64 scalars,
 bit for bit (sin, cos, sqrt, exp and fmax are numpy's own ufuncs; abs is exact in both), without
-numpy's per-scalar overhead; ``stack`` gives a float64 array. One difference: a division by zero
+numpy's per-scalar overhead; ``stack`` gives a list of floats (``models.rk4_step`` integrates
+such lists element by element, with the same arithmetic). One difference: a division by zero
 raises (numpy gives inf), so a model evaluated through it divides only by validated non-zeros.
 
 Static types: a function generic over ``ops`` takes and returns ``typing.Any`` for its values, which
@@ -68,7 +69,7 @@ def _float_of(ufunc: Callable[..., Any]) -> Callable[..., float]:
 
 #: Numpy's values on Python floats, for one point (not a batch); see the module docstring.
 FLOATS = Ops(name="floats", sin=_float_of(np.sin), cos=_float_of(np.cos), abs=abs, sqrt=_float_of(np.sqrt),
-             exp=_float_of(np.exp), fmax=_float_of(np.maximum), stack=np.array)
+             exp=_float_of(np.exp), fmax=_float_of(np.maximum), stack=list)
 
 CASADI = Ops(name="casadi", sin=ca.sin, cos=ca.cos, abs=ca.fabs, sqrt=ca.sqrt, exp=ca.exp, fmax=ca.fmax,
              stack=lambda items: ca.vertcat(*items))

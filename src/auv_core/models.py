@@ -18,6 +18,7 @@ surge ``u`` forward, sway ``v`` to port (left), yaw rate ``r`` counter-clockwise
 from __future__ import annotations
 
 import functools
+import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -270,12 +271,34 @@ def scaled_falcon(params: FalconParams = DEFAULT_FALCON, *, added_mass: float = 
 
 
 def rk4_step(f: Callable[[Any, Any], Any], x: Any, u: Any, dt: float) -> Any:
-    """One classical Runge-Kutta step of ẋ = f(x, u) with u held over dt [s]."""
+    """One classical Runge-Kutta step of ẋ = f(x, u) with u held over dt [s].
+
+    ``x`` a numpy array or a CasADi expression (``f`` returns the same kind), or a list of floats
+    (``f`` returns a list, e.g. a model through ``backend.FLOATS``): then each element takes the same
+    arithmetic in Python floats, bit for bit what the array would give, without numpy's per-call cost."""
+    half = 0.5 * dt
     k1 = f(x, u)
-    k2 = f(x + 0.5 * dt * k1, u)
-    k3 = f(x + 0.5 * dt * k2, u)
-    k4 = f(x + dt * k3, u)
-    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    k2 = f(_elementwise(_rk4_stage, x, half, k1), u)
+    k3 = f(_elementwise(_rk4_stage, x, half, k2), u)
+    k4 = f(_elementwise(_rk4_stage, x, dt, k3), u)
+    return _elementwise(_rk4_combine, x, dt / 6.0, k1, k2, k3, k4)
+
+
+def _rk4_stage(x: Any, h: Any, k: Any) -> Any:
+    """x + h·k: the state at which a Runge-Kutta stage evaluates."""
+    return x + h * k
+
+
+def _rk4_combine(x: Any, w: Any, k1: Any, k2: Any, k3: Any, k4: Any) -> Any:
+    """x + w·(k1 + 2 k2 + 2 k3 + k4), w = dt/6: the classical RK4 update."""
+    return x + w * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def _elementwise(formula: Callable[..., Any], x: Any, w: Any, *ks: Any) -> Any:
+    """``formula(x, w, *ks)`` on arrays or expressions; on lists of floats, element by element."""
+    if isinstance(x, list):
+        return list(map(formula, x, itertools.repeat(w), *ks))
+    return formula(x, w, *ks)
 
 
 def rk4_integrate(f: Callable[[Any, Any], Any], x: Any, u: Any, dt: float, substeps: int = 1) -> Any:

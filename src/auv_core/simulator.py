@@ -217,18 +217,19 @@ class Simulator:
         self.applied_tau = applied
         current = None if self.params.current.is_still_water else tuple(map(float, self.water.velocity))
 
-        # The model on Python floats (backend.FLOATS: numpy's arithmetic, bit for bit, without its
-        # per-scalar cost: 40 evaluations per step).
+        # The state and the model on Python floats (backend.FLOATS, rk4_step on lists): numpy's
+        # arithmetic bit for bit, without its per-call cost (40 model evaluations per step).
         def rhs(x: Any, u: Any) -> Any:
-            return falcon_rhs(x.tolist(), u, falcon, FLOATS, current=current)
+            return falcon_rhs(x, u, falcon, FLOATS, current=current)
 
         path = np.empty((self.params.substeps + 1, 2))
         path[0] = self.x[:2]
-        x = self.x
+        x = self.x.tolist()
+        forces = [applied.tolist()] * self.params.substeps if lag == 0.0 else [w.tolist() for w in wrenches]
         for i in range(self.params.substeps):
-            x = rk4_step(rhs, x, wrenches[i].tolist(), h)
+            x = rk4_step(rhs, x, forces[i], h)
             path[i + 1] = x[:2]
-        self.x = x
+        self.x = np.array(x)
         self._check_substeps(path[1:], self.t + np.arange(1, self.params.substeps + 1) * h)
         self.substep_positions = path
         self.steps += 1
