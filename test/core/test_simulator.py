@@ -35,9 +35,9 @@ def test_collision_between_samples_is_caught():
 
 
 def test_substep_clearance_and_contacts_are_those_of_the_scene_motion():
-    # Moving, appearing and disappearing obstacles the vehicle passes through: the clearance kept at every
-    # substep and the contacted ids are exactly what obstacles_at (the one motion definition) and
-    # geometry.clearance give at the substep positions.
+    # Moving, appearing, disappearing and velocity-changing obstacles the vehicle passes through: the
+    # clearance kept at every substep and the contacted ids are exactly what obstacles_at (the one motion
+    # definition) and geometry.clearance give at the substep positions.
     from auv_core.geometry import clearance
     from auv_core.scene import obstacles_at
 
@@ -46,6 +46,8 @@ def test_substep_clearance_and_contacts_are_those_of_the_scene_motion():
         {"id": 2, "center": [1.5, 1.0], "radius": 0.2, "velocity": [0.0, -0.5]},
         {"id": 3, "center": [2.4, 0.0], "radius": 0.15, "appears_at": 1.0},
         {"id": 4, "center": [0.3, -0.1], "radius": 0.1, "disappears_at": 0.3},
+        {"id": 5, "center": [2.9, -1.2], "radius": 0.15, "velocity": [0.0, 0.6], "moves_at": 0.5,
+         "changes": [{"at": 1.9, "velocity": [0.0, 0.0]}, {"at": 2.5, "velocity": [0.1, 0.3]}]},
     ]
     sim = Simulator(_scene(obstacles), SimParams(dt=0.2, substeps=10), x0=[0, 0, 0, 1.0, 0, 0])
     expected_min, expected_contacts = np.inf, set()
@@ -58,7 +60,7 @@ def test_substep_clearance_and_contacts_are_those_of_the_scene_motion():
             expected_min = min(expected_min, clearance(p, present, sim.radius))
             expected_contacts |= {o.id for o in present if clearance(p, [o], sim.radius) < 0.0}
         assert sim.min_clearance == expected_min
-    assert sim.contact_ids == expected_contacts and len(expected_contacts) >= 2
+    assert sim.contact_ids == expected_contacts and {1, 5} <= expected_contacts
     assert sim.collided
 
 
