@@ -130,15 +130,17 @@ def _controller_role(executor: str) -> int:
 
 
 def run_pair(steps: int, dt: float, env: dict[str, str] | None = None, timeout: float = 120.0,
-             executor: str = "rclpy") -> dict:
+             executor: str = "rclpy", thread_priority: int = 0) -> dict:
     """One bare lock-step measurement (two fresh processes on a free ROS_DOMAIN_ID); its JSON result.
-    Raises RuntimeError when the clock process fails."""
+    ``thread_priority``: both processes under SCHED_FIFO at it (0: normal scheduling), as the nodes'
+    parameter of that name. Raises RuntimeError when the clock process fails."""
     from domain_coordinator import domain_id
 
     me = Path(__file__).resolve()
     with domain_id() as did:
         child_env = dict(env or os.environ, ROS_DOMAIN_ID=str(did), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-        role = [sys.executable, str(me), "--executor", executor, "--role"]
+        role = [sys.executable, str(me), "--executor", executor, "--thread-priority", str(thread_priority),
+                "--role"]
         controller = subprocess.Popen(role + ["controller"], env=child_env,
                                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         try:
@@ -165,14 +167,24 @@ def main(argv=None) -> int:
     ap.add_argument("--executor", choices=["rclpy", "group"], default="rclpy",
                     help="rclpy: rclpy's own executor, the baseline bench_mission.py compares against; "
                          "group: the nodes' GroupExecutor (auv_msgs_py.executor)")
+    ap.add_argument("--thread-priority", type=int, default=0,
+                    help="SCHED_FIFO priority of both processes (auv_msgs_py.realtime; 0: normal)")
     args = ap.parse_args(argv)
     if args.steps < 1 or not args.dt > 0:
         ap.error(f"--steps must be >= 1 and --dt > 0, got {args.steps}, {args.dt}")
+    if not 0 <= args.thread_priority <= 99:
+        ap.error(f"--thread-priority must be in 0..99, got {args.thread_priority}")
+    if args.role != "pair":
+        from auv_msgs_py.realtime import apply_thread_priority
+
+        refused = apply_thread_priority(args.thread_priority)  # before rclpy.init: DDS's threads inherit it
+        if refused is not None:
+            print(f"bare_lockstep: {refused}", file=sys.stderr)
     if args.role == "clock":
         return _clock_role(args.steps, args.dt, args.executor)
     if args.role == "controller":
         return _controller_role(args.executor)
-    result = run_pair(args.steps, args.dt, executor=args.executor)
+    result = run_pair(args.steps, args.dt, executor=args.executor, thread_priority=args.thread_priority)
     if args.json:
         print(json.dumps(result))
     else:

@@ -59,7 +59,12 @@ def main(argv=None) -> int:
                     help="one JSON object (rtf_median, bare_lockstep_rtf, ratio, ...)")
     ap.add_argument("--mission-args", default="", help="more options for run_mission.py (one string)")
     ap.add_argument("--bare-steps", type=int, default=300, help="steps of each bare lock-step run")
+    ap.add_argument("--thread-priority", type=int, default=0,
+                    help="SCHED_FIFO priority of the mission's three nodes and of both bare lock-step "
+                         "processes alike (run_mission.py --thread-priority; 0: normal scheduling)")
     args = ap.parse_args(argv)
+    if not 0 <= args.thread_priority <= 99:
+        ap.error(f"--thread-priority must be in 0..99, got {args.thread_priority}")
     if args.long:
         if args.out is not None:
             return long_run(args, args.out)
@@ -108,19 +113,22 @@ def interleaved(args) -> dict | None:
 
     missions, bares, group_bares = [], [], []
     kinds = ["mission", "bare", "bare_group"]
+    priority = args.thread_priority
+    mission_args = f"{args.mission_args} --thread-priority {priority}"
     for i in range(args.runs):
         for which in kinds[i % 3:] + kinds[:i % 3]:  # each kind first in turn
             if which == "mission":
-                summary = _mission(args.scene, args.mission_args)
+                summary = _mission(args.scene, mission_args)
                 if summary is None:
                     return None
                 missions.append(summary)
             else:
                 try:
                     if which == "bare":
-                        bares.append(bare_lockstep.run_pair(args.bare_steps, 0.2))
+                        bares.append(bare_lockstep.run_pair(args.bare_steps, 0.2, thread_priority=priority))
                     else:
-                        group_bares.append(bare_lockstep.run_pair(args.bare_steps, 0.2, executor="group"))
+                        group_bares.append(bare_lockstep.run_pair(args.bare_steps, 0.2, executor="group",
+                                                                  thread_priority=priority))
                 except RuntimeError as err:
                     print(err, file=sys.stderr)
                     return None
@@ -130,7 +138,7 @@ def interleaved(args) -> dict | None:
     rtf_median, bare_median = statistics.median(rtf), statistics.median(bare)
     phases = [m.get("startup_phases_s", {}) for m in missions]
     return {
-        "scene": args.scene, "runs": args.runs,
+        "scene": args.scene, "runs": args.runs, "thread_priority": priority,
         "rtf_median": rtf_median, "bare_lockstep_rtf": bare_median, "ratio": rtf_median / bare_median,
         "rtf": _spread(rtf), "bare_rtf": _spread(bare),
         # The same bare lock-step with the nodes' executor (auv_msgs_py.executor) in both processes: what
@@ -151,6 +159,9 @@ def interleaved(args) -> dict | None:
 
 
 def report(res: dict) -> None:
+    if res["thread_priority"]:
+        print(f"thread priority {res['thread_priority']} (SCHED_FIFO) for the mission's nodes and the bare "
+              "lock-step's processes alike")
     print(f"{'run':>3} {'sim [s]':>8} {'stepping wall [s]':>18} {'start-up [s]':>13} {'x real time':>12} "
           f"{'solves':>7} {'steps':>6} {'bare x real time':>17}")
     for i, (m, b) in enumerate(zip(res["missions"], res["bare"], strict=True)):

@@ -66,7 +66,7 @@ from auv_core.mission import Mission
 from auv_core.plan import Plan
 from auv_core.plant_profile import current_summary, load_profile, shipped_profiles
 from auv_core.scene import SceneError, load_scene, scene_to_dict
-from auv_msgs_py import bag_io, topics
+from auv_msgs_py import bag_io, realtime, topics
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.diagnostics import INPUTS_TASK, status_owner
 from auv_msgs_py.lifecycle import AUTOSTART, LifecycleClient, LifecycleError
@@ -129,6 +129,10 @@ def parse_args(argv=None):
     ap.add_argument("--recorder-nice", type=int, default=RECORDER_NICE,
                     help="the recorder's nice value (0..19): it yields the cores to the nodes on the "
                          "lock-step critical path and catches up from its DDS history (depth 1000 per topic)")
+    ap.add_argument("--thread-priority", type=int, default=0,
+                    help="the simulator's, planner's and tracker's thread_priority (1..99: every thread of "
+                         "each under SCHED_FIFO from activation, auv_msgs_py.realtime; 0: normal "
+                         "scheduling). Needs root, CAP_SYS_NICE or an rtprio limit")
     ap.add_argument("--domain-id", type=int, help="use this ROS_DOMAIN_ID (default: a free one)")
     ap.add_argument("--obstacles", choices=("markers", "sonar"), default="markers",
                     help="what the planner sees: the simulator's obstacles, or the tracks it estimates "
@@ -157,6 +161,7 @@ def check_options(args) -> str:
         ("--wall-timeout", args.wall_timeout, args.wall_timeout > 0),
         ("--duration", args.duration, args.duration is None or args.duration > 0),
         ("--recorder-nice", args.recorder_nice, 0 <= args.recorder_nice <= 19),
+        ("--thread-priority", args.thread_priority, 0 <= args.thread_priority <= realtime.MAX_PRIORITY),
     ]
     for name, value, ok in checks:
         if value is not None and not (math.isfinite(value) and ok):
@@ -333,7 +338,8 @@ def node_parameters(args, mission: Mission, scene_path: str, sim_state: Path) ->
         expected_obstacle_subscribers=2)  # planner, recorder
     for role in MANAGED:
         # Brought up by this script in order; every step's status (the summary reads per-step times).
-        params[NODES[role].node_name].update({AUTOSTART: False, "diagnostics.period": 0.0})
+        params[NODES[role].node_name].update({AUTOSTART: False, "diagnostics.period": 0.0,
+                                              realtime.PARAMETER: args.thread_priority})
     return params
 
 
@@ -709,6 +715,7 @@ def _finish(r: Run, monitor: Monitor, bag_dir: Path, did: int) -> int:
     summary["domain_id"] = did
     summary["mode"] = "realtime" if args.realtime else "lockstep"
     summary["trigger"] = not args.no_trigger
+    summary["thread_priority"] = args.thread_priority
     summary["foreign_publishers"] = {t: sorted(w) for t, w in sorted(monitor.foreign.items())}
     (r.out / "summary.json").write_text(strict_json(summary))
     if not args.no_plots and summary.get("bag_messages", 0) > 0:

@@ -30,11 +30,13 @@ def run_mission(out: Path, *args, timeout=300) -> tuple[subprocess.CompletedProc
 
 @pytest.fixture(scope="module")
 def fig4_runs(tmp_path_factory):
-    """Two lock-step runs of the Fig. 4 mission (the second only for the determinism check)."""
+    """Two lock-step runs of the Fig. 4 mission (the second only for the determinism check, with the
+    nodes under SCHED_FIFO: real-time scheduling must not change a message)."""
     runs = []
     for i in range(2):
         out = tmp_path_factory.mktemp(f"fig4_run{i}")
-        proc, summary = run_mission(out, "--scene", "fig4", *(["--no-plots"] if i else []))
+        extra = ["--no-plots", "--thread-priority", "5"] if i else []
+        proc, summary = run_mission(out, "--scene", "fig4", *extra)
         runs.append((out, proc, summary))
     return runs
 
@@ -82,7 +84,9 @@ def test_bag_reads_back_with_rosbags_and_rclpy(fig4_runs):
 
 @pytest.mark.ros
 def test_two_lockstep_runs_publish_identical_messages(fig4_runs):
-    (out_a, _, sa), (out_b, _, sb) = fig4_runs
+    (out_a, _, sa), (out_b, proc_b, sb) = fig4_runs
+    assert (sa["thread_priority"], sb["thread_priority"]) == (0, 5)
+    assert proc_b.returncode == 0, f"the SCHED_FIFO run failed:\n{proc_b.stderr}"
     assert sa["steps"] == sb["steps"] and sa["path_messages"] == sb["path_messages"]
     a = bag_io.read_bag(out_a / "bag", topics=["/odom", "/cmd_wrench", "/plan"])
     b = bag_io.read_bag(out_b / "bag", topics=["/odom", "/cmd_wrench", "/plan"])

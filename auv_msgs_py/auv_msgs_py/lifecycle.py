@@ -22,6 +22,10 @@ which ``node_runtime.run_node`` reports as a bad configuration (exit 2), as toda
 ``autostart:=false`` the node waits unconfigured for a lifecycle manager (``ros2 lifecycle set``,
 nav2_lifecycle_manager, :class:`LifecycleClient`).
 
+``thread_priority`` (a read-only int parameter, 0..99, default 0): from its first activation on, every
+thread of the node's process runs under SCHED_FIFO at that priority (``realtime``; ros2_control_node's
+parameter of the same name). At activation, not at start: the solvers are built at normal priority.
+
 :class:`LifecycleClient` drives another node's transitions over its ``<node>/change_state`` and
 ``<node>/get_state`` services (run_mission, tests).
 """
@@ -35,9 +39,11 @@ from collections.abc import Callable
 import rclpy
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+
+from . import realtime
 
 #: The parameter that makes a managed node bring itself up.
 AUTOSTART = "autostart"
@@ -70,6 +76,13 @@ class ManagedNode(LifecycleNode):
             read_only=True)).value
         if not isinstance(self.autostart, bool):
             raise ValueError(f"parameter {AUTOSTART} must be true or false, got {self.autostart!r}")
+        self.thread_priority: int = realtime.check_priority(self.declare_parameter(
+            realtime.PARAMETER, 0, ParameterDescriptor(
+                description=realtime.DESCRIPTION, read_only=True,
+                integer_range=[IntegerRange(from_value=0, to_value=realtime.MAX_PRIORITY, step=1)])).value)
+        #: whether ``thread_priority`` was applied (at the first activation; false when 0 or refused)
+        self.realtime = False
+        self._priority_tried = False
         #: why the last transition was refused ("" when it succeeded)
         self.last_error = ""
 
@@ -113,7 +126,22 @@ class ManagedNode(LifecycleNode):
         result = super().on_activate(state)  # activates the lifecycle publishers
         if result != TransitionCallbackReturn.SUCCESS:
             return result
-        return self._run("activate", self.activate_node)
+        result = self._run("activate", self.activate_node)
+        if result == TransitionCallbackReturn.SUCCESS:
+            self._apply_thread_priority()
+        return result
+
+    def _apply_thread_priority(self) -> None:
+        """``thread_priority`` for the whole process, once (a later activation finds it applied)."""
+        if self._priority_tried or self.thread_priority == 0:
+            return
+        self._priority_tried = True
+        refused = realtime.apply_thread_priority(self.thread_priority)
+        if refused is not None:
+            self.get_logger().warning(refused)
+            return
+        self.realtime = True
+        self.get_logger().info(f"every thread under SCHED_FIFO at priority {self.thread_priority}")
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         result = self._run("deactivate", self.deactivate_node)

@@ -3,6 +3,8 @@ transition with LifecycleClient, as run_mission and a lifecycle manager would.""
 
 from __future__ import annotations
 
+import os
+import resource
 import sys
 import threading
 from pathlib import Path
@@ -172,3 +174,37 @@ def test_a_target_whose_process_has_exited_ends_the_wait_at_once(observer):
     thread.start()
     thread.join(TIMEOUT_S)  # fails only if the wait ran on towards its hour
     assert raised and "its process has exited" in raised[0], raised
+
+
+def _policies(pid: int) -> set[tuple[int, int]]:
+    """{(policy, priority)} over the threads of process ``pid``."""
+    out = set()
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            out.add((os.sched_getscheduler(int(tid)), os.sched_getparam(int(tid)).sched_priority))
+        except ProcessLookupError:
+            continue
+    return out
+
+
+@pytest.mark.ros
+def test_thread_priority_puts_every_thread_under_sched_fifo_from_activation(launch, observer):
+    node, commands = observer
+    peer = launch([sys.executable, PEER, "--ros-args", "-p", "autostart:=false", "-p", "thread_priority:=7"],
+                  "peer")
+    client = LifecycleClient(node, "/managed_peer", timeout=TIMEOUT_S)
+    assert client.configure() == INACTIVE
+    assert _policies(peer.pid) == {(os.SCHED_OTHER, 0)}, "real-time before activation (the solvers' build)"
+    assert client.activate() == ACTIVE
+    assert commands.wait_for(lambda v: 1.0 in v), "no command while active"
+    allowed = os.geteuid() == 0 or resource.getrlimit(resource.RLIMIT_RTPRIO)[0] >= 7
+    if allowed:
+        assert _policies(peer.pid) == {(os.SCHED_FIFO, 7)}
+    else:  # refused: said once, and the node runs on at normal priority
+        assert _policies(peer.pid) == {(os.SCHED_OTHER, 0)}
+        assert "thread_priority 7: SCHED_FIFO refused" in peer.output()
+    client.close()
+    bad = launch([sys.executable, PEER, "--ros-args", "-r", "__node:=bad_peer", "-p", "thread_priority:=100"],
+                 "bad")
+    assert bad.wait(timeout=TIMEOUT_S) == 2
+    assert "thread_priority" in bad.output() and "100" in bad.output()
