@@ -27,6 +27,7 @@ import json
 import math
 import os
 import pstats
+import shlex
 import subprocess
 import sys
 from collections import defaultdict
@@ -117,7 +118,7 @@ def profiled_mission(args, out: Path, extra: list[str]) -> tuple[dict, dict] | N
         old.unlink()
     env = dict(os.environ, AUV_PROFILE_DIR=str(prof))
     proc = subprocess.run([sys.executable, REPO / "scripts" / "run_mission.py", "--scene", args.scene,
-                           "--out", out, "--quiet", "--no-plots", *extra], env=env, capture_output=True,
+                           "--out", out, "--quiet", "--no-plots", *extra, *shlex.split(args.mission_args)], env=env, capture_output=True,
                           text=True, check=False)
     path = out / "summary.json"
     summary = json.loads(path.read_text()) if path.exists() else {}
@@ -167,8 +168,8 @@ def traced(args) -> int:
         old.unlink()
     env = dict(os.environ, AUV_STEP_TRACE_DIR=str(trace))
     proc = subprocess.run([sys.executable, REPO / "scripts" / "run_mission.py", "--scene", args.scene,
-                           "--out", out, "--quiet", "--no-plots"], env=env, capture_output=True, text=True,
-                          check=False)
+                           "--out", out, "--quiet", "--no-plots", *shlex.split(args.mission_args)], env=env,
+                          capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         print(f"mission failed:\n{proc.stderr[-2000:]}", file=sys.stderr)
         return 1
@@ -195,6 +196,8 @@ def main(argv=None) -> int:
                     help="sim s of the short run subtracted from the full one (start-up, shutdown)")
     ap.add_argument("--full-duration", type=float, default=40.0,
                     help="sim s of the full run (long, so start-up's variation is small per step)")
+    ap.add_argument("--mission-args", default="",
+                    help="more options for run_mission.py, one string (e.g. '--thread-priority 20')")
     ap.add_argument("--trace", action="store_true",
                     help="instead: one traced (not profiled) run and the timeline of a median step")
     args = ap.parse_args(argv)
