@@ -6,14 +6,18 @@ state, advanced only by ``step``: nothing here reads a clock.
 
 from __future__ import annotations
 
+import functools
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
-from .backend import FLOATS
+from .backend import CASADI, FLOATS
+from .casadi_runtime import BufferedCall
 from .config import Timing, Vehicle
 from .geometry import clearance, gaps_to_centres
 from .models import FalconParams, allocate_thrust, falcon_rhs, rk4_step, saturate_through_thrusters
@@ -98,6 +102,53 @@ class SimParams:
             raise ValueError(f"SimParams.falcon must be a FalconParams, got {type(self.falcon).__name__}")
 
 
+def _integrate_floats(falcon: FalconParams, h: float, x0: np.ndarray, forces: np.ndarray,
+                      current: tuple[float, float] | None) -> np.ndarray:
+    """RK4 substeps of ``h`` [s] from ``x0`` under ``forces`` (3 per substep) in ``current`` [m/s] (or
+    None): the model on Python floats (``backend.FLOATS``, ``rk4_step`` on lists), numpy's arithmetic
+    bit for bit. The states after each substep, (substeps, 6)."""
+    def rhs(x: Any, u: Any) -> Any:
+        return falcon_rhs(x, u, falcon, FLOATS, current=current)
+
+    x, states = x0.tolist(), []
+    for u in np.asarray(forces, dtype=float).reshape(-1, 3).tolist():
+        x = rk4_step(rhs, x, u, h)
+        states.append(x)
+    return np.array(states)
+
+
+@functools.lru_cache(maxsize=32)
+def plant_integrator(falcon: FalconParams, h: float, substeps: int, with_current: bool) -> ca.Function | None:
+    """The plant's ``substeps`` RK4 steps of ``h`` [s] as one CasADi function, built from the one model
+    (:func:`auv_core.models.falcon_rhs` through ``backend.CASADI``, :func:`auv_core.models.rk4_step`):
+    (x0 (6), τ (3 × substeps) [N, N, N m] body, v_c (2 × substeps) [m/s] ENU, read only if
+    ``with_current``) -> the states after each substep (6 × substeps).
+
+    CasADi's virtual machine evaluates the same IEEE double operations in the same order as numpy (its
+    simplifications, such as r + 0·ψ -> r, can change only the sign of a zero, never a non-zero value),
+    and its sin and cos are the C library's. That it gives the numpy model's bits is checked here, on
+    64 states at rest and in motion against :func:`_integrate_floats`; None (the caller integrates on
+    floats) if any bit differs, e.g. on a numpy whose sin is not the C library's."""
+    x, u, c = ca.SX.sym("x", 6), ca.SX.sym("tau", 3), ca.SX.sym("current", 2)
+    water = c if with_current else None
+    x_next = rk4_step(lambda xx, uu: falcon_rhs(xx, uu, falcon, CASADI, current=water), x, u, h)
+    substep = ca.Function("plant_substep", [x, u, c], [x_next])
+    check = BufferedCall(substep)  # mapaccum chains this very function: checking one substep suffices
+    rng = np.random.default_rng(0)
+    for k in range(64):
+        x0 = np.zeros(6) if k == 0 else rng.standard_normal(6) * (20.0, 20.0, 10.0, 1.5, 0.7, 0.7)
+        force = np.zeros(3) if k < 2 else rng.standard_normal(3) * 300.0
+        current = (0.2 * rng.standard_normal(), 0.2 * rng.standard_normal()) if with_current else None
+        check.inputs[0][:], check.inputs[1][:] = x0, force
+        check.inputs[2][:] = (0.0, 0.0) if current is None else current
+        if check()[0].tobytes() != _integrate_floats(falcon, h, x0, force, current).tobytes():
+            warnings.warn("the plant's CasADi integrator differs from the numpy model in the last bits "
+                          "here: the plant integrates on Python floats (slower)", stacklevel=2)
+            return None
+    mapped: ca.Function = substep.mapaccum("plant_step", substeps)
+    return mapped
+
+
 class Simulator:
     """State x = (x, y, psi, u, v, r) (ENU pose, FLU body velocities) at time ``t`` [s]."""
 
@@ -131,6 +182,10 @@ class Simulator:
         self._scan_every = self.params.sonar.steps_per_scan(self.params.dt) if self.sonar else 0
         self._scan: tuple[int, Scan | None] | None = None
         self._motion = ObstacleMotion(scene.obstacles)  # the scene's motion at the substeps, as arrays
+        # The plant's RK4 as one function (SPEC §12: built once, called every step); None: on floats.
+        function = plant_integrator(self.params.falcon, self.params.dt / self.params.substeps,
+                                    self.params.substeps, not self.params.current.is_still_water)
+        self._integrator = None if function is None else BufferedCall(function)
 
     def scan(self, others: Sequence[ObstacleState] = ()) -> Scan | None:
         """This step's sonar scan of the true obstacles from the true pose (body frame), or None: no
@@ -215,21 +270,15 @@ class Simulator:
         if limited:
             self.limited_steps += 1
         self.applied_tau = applied
-        current = None if self.params.current.is_still_water else tuple(map(float, self.water.velocity))
-
-        # The state and the model on Python floats (backend.FLOATS, rk4_step on lists): numpy's
-        # arithmetic bit for bit, without its per-call cost (40 model evaluations per step).
-        def rhs(x: Any, u: Any) -> Any:
-            return falcon_rhs(x, u, falcon, FLOATS, current=current)
+        water = self.water.velocity
+        current = None if self.params.current.is_still_water else (float(water[0]), float(water[1]))
 
         path = np.empty((self.params.substeps + 1, 2))
         path[0] = self.x[:2]
-        x = self.x.tolist()
-        forces = [applied.tolist()] * self.params.substeps if lag == 0.0 else [w.tolist() for w in wrenches]
-        for i in range(self.params.substeps):
-            x = rk4_step(rhs, x, forces[i], h)
-            path[i + 1] = x[:2]
-        self.x = np.array(x)
+        states = self._integrate(np.tile(applied, self.params.substeps) if lag == 0.0
+                                 else np.concatenate(wrenches), current)
+        path[1:] = states[:, :2]
+        self.x = states[-1].copy()
         self._check_substeps(path[1:], self.t + np.arange(1, self.params.substeps + 1) * h)
         self.substep_positions = path
         self.steps += 1
@@ -238,6 +287,19 @@ class Simulator:
         self.water.step(self.params.dt)  # the current of the next step (held over it)
         self.sensor.sample(self.x)
         return self.x
+
+    def _integrate(self, forces: np.ndarray, current: tuple[float, float] | None) -> np.ndarray:
+        """The states (substeps, 6) after each RK4 substep from ``self.x`` under the body wrenches
+        ``forces`` (3 per substep, concatenated) [N, N, N m] in the water ``current`` [m/s] (None:
+        still): :func:`plant_integrator`'s function, else the model on Python floats."""
+        substeps, h = self.params.substeps, self.params.dt / self.params.substeps
+        if self._integrator is not None:
+            x0, wrenches, water = self._integrator.inputs
+            x0[:] = self.x
+            wrenches[:] = forces
+            water[:] = (0.0, 0.0) * substeps if current is None else current * substeps
+            return self._integrator()[0].reshape(substeps, 6)
+        return _integrate_floats(self.params.falcon, h, self.x, forces, current)
 
     def _check_substeps(self, points: np.ndarray, times: np.ndarray) -> None:
         """Keep the least clearance and the obstacles touched over the hull centres ``points`` (K, 2) [m]
