@@ -275,8 +275,7 @@ class Simulator:
 
         path = np.empty((self.params.substeps + 1, 2))
         path[0] = self.x[:2]
-        states = self._integrate(np.tile(applied, self.params.substeps) if lag == 0.0
-                                 else np.concatenate(wrenches), current)
+        states = self._integrate(applied if lag == 0.0 else np.asarray(wrenches), current)
         path[1:] = states[:, :2]
         self.x = states[-1].copy()
         self._check_substeps(path[1:], self.t + np.arange(1, self.params.substeps + 1) * h)
@@ -290,16 +289,18 @@ class Simulator:
 
     def _integrate(self, forces: np.ndarray, current: tuple[float, float] | None) -> np.ndarray:
         """The states (substeps, 6) after each RK4 substep from ``self.x`` under the body wrenches
-        ``forces`` (3 per substep, concatenated) [N, N, N m] in the water ``current`` [m/s] (None:
+        ``forces`` [N, N, N m], (substeps, 3) or one (3,) for all, in the water ``current`` [m/s] (None:
         still): :func:`plant_integrator`'s function, else the model on Python floats."""
         substeps, h = self.params.substeps, self.params.dt / self.params.substeps
         if self._integrator is not None:
             x0, wrenches, water = self._integrator.inputs
             x0[:] = self.x
-            wrenches[:] = forces
-            water[:] = (0.0, 0.0) * substeps if current is None else current * substeps
+            wrenches.reshape(substeps, 3)[:] = forces
+            if current is not None:  # (still water: the function does not read it)
+                water.reshape(substeps, 2)[:] = current
             return self._integrator()[0].reshape(substeps, 6)
-        return _integrate_floats(self.params.falcon, h, self.x, forces, current)
+        each = np.broadcast_to(forces, (substeps, 3))
+        return _integrate_floats(self.params.falcon, h, self.x, each, current)
 
     def _check_substeps(self, points: np.ndarray, times: np.ndarray) -> None:
         """Keep the least clearance and the obstacles touched over the hull centres ``points`` (K, 2) [m]
