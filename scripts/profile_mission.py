@@ -118,8 +118,8 @@ def profiled_mission(args, out: Path, extra: list[str]) -> tuple[dict, dict] | N
         old.unlink()
     env = dict(os.environ, AUV_PROFILE_DIR=str(prof))
     proc = subprocess.run([sys.executable, REPO / "scripts" / "run_mission.py", "--scene", args.scene,
-                           "--out", out, "--quiet", "--no-plots", *extra, *shlex.split(args.mission_args)], env=env, capture_output=True,
-                          text=True, check=False)
+                           "--out", out, "--quiet", "--no-plots", *extra, *shlex.split(args.mission_args)],
+                          env=env, capture_output=True, text=True, check=False)
     path = out / "summary.json"
     summary = json.loads(path.read_text()) if path.exists() else {}
     if summary.get("outcome") not in ("reached", "duration"):
