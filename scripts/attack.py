@@ -680,7 +680,7 @@ def run_group(group: str, names: list[str], out_root: Path, args) -> tuple[Missi
     for stale in att_dir.glob("*.json"):
         stale.unlink()
     mission_cmd = [sys.executable, REPO / "scripts" / "run_mission.py", "--realtime", "--out", out,
-                   "--no-plots", "--quiet"]
+                   "--no-plots", "--quiet", "--thread-priority", str(args.thread_priority)]
     if args.single_source == "off":
         params = out / "single_source_off.yaml"
         params.write_text("/**:\n  ros__parameters:\n    single_source: false\n")
@@ -884,6 +884,9 @@ def main(argv=None) -> int:
     grouping.add_argument("--one", action="store_true", help="all selected attacks in one mission")
     ap.add_argument("--single-source", choices=["on", "off"], default="on",
                     help="the nodes' single_source parameter (default on, as shipped)")
+    ap.add_argument("--thread-priority", type=int, default=0,
+                    help="the mission's nodes under SCHED_FIFO at this priority (run_mission.py "
+                         "--thread-priority; 0: normal scheduling): the attacks against real-time nodes")
     ap.add_argument("--out", type=Path, default=REPO / "out" / "attack", help="output directory")
     ap.add_argument("--json", type=Path, help="write every result here")
     ap.add_argument("--mission-timeout", type=float, default=300.0, help="wall s per mission")
@@ -891,6 +894,8 @@ def main(argv=None) -> int:
     ap.add_argument("--report", type=Path, help=argparse.SUPPRESS)
     ap.add_argument("--part", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if not 0 <= args.thread_priority <= 99:
+        ap.error(f"--thread-priority must be in 0..99, got {args.thread_priority}")
 
     if args.attacker:
         if args.attacker not in ATTACKS or args.report is None:
