@@ -770,23 +770,35 @@ class Inbox:
         return stamp
 
     def _accept(self, value, stamp: float | None, gid: bytes | None) -> None:
-        if self.single_source and gid is not None and self._source is None:
-            self._source, self._source_listed = gid, False
-            self.source_name = self._publisher_name(gid)
-            if not self.source_name:
-                self.refresh_publishers()
-                self.source_name = self._publisher_name(gid) or f"<publisher {gid.hex()}>"
-            if self.watched:
-                self._node.get_logger().info(f"source of {self.resolved}: {self.source_name}")
+        new_source = gid if self.single_source and gid is not None and self._source is None else None
+        if new_source is not None:
+            self._source, self._source_listed = new_source, False
+            self.source_name = self._publisher_name(new_source) or f"<publisher {new_source.hex()}>"
         if stamp is not None:
             self._reference = stamp
         arrival = time.monotonic()
         self.arrival_wall = arrival
         self.accepted += 1
+        # A new source is named (a graph read) and announced once the control loop is idle, after its
+        # message is handed on: the first message of a topic is a step's input, and rclpy's logger
+        # costs milliseconds on a first call from a module (it reads the caller's source to find its line).
         if self._deliver_in_control:
             self._inputs.loop.post(self, self._deliver, value, stamp, arrival, keep=self._keep)
+            if new_source is not None:
+                self._inputs.loop.post_idle((self, "source"), self._announce_source, new_source)
         else:
             self._deliver(value, stamp, arrival)
+            if new_source is not None:
+                self._announce_source(new_source)
+
+    def _announce_source(self, gid: bytes) -> None:
+        """Name the source ``gid`` from the graph if it is still a placeholder, and log it."""
+        if self._source != gid:
+            return  # released or replaced since
+        if self.source_name.startswith("<"):
+            self.refresh_publishers()  # names it once the graph lists its node
+        if self.watched:
+            self._node.get_logger().info(f"source of {self.resolved}: {self.source_name}")
 
     def _deliver(self, value, stamp: float | None, arrival: float) -> None:
         self.value = value

@@ -318,6 +318,8 @@ class ControlLoop:
     ``post(key, fn, *args)`` queues ``fn(*args)`` and wakes the control group (a guard condition); a
     queued call with the same ``key`` is replaced (only the newest value of an input matters), unless
     ``keep`` > 1 lets that many calls of one key wait. Calls run in the order they were (last) posted.
+    ``post_idle(key, fn, *args)`` queues housekeeping that must not delay a step: it runs only when no
+    posted call is waiting.
     An exception in a call is logged, counted (``exceptions``, ``last_exception``) and handed to
     ``on_error`` (if any); ``FatalNodeError`` ends the node.
     """
@@ -326,6 +328,7 @@ class ControlLoop:
         self._node = node
         self._lock = threading.Lock()
         self._queue: OrderedDict = OrderedDict()
+        self._idle: OrderedDict = OrderedDict()
         self._serial = 0
         self._on_error = on_error
         self.exceptions = 0
@@ -349,9 +352,15 @@ class ControlLoop:
                     self.superseded += 1
         self._guard.trigger()
 
+    def post_idle(self, key: Hashable, fn: Callable, *args) -> None:
+        with self._lock:
+            self._idle.pop(key, None)
+            self._idle[key] = (fn, args)
+        self._guard.trigger()
+
     def pending(self) -> int:
         with self._lock:
-            return len(self._queue)
+            return len(self._queue) + len(self._idle)
 
     @staticmethod
     def _call(fn: Callable, args: tuple) -> None:
@@ -360,9 +369,12 @@ class ControlLoop:
     def _run(self) -> None:
         while True:
             with self._lock:
-                if not self._queue:
+                if self._queue:
+                    _key, (fn, args) = self._queue.popitem(last=False)
+                elif self._idle:
+                    _key, (fn, args) = self._idle.popitem(last=False)
+                else:
                     return
-                _key, (fn, args) = self._queue.popitem(last=False)
             self.busy_since = time.monotonic()
             try:
                 self._call(fn, args)

@@ -255,3 +255,33 @@ def test_spin_until_future_complete_returns_when_the_answer_comes(spun, domain):
         node.destroy_node()
         rclpy.try_shutdown(context=context)
     assert not s.errors
+
+
+def test_the_control_loop_runs_idle_housekeeping_after_every_posted_call(domain):
+    """node_runtime.ControlLoop: a call queued with post_idle (a new source's log line) waits until no
+    posted call (a step's input) is queued, whatever the order they were queued in."""
+    from auv_msgs_py.node_runtime import ControlLoop
+
+    ran: list[str] = []
+    done = threading.Event()
+
+    def make(context):
+        node = rclpy.create_node("control_loop_test", context=context)
+        node.loop = ControlLoop(node, MutuallyExclusiveCallbackGroup())
+        return node
+
+    spun = Spun(domain, make)
+    try:
+        loop = spun.node.loop
+
+        def first():
+            ran.append("first")
+            loop.post_idle("announce", lambda: (ran.append("idle"), done.set()))
+            loop.post("odom", ran.append, "odom")
+            loop.post("obstacles", ran.append, "obstacles")
+
+        loop.post("first", first)
+        assert done.wait(WAIT_S), ran
+        assert ran == ["first", "odom", "obstacles", "idle"]
+    finally:
+        spun.close()
