@@ -59,6 +59,8 @@ from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from auv_msgs_py import realtime
+
 REPO = Path(__file__).resolve().parents[1]
 
 # --- the attacks ------------------------------------------------------------------------------------
@@ -884,7 +886,7 @@ def main(argv=None) -> int:
     grouping.add_argument("--one", action="store_true", help="all selected attacks in one mission")
     ap.add_argument("--single-source", choices=["on", "off"], default="on",
                     help="the nodes' single_source parameter (default on, as shipped)")
-    ap.add_argument("--thread-priority", type=int, default=0,
+    ap.add_argument("--thread-priority", type=realtime.priority_argument, default=0,
                     help="the mission's nodes under SCHED_FIFO at this priority (run_mission.py "
                          "--thread-priority; 0: normal scheduling): the attacks against real-time nodes")
     ap.add_argument("--out", type=Path, default=REPO / "out" / "attack", help="output directory")
@@ -894,8 +896,6 @@ def main(argv=None) -> int:
     ap.add_argument("--report", type=Path, help=argparse.SUPPRESS)
     ap.add_argument("--part", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    if not 0 <= args.thread_priority <= 99:
-        ap.error(f"--thread-priority must be in 0..99, got {args.thread_priority}")
 
     if args.attacker:
         if args.attacker not in ATTACKS or args.report is None:

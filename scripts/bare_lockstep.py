@@ -23,6 +23,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from auv_msgs_py import realtime
+
 #: Wall s to wait for the two processes to discover each other before giving up.
 MATCH_TIMEOUT_S = 60.0
 
@@ -167,17 +169,14 @@ def main(argv=None) -> int:
     ap.add_argument("--executor", choices=["rclpy", "group"], default="rclpy",
                     help="rclpy: rclpy's own executor, the baseline bench_mission.py compares against; "
                          "group: the nodes' GroupExecutor (auv_msgs_py.executor)")
-    ap.add_argument("--thread-priority", type=int, default=0,
+    ap.add_argument("--thread-priority", type=realtime.priority_argument, default=0,
                     help="SCHED_FIFO priority of both processes (auv_msgs_py.realtime; 0: normal)")
     args = ap.parse_args(argv)
     if args.steps < 1 or not args.dt > 0:
         ap.error(f"--steps must be >= 1 and --dt > 0, got {args.steps}, {args.dt}")
-    if not 0 <= args.thread_priority <= 99:
-        ap.error(f"--thread-priority must be in 0..99, got {args.thread_priority}")
     if args.role != "pair":
-        from auv_msgs_py.realtime import apply_thread_priority
-
-        refused = apply_thread_priority(args.thread_priority)  # before rclpy.init: DDS's threads inherit it
+        # Before rclpy.init: the middleware's threads inherit it.
+        refused = realtime.apply_thread_priority(args.thread_priority)
         if refused is not None:
             print(f"bare_lockstep: {refused}", file=sys.stderr)
     if args.role == "clock":

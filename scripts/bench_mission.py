@@ -39,6 +39,8 @@ from pathlib import Path
 
 import yaml
 
+from auv_msgs_py import realtime
+
 REPO = Path(__file__).resolve().parents[1]
 TARGET_FACTOR = 20.0
 TARGET_MAKE_S = 30.0
@@ -59,12 +61,10 @@ def main(argv=None) -> int:
                     help="one JSON object (rtf_median, bare_lockstep_rtf, ratio, ...)")
     ap.add_argument("--mission-args", default="", help="more options for run_mission.py (one string)")
     ap.add_argument("--bare-steps", type=int, default=300, help="steps of each bare lock-step run")
-    ap.add_argument("--thread-priority", type=int, default=0,
+    ap.add_argument("--thread-priority", type=realtime.priority_argument, default=0,
                     help="SCHED_FIFO priority of the mission's three nodes and of both bare lock-step "
                          "processes alike (run_mission.py --thread-priority; 0: normal scheduling)")
     args = ap.parse_args(argv)
-    if not 0 <= args.thread_priority <= 99:
-        ap.error(f"--thread-priority must be in 0..99, got {args.thread_priority}")
     if args.long:
         if args.out is not None:
             return long_run(args, args.out)

@@ -129,7 +129,7 @@ def parse_args(argv=None):
     ap.add_argument("--recorder-nice", type=int, default=RECORDER_NICE,
                     help="the recorder's nice value (0..19): it yields the cores to the nodes on the "
                          "lock-step critical path and catches up from its DDS history (depth 1000 per topic)")
-    ap.add_argument("--thread-priority", type=int, default=0,
+    ap.add_argument("--thread-priority", type=realtime.priority_argument, default=0,
                     help="the simulator's, planner's and tracker's thread_priority (1..99: every thread of "
                          "each under SCHED_FIFO from activation, auv_msgs_py.realtime; 0: normal "
                          "scheduling). Needs root, CAP_SYS_NICE or an rtprio limit")
@@ -161,7 +161,6 @@ def check_options(args) -> str:
         ("--wall-timeout", args.wall_timeout, args.wall_timeout > 0),
         ("--duration", args.duration, args.duration is None or args.duration > 0),
         ("--recorder-nice", args.recorder_nice, 0 <= args.recorder_nice <= 19),
-        ("--thread-priority", args.thread_priority, 0 <= args.thread_priority <= realtime.MAX_PRIORITY),
     ]
     for name, value, ok in checks:
         if value is not None and not (math.isfinite(value) and ok):

@@ -81,7 +81,7 @@ class ManagedNode(LifecycleNode):
                 description=realtime.DESCRIPTION, read_only=True,
                 integer_range=[IntegerRange(from_value=0, to_value=realtime.MAX_PRIORITY, step=1)])).value)
         #: whether ``thread_priority`` was applied (at the first activation; false when 0 or refused)
-        self.realtime = False
+        self.realtime_applied = False
         self._priority_tried = False
         #: why the last transition was refused ("" when it succeeded)
         self.last_error = ""
@@ -140,7 +140,7 @@ class ManagedNode(LifecycleNode):
         if refused is not None:
             self.get_logger().warning(refused)
             return
-        self.realtime = True
+        self.realtime_applied = True
         self.get_logger().info(f"every thread under SCHED_FIFO at priority {self.thread_priority}")
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:

@@ -21,6 +21,7 @@ ask); refused, the node goes on at normal priority and says so once.
 
 from __future__ import annotations
 
+import argparse
 import os
 
 #: The highest SCHED_FIFO priority accepted (POSIX gives Linux 1..99).
@@ -37,6 +38,14 @@ def check_priority(priority: object) -> int:
     if isinstance(priority, bool) or not isinstance(priority, int) or not 0 <= priority <= MAX_PRIORITY:
         raise ValueError(f"parameter {PARAMETER} must be an integer in 0..{MAX_PRIORITY}, got {priority!r}")
     return priority
+
+
+def priority_argument(text: str) -> int:
+    """argparse ``type`` of a script's ``--thread-priority``: :func:`check_priority` of ``text``."""
+    try:
+        return check_priority(int(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer in 0..{MAX_PRIORITY}, got {text!r}") from None
 
 
 def thread_ids() -> list[int]:

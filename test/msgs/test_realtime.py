@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -71,3 +72,15 @@ def test_without_the_permission_it_says_why_and_changes_nothing():
 def test_a_bad_priority_is_refused_naming_the_parameter(bad):
     with pytest.raises(ValueError, match=r"parameter thread_priority must be an integer in 0\.\.99, got"):
         realtime.check_priority(bad)
+
+
+@pytest.mark.parametrize("text", ["100", "-1", "x", "2.5"])
+def test_a_scripts_bad_thread_priority_option_is_refused_naming_the_value(text):
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="run_mission.py", exit_on_error=False)
+    ap.add_argument("--thread-priority", type=realtime.priority_argument, default=0)
+    assert ap.parse_args(["--thread-priority", "20"]).thread_priority == 20
+    refused = rf"must be an integer in 0\.\.99, got '{re.escape(text)}'"
+    with pytest.raises(argparse.ArgumentError, match=refused):
+        ap.parse_args(["--thread-priority", text])
