@@ -4,13 +4,6 @@ Every model function in the core takes an ``ops`` argument so the same lines of 
 numeric value or a symbolic expression. Vectors are indexed along their first axis, so numpy
 callers may pass a (n,) vector or an (n, K) batch of K column vectors.
 
-:data:`FLOATS` is numpy for one point given as Python floats (the plant's 6-vector, 40 model
-evaluations per control step): the same IEEE double arithmetic as :data:`NUMPY` on float64 scalars,
-bit for bit (sin, cos, sqrt, exp and fmax are numpy's own ufuncs; abs is exact in both), without
-numpy's per-scalar overhead; ``stack`` gives a list of floats (``models.rk4_step`` integrates
-such lists element by element, with the same arithmetic). One difference: a division by zero
-raises (numpy gives inf), so a model evaluated through it divides only by validated non-zeros.
-
 Static types: a function generic over ``ops`` takes and returns ``typing.Any`` for its values, which
 stand for "a float, a numpy array or a ``casadi.SX``" (the type checker cannot follow one formula into
 both backends). Plain ``Any``, not an alias such as ``Num = Any``: mypy resolves CasADi's overloaded
@@ -57,19 +50,6 @@ def _numpy_stack(items: list[Any]) -> Any:
 
 NUMPY = Ops(name="numpy", sin=np.sin, cos=np.cos, abs=np.abs, sqrt=np.sqrt, exp=np.exp, fmax=np.maximum,
             stack=_numpy_stack)
-
-
-
-def _float_of(ufunc: Callable[..., Any]) -> Callable[..., float]:
-    """``ufunc`` on Python floats, returning a Python float (so the arithmetic after it stays float)."""
-    def evaluate(*args: float) -> float:
-        return float(ufunc(*args))
-    return evaluate
-
-
-#: Numpy's values on Python floats, for one point (not a batch); see the module docstring.
-FLOATS = Ops(name="floats", sin=_float_of(np.sin), cos=_float_of(np.cos), abs=abs, sqrt=_float_of(np.sqrt),
-             exp=_float_of(np.exp), fmax=_float_of(np.maximum), stack=list)
 
 CASADI = Ops(name="casadi", sin=ca.sin, cos=ca.cos, abs=ca.fabs, sqrt=ca.sqrt, exp=ca.exp, fmax=ca.fmax,
              stack=lambda items: ca.vertcat(*items))

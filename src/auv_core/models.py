@@ -18,7 +18,6 @@ surge ``u`` forward, sway ``v`` to port (left), yaw rate ``r`` counter-clockwise
 from __future__ import annotations
 
 import functools
-import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -106,16 +105,16 @@ class FalconParams:
         return (self.M_x, self.M_y, self.M_psi)
 
     @functools.cached_property
-    def _thrust_array(self) -> np.ndarray:
+    def thrust_array(self) -> np.ndarray:
         """B as a read-only (3, n) float array (built once: the plant allocates every step)."""
         b = np.asarray(self.thrust_matrix, dtype=float)
         b.setflags(write=False)
         return b
 
     @functools.cached_property
-    def _thrust_pinv(self) -> np.ndarray:
+    def thrust_pinv(self) -> np.ndarray:
         """B⁺ (n, 3), read-only: the same SVD every call would compute, computed once."""
-        pinv: np.ndarray = np.linalg.pinv(self._thrust_array)
+        pinv: np.ndarray = np.linalg.pinv(self.thrust_array)
         pinv.setflags(write=False)
         return pinv
 
@@ -271,34 +270,12 @@ def scaled_falcon(params: FalconParams = DEFAULT_FALCON, *, added_mass: float = 
 
 
 def rk4_step(f: Callable[[Any, Any], Any], x: Any, u: Any, dt: float) -> Any:
-    """One classical Runge-Kutta step of ẋ = f(x, u) with u held over dt [s].
-
-    ``x`` a numpy array or a CasADi expression (``f`` returns the same kind), or a list of floats
-    (``f`` returns a list, e.g. a model through ``backend.FLOATS``): then each element takes the same
-    arithmetic in Python floats, bit for bit what the array would give, without numpy's per-call cost."""
-    half = 0.5 * dt
+    """One classical Runge-Kutta step of ẋ = f(x, u) with u held over dt [s]."""
     k1 = f(x, u)
-    k2 = f(_elementwise(_rk4_stage, x, half, k1), u)
-    k3 = f(_elementwise(_rk4_stage, x, half, k2), u)
-    k4 = f(_elementwise(_rk4_stage, x, dt, k3), u)
-    return _elementwise(_rk4_combine, x, dt / 6.0, k1, k2, k3, k4)
-
-
-def _rk4_stage(x: Any, h: Any, k: Any) -> Any:
-    """x + h·k: the state at which a Runge-Kutta stage evaluates."""
-    return x + h * k
-
-
-def _rk4_combine(x: Any, w: Any, k1: Any, k2: Any, k3: Any, k4: Any) -> Any:
-    """x + w·(k1 + 2 k2 + 2 k3 + k4), w = dt/6: the classical RK4 update."""
-    return x + w * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-
-def _elementwise(formula: Callable[..., Any], x: Any, w: Any, *ks: Any) -> Any:
-    """``formula(x, w, *ks)`` on arrays or expressions; on lists of floats, element by element."""
-    if isinstance(x, list):
-        return list(map(formula, x, itertools.repeat(w), *ks))
-    return formula(x, w, *ks)
+    k2 = f(x + 0.5 * dt * k1, u)
+    k3 = f(x + 0.5 * dt * k2, u)
+    k4 = f(x + dt * k3, u)
+    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
 def rk4_integrate(f: Callable[[Any, Any], Any], x: Any, u: Any, dt: float, substeps: int = 1) -> Any:
@@ -324,13 +301,13 @@ def falcon_step(x: Sequence[float] | np.ndarray, tau: Sequence[float] | np.ndarr
 
 def allocate_thrust(tau: Sequence[float] | np.ndarray, params: FalconParams = DEFAULT_FALCON) -> np.ndarray:
     """Thruster forces f = B⁺ τ [N], each clipped to ±thrust_max (SPEC §5, §11)."""
-    f: npt.NDArray[np.float64] = params._thrust_pinv @ np.asarray(tau, dtype=float)
+    f: npt.NDArray[np.float64] = params.thrust_pinv @ np.asarray(tau, dtype=float)
     return np.clip(f, -params.thrust_max, params.thrust_max)
 
 
 def thrust_to_wrench(f: Sequence[float] | np.ndarray, params: FalconParams = DEFAULT_FALCON) -> np.ndarray:
     """Body wrench τ = B f [N, N, N m] delivered by thruster forces f [N]."""
-    tau: np.ndarray = params._thrust_array @ np.asarray(f, dtype=float)
+    tau: np.ndarray = params.thrust_array @ np.asarray(f, dtype=float)
     return tau
 
 

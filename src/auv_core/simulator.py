@@ -16,7 +16,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .backend import CASADI, FLOATS
+from .backend import CASADI
 from .casadi_runtime import BufferedCall
 from .config import Timing, Vehicle
 from .geometry import clearance, gaps_to_centres
@@ -102,16 +102,15 @@ class SimParams:
             raise ValueError(f"SimParams.falcon must be a FalconParams, got {type(self.falcon).__name__}")
 
 
-def _integrate_floats(falcon: FalconParams, h: float, x0: np.ndarray, forces: np.ndarray,
-                      current: tuple[float, float] | None) -> np.ndarray:
+def _integrate_numpy(falcon: FalconParams, h: float, x0: np.ndarray, forces: np.ndarray,
+                     current: tuple[float, float] | None) -> np.ndarray:
     """RK4 substeps of ``h`` [s] from ``x0`` under ``forces`` (3 per substep) in ``current`` [m/s] (or
-    None): the model on Python floats (``backend.FLOATS``, ``rk4_step`` on lists), numpy's arithmetic
-    bit for bit. The states after each substep, (substeps, 6)."""
+    None): the numpy model. The states after each substep, (substeps, 6)."""
     def rhs(x: Any, u: Any) -> Any:
-        return falcon_rhs(x, u, falcon, FLOATS, current=current)
+        return falcon_rhs(x, u, falcon, current=current)
 
-    x, states = x0.tolist(), []
-    for u in np.asarray(forces, dtype=float).reshape(-1, 3).tolist():
+    x, states = np.asarray(x0, dtype=float), []
+    for u in np.asarray(forces, dtype=float).reshape(-1, 3):
         x = rk4_step(rhs, x, u, h)
         states.append(x)
     return np.array(states)
@@ -127,8 +126,8 @@ def plant_integrator(falcon: FalconParams, h: float, substeps: int, with_current
     CasADi's virtual machine evaluates the same IEEE double operations in the same order as numpy (its
     simplifications, such as r + 0·ψ -> r, can change only the sign of a zero, never a non-zero value),
     and its sin and cos are the C library's. That it gives the numpy model's bits is checked here, on
-    64 states at rest and in motion against :func:`_integrate_floats`; None (the caller integrates on
-    floats) if any bit differs, e.g. on a numpy whose sin is not the C library's."""
+    64 states at rest and in motion against :func:`_integrate_numpy`; None (the caller integrates with
+    numpy) if any bit differs, e.g. on a numpy whose sin is not the C library's."""
     x, u, c = ca.SX.sym("x", 6), ca.SX.sym("tau", 3), ca.SX.sym("current", 2)
     water = c if with_current else None
     x_next = rk4_step(lambda xx, uu: falcon_rhs(xx, uu, falcon, CASADI, current=water), x, u, h)
@@ -141,9 +140,9 @@ def plant_integrator(falcon: FalconParams, h: float, substeps: int, with_current
         current = (0.2 * rng.standard_normal(), 0.2 * rng.standard_normal()) if with_current else None
         check.inputs[0][:], check.inputs[1][:] = x0, force
         check.inputs[2][:] = (0.0, 0.0) if current is None else current
-        if check()[0].tobytes() != _integrate_floats(falcon, h, x0, force, current).tobytes():
+        if check()[0].tobytes() != _integrate_numpy(falcon, h, x0, force, current).tobytes():
             warnings.warn("the plant's CasADi integrator differs from the numpy model in the last bits "
-                          "here: the plant integrates on Python floats (slower)", stacklevel=2)
+                          "here: the plant integrates with numpy (slower)", stacklevel=2)
             return None
     mapped: ca.Function = substep.mapaccum("plant_step", substeps)
     return mapped
@@ -182,7 +181,7 @@ class Simulator:
         self._scan_every = self.params.sonar.steps_per_scan(self.params.dt) if self.sonar else 0
         self._scan: tuple[int, Scan | None] | None = None
         self._motion = ObstacleMotion(scene.obstacles)  # the scene's motion at the substeps, as arrays
-        # The plant's RK4 as one function (SPEC §12: built once, called every step); None: on floats.
+        # The plant's RK4 as one function (SPEC §12: built once, called every step); None: with numpy.
         function = plant_integrator(self.params.falcon, self.params.dt / self.params.substeps,
                                     self.params.substeps, not self.params.current.is_still_water)
         self._integrator = None if function is None else BufferedCall(function)
@@ -290,7 +289,7 @@ class Simulator:
     def _integrate(self, forces: np.ndarray, current: tuple[float, float] | None) -> np.ndarray:
         """The states (substeps, 6) after each RK4 substep from ``self.x`` under the body wrenches
         ``forces`` [N, N, N m], (substeps, 3) or one (3,) for all, in the water ``current`` [m/s] (None:
-        still): :func:`plant_integrator`'s function, else the model on Python floats."""
+        still): :func:`plant_integrator`'s function, else the numpy model."""
         substeps, h = self.params.substeps, self.params.dt / self.params.substeps
         if self._integrator is not None:
             x0, wrenches, water = self._integrator.inputs
@@ -300,7 +299,7 @@ class Simulator:
                 water.reshape(substeps, 2)[:] = current
             return self._integrator()[0].reshape(substeps, 6)
         each = np.broadcast_to(forces, (substeps, 3))
-        return _integrate_floats(self.params.falcon, h, self.x, each, current)
+        return _integrate_numpy(self.params.falcon, h, self.x, each, current)
 
     def _check_substeps(self, points: np.ndarray, times: np.ndarray) -> None:
         """Keep the least clearance and the obstacles touched over the hull centres ``points`` (K, 2) [m]
@@ -323,13 +322,13 @@ class Simulator:
         first-order lag of time constant ``lag`` [s] towards f_cmd (exact: f(t) = f_cmd + (f₀ − f_cmd)
         e^(−t/T_f)); and whether the command was limited (envelope, or per thruster when saturating)."""
         falcon = self.params.falcon
-        b = falcon._thrust_array
+        b = falcon.thrust_array
         if self.params.thruster_saturation:
             target = allocate_thrust(command, falcon)  # B⁺τ clipped at ±thrust_max per thruster
             limited = not np.allclose(b @ target, command, rtol=0.0, atol=1e-9)
         else:
             bounded = np.clip(command, -self._envelope, self._envelope)
-            target = falcon._thrust_pinv @ bounded
+            target = falcon.thrust_pinv @ bounded
             limited = not np.array_equal(bounded, command)
         decay = math.exp(-h / lag)
         mean_weight = (lag / h) * (1.0 - decay)  # mean of e^(−t/T_f) over the substep

@@ -200,19 +200,19 @@ def test_the_default_plant_is_the_ideal_one_bit_for_bit():
 
 def test_the_plant_gives_the_same_bits_with_and_without_its_compiled_integrator():
     # The plant integrates through one CasADi function (simulator.plant_integrator) and falls back to the
-    # model on Python floats where that function would differ: both must be the numpy model, bit for bit,
+    # numpy model where that function would differ: both must give the same bits,
     # also with a thruster lag (a wrench per substep) and a varying current.
     from auv_core.water import CurrentParams
 
     params = SimParams(thruster_time_constant=0.1, substeps=7,
                        current=CurrentParams(velocity=(0.1, -0.2), sigma=0.05, time_constant=5.0, seed=3))
-    compiled, on_floats = Simulator(_scene(), params), Simulator(_scene(), params)
+    compiled, on_numpy = Simulator(_scene(), params), Simulator(_scene(), params)
     assert compiled._integrator is not None
-    on_floats._integrator = None
+    on_numpy._integrator = None
     for k in range(30):
         tau = [400.0 * np.sin(0.3 * k), 150.0 * np.cos(0.2 * k), 40.0 * np.sin(0.5 * k)]
-        assert compiled.step(tau).tobytes() == on_floats.step(tau).tobytes()
-        assert compiled.substep_positions.tobytes() == on_floats.substep_positions.tobytes()
+        assert compiled.step(tau).tobytes() == on_numpy.step(tau).tobytes()
+        assert compiled.substep_positions.tobytes() == on_numpy.substep_positions.tobytes()
     assert abs(compiled.x[5]) > 0.1 and compiled.x[3] > 0.1  # it turned and moved
 
 
