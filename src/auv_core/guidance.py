@@ -44,7 +44,6 @@ GUIDE_PATH = "guided"      # the aim is a point of the guide path
 GUIDE_NO_WAY = "no_way"    # the search found no way to the target on the current picture
 
 
-_NEIGHBOURS = ((0, 1), (1, 0), (1, 1), (1, -1))  # half of the 8-neighbourhood (the graph is undirected)
 _SNAP_CELLS = 6  # a blocked start/target cell is moved to the nearest free one within this many cells
 
 
@@ -232,8 +231,12 @@ def wait_search_ready(timeout: float = 10.0) -> None:
 
 def _dijkstra(start: np.ndarray, target: np.ndarray, free: np.ndarray, phi: np.ndarray, lo: np.ndarray,
               cell: float) -> tuple[np.ndarray, np.ndarray] | None:
-    """(cost-to-go field (ny, nx), path cells (K, 2) as (row, column) from start to target), or None."""
-    from scipy.sparse import coo_matrix  # lazily: see warm_search
+    """(cost-to-go field (ny, nx), path cells (K, 2) as (row, column) from start to target), or None.
+
+    One scipy Dijkstra from the target cell over the graph of :func:`_graph`. Guaranteed: the same
+    field and the same path, bit for bit, as scipy's undirected search over the graph given once per
+    edge (the implementation before issue 16; the oracle of test/core/test_guide_search.py)."""
+    from scipy.sparse import csr_matrix  # lazily: see warm_search
     from scipy.sparse.csgraph import dijkstra
 
     ny, nx = free.shape
@@ -241,29 +244,59 @@ def _dijkstra(start: np.ndarray, target: np.ndarray, free: np.ndarray, phi: np.n
     g = _snap(target, free, lo, cell)
     if s is None or g is None:
         return None
-    rows, cols, weights = [], [], []
-    index = np.arange(ny * nx).reshape(ny, nx)
-    for di, dj in _NEIGHBOURS:
-        i0, i1 = 0, ny - di
-        j0, j1 = max(0, -dj), nx - max(0, dj)
-        a = (slice(i0, i1), slice(j0, j1))
-        b = (slice(i0 + di, i1 + di), slice(j0 + dj, j1 + dj))
-        both = free[a] & free[b]
-        length = cell * math.hypot(di, dj)
-        rows.append(index[a][both])
-        cols.append(index[b][both])
-        weights.append(length * (1.0 + 0.5 * (phi[a][both] + phi[b][both])))
-    graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
-                       shape=(ny * nx, ny * nx)).tocsr()
-    dist, pred = dijkstra(graph, directed=False, indices=g[0] * nx + g[1], return_predecessors=True)
+    weights, neighbours, first = _graph(free, phi, cell)
+    graph = csr_matrix((weights, neighbours, first), shape=(ny * nx, ny * nx))
+    # The largest finite limit: a missing edge's ∞ weight exceeds it, so scipy never relaxes along it.
+    dist, pred = dijkstra(graph, directed=True, indices=g[0] * nx + g[1], return_predecessors=True,
+                          limit=_LIMIT)
     node = s[0] * nx + s[1]
     if not math.isfinite(dist[node]):
         return None
     path = [node]
-    while path[-1] != g[0] * nx + g[1]:
+    goal = g[0] * nx + g[1]
+    while path[-1] != goal:
         path.append(int(pred[path[-1]]))
-    cells = np.array([(k // nx, k % nx) for k in path], dtype=int)
+    cells = np.column_stack(np.divmod(np.array(path), nx))
     return np.asarray(dist).reshape(ny, nx), cells
+
+
+# A cell's 8 edge slots (row, column steps) in the order scipy's undirected Dijkstra relaxed them when
+# the graph held each edge once, from the cell with the lower index (before issue 16): the edges to the
+# 4 later neighbours by increasing index, then the edges from the 4 earlier ones by increasing index.
+# The same relaxations in the same order make the same heap, so the same distances and predecessors,
+# ties included. Slot 7 - k is slot k's reverse.
+_SLOTS = ((0, 1), (1, -1), (1, 0), (1, 1), (-1, -1), (-1, 0), (-1, 1), (0, -1))
+_LIMIT = float(np.finfo(float).max)
+
+
+def _graph(free: np.ndarray, phi: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The search graph in compressed-sparse-row form (weights [m], neighbour cells, each cell's first
+    slot): 8 slots per cell in the order of ``_SLOTS``, both directions of each edge stored (so the
+    search needs no transpose). An edge joins 8-neighbours a, b when both are free, weight =
+    length·(1 + (φ_a + φ_b)/2); a slot without an edge (a blocked cell, the grid's border) has weight ∞
+    (and, beyond the border, some cell of the grid as its neighbour), which the search's finite limit
+    never takes. Fixed 8 slots: no pass to drop the missing edges or count them per cell."""
+    ny, nx = free.shape
+    weights = np.full((ny, nx, 8), np.inf)
+    for k, (di, dj) in enumerate(_SLOTS[:4]):
+        a, b = _shifted(ny, nx, di, dj)
+        length = cell * math.hypot(di, dj)
+        # φ_a + φ_b seen from either end: addition commutes, so both directions carry the same weight.
+        w = np.where(free[a] & free[b], length * (1.0 + 0.5 * (phi[a] + phi[b])), np.inf)
+        weights[a + (k,)] = w
+        weights[b + (7 - k,)] = w
+    step = np.array([di * nx + dj for di, dj in _SLOTS], dtype=np.int32)  # neighbour's index − cell's
+    neighbours = np.arange(ny * nx, dtype=np.int32)[:, None] + step
+    np.clip(neighbours, 0, ny * nx - 1, out=neighbours)  # scipy does not check the indices' range
+    first = np.arange(0, 8 * ny * nx + 1, 8, dtype=np.int32)
+    return weights.ravel(), neighbours.ravel(), first
+
+
+def _shifted(ny: int, nx: int, di: int, dj: int) -> tuple[tuple[slice, slice], tuple[slice, slice]]:
+    """Slices (a, b) of an (ny, nx) grid such that b[k] is a[k]'s neighbour (di, dj) rows, columns on."""
+    a = (slice(max(0, -di), ny - max(0, di)), slice(max(0, -dj), nx - max(0, dj)))
+    b = (slice(max(0, di), ny - max(0, -di)), slice(max(0, dj), nx - max(0, -dj)))
+    return a, b
 
 
 def _snap(xy: np.ndarray, free: np.ndarray, lo: np.ndarray, cell: float) -> tuple[int, int] | None:
