@@ -6,7 +6,8 @@ For each message a lock-step step publishes, the CPU time [µs] of building it w
 function and serializing it (what ``publisher.publish(msg)`` costs in Python and rclpy's C conversion)
 against producing the same message's bytes (what ``publish(bytes)`` is handed), on fig4-like values
 (two obstacles, a planner status of 30 values of which a third change per step). Also the parse side
-of the conversion functions a node runs on what it takes. Timed with ``time.process_time`` (CPU, so
+of the conversion functions a node runs on what it takes, and the reading of what an Inbox takes
+(rclpy's deserialization against ``auv_msgs_py.cdr_read``). Timed with ``time.process_time`` (CPU, so
 the other jobs of a shared machine count less), the best of 3 rounds of ``--repeat`` calls.
 """
 
@@ -16,17 +17,18 @@ import argparse
 import json
 import time
 from collections.abc import Callable
+from functools import partial
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 
 from auv_core.obstacles import ObstacleState
 from auv_core.plan import Plan
+from auv_msgs_py import cdr_read, wire
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
-from auv_msgs_py import wire
 from auv_msgs_py.tf import tf_message
 
 
@@ -101,6 +103,14 @@ def measure(repeat: int) -> dict[str, dict[str, float]]:
                      ("parse state_from_odometry", lambda: cv.state_from_odometry(odom_msg)),
                      ("parse path_poses_from_msg (25 poses)", lambda: cv.path_poses_from_msg(path))):
         out[name] = {"us": _cpu_us(fn, max(1, repeat // 5))}
+    # What an Inbox takes: rclpy's deserialization ("usual") against auv_msgs_py.cdr_read ("bytes").
+    readers: tuple[tuple[str, object, Callable[[bytes], object]], ...] = (
+        ("read odom (Odometry)", odom_msg, cdr_read.odometry),
+        ("read obstacles (MarkerArray, 2 obstacles)", marker_msg, cdr_read.marker_array))
+    for name, msg, read in readers:
+        data = serialize_message(msg)
+        out[name] = {"usual_us": _cpu_us(partial(deserialize_message, data, type(msg)), repeat),
+                     "bytes_us": _cpu_us(partial(read, data), repeat)}
     return out
 
 

@@ -1,25 +1,29 @@
-"""Reading a serialized visualization_msgs/MarkerArray straight from its CDR bytes.
+"""Reading a serialized visualization_msgs/MarkerArray or nav_msgs/Odometry straight from its CDR bytes.
 
 rclpy's ``deserialize_message`` builds every nested message through its generated Python class (each
 ``__init__`` imports its field types and checks every value in Python setters): for the five-marker
 obstacle array the planner takes every step that was ≈ 0.15–0.27 ms, the largest cost left in its
-step (docs/PERFORMANCE.md). :func:`marker_array` reads the same bytes into light objects with the
+step (docs/PERFORMANCE.md); an odometry ≈ 70 µs, read by the planner and the tracker every step.
+:func:`marker_array` and :func:`odometry` read the same bytes into light objects with the
 message's attribute names (``types.SimpleNamespace``s: ``markers[i].header.frame_id``,
-``.pose.position.x``, ``.points[k].y``, …), so ``conversions.obstacles_from_markers`` runs on them
-unchanged: every check, its order and its message stay where they are.
+``.pose.position.x``, ``.points[k].y``, …), so ``conversions.obstacles_from_markers`` and
+``conversions.state_from_odometry`` run on them unchanged: every check, its order and its message
+stay where they are.
 
 It reads plain little-endian CDR (encapsulation 0x0001: what Fast DDS writes for ROS 2), with the
 alignment rules of XCDR1 (each primitive aligned to its size from the start of the payload). Anything
 else — another encapsulation, a length running past the end, a string without its NUL or not UTF-8,
 bytes left over — raises :class:`Unreadable`, and the Inbox then deserializes the message the usual
 way, which gives the authoritative value or error. So this reader only has to be right where it
-succeeds, and that is tested against rclpy on random and corrupted arrays (test/msgs/test_cdr_read.py).
+succeeds, and that is tested against rclpy on random and corrupted messages (test/msgs/test_cdr_read.py).
 """
 
 from __future__ import annotations
 
 import struct
 from types import SimpleNamespace as Obj
+
+import numpy as np
 
 _CDR_LE = b"\x00\x01"  # encapsulation kind of plain little-endian CDR (then two option bytes)
 
@@ -30,6 +34,9 @@ _F64x3 = struct.Struct("<3d")
 _F64x4 = struct.Struct("<4d")
 _F32x4 = struct.Struct("<4f")
 _F32x2 = struct.Struct("<2f")
+# An odometry's numbers after its child_frame_id, from their 8-aligned start: pose (position,
+# orientation), its covariance (36), twist (linear, angular), its covariance (36); no padding inside.
+_ODOMETRY_BLOCK = struct.Struct("<85d")
 # A marker's fixed block after id/type/action, from its 8-aligned start: pose (position, orientation),
 # scale, color, lifetime, frame_locked; no padding inside it.
 _MARKER_BLOCK = struct.Struct("<10d4fiI?")
@@ -148,3 +155,23 @@ def marker_array(data: bytes) -> Obj:
     if reader.end - reader.pos > 3:
         raise Unreadable("bytes after the message")
     return Obj(markers=markers)
+
+
+def odometry(data: bytes) -> Obj:
+    """A serialized nav_msgs/Odometry as light objects (``header``, ``child_frame_id``,
+    ``pose.pose.position/orientation``, ``pose.covariance``, ``twist.twist.linear/angular``,
+    ``twist.covariance``: the message's names); raises :class:`Unreadable` where the usual
+    deserialization has to decide. rclpy builds ≈ 10 nested objects and two 36-element arrays for one
+    odometry (≈ 70 µs here); every node reads one per step."""
+    reader = _Reader(data)
+    header = reader.header()
+    child_frame_id = reader.string()
+    v = reader.take(_ODOMETRY_BLOCK, 8)
+    if reader.end - reader.pos > 3:  # as marker_array: at most the trailing padding
+        raise Unreadable("bytes after the message")
+    pose = Obj(position=Obj(x=v[0], y=v[1], z=v[2]), orientation=Obj(x=v[3], y=v[4], z=v[5], w=v[6]))
+    twist = Obj(linear=Obj(x=v[43], y=v[44], z=v[45]), angular=Obj(x=v[46], y=v[47], z=v[48]))
+    # The covariances as rclpy gives them (float64 arrays); no conversion reads them.
+    return Obj(header=header, child_frame_id=child_frame_id,
+               pose=Obj(pose=pose, covariance=np.array(v[7:43])),
+               twist=Obj(twist=twist, covariance=np.array(v[49:85])))

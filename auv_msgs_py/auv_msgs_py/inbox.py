@@ -124,18 +124,20 @@ def marker_count(data: bytes) -> int | None:
 def _reader_for(msg_type) -> Callable[[bytes], object]:
     """bytes -> message: :mod:`cdr_read`'s reader where there is one for the type (the usual
     deserialization where it cannot read the bytes), else rclpy's deserialization."""
+    from nav_msgs.msg import Odometry
     from visualization_msgs.msg import MarkerArray
 
-    from .cdr_read import Unreadable, marker_array
+    from .cdr_read import Unreadable, marker_array, odometry
 
-    if msg_type is not MarkerArray:
+    reader = {MarkerArray: marker_array, Odometry: odometry}.get(msg_type)
+    if reader is None:
         return lambda data: deserialize_message(data, msg_type)
 
     def read(data: bytes) -> object:
         try:
-            return marker_array(data)
+            return reader(data)
         except Unreadable:
-            return deserialize_message(data, MarkerArray)
+            return deserialize_message(data, msg_type)
 
     return read
 

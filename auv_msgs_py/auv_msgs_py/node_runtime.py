@@ -94,9 +94,10 @@ TRACE_ENV = "AUV_STEP_TRACE_DIR"
 class StepTrace:
     """Timestamps (CLOCK_MONOTONIC [s], one clock for every process of the host) of what a node does
     with each message, to follow one lock-step step across processes: ``take <topic>`` when an Inbox
-    starts checking a message, ``run <function>`` when the control thread starts a posted call, ``done
-    <function>`` when it returns, ``pub <topic>`` when a message is handed to rclpy. Enabled by
-    :data:`TRACE_ENV` (off by default: it wraps those three methods); ``dump(name)`` writes
+    starts checking a message, ``post <topic>`` when it hands the accepted value to the control loop,
+    ``run <function>`` when the control thread starts a posted call, ``done <function>`` when it
+    returns, ``pub <topic>`` when a message is handed to rclpy. Enabled by :data:`TRACE_ENV` (off by
+    default: it wraps those four methods); ``dump(name)`` writes
     ``<dir>/<name>-<pid>.trace.json``: a list of [t, event]."""
 
     def __init__(self, directory: str) -> None:
@@ -128,6 +129,13 @@ class StepTrace:
             finally:
                 note((clock(), f"done {name}"))
 
+        post = ControlLoop.post
+
+        def traced_post(loop, key, fn, *args, keep=1):
+            note((clock(), f"post {getattr(key, 'resolved', key)}"))
+            return post(loop, key, fn, *args, keep=keep)
+
+        ControlLoop.post = traced_post  # type: ignore[method-assign]
         Publisher.publish = traced_publish  # type: ignore[method-assign]
         Inbox.handle = traced_handle  # type: ignore[method-assign]
         ControlLoop._call = traced_call  # type: ignore[method-assign, assignment]
@@ -326,6 +334,7 @@ class ControlLoop:
 
     def __init__(self, node, group, on_error: Callable[[BaseException], None] | None = None):
         self._node = node
+        self.group = group  # the control thread's group (an Inbox of a step's trigger input waits in it)
         self._lock = threading.Lock()
         self._queue: OrderedDict = OrderedDict()
         self._idle: OrderedDict = OrderedDict()

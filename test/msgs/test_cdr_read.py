@@ -1,23 +1,26 @@
-"""auv_msgs_py.cdr_read: a MarkerArray read from its CDR bytes is the message rclpy deserializes, field
-by field, for random arrays; corrupted bytes it reads give what rclpy gives, and what rclpy refuses it
-refuses too; the Inbox's reader hands the obstacle conversion the same obstacles and errors."""
+"""auv_msgs_py.cdr_read: a MarkerArray or an Odometry read from its CDR bytes is the message rclpy
+deserializes, field by field, for random messages; corrupted bytes it reads give what rclpy gives, and
+what rclpy refuses it refuses too; the Inbox's reader hands the obstacle and odometry conversions the
+same values and errors."""
 
 from __future__ import annotations
 
 import array
 import math
 import random
+from functools import partial
 
 import numpy as np
 import pytest
 from geometry_msgs.msg import Point
+from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray, UVCoordinate
 
 from auv_core.obstacles import ObstacleState
 from auv_msgs_py import conversions as cv
-from auv_msgs_py.cdr_read import Unreadable, marker_array
+from auv_msgs_py.cdr_read import Unreadable, marker_array, odometry
 from auv_msgs_py.conversions import MessageRejected
 from auv_msgs_py.inbox import _reader_for
 
@@ -87,11 +90,39 @@ def test_a_random_array_reads_as_rclpy_deserializes_it(seed):
     assert plain(marker_array(data)) == plain(deserialize_message(data, MarkerArray))
 
 
-def test_corrupted_bytes_read_as_rclpy_reads_them_or_are_left_to_it():
+def random_odometry(rng: random.Random) -> Odometry:
+    m = Odometry()
+    m.header.stamp.sec = rng.randint(-2**31, 2**31 - 1)
+    m.header.stamp.nanosec = rng.randint(0, 2**32 - 1)
+    m.header.frame_id = rng.choice(WORDS)
+    m.child_frame_id = rng.choice(WORDS)
+    p, o = m.pose.pose.position, m.pose.pose.orientation
+    p.x, p.y, p.z = (_float(rng) for _ in range(3))
+    o.x, o.y, o.z, o.w = (_float(rng) for _ in range(4))
+    for part in (m.twist.twist.linear, m.twist.twist.angular):
+        part.x, part.y, part.z = (_float(rng) for _ in range(3))
+    m.pose.covariance = [_float(rng) for _ in range(36)]
+    m.twist.covariance = [_float(rng) for _ in range(36)]
+    return m
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_a_random_odometry_reads_as_rclpy_deserializes_it(seed):
+    data = serialize_message(random_odometry(random.Random(seed)))
+    assert plain(odometry(data)) == plain(deserialize_message(data, Odometry))
+
+
+def _random_array(rng: random.Random) -> MarkerArray:
+    return MarkerArray(markers=[random_marker(rng) for _ in range(2)])
+
+
+@pytest.mark.parametrize(("make", "msg_type", "read"), [(_random_array, MarkerArray, marker_array),
+                                                        (random_odometry, Odometry, odometry)])
+def test_corrupted_bytes_read_as_rclpy_reads_them_or_are_left_to_it(make, msg_type, read):
     rng = random.Random(7)
     checked = refused_by_both = 0
     for _ in range(400):
-        data = bytearray(serialize_message(MarkerArray(markers=[random_marker(rng) for _ in range(2)])))
+        data = bytearray(serialize_message(make(rng)))
         kind = rng.randrange(3)
         if kind == 0:
             data = data[:rng.randrange(len(data))]  # truncated
@@ -99,11 +130,11 @@ def test_corrupted_bytes_read_as_rclpy_reads_them_or_are_left_to_it():
             for _ in range(rng.randint(1, 4)):
                 data[rng.randrange(4, len(data))] = rng.randrange(256)
         try:
-            expected = plain(deserialize_message(bytes(data), MarkerArray))
+            expected = plain(deserialize_message(bytes(data), msg_type))
         except Exception:
             expected = None
         try:
-            got = plain(marker_array(bytes(data)))
+            got = plain(read(bytes(data)))
         except Unreadable:
             got = None
         if expected is None:
@@ -115,12 +146,15 @@ def test_corrupted_bytes_read_as_rclpy_reads_them_or_are_left_to_it():
     assert checked > 50 and refused_by_both > 50
 
 
-def test_other_encodings_are_left_to_rclpy():
-    data = serialize_message(MarkerArray(markers=[random_marker(random.Random(1))]))
+@pytest.mark.parametrize(("msg", "read"), [
+    (MarkerArray(markers=[random_marker(random.Random(1))]), marker_array),
+    (random_odometry(random.Random(1)), odometry)])
+def test_other_encodings_are_left_to_rclpy(msg, read):
+    data = serialize_message(msg)
     with pytest.raises(Unreadable):
-        marker_array(b"\x00\x00" + data[2:])  # big-endian CDR: not this reader's
+        read(b"\x00\x00" + data[2:])  # big-endian CDR: not this reader's
     with pytest.raises(Unreadable):
-        marker_array(data + b"\x00" * 8)  # more than the padding after it
+        read(data + b"\x00" * 8)  # more than the padding after it
 
 
 def _obstacles():
@@ -145,3 +179,27 @@ def test_the_inbox_reader_gives_the_conversion_the_same_obstacles_and_refusals()
     # Bytes the reader leaves to rclpy still arrive (read the usual way).
     padded = read(data + b"\x00" * 8)
     assert cv.obstacles_from_markers(padded, "map") == cv.obstacles_from_markers(good, "map")
+
+
+def test_the_inbox_reader_gives_the_odometry_conversion_the_same_state_and_refusals():
+    read = _reader_for(Odometry)
+    convert = partial(cv.state_from_odometry, world_frame="map", body_frame="base_link")
+    good = cv.state_to_odometry(np.array([1.0, -2.0, 0.3, 0.5, -0.1, 0.05]), 4.2, "map", "base_link")
+    data = serialize_message(good)
+    assert np.array_equal(convert(read(data)), convert(good))
+    rng = random.Random(3)
+    refusals = 0
+    for _ in range(200):  # random field values: the same state or the same refusal (field, value, why)
+        msg = random_odometry(rng)
+        msg.header.frame_id = rng.choice(["map", "map", "odom"])
+        msg.child_frame_id = rng.choice(["base_link", "base_link", ""])
+        try:
+            usual = convert(msg)
+        except MessageRejected as err:
+            with pytest.raises(MessageRejected) as fast:
+                convert(read(serialize_message(msg)))
+            assert str(fast.value) == str(err)
+            refusals += 1
+        else:
+            assert np.array_equal(convert(read(serialize_message(msg))), usual, equal_nan=True)
+    assert refusals > 20

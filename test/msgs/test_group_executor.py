@@ -238,6 +238,16 @@ def test_spin_until_future_complete_returns_when_the_answer_comes(spun, domain):
     try:
         client = node.create_client(GetState, "/managed_test/get_state")
         assert client.wait_for_service(timeout_sec=WAIT_S)
+        # Answered once first: a service is "available" when its request reader matched, but its
+        # response writer may not have matched this client yet (discovery is not symmetric), and a
+        # request sent then is answered to nobody: a wait without a timeout would never end (seen
+        # under load when this test ran after test_inbox.py).
+        for _ in range(10):
+            first = client.call_async(GetState.Request())
+            rclpy.spin_until_future_complete(node, first, executor=executor, timeout_sec=1.0)
+            if first.done():
+                break
+        assert first.done(), "the service never answered"
         for timeout in (None, WAIT_S):
             future = client.call_async(GetState.Request())
             finished = threading.Event()
