@@ -99,15 +99,17 @@ def segment_clear(a: np.ndarray, b: np.ndarray, o: np.ndarray, radii: np.ndarray
     return ok
 
 
-def _sweep_distance(cx: np.ndarray, cy: np.ndarray, o: np.ndarray, sweep: float) -> np.ndarray:
-    """Distance [m] from points (N,) to each obstacle's swept segment c_j → c_j + w_j·sweep: (N, M)."""
-    ax, ay = o[:, 0], o[:, 1]
-    dx, dy = o[:, 2] * sweep, o[:, 3] * sweep
+def _sweep_distance(x: np.ndarray, y: np.ndarray, ob: np.ndarray, sweep: float) -> np.ndarray:
+    """Distance [m] from the grid points (column centres x (1, n), row centres y (m, 1)) to obstacle
+    ``ob``'s swept segment c → c + w·sweep: (m, n)."""
+    ex, ey = x - ob[0], y - ob[1]
+    dx, dy = ob[2] * sweep, ob[3] * sweep
     length2 = dx * dx + dy * dy
-    safe = np.where(length2 > 1e-18, length2, 1.0)
-    s = ((cx[:, None] - ax) * dx + (cy[:, None] - ay) * dy) / safe
-    s = np.where(length2 > 1e-18, np.clip(s, 0.0, 1.0), 0.0)
-    distance: np.ndarray = np.hypot(cx[:, None] - ax - s * dx, cy[:, None] - ay - s * dy)
+    if length2 <= 1e-18:  # still, or no sweep: the distance to the centre
+        still: np.ndarray = np.hypot(ex, ey)
+        return still
+    s = np.clip((ex * dx + ey * dy) / length2, 0.0, 1.0)
+    distance: np.ndarray = np.hypot(ex - s * dx, ey - s * dy)
     return distance
 
 
@@ -128,8 +130,7 @@ def _clearance_field(gx: np.ndarray, gy: np.ndarray, o: np.ndarray, radii: np.nd
         r1 = min(gy.size, int(math.ceil((y1 + grow - gy[0]) / cell)) + 1)
         if c0 >= c1 or r0 >= r1:
             continue
-        wx, wy = np.meshgrid(gx[c0:c1], gy[r0:r1])
-        d = _sweep_distance(wx.ravel(), wy.ravel(), o[j:j + 1], sweep)[:, 0].reshape(wx.shape) - radii[j]
+        d = _sweep_distance(gx[None, c0:c1], gy[r0:r1, None], o[j], sweep) - radii[j]
         np.minimum(clear[r0:r1, c0:c1], d, out=clear[r0:r1, c0:c1])
     return clear
 
@@ -170,9 +171,7 @@ def search_guide(start: np.ndarray, target: np.ndarray, o: np.ndarray, params: P
         clear = _clearance_field(gx, gy, o, radii, sweep, 3.0 * pr.guide_clearance_scale + cell)
         free = clear >= -0.5 * cell
         phi = pr.guide_clearance_weight * np.exp(-np.maximum(clear, 0.0) / pr.guide_clearance_scale)
-        for px, py in penalties:
-            phi = phi + pr.guide_stall_penalty * (np.hypot(gx[None, :] - px, gy[:, None] - py)
-                                                  <= pr.guide_stall_radius)
+        _add_stall_penalties(phi, gx, gy, cell, penalties, pr.guide_stall_penalty, pr.guide_stall_radius)
         found = _dijkstra(start, target, free, phi, lo, cell)
         if found is not None:
             field, path_cells = found
@@ -184,6 +183,24 @@ def search_guide(start: np.ndarray, target: np.ndarray, o: np.ndarray, params: P
             return GuidePath(points, arc, cost, field, (float(lo[0]), float(lo[1])), cell, swept,
                              nx * ny, time.perf_counter() - started)
     return None
+
+
+def _add_stall_penalties(phi: np.ndarray, gx: np.ndarray, gy: np.ndarray, cell: float,
+                         penalties: list[tuple[float, float]] | tuple[()], penalty: float,
+                         radius: float) -> None:
+    """Add ``penalty`` [1] to φ (ny, nx), in place, at the cells within ``radius`` [m] of each place
+    (x, y) [m] in ``penalties``: each over the cells its disc can reach (a cell further off gains
+    exactly 0 from the same sum over the whole grid)."""
+    for px, py in penalties:
+        if not (math.isfinite(px) and math.isfinite(py)):
+            continue  # no cell is within any distance of it
+        c0 = max(0, int(math.floor((px - radius - gx[0]) / cell)) - 1)
+        c1 = min(gx.size, int(math.ceil((px + radius - gx[0]) / cell)) + 2)
+        r0 = max(0, int(math.floor((py - radius - gy[0]) / cell)) - 1)
+        r1 = min(gy.size, int(math.ceil((py + radius - gy[0]) / cell)) + 2)
+        if c0 < c1 and r0 < r1:
+            window = phi[r0:r1, c0:c1]
+            window += penalty * (np.hypot(gx[None, c0:c1] - px, gy[r0:r1, None] - py) <= radius)
 
 
 def require_search() -> None:

@@ -190,6 +190,8 @@ def _random_picture(seed):
     elif kind == 4:          # open water but for one circle: uniform edge costs, many equal-cost paths
         o = o[:1]
     penalties = [tuple(start + s * (target - start)) for s in rng.uniform(0.2, 0.8, int(rng.integers(0, 4)))]
+    if seed % 3 == 0:        # anywhere: near the box's border, or outside it
+        penalties.append(tuple(rng.uniform(-15.0, 15.0, 2)))
     params = PlannerParams(guide_max_cells=int(rng.choice([400, 3000, 20000])),
                            guide_sweep=float(rng.choice([0.0, 2.0, 6.0])))
     return f"random-{seed}", start, target, o, params, penalties
@@ -240,3 +242,15 @@ def test_the_graph_on_thin_and_tiny_grids_gives_the_old_distances_and_path(shape
     assert (new is None) == (old is None)
     if new is not None:
         assert np.array_equal(new[0], old[0]) and np.array_equal(new[1], old[1])
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (1, 5), (4, 1), (3, 3), (40, 57)])
+def test_every_slot_of_the_graph_points_into_the_grid(shape):
+    """scipy does not check a sparse graph's indices: a slot beyond the border must still name a cell
+    (with weight ∞), or the search reads outside its arrays."""
+    free = np.ones(shape, dtype=bool)
+    weights, neighbours, first = guidance._graph(free, np.zeros(shape), 0.1)
+    assert neighbours.min() >= 0 and neighbours.max() < free.size
+    assert weights.size == neighbours.size == first[-1] == 8 * free.size
+    m, n = shape  # every slot with a neighbour is an edge: 8 per cell less the border's
+    assert np.isfinite(weights).sum() == 8 * m * n - 6 * (m + n) + 4
