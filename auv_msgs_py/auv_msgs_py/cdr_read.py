@@ -37,6 +37,9 @@ _F32x2 = struct.Struct("<2f")
 # An odometry's numbers after its child_frame_id, from their 8-aligned start: pose (position,
 # orientation), its covariance (36), twist (linear, angular), its covariance (36); no padding inside.
 _ODOMETRY_BLOCK = struct.Struct("<85d")
+_F64x7 = struct.Struct("<7d")  # a Pose: position (x, y, z), orientation (x, y, z, w)
+# The fewest bytes a PoseStamped takes: stamp 8, frame_id's length 4 (an empty string, no NUL), pose 56.
+_POSE_STAMPED_MIN = 68
 # A marker's fixed block after id/type/action, from its 8-aligned start: pose (position, orientation),
 # scale, color, lifetime, frame_locked; no padding inside it.
 _MARKER_BLOCK = struct.Struct("<10d4fiI?")
@@ -86,6 +89,8 @@ class _Reader:
         raw = self.data[pos:pos + n]
         if raw[-1] != 0:
             raise Unreadable("string without its NUL")
+        if raw.find(0, 0, n - 1) >= 0:  # rclpy's string ends at its first NUL
+            raise Unreadable("NUL inside a string")
         self.pos = pos + n
         try:
             return raw[:-1].decode("utf-8")
@@ -144,16 +149,27 @@ class _Reader:
                    mesh_use_embedded_materials=self.boolean())
 
 
+    def pose_stamped(self) -> Obj:
+        header = self.header()
+        px, py, pz, qx, qy, qz, qw = self.take(_F64x7, 8)
+        return Obj(header=header, pose=Obj(position=Obj(x=px, y=py, z=pz),
+                                           orientation=Obj(x=qx, y=qy, z=qz, w=qw)))
+
+
+def _end(reader: _Reader) -> None:
+    # At most the padding to a multiple of 4 may follow (rclpy leaves it uninitialised); anything more
+    # is not what was written.
+    if reader.end - reader.pos > 3:
+        raise Unreadable("bytes after the message")
+
+
 def marker_array(data: bytes) -> Obj:
     """A serialized visualization_msgs/MarkerArray as light objects (module docstring); raises
     :class:`Unreadable` where the usual deserialization has to decide."""
     reader = _Reader(data)
     n = reader.count(4)
     markers = [reader.marker() for _ in range(n)]
-    # At most the padding to a multiple of 4 may follow (rclpy leaves it uninitialised); anything more
-    # is not what was written.
-    if reader.end - reader.pos > 3:
-        raise Unreadable("bytes after the message")
+    _end(reader)
     return Obj(markers=markers)
 
 
@@ -167,11 +183,21 @@ def odometry(data: bytes) -> Obj:
     header = reader.header()
     child_frame_id = reader.string()
     v = reader.take(_ODOMETRY_BLOCK, 8)
-    if reader.end - reader.pos > 3:  # as marker_array: at most the trailing padding
-        raise Unreadable("bytes after the message")
+    _end(reader)
     pose = Obj(position=Obj(x=v[0], y=v[1], z=v[2]), orientation=Obj(x=v[3], y=v[4], z=v[5], w=v[6]))
     twist = Obj(linear=Obj(x=v[43], y=v[44], z=v[45]), angular=Obj(x=v[46], y=v[47], z=v[48]))
     # The covariances as rclpy gives them (float64 arrays); no conversion reads them.
     return Obj(header=header, child_frame_id=child_frame_id,
                pose=Obj(pose=pose, covariance=np.array(v[7:43])),
                twist=Obj(twist=twist, covariance=np.array(v[49:85])))
+
+
+def path(data: bytes) -> Obj:
+    """A serialized nav_msgs/Path as light objects (``header.frame_id``, ``header.stamp.sec``,
+    ``poses[i].header``, ``poses[i].pose.position.x``, ``.pose.orientation.w``, …); raises
+    :class:`Unreadable` where the usual deserialization has to decide."""
+    reader = _Reader(data)
+    header = reader.header()
+    poses = [reader.pose_stamped() for _ in range(reader.count(_POSE_STAMPED_MIN))]
+    _end(reader)
+    return Obj(header=header, poses=poses)

@@ -299,25 +299,46 @@ def world_velocity(x) -> tuple[float, float]:
 # --- Plan <-> Path ------------------------------------------------------------------------------
 
 
+def _outgoing_plan(plan: Plan) -> tuple[list[float], list[float]]:
+    """A plan's times [s] and its poses' (x [m], y [m], ψ [rad]) rows flattened, as the floats put on
+    the wire. A Plan refuses non-finite values when built; one changed in place after that is refused
+    here, as every outgoing state is (:func:`_outgoing_finite`)."""
+    times = _outgoing_finite("plan", plan.times.tolist())
+    return times, _outgoing_finite("plan", plan.poses.ravel().tolist())
+
+
+def path_stamp(plan: Plan) -> Time:
+    """The header stamp of the plan's Path: its first pose's time."""
+    return sec_to_time(float(plan.times[0]))
+
+
 def plan_to_path(plan: Plan, world_frame=WORLD_FRAME) -> Path:
-    """Core Plan -> nav_msgs/Path; each pose stamped with its planned time, header with the first."""
+    """Core Plan -> nav_msgs/Path; each pose stamped with its planned time, header with the first
+    (a non-finite value refused). ``wire.PathWire`` gives this message's bytes."""
+    times, flat = _outgoing_plan(plan)
     msg = Path()
     msg.header.frame_id = world_frame
-    msg.header.stamp = sec_to_time(float(plan.times[0]))
-    for t, (x, y, psi) in zip(plan.times, plan.poses, strict=True):
+    msg.header.stamp = path_stamp(plan)
+    for k, t in enumerate(times):
+        x, y, psi = flat[3 * k:3 * k + 3]
         pose = PoseStamped()
         pose.header.frame_id = world_frame
-        pose.header.stamp = sec_to_time(float(t))
-        pose.pose.position.x = float(x)
-        pose.pose.position.y = float(y)
-        pose.pose.orientation = quaternion_from_yaw(float(psi))
+        pose.header.stamp = sec_to_time(t)
+        pose.pose.position.x = x
+        pose.pose.position.y = y
+        pose.pose.orientation = quaternion_from_yaw(psi)
         msg.poses.append(pose)
     return msg
 
 
+def station_plan(pose, t: float) -> Plan:
+    """A one-pose plan: "hold this pose (x [m], y [m], ψ [rad]) from t [s] on" (the planner's stop)."""
+    return Plan([t], np.asarray(pose, dtype=float).reshape(1, 3))
+
+
 def station_path(pose, t: float, world_frame=WORLD_FRAME) -> Path:
-    """A one-pose path: "hold this pose from t on" (the planner's stop)."""
-    return plan_to_path(Plan([t], np.asarray(pose, dtype=float).reshape(1, 3)), world_frame)
+    """The Path of :func:`station_plan`."""
+    return plan_to_path(station_plan(pose, t), world_frame)
 
 
 def path_poses_from_msg(msg: Path, world_frame: str | None = WORLD_FRAME, *,

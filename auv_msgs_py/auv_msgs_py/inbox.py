@@ -124,12 +124,12 @@ def marker_count(data: bytes) -> int | None:
 def _reader_for(msg_type) -> Callable[[bytes], object]:
     """bytes -> message: :mod:`cdr_read`'s reader where there is one for the type (the usual
     deserialization where it cannot read the bytes), else rclpy's deserialization."""
-    from nav_msgs.msg import Odometry
+    from nav_msgs.msg import Odometry, Path
     from visualization_msgs.msg import MarkerArray
 
-    from .cdr_read import Unreadable, marker_array, odometry
+    from .cdr_read import Unreadable, marker_array, odometry, path
 
-    reader = {MarkerArray: marker_array, Odometry: odometry}.get(msg_type)
+    reader = {MarkerArray: marker_array, Odometry: odometry, Path: path}.get(msg_type)
     if reader is None:
         return lambda data: deserialize_message(data, msg_type)
 

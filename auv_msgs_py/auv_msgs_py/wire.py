@@ -31,8 +31,11 @@ from collections import OrderedDict
 from collections.abc import Callable, Hashable, Sequence
 from types import SimpleNamespace
 
+import numpy as np
 from builtin_interfaces.msg import Time
 from rclpy.serialization import deserialize_message, serialize_message
+
+from auv_core.plan import Plan
 
 from . import conversions as cv
 from .frames import DEFAULT_FRAMES, Frames
@@ -306,6 +309,56 @@ class ThrustWire(_Builder):
 
         return self._serialized(n, values, codes, dict.fromkeys(codes, 1), build,
                                 lambda: cv.thrust_to_msg(forces))
+
+
+_POSE_SLOTS = (("sec", "i"), ("nanosec", "I"), ("x", "d"), ("y", "d"), ("qz", "d"), ("qw", "d"))
+
+
+class PathWire(_Builder):
+    """nav_msgs/Path of a plan as bytes, identical to ``serialize_message(conversions.plan_to_path(
+    plan, world_frame))`` (a non-finite plan refused the same way, ``conversions._outgoing_plan``); one
+    layout per number of poses (the frame is this builder's). The station path is the Path of
+    ``conversions.station_plan``."""
+
+    def __init__(self, world_frame: str = WORLD_FRAME) -> None:
+        super().__init__()
+        self.world_frame = world_frame
+        self._slots: dict[int, tuple[tuple[str, ...], dict[str, str], dict[str, int]]] = {}
+
+    def _layout(self, n: int) -> tuple[tuple[str, ...], dict[str, str], dict[str, int]]:
+        """Slot names in value order (per pose: sec, nanosec, x, y, qz, qw), codes and counts."""
+        if n not in self._slots:
+            names = tuple(f"{name}{k}" for k in range(n) for name, _code in _POSE_SLOTS)
+            codes = {f"{name}{k}": code for k in range(n) for name, code in _POSE_SLOTS}
+            counts = dict.fromkeys(codes, 1)
+            counts["sec0"] = counts["nanosec0"] = 2  # the header's stamp is the first pose's
+            self._slots[n] = names, codes, counts
+            while len(self._slots) > MAX_LAYOUTS:
+                del self._slots[next(iter(self._slots))]
+        return self._slots[n]
+
+    def serialized(self, plan) -> bytes:
+        times, flat = cv._outgoing_plan(plan)
+        n = len(times)
+        names, codes, counts = self._layout(n)
+        numbers: list[float | int] = []
+        for k, t in enumerate(times):
+            # The same expressions as conversions.plan_to_path, so the same integers and doubles.
+            q = cv.quaternion_from_yaw(flat[3 * k + 2])
+            numbers.extend((*_stamp_values(t), flat[3 * k], flat[3 * k + 1], q.z, q.w))
+        values = dict(zip(names, numbers, strict=True))
+
+        def build(v):
+            msg = cv.plan_to_path(Plan(np.arange(n, dtype=float), np.zeros((n, 3))), self.world_frame)
+            msg.header.stamp = Time(sec=v["sec0"], nanosec=v["nanosec0"])
+            for k, pose in enumerate(msg.poses):
+                pose.header.stamp = Time(sec=v[f"sec{k}"], nanosec=v[f"nanosec{k}"])
+                pose.pose.position.x, pose.pose.position.y = v[f"x{k}"], v[f"y{k}"]
+                pose.pose.orientation.z, pose.pose.orientation.w = v[f"qz{k}"], v[f"qw{k}"]
+            return msg
+
+        return self._serialized(n, values, codes, counts, build,
+                                lambda: cv.plan_to_path(plan, self.world_frame))
 
 
 def planner_step_serialized(t: float, plan_stamp: Time | None) -> bytes:

@@ -81,7 +81,7 @@ from auv_msgs_py.node_runtime import (
     steady_clock,
 )
 from auv_msgs_py.params import READ_ONLY_PARAMETERS, declare_dataclass, refuse_undeclared
-from auv_msgs_py.wire import ObstacleWire, planner_step_serialized
+from auv_msgs_py.wire import ObstacleWire, PathWire, planner_step_serialized
 
 #: The diagnostics task of the planner's own status.
 TASK = "planning"
@@ -230,6 +230,7 @@ class PlannerNode(ManagedNode):
         # (docs/PERFORMANCE.md, start-up).
         wait_search_ready()
         self.path_pub = self.create_lifecycle_publisher(Path, topics.PLAN, topics.LATCHED_QOS)
+        self.path_wire = PathWire(self.frames.world)
         self.step_pub = self.create_lifecycle_publisher(Header, topics.PLANNER_STEP, topics.STEP_QOS)
         self.diag_pub = self.create_lifecycle_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                         topics.DIAGNOSTICS_QOS)
@@ -402,7 +403,7 @@ class PlannerNode(ManagedNode):
             self.solves += 1
             self.solves_by_cause[result.cause] += 1
         if result.plan is not None:
-            self._publish_path(cv.plan_to_path(result.plan, self.frames.world))
+            self._publish_path(result.plan)
             self.stopped_for_no_plan = False
         elif result.status == STATUS_NO_PLAN and not self.stopped_for_no_plan:
             self._stop(t, x, f"no_feasible_plan at t = {t:.2f} s")
@@ -432,7 +433,7 @@ class PlannerNode(ManagedNode):
     def _stop(self, t, x, why: str):
         """Hand the tracker a one-pose path that holds the vehicle where it is."""
         self.get_logger().error(f"{why}: stopping at the current pose")
-        self._publish_path(cv.station_path(x[:3], t, self.frames.world))
+        self._publish_path(cv.station_plan(x[:3], t))
         self.stopped_for_no_plan = True
 
     def _step_failed(self, t, x, obstacles, err: Exception) -> tuple[int, str, dict]:
@@ -471,10 +472,11 @@ class PlannerNode(ManagedNode):
             **self.inputs.values(),
         }
 
-    def _publish_path(self, path: Path):
-        self.path_pub.publish(path)
+    def _publish_path(self, plan):
+        """Publish the plan's Path (``conversions.plan_to_path``'s message, as bytes: wire.PathWire)."""
+        self.path_pub.publish(self.path_wire.serialized(plan))
         self.paths_published += 1
-        self.last_path_stamp = path.header.stamp
+        self.last_path_stamp = cv.path_stamp(plan)
 
     # --- reports (watchdog thread) --------------------------------------------------------------
 

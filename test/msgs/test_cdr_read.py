@@ -12,15 +12,15 @@ from functools import partial
 
 import numpy as np
 import pytest
-from geometry_msgs.msg import Point
-from nav_msgs.msg import Odometry
+from geometry_msgs.msg import Point, PoseStamped
+from nav_msgs.msg import Odometry, Path
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray, UVCoordinate
 
 from auv_core.obstacles import ObstacleState
 from auv_msgs_py import conversions as cv
-from auv_msgs_py.cdr_read import Unreadable, marker_array, odometry
+from auv_msgs_py.cdr_read import Unreadable, marker_array, odometry, path
 from auv_msgs_py.conversions import MessageRejected
 from auv_msgs_py.inbox import _reader_for
 
@@ -203,3 +203,105 @@ def test_the_inbox_reader_gives_the_odometry_conversion_the_same_state_and_refus
         else:
             assert np.array_equal(convert(read(serialize_message(msg))), usual, equal_nan=True)
     assert refusals > 20
+
+
+# --- nav_msgs/Path ------------------------------------------------------------------------------
+
+
+def random_path(rng: random.Random) -> Path:
+    """Any Path: frames, stamps and numbers as a planner (or an attacker) may send them."""
+    msg = Path()
+    msg.header.frame_id = rng.choice(WORDS)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = rng.randint(-2**31, 2**31 - 1), rng.randint(0, 10**9 - 1)
+    t = rng.uniform(0.0, 100.0)
+    for _ in range(rng.choice([0, 1, 2, 5, 21])):
+        t += rng.choice([0.2, 0.0, -0.1, rng.uniform(0.0, 2.0)])
+        pose = PoseStamped()
+        pose.header.frame_id = rng.choice(["map", "map", "", *WORDS])
+        pose.header.stamp = cv.sec_to_time(max(t, 0.0)) if rng.random() < 0.9 else cv.Time(
+            sec=rng.randint(-2**31, 2**31 - 1), nanosec=rng.randint(0, 2**32 - 1))
+        p, q = pose.pose.position, pose.pose.orientation
+        p.x, p.y, p.z = (rng.uniform(-100, 100) if rng.random() < 0.8 else _float(rng) for _ in range(3))
+        q.x, q.y, q.z, q.w = (rng.uniform(-1, 1) if rng.random() < 0.9 else _float(rng) for _ in range(4))
+        msg.poses.append(pose)
+    return msg
+
+
+def path_outcome(msg):
+    """What the tracker's check makes of a Path: its stamps and poses, or the refusal's text."""
+    try:
+        stamps, poses = cv.path_poses_from_msg(msg, "map")
+    except MessageRejected as err:
+        return str(err)
+    return plain([stamps.tolist(), poses.tolist()])
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_a_random_path_reads_as_rclpy_deserializes_it(seed):
+    rng = random.Random(100 + seed)
+    data = serialize_message(random_path(rng))
+    fast, usual = path(data), deserialize_message(data, Path)
+    assert plain(fast) == plain(usual)
+    assert path_outcome(fast) == path_outcome(usual)
+
+
+def test_corrupted_paths_read_as_rclpy_reads_them_or_are_left_to_it():
+    rng = random.Random(9)
+    checked = refused_by_both = refusals = 0
+    for _ in range(600):
+        data = bytearray(serialize_message(random_path(rng)))
+        if rng.randrange(3) == 0 or len(data) <= 4:
+            data = data[:rng.randrange(len(data))]  # truncated
+        else:
+            for _ in range(rng.randint(1, 4)):
+                data[rng.randrange(4, len(data))] = rng.randrange(256)
+        try:
+            expected = deserialize_message(bytes(data), Path)
+        except Exception:
+            expected = None
+        try:
+            got = path(bytes(data))
+        except Unreadable:
+            got = None
+        if expected is None:
+            assert got is None, "read bytes rclpy refuses"
+            refused_by_both += 1
+        elif got is not None:
+            assert plain(got) == plain(expected)
+            outcome = path_outcome(got)
+            assert outcome == path_outcome(expected)
+            refusals += isinstance(outcome, str)
+            checked += 1
+    assert checked > 100 and refused_by_both > 50 and refusals > 20
+
+
+def test_the_inbox_reader_gives_the_tracker_the_same_plan_and_refusals():
+    from auv_core.plan import Plan
+
+    read = _reader_for(Path)
+    plan = Plan(4.0 + 0.2 * np.arange(21), np.column_stack([np.arange(21) * 0.3, np.ones(21), np.zeros(21)]))
+    good = cv.plan_to_path(plan)
+    data = serialize_message(good)
+    fast = read(data)
+    assert path_outcome(fast) == path_outcome(good) and cv.stamp_key(fast.header.stamp) == cv.stamp_key(
+        good.header.stamp)
+    shared, usual_plan = cv.plan_from_path_msg(fast), cv.plan_from_path_msg(good)  # fleet plan sharing's
+    assert shared.times.tolist() == usual_plan.times.tolist()
+    assert shared.poses.tolist() == usual_plan.poses.tolist()
+    bad = cv.plan_to_path(plan)
+    bad.poses[3].pose.position.y = math.nan
+    bad.poses[7].header.frame_id = "odom"
+    with pytest.raises(MessageRejected) as usual:
+        cv.path_poses_from_msg(bad, "map")
+    with pytest.raises(MessageRejected) as fast_err:
+        cv.path_poses_from_msg(read(serialize_message(bad)), "map")
+    assert str(fast_err.value) == str(usual.value) and usual.value.field == "poses[3].pose.position.y"
+    # Bytes the reader leaves to rclpy still arrive (read the usual way).
+    assert path_outcome(read(data + b"\x00" * 8)) == path_outcome(good)
+    with pytest.raises(Unreadable):
+        path(b"\x00\x00" + data[2:])  # big-endian CDR: not this reader's
+    nul = bytearray(data)
+    nul[nul.index(b"map\x00") + 1] = 0  # "m\0p": rclpy's string ends at the first NUL
+    with pytest.raises(Unreadable):
+        path(bytes(nul))
+    assert read(bytes(nul)).header.frame_id == deserialize_message(bytes(nul), Path).header.frame_id == "m"

@@ -5,13 +5,14 @@ import math
 
 import numpy as np
 import pytest
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import Odometry, Path
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
 from auv_core.obstacles import ObstacleState
+from auv_core.plan import Plan
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import wire
 from auv_msgs_py.frames import Frames
@@ -106,3 +107,53 @@ def test_tracker_commands_and_the_planner_step_note_equal_the_usual_ones():
                 lambda: thrust.serialized([1.0, math.nan])):
         with pytest.raises(cv.MessageRejected, match="non-finite"):
             bad()
+
+
+def _random_plan(rng, n: int) -> Plan:
+    t0 = float(rng.choice([0.0, 1e-9, rng.uniform(0.0, 50.0), rng.uniform(1.9e9, 2.0e9),
+                           -rng.uniform(0, 50)]))
+    steps = rng.choice([np.full(n, 0.2), rng.uniform(1e-6, 0.7, n)])
+    times = t0 + np.concatenate([[0.0], np.cumsum(steps[1:])])
+    psi = rng.choice([rng.uniform(-3 * math.pi, 3 * math.pi, n),
+                      rng.choice([math.pi, -math.pi, -0.0, 0.0], n)])
+    xy = rng.normal(0.0, float(rng.choice([1.0, 300.0, 1e6])), (n, 2))
+    return Plan(times, np.column_stack([xy, psi]))
+
+
+def test_the_plan_path_equals_plan_to_path_over_random_plans():
+    """Every length 1..60 (a layout each), frames, stamps near 0, large and negative, yaws beyond ±π: a
+    subscriber gets the message plan_to_path builds, including after a layout's first (checked) fill."""
+    rng = np.random.default_rng(18)
+    builders = {frame: wire.PathWire(frame) for frame in ("map", "falcon/odom", "ünï/wörld")}
+    lengths = set()
+    for k in range(180):
+        frame = str(rng.choice(list(builders)))
+        plan = _random_plan(rng, 21 if k % 3 == 0 else int(rng.integers(1, 61)))  # 21: the mission's N_p + 1
+        lengths.add(len(plan.times))
+        got = read(builders[frame].serialized(plan), Path)
+        assert got == usual(cv.plan_to_path(plan, frame))
+        assert got.header.stamp == cv.path_stamp(plan) == got.poses[0].header.stamp
+    station = cv.station_plan([3.0, -4.0, -math.pi], 12.4)
+    assert read(builders["map"].serialized(station), Path) == usual(cv.station_path([3.0, -4.0, -math.pi],
+                                                                                   12.4, "map"))
+    assert len(lengths) > 30
+    assert all(b.fallbacks == 0 for b in builders.values())
+
+
+def test_a_non_finite_plan_is_refused_as_plan_to_path_refuses_it():
+    builder = wire.PathWire()
+    builder.serialized(Plan([0.0, 0.2], np.zeros((2, 3))))  # the layout exists: not the build refuses
+    for where, bad in (((1, 0), math.nan), ((0, 2), math.inf), ((1, 1), -math.inf)):
+        plan = Plan([0.0, 0.2], np.zeros((2, 3)))
+        plan.poses[where] = bad  # a Plan refuses these when built; changed in place after, refused here
+        with pytest.raises(cv.MessageRejected) as usual_err:
+            cv.plan_to_path(plan)
+        with pytest.raises(cv.MessageRejected) as wire_err:
+            builder.serialized(plan)
+        assert str(wire_err.value) == str(usual_err.value) and "non-finite plan" in str(usual_err.value)
+    plan = Plan([0.0, 0.2], np.zeros((2, 3)))
+    plan.times[1] = math.nan
+    with pytest.raises(cv.MessageRejected, match="non-finite plan"):
+        builder.serialized(plan)
+    with pytest.raises(ValueError, match="finite"):  # the station path's plan, as station_path's
+        builder.serialized(cv.station_plan([math.nan, 0.0, 0.0], 1.0))
