@@ -5,7 +5,8 @@
 For each message a lock-step step publishes, the CPU time [µs] of building it with the conversion
 function and serializing it (what ``publisher.publish(msg)`` costs in Python and rclpy's C conversion)
 against producing the same message's bytes (what ``publish(bytes)`` is handed), on fig4-like values
-(two obstacles, a planner status of 30 values of which a third change per step). Also the parse side
+(two obstacles, a planner status of 30 values of which a third change per step, a plan of N_p + 1 = 21
+poses). Also the parse side
 of the conversion functions a node runs on what it takes, and the reading of what an Inbox takes
 (rclpy's deserialization against ``auv_msgs_py.cdr_read``). Timed with ``time.process_time`` (CPU, so
 the other jobs of a shared machine count less), the best of 3 rounds of ``--repeat`` calls.
@@ -61,7 +62,10 @@ def measure(repeat: int) -> dict[str, dict[str, float]]:
     stamp = cv.sec_to_time(t)
     markers, odom, tf_wire, clock = (wire.ObstacleWire(), wire.OdometryWire(), wire.TransformWire(),
                                      wire.ClockWire())
-    wrench, thrust = wire.WrenchWire(), wire.ThrustWire()
+    wrench, thrust, path_wire = wire.WrenchWire(), wire.ThrustWire(), wire.PathWire()
+    # fig4's plans: N_p + 1 = 21 poses 0.2 s apart, turning (psi of both signs)
+    plan = Plan(t + 0.2 * np.arange(21), np.column_stack([np.linspace(0.0, 6.0, 21), np.sin(np.arange(21)),
+                                                          np.linspace(-0.8, 0.6, 21)]))
     node = _Node()
     status = diag.OwnStatusWire(node, "planning", "task")
     step = [0]
@@ -87,6 +91,8 @@ def measure(repeat: int) -> dict[str, dict[str, float]]:
                                        lambda: wrench.serialized(tau, t)),
         "thrust_cmd (Float64MultiArray)": (lambda: serialize_message(cv.thrust_to_msg(forces)),
                                            lambda: thrust.serialized(forces)),
+        "plan (Path, 21 poses)": (lambda: serialize_message(cv.plan_to_path(plan)),
+                                  lambda: path_wire.serialized(plan)),
         "planner_step (Header)": (lambda: serialize_message(cv.planner_step_to_msg(t, Time(sec=12))),
                                   lambda: wire.planner_step_serialized(t, Time(sec=12))),
         "own status (DiagnosticArray, 30 values)": (
@@ -106,7 +112,8 @@ def measure(repeat: int) -> dict[str, dict[str, float]]:
     # What an Inbox takes: rclpy's deserialization ("usual") against auv_msgs_py.cdr_read ("bytes").
     readers: tuple[tuple[str, object, Callable[[bytes], object]], ...] = (
         ("read odom (Odometry)", odom_msg, cdr_read.odometry),
-        ("read obstacles (MarkerArray, 2 obstacles)", marker_msg, cdr_read.marker_array))
+        ("read obstacles (MarkerArray, 2 obstacles)", marker_msg, cdr_read.marker_array),
+        ("read plan (Path, 21 poses)", cv.plan_to_path(plan), cdr_read.path))
     for name, msg, read in readers:
         data = serialize_message(msg)
         out[name] = {"usual_us": _cpu_us(partial(deserialize_message, data, type(msg)), repeat),
