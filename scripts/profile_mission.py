@@ -17,7 +17,8 @@ between runs, ~0.1-0.3 s of CPU on a loaded machine, is what is left: ~1 ms per 
 
 ``--trace``: one run unprofiled with step traces instead (``AUV_STEP_TRACE_DIR``: every Inbox take,
 control-thread call and publish timestamped in CLOCK_MONOTONIC, one clock for all processes), printed
-as the timeline of a median step: which process does what, how many ms after the simulator's odometry.
+as the timeline of a median step: which process does what, how many ms after the simulator's odometry;
+then, over the solve steps, the planner's step and the plan's way to the tracker (``solve_step_spans``).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ import math
 import os
 import pstats
 import shlex
+import statistics
 import subprocess
 import sys
 from collections import defaultdict
@@ -132,13 +134,7 @@ def step_timeline(directory: Path, skip: int = 5) -> tuple[float, list[tuple[flo
     """From the nodes' step traces (``auv_msgs_py.node_runtime.StepTrace``): the median step [ms]
     (simulator odometry to odometry) and, per (process, event), the median time of its first
     occurrence after the step's odometry [ms], with how many steps had it; start-up steps skipped."""
-    import statistics
-
-    events: list[tuple[float, str, str]] = []
-    for path in directory.glob("*.trace.json"):
-        who = path.name.rsplit("-", 1)[0]
-        events += [(t, who, e) for t, e in json.loads(path.read_text())]
-    events.sort()
+    events = _trace_events(directory)
     odom = [t for t, who, e in events if who == "auv_sim" and e == "pub /odom"]
     steps = list(zip(odom[skip:-2], odom[skip + 1:-1], strict=True))
     if not steps:
@@ -159,6 +155,43 @@ def step_timeline(directory: Path, skip: int = 5) -> tuple[float, list[tuple[flo
     return 1000.0 * statistics.median(b - a for a, b in steps), rows
 
 
+def _trace_events(directory: Path) -> list[tuple[float, str, str]]:
+    """Every (t [s], process, event) of the step traces in ``directory``, in time order."""
+    events: list[tuple[float, str, str]] = []
+    for path in directory.glob("*.trace.json"):
+        who = path.name.rsplit("-", 1)[0]
+        events += [(t, who, e) for t, e in json.loads(path.read_text())]
+    events.sort()
+    return events
+
+
+def solve_step_spans(directory: Path, skip: int = 5) -> dict[str, list[float]]:
+    """Per solve step (a step in which the planner publishes /plan; the first ``skip`` steps skipped,
+    as :func:`step_timeline`), [ms]: ``planner`` = the planner's ``pub /planner_step`` − its ``run
+    _deliver /obstacles`` (its whole step: solve, the plan's message, the note), ``plan_to_tracker`` =
+    the tracker's ``run _deliver /planner_step`` − the planner's ``pub /plan`` (the plan published,
+    carried, taken and checked, then the note behind it)."""
+    events = _trace_events(directory)
+    odom = [t for t, who, e in events if who == "auv_sim" and e == "pub /odom"]
+
+    def first(who: str, event: str, after: float, before: float = math.inf) -> float | None:
+        return next((t for t, w, e in events if after <= t < before and w == who and e == event), None)
+
+    spans: dict[str, list[float]] = {"planner": [], "plan_to_tracker": []}
+    for a, b in zip(odom[skip:-2], odom[skip + 1:-1], strict=True):
+        plan = first("empc_planner", "pub /plan", a, b)
+        start = first("empc_planner", "run _deliver /obstacles", a, b)
+        if plan is None or start is None:
+            continue
+        note = first("empc_planner", "pub /planner_step", start, b)
+        delivered = first("lmpc_tracker", "run _deliver /planner_step", plan)
+        if note is not None:
+            spans["planner"].append(1000.0 * (note - start))
+        if delivered is not None:
+            spans["plan_to_tracker"].append(1000.0 * (delivered - plan))
+    return spans
+
+
 def traced(args) -> int:
     """One mission with step traces; the timeline of a median step."""
     out = (args.out / "trace").resolve()
@@ -174,15 +207,23 @@ def traced(args) -> int:
         print(f"mission failed:\n{proc.stderr[-2000:]}", file=sys.stderr)
         return 1
     step_ms, rows = step_timeline(trace)
+    spans = solve_step_spans(trace)
     if args.json:
         print(json.dumps({"step_ms": step_ms, "timeline": [
-            {"ms": ms, "process": who, "event": e, "steps": n} for ms, who, e, n in rows]}, indent=2))
+            {"ms": ms, "process": who, "event": e, "steps": n} for ms, who, e, n in rows],
+            "solve_steps": spans}, indent=2))
         return 0
     print(f"mission {args.scene}, traced: median step {step_ms:.2f} ms; a step's events, median ms after the "
           f"simulator's odometry (take: an Inbox starts checking; run/done: the control thread; pub: "
           f"handed to rclpy):")
     for ms, who, e, n in rows:
         print(f"  {ms:7.2f}  {who:<14} {e}  (in {n} steps)")
+    for name, what in (("planner", "planner: run _deliver /obstacles -> pub /planner_step"),
+                       ("plan_to_tracker", "planner pub /plan -> tracker run _deliver /planner_step")):
+        values = spans[name]
+        median = statistics.median(values) if values else math.nan
+        print(f"solve steps, {what}: median {median:.2f} ms over {len(values)} ("
+              + " ".join(f"{v:.2f}" for v in values) + ")")
     return 0
 
 

@@ -44,3 +44,27 @@ def test_thread_profiles_see_work_done_in_other_threads(tmp_path):
     stats = pstats.Stats(str(path)).stats  # type: ignore[attr-defined]
     worker = [v for k, v in stats.items() if k[2] == "busy_in_worker_thread"]
     assert worker and worker[0][1] == 1 and worker[0][3] > 0  # one call, CPU time counted
+
+
+def test_solve_step_spans_time_the_planners_step_and_the_plans_way_to_the_tracker(tmp_path):
+    """profile_mission --trace's solve-step figures, on traces made up for 10 steps of 10 ms with a
+    solve at step 6: only that step counts, each span from its own events."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("profile_mission", REPO / "scripts" / "profile_mission.py")
+    assert spec is not None and spec.loader is not None
+    profile = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(profile)
+    sim, planner, tracker = [], [], []
+    for k in range(10):
+        t = 0.01 * k
+        sim.append([t, "pub /odom"])
+        planner += [[t + 0.001, "run _deliver /obstacles"],
+                    [t + 0.002 + 0.003 * (k == 6), "pub /planner_step"]]
+        tracker.append([t + 0.0025 + 0.004 * (k == 6), "run _deliver /planner_step"])
+        if k == 6:
+            planner.append([t + 0.004, "pub /plan"])
+    for name, events in (("auv_sim-1", sim), ("empc_planner-2", planner), ("lmpc_tracker-3", tracker)):
+        (tmp_path / f"{name}.trace.json").write_text(json.dumps(events))
+    spans = profile.solve_step_spans(tmp_path)
+    assert spans["planner"] == pytest.approx([4.0]) and spans["plan_to_tracker"] == pytest.approx([2.5])
