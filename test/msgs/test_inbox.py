@@ -166,8 +166,8 @@ def test_size_limits_come_before_deserialisation(node, monkeypatch):
     box = inputs.inbox(Path, "plan", cv.path_poses_from_msg, 10, name="path", ordered=False,
                        count=("poses", "max_path_poses", ib.path_pose_count, 100), max_bytes=64_000)
     read = []
-    real = ib.deserialize_message
-    monkeypatch.setattr(ib, "deserialize_message", lambda data, t: read.append(len(data)) or real(data, t))
+    real = box._read  # the bytes' reader (auv_msgs_py.cdr_read for a Path, else rclpy's)
+    monkeypatch.setattr(box, "_read", lambda data: read.append(len(data)) or real(data))
     give(box, serialize_message(_path(101)), None)
     assert box.rejections["poses"] == 1 and read == []
     box.handle(None, 10_000_000, None)  # the take found it larger than max_bytes: never copied
