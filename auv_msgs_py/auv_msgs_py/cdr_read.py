@@ -1,21 +1,25 @@
-"""Reading a serialized visualization_msgs/MarkerArray or nav_msgs/Odometry straight from its CDR bytes.
+"""Reading a serialized visualization_msgs/MarkerArray, nav_msgs/Odometry or nav_msgs/Path straight
+from its CDR bytes.
 
 rclpy's ``deserialize_message`` builds every nested message through its generated Python class (each
 ``__init__`` imports its field types and checks every value in Python setters): for the five-marker
 obstacle array the planner takes every step that was ≈ 0.15–0.27 ms, the largest cost left in its
-step (docs/PERFORMANCE.md); an odometry ≈ 70 µs, read by the planner and the tracker every step.
-:func:`marker_array` and :func:`odometry` read the same bytes into light objects with the
-message's attribute names (``types.SimpleNamespace``s: ``markers[i].header.frame_id``,
-``.pose.position.x``, ``.points[k].y``, …), so ``conversions.obstacles_from_markers`` and
-``conversions.state_from_odometry`` run on them unchanged: every check, its order and its message
-stay where they are.
+step (docs/PERFORMANCE.md); an odometry ≈ 70 µs, read by the planner and the tracker every step; the
+21-pose plan ≈ 0.35 ms, taken by the tracker on every solve step, on that step's critical path.
+:func:`marker_array`, :func:`odometry` and :func:`path` read the same bytes into light objects with
+the message's attribute names (``types.SimpleNamespace``s: ``markers[i].header.frame_id``,
+``.pose.position.x``, ``.points[k].y``, ``poses[i].header.stamp.sec``, ``poses[i].pose.orientation.w``,
+…), so ``conversions.obstacles_from_markers``, ``conversions.state_from_odometry`` and
+``conversions.path_poses_from_msg`` / ``plan_from_path_msg`` run on them unchanged: every check, its
+order and its message stay where they are.
 
 It reads plain little-endian CDR (encapsulation 0x0001: what Fast DDS writes for ROS 2), with the
 alignment rules of XCDR1 (each primitive aligned to its size from the start of the payload). Anything
-else — another encapsulation, a length running past the end, a string without its NUL or not UTF-8,
-bytes left over — raises :class:`Unreadable`, and the Inbox then deserializes the message the usual
-way, which gives the authoritative value or error. So this reader only has to be right where it
-succeeds, and that is tested against rclpy on random and corrupted messages (test/msgs/test_cdr_read.py).
+else — another encapsulation, a length running past the end, a string without its NUL, with a NUL
+inside (rclpy's string ends there) or not UTF-8, bytes left over — raises :class:`Unreadable`, and the
+Inbox then deserializes the message the usual way, which gives the authoritative value or error. So
+this reader only has to be right where it succeeds, and that is tested against rclpy on random and
+corrupted messages (test/msgs/test_cdr_read.py).
 """
 
 from __future__ import annotations

@@ -1,9 +1,10 @@
 """Per-step messages published as bytes: serialized once by rclpy, numbers patched in place after that.
 
 A lock-step simulator publishes the same messages every step with only their numbers changed (stamps,
-positions, velocities). Building them as rclpy message objects costs ~50 µs per visualization_msgs/
-Marker (every nested default built in Python), and serialising them as much again (a Python property
-call per field). Here a message is built and serialized by rclpy **once per layout** (the frames, the
+positions, velocities), and the planner a Path of the same length on every solve. Building them as
+rclpy message objects costs ~50 µs per visualization_msgs/Marker (every nested default built in
+Python), and serialising them as much again (a Python property call per field); a Path's PoseStamped
+≈ 15 µs both together. Here a message is built and serialized by rclpy **once per layout** (the frames, the
 obstacle ids, the covariance: whatever decides the byte offsets), with a distinct sentinel in every
 number that changes; the sentinels' byte offsets are found in the CDR, and each later step copies the
 bytes and packs its numbers at those offsets. rclpy publishes ``bytes`` as they are (``publish_raw``),
