@@ -6,10 +6,10 @@ For each message a lock-step step publishes, the CPU time [µs] of building it w
 function and serializing it (what ``publisher.publish(msg)`` costs in Python and rclpy's C conversion)
 against producing the same message's bytes (what ``publish(bytes)`` is handed), on fig4-like values
 (two obstacles, a planner status of 30 values of which a third change per step, a plan of N_p + 1 = 21
-poses). Also the parse side
-of the conversion functions a node runs on what it takes, and the reading of what an Inbox takes
-(rclpy's deserialization against ``auv_msgs_py.cdr_read``). Timed with ``time.process_time`` (CPU, so
-the other jobs of a shared machine count less), the best of 3 rounds of ``--repeat`` calls.
+poses). Also the parse side of the conversion functions a node runs on what it takes, and the reading
+of what an Inbox takes (rclpy's deserialization against ``auv_msgs_py.cdr_read``). Timed with
+``time.process_time`` (CPU, so the other jobs of a shared machine count less), the best of 3 rounds of
+``--repeat`` calls.
 """
 
 from __future__ import annotations
