@@ -140,7 +140,7 @@ class PlannerNode(ManagedNode):
         self.planner_params = self.live.declare("planner", PlannerParams,
                                                 read_only=READ_ONLY_PARAMETERS["empc_planner"])
         if self.planner_params.guidance:
-            warm_search()  # the guide's graph search loads from now on, beside the rest of the bring-up
+            warm_search(self.planner_params)  # the search loads from now on, beside the rest of the bring-up
         diag_cfg = declare_dataclass(self, DiagnosticsParams, prefix="diagnostics.",
                                      overrides={"naming": "task"}, read_only=("*",))
         self.naming = diag_cfg.naming

@@ -215,8 +215,10 @@ def require_search() -> None:
 _WARMING: threading.Thread | None = None
 
 
-def warm_search() -> threading.Thread:
-    """Import scipy.sparse.csgraph in a background thread, once per process; the thread is returned.
+def warm_search(params: PlannerParams | None = None) -> threading.Thread:
+    """Import scipy.sparse.csgraph and run one full-size search (:func:`warm_up_search`) in a
+    background thread, once per process; the thread is returned. ``params``: the planner's (their
+    ``guide_max_cells`` sizes the search; None: the defaults).
 
     The import costs ~0.25-0.45 s of CPU. With the guide on, the first solve always searches (its aim
     at the initial solve), so paid there it lengthened a Fig. 4 lock-step mission's first step from
@@ -224,18 +226,34 @@ def warm_search() -> threading.Thread:
     the start-up. Started when a guide is built, it overlaps the rest of the bring-up (the other nodes'
     configure, DDS discovery); the planner node starts it when constructed and waits for it in its
     configure (:func:`wait_search_ready`). A search that comes before it ends waits for it on the
-    import lock."""
+    import lock. The search after the import takes the process's first-search work (numpy's and
+    scipy's first calls, the allocator's growth to a search's size) off the first step: about half
+    of what a first search cost more than the next (docs/PERFORMANCE.md "Guide search")."""
     global _WARMING
     if _WARMING is None:
+        size = params if params is not None else PlannerParams()
+
         def load() -> None:
             try:
                 import scipy.sparse.csgraph  # type: ignore[import-untyped]  # noqa: F401
+
+                warm_up_search(size)
             except Exception:  # noqa: BLE001 - a broken scipy fails the first search, with its own error
                 pass
 
         _WARMING = threading.Thread(target=load, name="guide-search-import", daemon=True)
         _WARMING.start()
     return _WARMING
+
+
+def warm_up_search(params: PlannerParams) -> GuidePath | None:
+    """One search on a made-up picture as large as ``params`` allow (``guide_max_cells``): a moving
+    circle across a straight line of 2·√(guide_max_cells)·guide_cell. Pure warm-up: the search keeps
+    no state, so no later result depends on it."""
+    length = 2.0 * math.sqrt(params.guide_max_cells) * params.guide_cell
+    start, target = np.array([0.0, 0.0]), np.array([length, 0.0])
+    circle = np.array([[0.5 * length, 0.0, 0.0, 0.1, 0.1 * length]])
+    return search_guide(start, target, circle, params)
 
 
 def wait_search_ready(timeout: float = 10.0) -> None:
@@ -343,7 +361,7 @@ class GlobalGuide:
     def __init__(self, params: PlannerParams) -> None:
         if params.guidance:
             require_search()
-            warm_search()
+            warm_search(params)
         self.params = params
         self.target: np.ndarray | None = None
         self.reset(None)

@@ -254,3 +254,53 @@ def test_every_slot_of_the_graph_points_into_the_grid(shape):
     assert weights.size == neighbours.size == first[-1] == 8 * free.size
     m, n = shape  # every slot with a neighbour is an edge: 8 per cell less the border's
     assert np.isfinite(weights).sum() == 8 * m * n - 6 * (m + n) + 4
+
+
+@pytest.mark.parametrize("cells", [3000, 20000])
+def test_the_warm_up_is_a_full_size_search_and_changes_no_result(cells):
+    pictures = [_random_picture(seed) for seed in range(8)]
+    before = [search_guide(start, target, o, params, penalties)
+              for _, start, target, o, params, penalties in pictures]
+    warmed = guidance.warm_up_search(PlannerParams(guide_max_cells=cells))
+    assert warmed is not None and 0.95 * cells <= warmed.cells <= cells
+    after = [search_guide(start, target, o, params, penalties)
+             for _, start, target, o, params, penalties in pictures]
+    assert all(_same(a, b) for a, b in zip(after, before, strict=True))
+
+
+def test_the_background_warm_up_imports_and_searches_with_the_planners_grid_size(monkeypatch):
+    seen = []
+    monkeypatch.setattr(guidance, "_WARMING", None)
+    monkeypatch.setattr(guidance, "warm_up_search", lambda params: seen.append(params.guide_max_cells))
+    params = PlannerParams(guide_max_cells=5000)
+    guidance.GlobalGuide(params)
+    guidance.wait_search_ready()
+    assert seen == [5000]
+    assert guidance.warm_search(PlannerParams()) is guidance._WARMING and seen == [5000]  # once a process
+
+
+def test_the_benchmark_compares_two_trees_and_refuses_different_results(tmp_path, capsys):
+    import importlib.util
+    import shutil
+    import sys
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[2]
+    spec = importlib.util.spec_from_file_location("bench_guide", repo / "scripts" / "bench_guide.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    other = tmp_path / "auv_core"
+    shutil.copytree(repo / "src" / "auv_core", other, ignore=shutil.ignore_patterns("__pycache__"))
+
+    def run():
+        try:
+            return bench.main(["--scenes", "wall", "--repeats", "2", "--against", str(other)])
+        finally:  # the other tree is imported under one name: forget it before the next run
+            for name in [m for m in sys.modules if m.startswith(bench.OTHER)]:
+                del sys.modules[name]
+
+    assert run() == 0 and "results identical" in capsys.readouterr().out
+    guide = other / "guidance.py"
+    guide.write_text(guide.read_text().replace("length * (1.0 + 0.5 * (phi[a] + phi[b]))",
+                                               "length * (1.0 + 0.6 * (phi[a] + phi[b]))"))
+    assert run() == 1 and "differ" in capsys.readouterr().err
