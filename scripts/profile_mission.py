@@ -170,14 +170,15 @@ def solve_step_spans(directory: Path, skip: int = 5) -> dict[str, list[float]]:
     as :func:`step_timeline`), [ms]: ``planner`` = the planner's ``pub /planner_step`` − its ``run
     _deliver /obstacles`` (its whole step: solve, the plan's message, the note), ``plan_to_tracker`` =
     the tracker's ``run _deliver /planner_step`` − the planner's ``pub /plan`` (the plan published,
-    carried, taken and checked, then the note behind it)."""
+    carried, taken and checked, then the note behind it), ``tracker_plan_check`` = the tracker's ``post
+    /plan`` − its ``take /plan`` (its input thread reading and checking the plan)."""
     events = _trace_events(directory)
     odom = [t for t, who, e in events if who == "auv_sim" and e == "pub /odom"]
 
     def first(who: str, event: str, after: float, before: float = math.inf) -> float | None:
         return next((t for t, w, e in events if after <= t < before and w == who and e == event), None)
 
-    spans: dict[str, list[float]] = {"planner": [], "plan_to_tracker": []}
+    spans: dict[str, list[float]] = {"planner": [], "plan_to_tracker": [], "tracker_plan_check": []}
     for a, b in zip(odom[skip:-2], odom[skip + 1:-1], strict=True):
         plan = first("empc_planner", "pub /plan", a, b)
         start = first("empc_planner", "run _deliver /obstacles", a, b)
@@ -189,6 +190,10 @@ def solve_step_spans(directory: Path, skip: int = 5) -> dict[str, list[float]]:
             spans["planner"].append(1000.0 * (note - start))
         if delivered is not None:
             spans["plan_to_tracker"].append(1000.0 * (delivered - plan))
+        taken = first("lmpc_tracker", "take /plan", plan)
+        posted = None if taken is None else first("lmpc_tracker", "post /plan", taken)
+        if posted is not None and taken is not None:
+            spans["tracker_plan_check"].append(1000.0 * (posted - taken))
     return spans
 
 
@@ -219,7 +224,8 @@ def traced(args) -> int:
     for ms, who, e, n in rows:
         print(f"  {ms:7.2f}  {who:<14} {e}  (in {n} steps)")
     for name, what in (("planner", "planner: run _deliver /obstacles -> pub /planner_step"),
-                       ("plan_to_tracker", "planner pub /plan -> tracker run _deliver /planner_step")):
+                       ("plan_to_tracker", "planner pub /plan -> tracker run _deliver /planner_step"),
+                       ("tracker_plan_check", "tracker take /plan -> post /plan")):
         values = spans[name]
         median = statistics.median(values) if values else math.nan
         print(f"solve steps, {what}: median {median:.2f} ms over {len(values)} ("

@@ -64,7 +64,9 @@ def test_solve_step_spans_time_the_planners_step_and_the_plans_way_to_the_tracke
         tracker.append([t + 0.0025 + 0.004 * (k == 6), "run _deliver /planner_step"])
         if k == 6:
             planner.append([t + 0.004, "pub /plan"])
+            tracker += [[t + 0.0045, "take /plan"], [t + 0.0050, "post /plan"]]
     for name, events in (("auv_sim-1", sim), ("empc_planner-2", planner), ("lmpc_tracker-3", tracker)):
         (tmp_path / f"{name}.trace.json").write_text(json.dumps(events))
     spans = profile.solve_step_spans(tmp_path)
     assert spans["planner"] == pytest.approx([4.0]) and spans["plan_to_tracker"] == pytest.approx([2.5])
+    assert spans["tracker_plan_check"] == pytest.approx([0.5])
