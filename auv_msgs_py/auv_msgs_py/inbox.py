@@ -353,6 +353,23 @@ class InputClock:
         return "/clock" if self.sim_time else "the system clock"
 
 
+def _ros_time_from_inbox(node) -> Callable[[object], None] | None:
+    """Under ``use_sim_time`` rclpy's TimeSource subscribes to /clock itself (best effort, from any
+    publisher) and sets the node's ROS time (``node.get_clock()``: the stamp of a report made without
+    one, ``Inbox.received_at``) from whatever arrives there: a forged /clock moved it, and every /clock
+    woke one more thread of every node, in the lock-step step's busiest moment. Here that subscription
+    is dropped (``TimeSource.detach_node``) and the node's clock is set (``TimeSource.clock_callback``,
+    rclpy's own setter) from what the clock Inbox accepts: its first source only, as for every stamp.
+    Returns that setter, or None where the node has no rclpy TimeSource (then nothing changes)."""
+    from rclpy.time_source import TimeSource
+
+    source = getattr(node, "_time_source", None)  # rclpy's Node keeps it there (no public accessor)
+    if not isinstance(source, TimeSource):
+        return None
+    source.detach_node()  # drops its /clock subscription; the node's clock stays on ROS time
+    return source.clock_callback
+
+
 # --- the inboxes of one node --------------------------------------------------------------------
 
 
@@ -390,12 +407,16 @@ class Inputs:
             # /clock is the reference of every other stamp: always from its first source only, whatever
             # single_source says of the control topics (a forged clock would make every real stamp
             # look too old or too new).
-            self.clock_in = self.inbox(Clock, topics.CLOCK, lambda m: time_to_sec(m.clock),
-                                       topics.CLOCK_INPUT_QOS, name="clock", stamp_of=None,
-                                       on_value=self._on_clock, deliver=False, single_source=True)
+            self.clock_in = self.inbox(Clock, topics.CLOCK, lambda m: m, topics.CLOCK_INPUT_QOS,
+                                       name="clock", stamp_of=None, on_value=self._on_clock,
+                                       deliver=False, single_source=True)
+        # The node's own ROS time follows the same validated /clock (see _ros_time_from_inbox).
+        self._set_ros_time = _ros_time_from_inbox(node) if self.clock.sim_time else None
 
-    def _on_clock(self, t: float) -> None:
-        self.clock.latest_clock = t
+    def _on_clock(self, msg) -> None:
+        self.clock.latest_clock = time_to_sec(msg.clock)
+        if self._set_ros_time is not None:
+            self._set_ros_time(msg)
 
     def inbox(self, msg_type, topic: str, convert: Callable, qos, *, name: str,
               on_value: Callable | None = None, stamp_of: Callable | None = _header_stamp,

@@ -243,3 +243,33 @@ def test_odometry_is_read_from_best_effort_and_reliable_publishers_each_message_
     assert [x[0] for x in got] == pytest.approx([0.1 * k for k in range(n)])
     executor.shutdown()
     driver.destroy_node()
+
+
+def test_under_sim_time_the_node_clock_follows_only_the_clock_source():
+    """rclpy's TimeSource would set the node's ROS time from any /clock publisher; the Inputs take that
+    over: the node reads /clock once (its clock Inbox), and a second publisher's /clock moves neither the
+    stamp window nor ``node.get_clock()``."""
+    from domain_coordinator import domain_id
+    from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
+    from rosgraph_msgs.msg import Clock as ClockMsg
+
+    with domain_id() as did:
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=did, signal_handler_options=SignalHandlerOptions.NO)
+        node = rclpy.create_node("sim_time_inbox_test", context=context, parameter_overrides=[
+            Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+        try:
+            inputs = Inputs(node, InboxParams(), None, MutuallyExclusiveCallbackGroup())
+            inputs.publishers = lambda topic: [(SOURCE, "/auv_sim"), (OTHER, "/attacker")]
+            assert inputs.clock.sim_time and inputs.clock_in is not None
+            readers = [s for s in node.subscriptions if s.topic_name == "/clock"]
+            assert readers == [inputs.clock_in.subscription]  # rclpy's own /clock reader is gone
+            give(inputs.clock_in, serialize_message(ClockMsg(clock=cv.sec_to_time(5.25))), SOURCE)
+            assert node.get_clock().now().nanoseconds == 5_250_000_000
+            give(inputs.clock_in, serialize_message(ClockMsg(clock=cv.sec_to_time(1000.0))), OTHER)
+            assert node.get_clock().now().nanoseconds == 5_250_000_000
+            assert inputs.clock.now() == 5.25 and inputs.clock_in.foreign == 1
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown(context=context)
