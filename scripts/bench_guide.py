@@ -10,7 +10,8 @@ directory, e.g. an older commit's ``src/auv_core`` from ``git archive``), import
 both alike; every search's result must be the same bit for bit in both (every field of the GuidePath but
 its wall time), and the ratio of the medians is printed. ``--fresh N``: the first and the second search
 on fig4 in each of N fresh processes (alternating the trees), after the planner's bring-up (a
-``GlobalGuide`` built, ``wait_search_ready``): what the first search in a process costs more.
+``GlobalGuide`` built, ``wait_search_ready``), in a thread of their own as in the planner node: what the
+first search in a process costs more than the next.
 
     scripts/ros_env.sh .venv/bin/python scripts/bench_guide.py [--scenes fig4 wall dense-1 fig4+stalls]
         [--repeats 30] [--fresh 10] [--against DIR]
@@ -25,6 +26,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 from types import ModuleType
@@ -74,16 +76,23 @@ def _spread(times: list[float]) -> str:
 
 
 def _child(package: str) -> int:
-    """One fresh process: the planner's bring-up, then fig4's first and second search [ms] printed."""
+    """One fresh process: the planner's bring-up, then fig4's first and second search [ms] printed,
+    in a thread of their own (as the planner node's step runs in its callback group's thread)."""
     guidance = importlib.import_module(f"{package}.guidance")
     start, target, o, params, _ = _picture(package, "fig4")
     guidance.GlobalGuide(params)
     guidance.wait_search_ready()
-    out = []
-    for _ in range(2):
-        t0 = time.perf_counter()
-        guidance.search_guide(start, target, o, params)
-        out.append(1e3 * (time.perf_counter() - t0))
+    out: list[float] = []
+
+    def search_twice() -> None:
+        for _ in range(2):
+            t0 = time.perf_counter()
+            guidance.search_guide(start, target, o, params)
+            out.append(1e3 * (time.perf_counter() - t0))
+
+    step = threading.Thread(target=search_twice)
+    step.start()
+    step.join()
     print(f"{out[0]:.3f} {out[1]:.3f}")
     return 0
 
@@ -132,6 +141,8 @@ def _bench(args: argparse.Namespace, tmp: str) -> int:
     search = {p: importlib.import_module(f"{p}.guidance").search_guide for p in packages}
     for name in args.scenes:
         pictures = {p: _picture(p, name) for p in packages}
+        for p in packages:  # untimed: the first search of a process imports scipy (--fresh measures it)
+            search[p](*pictures[p])
         times: dict[str, list[float]] = {p: [] for p in packages}
         for k in range(args.repeats):
             results = {}
