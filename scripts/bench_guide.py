@@ -11,10 +11,11 @@ both alike; every search's result must be the same bit for bit in both (every fi
 its wall time), and the ratio of the medians is printed. ``--fresh N``: the first and the second search
 on fig4 in each of N fresh processes (alternating the trees), after the planner's bring-up (a
 ``GlobalGuide`` built, ``wait_search_ready``), in a thread of their own as in the planner node: what the
-first search in a process costs more than the next.
+first search in a process costs more than the next; ``--cold`` adds this tree without its warm-up
+search (``guidance.warm_up_search``), the import alone in the background.
 
     scripts/ros_env.sh .venv/bin/python scripts/bench_guide.py [--scenes fig4 wall dense-1 fig4+stalls]
-        [--repeats 30] [--fresh 10] [--against DIR]
+        [--repeats 30] [--fresh 10 [--cold]] [--against DIR]
 """
 
 from __future__ import annotations
@@ -78,7 +79,10 @@ def _spread(times: list[float]) -> str:
 def _child(package: str) -> int:
     """One fresh process: the planner's bring-up, then fig4's first and second search [ms] printed,
     in a thread of their own (as the planner node's step runs in its callback group's thread)."""
+    package, _, cold = package.partition(":")
     guidance = importlib.import_module(f"{package}.guidance")
+    if cold:  # the import alone in the background, as before the warm-up search
+        setattr(guidance, "warm_up_search", lambda params: None)  # noqa: B010 - a module attribute
     start, target, o, params, _ = _picture(package, "fig4")
     guidance.GlobalGuide(params)
     guidance.wait_search_ready()
@@ -102,7 +106,7 @@ def _fresh(packages: list[str], runs: int, tmp: str) -> None:
     for k in range(runs):
         for p in packages if k % 2 == 0 else packages[::-1]:
             env = dict(os.environ)
-            if p == OTHER:
+            if p.startswith(OTHER):
                 env["PYTHONPATH"] = os.pathsep.join([tmp, env.get("PYTHONPATH", "")])
             done = subprocess.run([sys.executable, __file__, "--child", p], env=env, capture_output=True,
                                   text=True, check=True)
@@ -121,6 +125,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=30, help="searches per picture and tree")
     ap.add_argument("--fresh", type=int, default=0, help="fresh processes per tree for the first search")
     ap.add_argument("--against", type=Path, help="another tree's auv_core package directory")
+    ap.add_argument("--cold", action="store_true",
+                    help="--fresh also without this tree's warm-up search (the import alone)")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
@@ -164,7 +170,7 @@ def _bench(args: argparse.Namespace, tmp: str) -> int:
         print(f"all {len(args.scenes)} pictures x {args.repeats} searches: the results identical in "
               "both trees")
     if args.fresh:
-        _fresh(packages, args.fresh, tmp)
+        _fresh(packages + (["auv_core:cold"] if args.cold else []), args.fresh, tmp)
     return 0
 
 
