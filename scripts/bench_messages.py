@@ -5,7 +5,7 @@
 For each message a lock-step step publishes, the CPU time [µs] of building it with the conversion
 function and serializing it (what ``publisher.publish(msg)`` costs in Python and rclpy's C conversion)
 against producing the same message's bytes (what ``publish(bytes)`` is handed), on fig4-like values
-(two obstacles, a planner status of 30 values of which a third change per step, a plan of N_p + 1 = 21
+(two obstacles, a planner status of 30 values of which a third change per step, a plan of N_p + 1 = 11
 poses). Also the parse side of the conversion functions a node runs on what it takes, and the reading
 of what an Inbox takes (rclpy's deserialization against ``auv_msgs_py.cdr_read``). Timed with
 ``time.process_time`` (CPU, so the other jobs of a shared machine count less), the best of 3 rounds of
@@ -25,6 +25,7 @@ from builtin_interfaces.msg import Time
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 
+from auv_core.config import Timing
 from auv_core.obstacles import ObstacleState
 from auv_core.plan import Plan
 from auv_msgs_py import cdr_read, wire
@@ -63,9 +64,10 @@ def measure(repeat: int) -> dict[str, dict[str, float]]:
     markers, odom, tf_wire, clock = (wire.ObstacleWire(), wire.OdometryWire(), wire.TransformWire(),
                                      wire.ClockWire())
     wrench, thrust, path_wire = wire.WrenchWire(), wire.ThrustWire(), wire.PathWire()
-    # fig4's plans: N_p + 1 = 21 poses 0.2 s apart, turning (psi of both signs)
-    plan = Plan(t + 0.2 * np.arange(21), np.column_stack([np.linspace(0.0, 6.0, 21), np.sin(np.arange(21)),
-                                                          np.linspace(-0.8, 0.6, 21)]))
+    # fig4's plans: N_p + 1 poses T apart, turning (psi of both signs)
+    n = Timing.planner_horizon + 1
+    plan = Plan(t + Timing.period * np.arange(n),
+                np.column_stack([np.linspace(0.0, 6.0, n), np.sin(np.arange(n)), np.linspace(-0.8, 0.6, n)]))
     node = _Node()
     status = diag.OwnStatusWire(node, "planning", "task")
     step = [0]
@@ -91,7 +93,7 @@ def measure(repeat: int) -> dict[str, dict[str, float]]:
                                        lambda: wrench.serialized(tau, t)),
         "thrust_cmd (Float64MultiArray)": (lambda: serialize_message(cv.thrust_to_msg(forces)),
                                            lambda: thrust.serialized(forces)),
-        "plan (Path, 21 poses)": (lambda: serialize_message(cv.plan_to_path(plan)),
+        f"plan (Path, {n} poses)": (lambda: serialize_message(cv.plan_to_path(plan)),
                                   lambda: path_wire.serialized(plan)),
         "planner_step (Header)": (lambda: serialize_message(cv.planner_step_to_msg(t, Time(sec=12))),
                                   lambda: wire.planner_step_serialized(t, Time(sec=12))),
@@ -113,7 +115,7 @@ def measure(repeat: int) -> dict[str, dict[str, float]]:
     readers: tuple[tuple[str, object, Callable[[bytes], object]], ...] = (
         ("read odom (Odometry)", odom_msg, cdr_read.odometry),
         ("read obstacles (MarkerArray, 2 obstacles)", marker_msg, cdr_read.marker_array),
-        ("read plan (Path, 21 poses)", cv.plan_to_path(plan), cdr_read.path))
+        (f"read plan (Path, {n} poses)", cv.plan_to_path(plan), cdr_read.path))
     for name, msg, read in readers:
         data = serialize_message(msg)
         out[name] = {"usual_us": _cpu_us(partial(deserialize_message, data, type(msg)), repeat),

@@ -4,8 +4,8 @@ from its CDR bytes.
 rclpy's ``deserialize_message`` builds every nested message through its generated Python class (each
 ``__init__`` imports its field types and checks every value in Python setters): for the five-marker
 obstacle array the planner takes every step that was ≈ 0.15–0.27 ms, the largest cost left in its
-step (docs/PERFORMANCE.md); an odometry ≈ 70 µs, read by the planner and the tracker every step; the
-21-pose plan ≈ 0.35 ms, taken by the tracker on every solve step, on that step's critical path.
+step (docs/PERFORMANCE.md); an odometry ≈ 70 µs, read by the planner and the tracker every step; fig4's
+11-pose plan ≈ 0.18 ms, taken by the tracker on every solve step, on that step's critical path.
 :func:`marker_array`, :func:`odometry` and :func:`path` read the same bytes into light objects with
 the message's attribute names (``types.SimpleNamespace``s: ``markers[i].header.frame_id``,
 ``.pose.position.x``, ``.points[k].y``, ``poses[i].header.stamp.sec``, ``poses[i].pose.orientation.w``,

@@ -338,6 +338,13 @@ class PathWire(_Builder):
                 del self._slots[next(iter(self._slots))]
         return self._slots[n]
 
+    def prepare(self, n: int) -> None:
+        """Build and check the layout of ``n`` poses now (the planner: at configure, for its N_p + 1
+        and the one-pose hold path), not in the first solve's step (≈ 2 ms for 11 poses): a made-up
+        plan with a different value in every slot (stamps 1.1 s apart: each its own second)."""
+        k = np.arange(n, dtype=float)
+        self.serialized(Plan(1.25 + 1.1 * k, np.column_stack([0.5 + k, -0.25 - k, -1.0 + 0.1 * k])))
+
     def serialized(self, plan) -> bytes:
         times, flat = cv._outgoing_plan(plan)
         n = len(times)

@@ -231,6 +231,8 @@ class PlannerNode(ManagedNode):
         wait_search_ready()
         self.path_pub = self.create_lifecycle_publisher(Path, topics.PLAN, topics.LATCHED_QOS)
         self.path_wire = PathWire(self.frames.world)
+        for poses in (self.planner.params.N_p + 1, 1):  # its plans and the hold path, off the first step
+            self.path_wire.prepare(poses)
         self.step_pub = self.create_lifecycle_publisher(Header, topics.PLANNER_STEP, topics.STEP_QOS)
         self.diag_pub = self.create_lifecycle_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                         topics.DIAGNOSTICS_QOS)

@@ -128,7 +128,7 @@ def test_the_plan_path_equals_plan_to_path_over_random_plans():
     lengths = set()
     for k in range(180):
         frame = str(rng.choice(list(builders)))
-        plan = _random_plan(rng, 21 if k % 3 == 0 else int(rng.integers(1, 61)))  # 21: the mission's N_p + 1
+        plan = _random_plan(rng, 11 if k % 3 == 0 else int(rng.integers(1, 61)))  # 11: fig4's N_p + 1
         lengths.add(len(plan.times))
         got = read(builders[frame].serialized(plan), Path)
         assert got == usual(cv.plan_to_path(plan, frame))
@@ -138,6 +138,19 @@ def test_the_plan_path_equals_plan_to_path_over_random_plans():
                                                                                    12.4, "map"))
     assert len(lengths) > 30
     assert all(b.fallbacks == 0 for b in builders.values())
+
+
+def test_a_prepared_layout_gives_the_first_plan_its_own_values():
+    """The planner builds its layouts at configure from a made-up plan: the first real plan of that
+    length is then a patched template, and carries its own stamps and poses, not the made-up ones."""
+    builder = wire.PathWire("map")
+    builder.prepare(11)
+    builder.prepare(1)
+    plan = _random_plan(np.random.default_rng(5), 11)
+    assert read(builder.serialized(plan), Path) == usual(cv.plan_to_path(plan, "map"))
+    hold = cv.station_plan([1.0, 2.0, 0.5], 7.0)
+    assert read(builder.serialized(hold), Path) == usual(cv.station_path([1.0, 2.0, 0.5], 7.0, "map"))
+    assert builder.fallbacks == 0 and set(builder._layouts) == {11, 1}
 
 
 def test_a_non_finite_plan_is_refused_as_plan_to_path_refuses_it():
