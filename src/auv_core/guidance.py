@@ -312,12 +312,13 @@ def _graph(free: np.ndarray, phi: np.ndarray, cell: float) -> tuple[np.ndarray, 
     (and, beyond the border, some cell of the grid as its neighbour), which the search's finite limit
     never takes. Fixed 8 slots: no pass to drop the missing edges or count them per cell."""
     ny, nx = free.shape
+    cost = np.where(free, phi, np.inf)  # φ, ∞ at a blocked cell: then so is every edge it is an end of
     weights = np.full((ny, nx, 8), np.inf)
     for k, (di, dj) in enumerate(_SLOTS[:4]):
         a, b = _shifted(ny, nx, di, dj)
         length = cell * math.hypot(di, dj)
         # φ_a + φ_b seen from either end: addition commutes, so both directions carry the same weight.
-        w = np.where(free[a] & free[b], length * (1.0 + 0.5 * (phi[a] + phi[b])), np.inf)
+        w = length * (1.0 + 0.5 * (cost[a] + cost[b]))
         weights[a + (k,)] = w
         weights[b + (7 - k,)] = w
     step = np.array([di * nx + dj for di, dj in _SLOTS], dtype=np.int32)  # neighbour's index − cell's

@@ -300,7 +300,8 @@ def test_the_benchmark_compares_two_trees_and_refuses_different_results(tmp_path
                 del sys.modules[name]
 
     assert run() == 0 and "results identical" in capsys.readouterr().out
-    guide = other / "guidance.py"
-    guide.write_text(guide.read_text().replace("length * (1.0 + 0.5 * (phi[a] + phi[b]))",
-                                               "length * (1.0 + 0.6 * (phi[a] + phi[b]))"))
+    guide = other / "guidance.py"  # the other tree blocks a little less of each obstacle's rim
+    source = guide.read_text()
+    assert "free = clear >= -0.5 * cell" in source
+    guide.write_text(source.replace("free = clear >= -0.5 * cell", "free = clear >= -0.4 * cell"))
     assert run() == 1 and "differ" in capsys.readouterr().err
