@@ -12,10 +12,11 @@ its wall time), and the ratio of the medians is printed. ``--fresh N``: the firs
 on fig4 in each of N fresh processes (alternating the trees), after the planner's bring-up (a
 ``GlobalGuide`` built, ``wait_search_ready``), in a thread of their own as in the planner node: what the
 first search in a process costs more than the next; ``--cold`` adds this tree without its warm-up
-search (``guidance.warm_up_search``), the import alone in the background.
+search (``guidance.warm_up_search``), the import alone in the background. ``--breakdown N``: N fig4
+searches of this tree split into scipy's Dijkstra, the graph's build and the rest (thread CPU time).
 
     scripts/ros_env.sh .venv/bin/python scripts/bench_guide.py [--scenes fig4 wall dense-1 fig4+stalls]
-        [--repeats 30] [--fresh 10 [--cold]] [--against DIR]
+        [--repeats 30] [--fresh 10 [--cold]] [--breakdown 300] [--against DIR]
 """
 
 from __future__ import annotations
@@ -101,6 +102,39 @@ def _child(package: str) -> int:
     return 0
 
 
+def _breakdown(searches: int) -> None:
+    """This tree's fig4 search split: scipy's Dijkstra, the graph's build, the rest (thread CPU time,
+    so other jobs' load counts less), by wrapping the two functions the search calls."""
+    import scipy.sparse.csgraph as csgraph  # type: ignore[import-untyped]
+
+    guidance = importlib.import_module("auv_core.guidance")
+    start, target, o, params, _ = _picture("auv_core", "fig4")
+    spent: dict[str, list[float]] = {"search": [], "dijkstra": [], "graph": []}
+
+    def timed(name: str, f: Any) -> Any:
+        def call(*a: Any, **k: Any) -> Any:
+            t0 = time.thread_time()
+            try:
+                return f(*a, **k)
+            finally:
+                spent[name].append(time.thread_time() - t0)
+        return call
+
+    real = csgraph.dijkstra, getattr(guidance, "_graph")  # noqa: B009 - a private function, wrapped
+    csgraph.dijkstra = timed("dijkstra", real[0])
+    setattr(guidance, "_graph", timed("graph", real[1]))  # noqa: B010
+    try:
+        search = timed("search", guidance.search_guide)
+        for _ in range(searches):
+            search(start, target, o, params)
+    finally:
+        csgraph.dijkstra = real[0]
+        setattr(guidance, "_graph", real[1])  # noqa: B010
+    ms = {k: 1e3 * float(np.median(v)) for k, v in spent.items()}
+    print(f"fig4, this tree, thread CPU, median of {searches}: search {ms['search']:.2f} ms, of which "
+          f"scipy's Dijkstra {ms['dijkstra']:.2f}, the graph's build {ms['graph']:.2f}")
+
+
 def _fresh(packages: list[str], runs: int, tmp: str) -> None:
     samples: dict[str, list[tuple[float, float]]] = {p: [] for p in packages}
     for k in range(runs):
@@ -127,6 +161,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--against", type=Path, help="another tree's auv_core package directory")
     ap.add_argument("--cold", action="store_true",
                     help="--fresh also without this tree's warm-up search (the import alone)")
+    ap.add_argument("--breakdown", type=int, default=0, metavar="N",
+                    help="N fig4 searches of this tree split into Dijkstra, graph build and the rest")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
@@ -169,6 +205,8 @@ def _bench(args: argparse.Namespace, tmp: str) -> int:
     if len(packages) == 2:
         print(f"all {len(args.scenes)} pictures x {args.repeats} searches: the results identical in "
               "both trees")
+    if args.breakdown:
+        _breakdown(args.breakdown)
     if args.fresh:
         _fresh(packages + (["auv_core:cold"] if args.cold else []), args.fresh, tmp)
     return 0
