@@ -313,16 +313,19 @@ def _graph(free: np.ndarray, phi: np.ndarray, cell: float) -> tuple[np.ndarray, 
     never takes. Fixed 8 slots: no pass to drop the missing edges or count them per cell."""
     ny, nx = free.shape
     cost = np.where(free, phi, np.inf)  # φ, ∞ at a blocked cell: then so is every edge it is an end of
-    weights = np.full((ny, nx, 8), np.inf)
+    # Filled one slot at a time (8, ny, nx), then transposed to the cell-major order once: cheaper than
+    # writing every slot with a stride of 8.
+    slots = np.full((8, ny, nx), np.inf)
     for k, (di, dj) in enumerate(_SLOTS[:4]):
         a, b = _shifted(ny, nx, di, dj)
         length = cell * math.hypot(di, dj)
         # φ_a + φ_b seen from either end: addition commutes, so both directions carry the same weight.
         w = length * (1.0 + 0.5 * (cost[a] + cost[b]))
-        weights[a + (k,)] = w
-        weights[b + (7 - k,)] = w
+        slots[k][a] = w
+        slots[7 - k][b] = w
+    weights = np.ascontiguousarray(slots.reshape(8, ny * nx).T)
     step = np.array([di * nx + dj for di, dj in _SLOTS], dtype=np.int32)  # neighbour's index − cell's
-    neighbours = np.arange(ny * nx, dtype=np.int32)[:, None] + step
+    neighbours = np.ascontiguousarray((np.arange(ny * nx, dtype=np.int32) + step[:, None]).T)
     np.clip(neighbours, 0, ny * nx - 1, out=neighbours)  # scipy does not check the indices' range
     first = np.arange(0, 8 * ny * nx + 1, 8, dtype=np.int32)
     return weights.ravel(), neighbours.ravel(), first
