@@ -227,8 +227,9 @@ def warm_search(params: PlannerParams | None = None) -> threading.Thread:
     configure, DDS discovery); the planner node starts it when constructed and waits for it in its
     configure (:func:`wait_search_ready`). A search that comes before it ends waits for it on the
     import lock. The search after the import takes the process's first-search work (numpy's and
-    scipy's first calls, the allocator's growth to a search's size) off the first step: about half
-    of what a first search cost more than the next (docs/PERFORMANCE.md "Guide search")."""
+    scipy's first calls, the allocator's growth to a search's size) off the first step: fig4's first
+    search 5.0-5.9 ms with it, 11.9-16.3 ms without, 4.0-4.2 ms when repeated (docs/PERFORMANCE.md
+    "Guide search")."""
     global _WARMING
     if _WARMING is None:
         size = params if params is not None else PlannerParams()
