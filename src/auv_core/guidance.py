@@ -271,7 +271,10 @@ def _dijkstra(start: np.ndarray, target: np.ndarray, free: np.ndarray, phi: np.n
 
     One scipy Dijkstra from the target cell over the graph of :func:`_graph`. Guaranteed: the same
     field and the same path, bit for bit, as scipy's undirected search over the graph given once per
-    edge (the implementation before issue 16; the oracle of test/core/test_guide_search.py)."""
+    edge (the implementation before issue 16; the oracle of test/core/test_guide_search.py). The
+    field depends on the weights only (each distance is a minimum of sums along paths); the path on
+    scipy's order of relaxations only where two sums tie exactly (rare: none of the test's pictures
+    has one whose path depends on the slot order), and that order is kept (``_SLOTS``)."""
     from scipy.sparse import csr_matrix  # lazily: see warm_search
     from scipy.sparse.csgraph import dijkstra
 
