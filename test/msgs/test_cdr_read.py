@@ -36,11 +36,16 @@ def _f32(rng: random.Random) -> float:
     return float(np.float32(rng.choice([0.0, 1.0, 0.5, rng.uniform(-2, 2), math.inf])))
 
 
+def random_header(header, rng: random.Random) -> None:
+    """Any stamp a header can carry (nanoseconds beyond 1e9 too) and any frame of WORDS."""
+    header.stamp.sec = rng.randint(-2**31, 2**31 - 1)
+    header.stamp.nanosec = rng.randint(0, 2**32 - 1)
+    header.frame_id = rng.choice(WORDS)
+
+
 def random_marker(rng: random.Random) -> Marker:
     m = Marker()
-    m.header.stamp.sec = rng.randint(-2**31, 2**31 - 1)
-    m.header.stamp.nanosec = rng.randint(0, 2**32 - 1)
-    m.header.frame_id = rng.choice(WORDS)
+    random_header(m.header, rng)
     m.ns = rng.choice(WORDS)
     m.id, m.type, m.action = (rng.randint(-2**31, 2**31 - 1) for _ in range(3))
     for part in (m.pose.position, m.scale):
@@ -92,9 +97,7 @@ def test_a_random_array_reads_as_rclpy_deserializes_it(seed):
 
 def random_odometry(rng: random.Random) -> Odometry:
     m = Odometry()
-    m.header.stamp.sec = rng.randint(-2**31, 2**31 - 1)
-    m.header.stamp.nanosec = rng.randint(0, 2**32 - 1)
-    m.header.frame_id = rng.choice(WORDS)
+    random_header(m.header, rng)
     m.child_frame_id = rng.choice(WORDS)
     p, o = m.pose.pose.position, m.pose.pose.orientation
     p.x, p.y, p.z = (_float(rng) for _ in range(3))
@@ -116,32 +119,43 @@ def _random_array(rng: random.Random) -> MarkerArray:
     return MarkerArray(markers=[random_marker(rng) for _ in range(2)])
 
 
+def corrupted(rng: random.Random, data: bytes) -> bytes:
+    """``data`` truncated (one time in three, or when there is no payload to flip), else 1-4 of its
+    payload bytes set at random."""
+    out = bytearray(data)
+    if rng.randrange(3) == 0 or len(out) <= 4:
+        return bytes(out[:rng.randrange(len(out))])
+    for _ in range(rng.randint(1, 4)):
+        out[rng.randrange(4, len(out))] = rng.randrange(256)
+    return bytes(out)
+
+
+def both_reads(data: bytes, msg_type, read) -> tuple[object | None, object | None]:
+    """(rclpy's message or None where it refuses the bytes, this reader's or None where it leaves
+    them to rclpy); a reader that reads what rclpy refuses fails the test."""
+    try:
+        expected = deserialize_message(data, msg_type)
+    except Exception:
+        expected = None
+    try:
+        got = read(data)
+    except Unreadable:
+        got = None
+    assert expected is not None or got is None, "read bytes rclpy refuses"
+    return expected, got
+
+
 @pytest.mark.parametrize(("make", "msg_type", "read"), [(_random_array, MarkerArray, marker_array),
                                                         (random_odometry, Odometry, odometry)])
 def test_corrupted_bytes_read_as_rclpy_reads_them_or_are_left_to_it(make, msg_type, read):
     rng = random.Random(7)
     checked = refused_by_both = 0
     for _ in range(400):
-        data = bytearray(serialize_message(make(rng)))
-        kind = rng.randrange(3)
-        if kind == 0:
-            data = data[:rng.randrange(len(data))]  # truncated
-        else:
-            for _ in range(rng.randint(1, 4)):
-                data[rng.randrange(4, len(data))] = rng.randrange(256)
-        try:
-            expected = plain(deserialize_message(bytes(data), msg_type))
-        except Exception:
-            expected = None
-        try:
-            got = plain(read(bytes(data)))
-        except Unreadable:
-            got = None
+        expected, got = both_reads(corrupted(rng, serialize_message(make(rng))), msg_type, read)
         if expected is None:
-            assert got is None, "read bytes rclpy refuses"
             refused_by_both += 1
         elif got is not None:
-            assert got == expected
+            assert plain(got) == plain(expected)
             checked += 1
     assert checked > 50 and refused_by_both > 50
 
@@ -249,22 +263,8 @@ def test_corrupted_paths_read_as_rclpy_reads_them_or_are_left_to_it():
     rng = random.Random(9)
     checked = refused_by_both = refusals = 0
     for _ in range(600):
-        data = bytearray(serialize_message(random_path(rng)))
-        if rng.randrange(3) == 0 or len(data) <= 4:
-            data = data[:rng.randrange(len(data))]  # truncated
-        else:
-            for _ in range(rng.randint(1, 4)):
-                data[rng.randrange(4, len(data))] = rng.randrange(256)
-        try:
-            expected = deserialize_message(bytes(data), Path)
-        except Exception:
-            expected = None
-        try:
-            got = path(bytes(data))
-        except Unreadable:
-            got = None
+        expected, got = both_reads(corrupted(rng, serialize_message(random_path(rng))), Path, path)
         if expected is None:
-            assert got is None, "read bytes rclpy refuses"
             refused_by_both += 1
         elif got is not None:
             assert plain(got) == plain(expected)
