@@ -152,7 +152,6 @@ class _Reader:
                    text=text, mesh_resource=mesh_resource, mesh_file=mesh_file,
                    mesh_use_embedded_materials=self.boolean())
 
-
     def pose_stamped(self) -> Obj:
         header = self.header()
         px, py, pz, qx, qy, qz, qw = self.take(_F64x7, 8)

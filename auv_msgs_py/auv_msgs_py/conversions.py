@@ -336,11 +336,6 @@ def station_plan(pose, t: float) -> Plan:
     return Plan([t], np.asarray(pose, dtype=float).reshape(1, 3))
 
 
-def station_path(pose, t: float, world_frame=WORLD_FRAME) -> Path:
-    """The Path of :func:`station_plan`."""
-    return plan_to_path(station_plan(pose, t), world_frame)
-
-
 def path_poses_from_msg(msg: Path, world_frame: str | None = WORLD_FRAME, *,
                         limits: InputLimits = DEFAULT_INPUT_LIMITS):
     """nav_msgs/Path -> (stamps (K,) [s], poses (K, 3)); rejects empty, non-finite, outside the work

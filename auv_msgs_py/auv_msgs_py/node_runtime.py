@@ -334,7 +334,6 @@ class ControlLoop:
 
     def __init__(self, node, group, on_error: Callable[[BaseException], None] | None = None):
         self._node = node
-        self.group = group  # the control thread's group (an Inbox of a step's trigger input waits in it)
         self._lock = threading.Lock()
         self._queue: OrderedDict = OrderedDict()
         self._idle: OrderedDict = OrderedDict()

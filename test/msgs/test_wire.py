@@ -134,8 +134,7 @@ def test_the_plan_path_equals_plan_to_path_over_random_plans():
         assert got == usual(cv.plan_to_path(plan, frame))
         assert got.header.stamp == cv.path_stamp(plan) == got.poses[0].header.stamp
     station = cv.station_plan([3.0, -4.0, -math.pi], 12.4)
-    assert read(builders["map"].serialized(station), Path) == usual(cv.station_path([3.0, -4.0, -math.pi],
-                                                                                   12.4, "map"))
+    assert read(builders["map"].serialized(station), Path) == usual(cv.plan_to_path(station, "map"))
     assert len(lengths) > 30
     assert all(b.fallbacks == 0 for b in builders.values())
 
@@ -149,7 +148,7 @@ def test_a_prepared_layout_gives_the_first_plan_its_own_values():
     plan = _random_plan(np.random.default_rng(5), 11)
     assert read(builder.serialized(plan), Path) == usual(cv.plan_to_path(plan, "map"))
     hold = cv.station_plan([1.0, 2.0, 0.5], 7.0)
-    assert read(builder.serialized(hold), Path) == usual(cv.station_path([1.0, 2.0, 0.5], 7.0, "map"))
+    assert read(builder.serialized(hold), Path) == usual(cv.plan_to_path(hold, "map"))
     assert builder.fallbacks == 0 and set(builder._layouts) == {11, 1}
 
 
@@ -168,5 +167,5 @@ def test_a_non_finite_plan_is_refused_as_plan_to_path_refuses_it():
     plan.times[1] = math.nan
     with pytest.raises(cv.MessageRejected, match="non-finite plan"):
         builder.serialized(plan)
-    with pytest.raises(ValueError, match="finite"):  # the station path's plan, as station_path's
+    with pytest.raises(ValueError, match="finite"):  # the station path's plan, as plan_to_path's
         builder.serialized(cv.station_plan([math.nan, 0.0, 0.0], 1.0))
