@@ -204,6 +204,8 @@ def test_bad_input_is_rejected_counted_and_named(launch, graph_probe):
         return last and int(last[-1]["odom_rejected"]) >= 2 and int(last[-1]["path_rejected"]) >= 1
 
     assert graph_probe.wait_until(counted, 15, [tracker]), "rejections not counted in /diagnostics"
+    # The count is published before the process's log lines are necessarily read from its pipe.
+    graph_probe.wait_until(lambda: "empty path" in tracker.output(), 15, [tracker])
     out = tracker.output()
     assert "twist.twist.linear.x" in out and "nan" in out
     assert "going backwards" in out and "empty path" in out
