@@ -26,15 +26,53 @@ and latched publishers are all recorded.  Log time = receive time from the node 
 default (the rosbag2 default), /clock time with --use-sim-time.
 """
 
+# ruff: noqa: E402  (the stop handlers go in before the imports below: _install_stop_handlers says why)
 from __future__ import annotations
+
+import faulthandler
+import signal
+
+#: Signals that stop the recorder cleanly (bag closed, exit 0).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+#: Once a stop signal came, the process ends within this many seconds [s], whatever blocks: past it every
+#: thread's stack is written to stderr and the process exits 1 (faulthandler's watchdog thread, which
+#: needs no GIL).  Below run_mission's (and the tests') 30 s before they SIGKILL.
+STOP_DEADLINE_S = 20.0
+
+_stop: list[int] = []  # the stop signals received, first first
+
+
+def _request_stop(signum: int, _frame) -> None:
+    """The stop handler: notes the signal (the main loop looks at least every 0.1 s) and arms the deadline.
+
+    It never raises: Python's default SIGINT handler raises KeyboardInterrupt at whatever bytecode the main
+    thread runs, and CPython drops an exception raised inside a weakref callback, a ``__del__`` or the
+    ``__eq__`` of a dict lookup (importlib's module-lock callbacks run throughout every import)."""
+    if not _stop:
+        faulthandler.dump_traceback_later(STOP_DEADLINE_S, exit=True)
+    _stop.append(signum)
+
+
+def _install_stop_handlers() -> None:
+    """Before anything else is imported: the imports and rclpy.init take 0.2-0.5 s, and a SIGINT that came
+    meanwhile (run_mission stopping a run that failed at start) was lost about once in a hundred, in a
+    swallowed KeyboardInterrupt, leaving a recorder that ran on until it was SIGKILLed."""
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, _request_stop)
+
+
+if __name__ == "__main__":
+    _install_stop_handlers()
 
 import argparse
 import json
 import os
 import re
 import shutil
-import signal
+import sqlite3
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -68,7 +106,23 @@ from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from auv_msgs_py import bag_io
 
 BAG_VERSION = 9  # the rosbag2 metadata version Jazzy writes
-STORAGE = {"mcap": (McapWriter, ".mcap"), "sqlite3": (Sqlite3Writer, ".db3")}
+
+
+class AnyThreadSqlite3Writer(Sqlite3Writer):
+    """rosbags' sqlite3 storage, its connection usable from any thread (one at a time: SplitBagWriter's
+    lock). A split is opened in the executor's thread (at its first message) and the last one is closed
+    in the main thread at shutdown; the default connection refused that ("SQLite objects created in a
+    thread can only be used in that same thread"): every SIGINT that found messages in the open split
+    exited 1 and lost them."""
+
+    def __init__(self, path: Path, compression: CompressionMode) -> None:
+        super().__init__(path, compression)  # creates the file and its schema (committed)
+        self.conn.close()
+        self.conn = sqlite3.connect(f"file:{self.path}", uri=True, check_same_thread=False)
+        self.cursor = self.conn.cursor()
+
+
+STORAGE = {"mcap": (McapWriter, ".mcap"), "sqlite3": (AnyThreadSqlite3Writer, ".db3")}
 NS_PER_S = 1_000_000_000
 STAMPS_KEPT = 32  # distinct header stamps per topic kept in the status file
 
@@ -110,7 +164,10 @@ class OpenSplit:
 
 
 class SplitBagWriter:
-    """A rosbag2 written as closed split files; metadata.yaml always describes exactly the closed splits."""
+    """A rosbag2 written as closed split files; metadata.yaml always describes exactly the closed splits.
+
+    Thread-safe: the executor's thread writes and rotates, the main thread closes (possibly while a
+    callback the executor could not stop in time still runs); nothing is written after close()."""
 
     def __init__(self, path: Path, storage: str):
         if path.exists():
@@ -124,6 +181,8 @@ class SplitBagWriter:
         self.files: list[SplitFile] = []
         self.split: OpenSplit | None = None
         self.dirty = False  # topics declared since metadata.yaml was last written
+        self.closed = False
+        self._lock = threading.RLock()  # one of write / rotate / close at a time
         # Running totals over the closed splits and their metadata.yaml text, cached per split: a
         # rotation costs the same at split 5 as at split 5000.
         self.start_ns, self.end_ns, self.count = 2**63 - 1, 0, 0
@@ -137,18 +196,39 @@ class SplitBagWriter:
         self.topics[record.name] = record
         self.dirty = True
 
-    def write(self, topic: str, t_ns: int, data: bytes) -> None:
-        """Append one serialised message with log time t_ns (ns) to the open split."""
-        record = self.topics[topic]
-        split = self.split or self._open_split()
-        conn = split.connections.get(topic) or self._add_connection(split, record)
-        split.storage.write(conn, t_ns, data)
-        split.start_ns, split.end_ns = min(split.start_ns, t_ns), max(split.end_ns, t_ns)
-        split.count += 1
-        split.counts[topic] = split.counts.get(topic, 0) + 1
+    def write(self, topic: str, t_ns: int, data: bytes) -> bool:
+        """Append one serialised message with log time t_ns (ns) to the open split; False (dropped) once
+        the bag is closed."""
+        with self._lock:
+            if self.closed:
+                return False
+            record = self.topics[topic]
+            split = self.split or self._open_split()
+            conn = split.connections.get(topic) or self._add_connection(split, record)
+            split.storage.write(conn, t_ns, data)
+            split.start_ns, split.end_ns = min(split.start_ns, t_ns), max(split.end_ns, t_ns)
+            split.count += 1
+            split.counts[topic] = split.counts.get(topic, 0) + 1
+            return True
 
     def rotate(self) -> None:
         """Close the open split (if it holds messages), move it into the bag, publish new metadata."""
+        with self._lock:
+            if not self.closed:
+                self._rotate()
+
+    def close(self) -> None:
+        """Final rotation; removes the staging dir. Later writes and rotations do nothing."""
+        with self._lock:
+            if self.closed:
+                return
+            self.closed = True
+            try:
+                self._rotate()
+            finally:
+                shutil.rmtree(self.staging, ignore_errors=True)
+
+    def _rotate(self) -> None:
         split, self.split = self.split, None
         if split is not None:
             name = f"{self.path.name}_{len(self.files)}{self.suffix}"
@@ -169,11 +249,6 @@ class SplitBagWriter:
             shutil.rmtree(split.staged_file.parent, ignore_errors=True)
         if split is not None or self.dirty:
             self._write_metadata()
-
-    def close(self) -> None:
-        """Final rotation; removes the staging dir."""
-        self.rotate()
-        shutil.rmtree(self.staging, ignore_errors=True)
 
     def _open_split(self) -> OpenSplit:
         # rosbags' storage writers directly, not its Writer: Writer re-serialises QoS and metadata with
@@ -340,7 +415,7 @@ class Recorder(Node):
         self.create_timer(args.split_period, bag.rotate, clock=steady)
         self.create_timer(args.discovery_period, self.discover, clock=steady)
         if args.status_file:
-            self.create_timer(0.05, lambda: self.status.write(bag), clock=steady)
+            self.create_timer(0.05, lambda: bag.closed or self.status.write(bag), clock=steady)
         self.discover()
 
     def _foreign_publishers(self, topic: str) -> list:
@@ -419,8 +494,8 @@ class Recorder(Node):
             )
 
     def on_message(self, topic: str, data: bytes) -> None:
-        self.bag.write(topic, self.get_clock().now().nanoseconds, data)
-        self.status.note(topic, data)
+        if self.bag.write(topic, self.get_clock().now().nanoseconds, data):
+            self.status.note(topic, data)
 
 
 class RecorderStatus:
@@ -525,28 +600,31 @@ def main(argv: list[str] | None = None) -> int:
         # Before rclpy.init: Linux nice values are per thread, and DDS's threads inherit this one's.
         os.nice(args.nice)
     profiler = ThreadProfiles.from_env()
+    _install_stop_handlers()  # already in when run as a script (the top of this file)
     # Own signal handling: rclpy's handler would shut the context down under us mid-write.
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop = []
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, lambda signum, _frame: stop.append(signum))
     node = Recorder(args, bag)
     # The nodes' executor: its thread waits on the recorder's subscriptions alone and keeps its wait
     # set between messages (rclpy's rebuilt it in Python for every message: most of the recorder's CPU).
     executor = GroupExecutor()
     executor.add_node(node)
     try:
-        while not stop:
+        while not _stop:
             executor.spin_once(timeout_sec=0.1)  # the signal handler runs when this returns
     finally:
-        executor.shutdown(timeout_sec=5.0)  # no callback writes to the bag once it closes
-        bag.close()
-        node.status.write(bag, closed=True)
-        executor.remove_node(node)
-        node.destroy_node()
-        rclpy.try_shutdown()
-        if profiler is not None:
-            profiler.dump(args.node_name)
+        if not executor.shutdown(timeout_sec=5.0):
+            # The bag's lock makes closing safe all the same; what the callback writes later is dropped.
+            print("bag_recorder: a callback still runs 5 s after the stop; closing the bag anyway",
+                  file=sys.stderr, flush=True)
+        try:
+            bag.close()
+            node.status.write(bag, closed=True)
+        finally:
+            executor.remove_node(node)
+            node.destroy_node()
+            rclpy.try_shutdown()
+            if profiler is not None:
+                profiler.dump(args.node_name)
     counts = " ".join(f"{t.name}={t.count}" for t in bag.topics.values())
     total = sum(t.count for t in bag.topics.values())
     print(f"bag_recorder: {total} messages in {len(bag.files)} {args.storage} files -> {bag.path} [{counts}]")
