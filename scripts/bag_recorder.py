@@ -8,7 +8,9 @@ Kill-safety: the bag is a sequence of split files.  Every `--split-period` secon
 split being filled is closed (rosbags writes it to a staging dir, then it is moved into the bag dir) and
 metadata.yaml is rewritten atomically (temp file + rename) to list only closed splits.  A SIGKILLed recorder
 therefore leaves a complete, readable bag of everything except the open split: at most one split period of
-data (plus the time it takes to close a split).  SIGINT/SIGTERM/SIGHUP close the open split and exit 0.
+data (plus the time it takes to close a split).  SIGINT/SIGTERM/SIGHUP close the open split and exit 0,
+whenever they come (during the start-up too: an empty bag); should anything block the shutdown, the process
+writes every thread's stack to stderr and exits 1 STOP_DEADLINE_S (20 s) after the signal.
 
 Constant cost per split, however long the run: the metadata each split file embeds describes that split
 alone (its size depends on the number of topics only), and metadata.yaml is assembled from text cached per
@@ -415,8 +417,12 @@ class Recorder(Node):
         self.create_timer(args.split_period, bag.rotate, clock=steady)
         self.create_timer(args.discovery_period, self.discover, clock=steady)
         if args.status_file:
-            self.create_timer(0.05, lambda: bag.closed or self.status.write(bag), clock=steady)
+            self.create_timer(0.05, self._write_status, clock=steady)
         self.discover()
+
+    def _write_status(self) -> None:
+        if not self.bag.closed:  # the main thread writes the final one once the bag is closed
+            self.status.write(self.bag)
 
     def _foreign_publishers(self, topic: str) -> list:
         """Publishers of a topic other than this node (its /parameter_events would otherwise count)."""

@@ -311,3 +311,89 @@ def test_sigkilled_recorder_leaves_splits_the_mcap_library_reads(ros, tmp_path):
             assert [m.name for m in reader.iter_metadata()] == ["rosbag2"]
     assert total == summary["message_count"] == summary["topics"]["/odom"]["count"] > 0
     check_anyreader(bag, {"/odom": total})
+
+
+# --- Issue 19: a SIGINT must stop the recorder whenever it comes --------------------------------------
+
+@pytest.fixture
+def recorder_module():
+    """scripts/bag_recorder.py as a module (importing it installs no signal handler)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bag_recorder", ROOT / "scripts" / "bag_recorder.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["bag_recorder"] = module  # its dataclasses look their module up
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        del sys.modules["bag_recorder"]
+    return module
+
+
+def test_sqlite3_split_opened_in_the_executor_thread_closes_in_the_main_thread(recorder_module, tmp_path):
+    """The executor's thread opens a split at its first message; at a SIGINT the main thread closes the
+    open split. sqlite3's default connection refused that: the recorder exited 1 and lost the split."""
+    import threading
+
+    from rclpy.serialization import serialize_message
+
+    msgdef, rihs01 = bag_io.message_definition("nav_msgs/msg/Odometry")
+    bag = recorder_module.SplitBagWriter(tmp_path / "bag", "sqlite3")
+    bag.add_topic(recorder_module.TopicRecord("/odom", "nav_msgs/msg/Odometry", msgdef, rihs01, []))
+    data = [serialize_message(odom(i)) for i in range(5)]
+    writer = threading.Thread(target=lambda: [bag.write("/odom", 1000 + i, d) for i, d in enumerate(data)])
+    writer.start()
+    writer.join()
+    bag.close()
+    assert bag.write("/odom", 2000, data[0]) is False  # a callback that outlived the stop: dropped
+    bag.rotate()  # a rotation timer that fired late: nothing
+    assert not (tmp_path / "bag" / ".staging").exists()
+    assert [m.pose.pose.position.x for _, m in bag_io.read_bag(tmp_path / "bag")["/odom"]] == [
+        0.0, 1.0, 2.0, 3.0, 4.0,
+    ]
+
+
+# Loaded by the recorder's interpreter (sitecustomize): at its `import rclpy`, a SIGINT arrives while
+# the main thread runs a weakref callback, as it does throughout every import (importlib's module-lock
+# callbacks). CPython drops an exception raised there: with Python's default handler the recorder's
+# KeyboardInterrupt vanished and it ran on unstopped (found by delivering SIGINT at sampled points of
+# the start-up: one in ~150 landed in importlib's callback).
+SIGINT_IN_A_WEAKREF_CALLBACK = '''
+import os, signal, sys, weakref
+
+class SigintAtImport:
+    def find_spec(self, name, path=None, target=None):
+        if name == "rclpy":
+            sys.meta_path.remove(self)
+            class Dying:
+                pass
+            dying = Dying()
+            def callback(_ref):
+                os.kill(os.getpid(), signal.SIGINT)
+                for _ in range(1000):  # the handler runs at a bytecode boundary in here
+                    pass
+            ref = weakref.ref(dying, callback)
+            del dying
+        return None
+
+sys.meta_path.insert(0, SigintAtImport())
+'''
+
+
+def test_sigint_during_start_up_stops_it_with_a_readable_bag(launch, ros_env, tmp_path):
+    import os
+
+    inject = tmp_path / "inject"
+    inject.mkdir()
+    (inject / "sitecustomize.py").write_text(SIGINT_IN_A_WEAKREF_CALLBACK)
+    env = dict(ros_env, PYTHONPATH=os.pathsep.join(filter(None, [str(inject), ros_env.get("PYTHONPATH")])))
+    bag = tmp_path / "bag"
+    rec = launch([sys.executable, ROOT / "scripts" / "bag_recorder.py", "-o", bag, "--storage", "sqlite3",
+                  "--topic", "/odom", "nav_msgs/msg/Odometry"], "recorder", env=env)
+    rc = rec.wait(TIMEOUT_S)
+    print(rec.output())
+    assert rc == 0, "the recorder did not stop on the SIGINT it got while starting"
+    assert "bag_recorder: 0 messages in 0 sqlite3 files" in rec.output()
+    assert bag_io.bag_summary(bag)["message_count"] == 0 and not (bag / ".staging").exists()
+    shm_clean()
