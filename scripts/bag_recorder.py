@@ -10,7 +10,7 @@ metadata.yaml is rewritten atomically (temp file + rename) to list only closed s
 therefore leaves a complete, readable bag of everything except the open split: at most one split period of
 data (plus the time it takes to close a split).  SIGINT/SIGTERM/SIGHUP close the open split and exit 0,
 whenever they come (during the start-up too: an empty bag); should anything block the shutdown, the process
-writes every thread's stack to stderr and exits 1 STOP_DEADLINE_S (20 s) after the signal.
+writes every thread's stack to stderr and exits 1 ``--stop-deadline`` s (default 20) after the signal.
 
 Constant cost per split, however long the run: the metadata each split file embeds describes that split
 alone (its size depends on the number of topics only), and metadata.yaml is assembled from text cached per
@@ -39,7 +39,8 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 #: Once a stop signal came, the process ends within this many seconds [s], whatever blocks: past it every
 #: thread's stack is written to stderr and the process exits 1 (faulthandler's watchdog thread, which
-#: needs no GIL).  Below run_mission's (and the tests') 30 s before they SIGKILL.
+#: needs no GIL).  Below run_mission's (and the tests') 30 s before they SIGKILL.  The default of
+#: ``--stop-deadline``, and the deadline of a signal that comes before the arguments are read.
 STOP_DEADLINE_S = 20.0
 
 _stop: list[int] = []  # the stop signals received, first first
@@ -572,6 +573,10 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                         help="keep what has been recorded (counts, last header stamps per topic) in this "
                              "JSON file")
     parser.add_argument("--node-name", default="bag_recorder")
+    parser.add_argument("--stop-deadline", type=float, default=STOP_DEADLINE_S,
+                        help="s from the stop (signal or failure) to the exit at the latest: past it the "
+                             f"stacks of all threads go to stderr and the exit status is 1 (default "
+                             f"{STOP_DEADLINE_S:g})")
     parser.add_argument("--nice", type=int, default=0,
                         help="lower the recorder's CPU priority by this much (0..19) before it starts, so "
                              "it yields the cores to the nodes it records (DDS buffers meanwhile)")
@@ -586,6 +591,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         parser.error(f"--nice must be in 0..19, got {args.nice}")
     if args.split_period <= 0 or args.discovery_period <= 0 or args.qos_depth < 1:
         parser.error("--split-period and --discovery-period must be > 0, --qos-depth >= 1")
+    if not args.stop_deadline > 0:
+        parser.error(f"--stop-deadline must be > 0 s, got {args.stop_deadline}")
     if args.output is None:
         args.output = Path(time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
     return args
@@ -618,6 +625,9 @@ def main(argv: list[str] | None = None) -> int:
         while not _stop:
             executor.spin_once(timeout_sec=0.1)  # the signal handler runs when this returns
     finally:
+        # From here (a stop, or a callback's exception) the process ends by the deadline: a shutdown that
+        # blocks (a callback, an sqlite commit, DDS teardown) is reported with its stacks, not left behind.
+        faulthandler.dump_traceback_later(args.stop_deadline, exit=True)
         if not executor.shutdown(timeout_sec=5.0):
             # The bag's lock makes closing safe all the same; what the callback writes later is dropped.
             print("bag_recorder: a callback still runs 5 s after the stop; closing the bag anyway",

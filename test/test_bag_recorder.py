@@ -382,18 +382,63 @@ sys.meta_path.insert(0, SigintAtImport())
 
 
 def test_sigint_during_start_up_stops_it_with_a_readable_bag(launch, ros_env, tmp_path):
-    import os
-
-    inject = tmp_path / "inject"
-    inject.mkdir()
-    (inject / "sitecustomize.py").write_text(SIGINT_IN_A_WEAKREF_CALLBACK)
-    env = dict(ros_env, PYTHONPATH=os.pathsep.join(filter(None, [str(inject), ros_env.get("PYTHONPATH")])))
     bag = tmp_path / "bag"
     rec = launch([sys.executable, ROOT / "scripts" / "bag_recorder.py", "-o", bag, "--storage", "sqlite3",
-                  "--topic", "/odom", "nav_msgs/msg/Odometry"], "recorder", env=env)
+                  "--topic", "/odom", "nav_msgs/msg/Odometry"], "recorder",
+                 env=injected(ros_env, tmp_path, SIGINT_IN_A_WEAKREF_CALLBACK))
     rc = rec.wait(TIMEOUT_S)
     print(rec.output())
     assert rc == 0, "the recorder did not stop on the SIGINT it got while starting"
     assert "bag_recorder: 0 messages in 0 sqlite3 files" in rec.output()
     assert bag_io.bag_summary(bag)["message_count"] == 0 and not (bag / ".staging").exists()
+    shm_clean()
+
+
+# Loaded by the recorder's interpreter (sitecustomize): rclpy.try_shutdown, its last DDS teardown step,
+# never returns (as a hung participant deletion or a stuck callback would block the exit).
+HANG_IN_TEARDOWN = '''
+import importlib.util, sys, threading
+
+class HangInTeardown:
+    def find_spec(self, name, path=None, target=None):
+        if name != "rclpy":
+            return None
+        sys.meta_path.remove(self)
+        spec = importlib.util.find_spec("rclpy")
+        exec_module = spec.loader.exec_module
+        def exec_and_patch(module):
+            exec_module(module)
+            module.try_shutdown = lambda *args, **kwargs: threading.Event().wait()
+        spec.loader.exec_module = exec_and_patch
+        return spec
+
+sys.meta_path.insert(0, HangInTeardown())
+'''
+
+
+def injected(ros_env: dict, tmp_path: Path, code: str) -> dict:
+    """ros_env with ``code`` as the sitecustomize module of the processes started with it."""
+    import os
+
+    inject = tmp_path / "inject"
+    inject.mkdir()
+    (inject / "sitecustomize.py").write_text(code)
+    return dict(ros_env, PYTHONPATH=os.pathsep.join(filter(None, [str(inject), ros_env.get("PYTHONPATH")])))
+
+
+def test_a_shutdown_that_blocks_ends_at_the_deadline_with_the_bag_closed_and_the_stacks(launch, ros_env,
+                                                                                        tmp_path):
+    bag, status = tmp_path / "bag", tmp_path / "status.json"
+    rec = launch([sys.executable, ROOT / "scripts" / "bag_recorder.py", "-o", bag, "--topic", "/odom",
+                  "--status-file", status, "--stop-deadline", "1"], "recorder",
+                 env=injected(ros_env, tmp_path, HANG_IN_TEARDOWN))
+    deadline = time.monotonic() + TIMEOUT_S
+    while read_json(status) is None and rec.alive() and time.monotonic() < deadline:
+        time.sleep(0.05)  # polling a file another process writes: the executor runs once it is there
+    assert read_json(status) is not None, rec.output()
+    rc = stop(rec, signal.SIGINT)
+    assert rc == 1, "the recorder was not ended by its stop deadline"
+    assert "Timeout (0:00:01)!" in rec.output() and "in main" in rec.output()  # every thread's stack
+    assert read_json(status)["closed"] is True and not (bag / ".staging").exists()
+    assert bag_io.bag_summary(bag)["message_count"] == 0
     shm_clean()
