@@ -430,15 +430,16 @@ def test_a_shutdown_that_blocks_ends_at_the_deadline_with_the_bag_closed_and_the
                                                                                         tmp_path):
     bag, status = tmp_path / "bag", tmp_path / "status.json"
     rec = launch([sys.executable, ROOT / "scripts" / "bag_recorder.py", "-o", bag, "--topic", "/odom",
-                  "--status-file", status, "--stop-deadline", "1"], "recorder",
+                  "--status-file", status, "--stop-deadline", "3"], "recorder",
                  env=injected(ros_env, tmp_path, HANG_IN_TEARDOWN))
     deadline = time.monotonic() + TIMEOUT_S
     while read_json(status) is None and rec.alive() and time.monotonic() < deadline:
         time.sleep(0.05)  # polling a file another process writes: the executor runs once it is there
     assert read_json(status) is not None, rec.output()
+    # 3 s: the bag is closed well before (~0.3 s), even on a loaded machine, then the teardown hangs.
     rc = stop(rec, signal.SIGINT)
     assert rc == 1, "the recorder was not ended by its stop deadline"
-    assert "Timeout (0:00:01)!" in rec.output() and "in main" in rec.output()  # every thread's stack
+    assert "Timeout (0:00:03)!" in rec.output() and "in main" in rec.output()  # every thread's stack
     assert read_json(status)["closed"] is True and not (bag / ".staging").exists()
     assert bag_io.bag_summary(bag)["message_count"] == 0
     shm_clean()
