@@ -59,7 +59,7 @@ def _request_stop(signum: int, _frame) -> None:
 
 def _install_stop_handlers() -> None:
     """Before anything else is imported: the imports and rclpy.init take 0.2-0.5 s, and a SIGINT that came
-    meanwhile (run_mission stopping a run that failed at start) was lost about once in a hundred, in a
+    meanwhile (run_mission stopping a run that failed at start) was lost about once in 100-150, in a
     swallowed KeyboardInterrupt, leaving a recorder that ran on until it was SIGKILLed."""
     for sig in STOP_SIGNALS:
         signal.signal(sig, _request_stop)
@@ -196,8 +196,9 @@ class SplitBagWriter:
     def add_topic(self, record: TopicRecord) -> None:
         """Declare a topic; it is listed in metadata.yaml (count 0) from the next rotation on."""
         record.qos_text = _dump_yaml(dump_qos_v9(record.offered_qos)).strip()
-        self.topics[record.name] = record
-        self.dirty = True
+        with self._lock:
+            self.topics[record.name] = record
+            self.dirty = True
 
     def write(self, topic: str, t_ns: int, data: bytes) -> bool:
         """Append one serialised message with log time t_ns (ns) to the open split; False (dropped) once
