@@ -31,11 +31,14 @@ def run_mission(out: Path, *args, timeout=300) -> tuple[subprocess.CompletedProc
 @pytest.fixture(scope="module")
 def fig4_runs(tmp_path_factory):
     """Two lock-step runs of the Fig. 4 mission (the second only for the determinism check, with the
-    nodes under SCHED_FIFO: real-time scheduling must not change a message)."""
+    nodes under SCHED_FIFO and the tracker computing each step after the planner's note, not ahead:
+    neither may change a message)."""
     runs = []
+    no_ahead = tmp_path_factory.mktemp("fig4_params") / "no_ahead.yaml"
+    no_ahead.write_text("lmpc_tracker:\n  ros__parameters:\n    compute_ahead: false\n")
     for i in range(2):
         out = tmp_path_factory.mktemp(f"fig4_run{i}")
-        extra = ["--no-plots", "--thread-priority", "5"] if i else []
+        extra = ["--no-plots", "--thread-priority", "5", "--params-file", str(no_ahead)] if i else []
         proc, summary = run_mission(out, "--scene", "fig4", *extra)
         runs.append((out, proc, summary))
     return runs
@@ -95,6 +98,24 @@ def test_two_lockstep_runs_publish_identical_messages(fig4_runs):
         n = min(len(ma), len(mb))
         assert n > 0 and abs(len(ma) - len(mb)) <= 1, topic
         assert ma[:n] == mb[:n], f"{topic} differs between two lock-step runs"
+    # Run a's tracker published the steps it computed ahead and computed again the ones a new plan came
+    # with (every solve: the plan comes after the odometry it answers); run b computed none ahead.
+    ahead_a, ahead_b = last_tracker_ahead(out_a), last_tracker_ahead(out_b)
+    assert ahead_a[1] == sa["path_messages"] and ahead_a[0] >= sa["steps"] - sa["path_messages"] - 1, ahead_a
+    assert ahead_b == (0, 0)
+
+
+def last_tracker_ahead(out: Path) -> tuple[int, int]:
+    """(ahead_used, ahead_undone) of the tracker's last status in the run's bag."""
+    last = None
+    for topic, _t, msg in bag_io.iter_messages(out / "bag"):
+        if topic == "/diagnostics":
+            for status in msg.status:
+                values = {kv.key: kv.value for kv in status.values}
+                if "ahead_used" in values:
+                    last = (int(values["ahead_used"]), int(values["ahead_undone"]))
+    assert last is not None, "no tracker status in the bag"
+    return last
 
 
 def first_per_stamp(entries) -> list:

@@ -11,6 +11,11 @@ Without a path it holds station at the first good pose. With ``wait_for_planner`
 runs) it computes step k only after the planner's ``planner_step`` note for step k and the plan
 that note names, so a run is deterministic; if the planner falls silent for
 ``planner_wait_timeout_s`` it stops waiting and tracks what it has (then holds station at its end).
+With ``compute_ahead`` (default) it computes step k on its odometry while the note is on its way and
+publishes that wrench when the note comes, unless a new plan came with it: then the tracker's state
+goes back to before (``LmpcTracker.snapshot``/``restore``) and the step is computed on the new plan.
+The wrench is the same bit for bit either way; on the steps without a new plan the planner's note is
+then all the tracker waits for.
 With no fresh odometry for ``odom_timeout_s`` (or a control step running that long) it publishes
 zero thrust and reports ERROR until odometry returns. The watchdog runs on the steady clock and in its
 own thread: with ``use_sim_time`` a dead simulator also stops the ROS clock, and a flood of input or a
@@ -48,7 +53,7 @@ from auv_core.allocation import AllocationParams, ThrustAllocator
 from auv_core.ismc import IsmcGains
 from auv_core.models import FalconParams
 from auv_core.reference import PlanReference, extend_plan, has_own_timing, plan_from_stamped_poses
-from auv_core.tracker import LmpcTracker, TrackerParams
+from auv_core.tracker import LmpcTracker, TrackerParams, TrackerSnapshot, TrackerStep
 from auv_msgs_py import conversions as cv
 from auv_msgs_py import diagnostics as diag
 from auv_msgs_py import topics
@@ -77,6 +82,9 @@ class TrackerNodeParams:
     """Node-level settings of the tracker (the controller's own are ``TrackerParams``)."""
 
     wait_for_planner: bool = False  # lock-step: compute step k after the planner's note for step k
+    # With wait_for_planner: compute step k on its odometry, before the note, and use it when the note
+    # brings no new plan (the same wrench; module docstring). False: compute it after the note.
+    compute_ahead: bool = True
     planner_wait_timeout_s: float = 3.0  # wall s to wait for that note before tracking what we have
     odom_timeout_s: float = 1.0  # wall s without odometry before thrust is cut (watchdog)
     nominal_speed: float = 0.3  # m/s, for paths without timing (all stamps zero)
@@ -99,6 +107,16 @@ class TrackerNodeParams:
         n = self.max_path_poses
         if isinstance(n, bool) or not (isinstance(n, int) and 1 <= n <= 1_000_000):
             raise ValueError(f"max_path_poses must be an integer in [1, 1000000], got {n!r}")
+
+
+@dataclass(frozen=True)
+class _Ahead:
+    """A lock-step step computed before its planner note: its time [s], its result and the tracker's
+    state before it."""
+
+    t: float
+    result: TrackerStep
+    before: TrackerSnapshot
 
 
 class TrackerNode(ManagedNode):
@@ -135,6 +153,7 @@ class TrackerNode(ManagedNode):
         self.step_exceptions = 0
         self.last_step_error = ""
         self.retunes = 0
+        self.ahead_used = self.ahead_undone = 0  # steps computed ahead: published / computed again
         self.allocation_ms = float("nan")
         self.last_rejected = 0  # odometry rejections seen at the last report
 
@@ -177,6 +196,7 @@ class TrackerNode(ManagedNode):
         self.watchdog_tripped = False
         self.last_step_wall = 0.0
         self.held: np.ndarray | None = None  # lock-step odometry received while inactive
+        self.ahead: _Ahead | None = None  # the pending step computed ahead (compute_ahead)
 
     # --- lifecycle ------------------------------------------------------------------------------
 
@@ -216,6 +236,7 @@ class TrackerNode(ManagedNode):
         """Stop control: one zero wrench and zero thruster forces go out while still active."""
         self.active = False
         self.pending = None
+        self.ahead = None  # its state is forgotten anyway: an activation after a step resets the tracker
         self._publish(np.zeros(3), self.inputs.clock.now())
 
     def cleanup_node(self):
@@ -233,6 +254,7 @@ class TrackerNode(ManagedNode):
     def _on_path(self, value):
         if self.tracker is None:
             return  # not configured: nothing to track with
+        self._undo_ahead()  # computed on the plan this one replaces
         key, (stamps, poses) = value
         start = self.odom.stamp if self.odom.stamp is not None else 0.0
         plan = plan_from_stamped_poses(
@@ -261,6 +283,7 @@ class TrackerNode(ManagedNode):
             # up last, after the simulator may have published step 0).
             self.held = x if self.cfg.wait_for_planner and self.tracker is not None else None
             return
+        self._undo_ahead()  # a newer odometry replaces the pending step (before any live change)
         self._apply_live_changes()
         t = self.odom.stamp
         self.period_guard.observe(t)
@@ -274,6 +297,8 @@ class TrackerNode(ManagedNode):
             self.pending = (t, x)
             self.pending_since = time.monotonic()
             self._try_pending()
+            if self.pending is not None and self.cfg.compute_ahead:
+                self._compute_ahead(t, x)
         else:
             self._control(t, x)
 
@@ -286,7 +311,39 @@ class TrackerNode(ManagedNode):
             return  # the planner has not finished this step, or its plan has not arrived yet
         self.pending = None
         self.acks = {k: v for k, v in self.acks.items() if k > t}
-        self._control(t, x)
+        self._control(t, x, self._take_ahead(t))
+
+    def _compute_ahead(self, t: float, x):
+        """Step t on the plan held now, before its note; kept with the state to go back to."""
+        tracker = self.tracker
+        assert tracker is not None  # an active node has one
+        before = tracker.snapshot()
+        try:
+            result = tracker.step(t, x)
+        except Exception:  # computed again after the note, and handled there
+            tracker.restore(before)
+            return
+        self.ahead = _Ahead(t, result, before)
+
+    def _take_ahead(self, t: float):
+        """The result computed ahead for step t, if any (its plan still held: a new one undid it)."""
+        ahead, self.ahead = self.ahead, None
+        if ahead is None:
+            return None
+        if ahead.t != t:  # not this step's: as if it had not been computed
+            if self.tracker is not None:
+                self.tracker.restore(ahead.before)
+                self.ahead_undone += 1
+            return None
+        self.ahead_used += 1
+        return ahead.result
+
+    def _undo_ahead(self):
+        """Forget the step computed ahead and the state it changed (a new plan or odometry came)."""
+        ahead, self.ahead = self.ahead, None
+        if ahead is not None and self.tracker is not None:
+            self.tracker.restore(ahead.before)
+            self.ahead_undone += 1
 
     def _planner_timeout(self):
         """The planner's note for the pending step did not come in time: track without waiting."""
@@ -300,7 +357,7 @@ class TrackerNode(ManagedNode):
         self.planner_silent = True
         t, x = self.pending
         self.pending = None
-        self._control(t, x)
+        self._control(t, x, self._take_ahead(t))
 
     # --- watchdog (its own thread) --------------------------------------------------------------
 
@@ -369,16 +426,18 @@ class TrackerNode(ManagedNode):
 
     # --- control --------------------------------------------------------------------------------
 
-    def _control(self, t: float, x):
+    def _control(self, t: float, x, result=None):
+        """Step t at state x and publish it; ``result``: the step already computed (compute_ahead)."""
         tracker = self.tracker
         if not self.active or tracker is None:
             return
         self.last_step_wall = time.monotonic()
-        try:
-            result = tracker.step(t, x)
-        except Exception as err:  # nothing escapes a step: sat(τ_h), or zero thrust
-            self._step_failed(t, x, err)
-            return
+        if result is None:
+            try:
+                result = tracker.step(t, x)
+            except Exception as err:  # nothing escapes a step: sat(τ_h), or zero thrust
+                self._step_failed(t, x, err)
+                return
         self._publish(result.tau, t)
         try:
             tracker.prepare()  # the next step's QP while the plant moves (rti_split; else a no-op)
@@ -462,6 +521,8 @@ class TrackerNode(ManagedNode):
             "planner_silent": self.planner_silent,
             "allocation_fallbacks": self.allocator.fallbacks if self.allocator is not None else 0,
             "retunes": self.retunes,
+            "ahead_used": self.ahead_used,
+            "ahead_undone": self.ahead_undone,
             "live_refused": self.live.refused,
             **self.inputs.values(),
         }

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -519,6 +519,26 @@ class LmpcTracker:
         self._last_tau = tau.copy()
         return tau, applied
 
+    def snapshot(self) -> TrackerSnapshot:
+        """Everything a :meth:`step`, :meth:`prepare` or :meth:`recover` changes, copied: the warm start,
+        the preparation, the last wrench and thruster state, the counters, the ISMC integral and the
+        observer's state and estimate. :meth:`restore` puts it back, so a step computed ahead of time
+        and then not used (a lock-step node computes on the odometry before it knows whether the step
+        brings a new plan) leaves no trace. Copies each attribute of the three objects (arrays and
+        containers by value; compiled functions, references and parameters by reference: a step does
+        not change them), not a list of names a later attribute could be missing from."""
+        observer = self._observer
+        return TrackerSnapshot(tracker=_state_of(self), ismc=_state_of(self._ismc),
+                               observer=None if observer is None else _state_of(observer))
+
+    def restore(self, snapshot: TrackerSnapshot) -> None:
+        """Back to the state of :meth:`snapshot` (bit for bit: the next step computes what it would
+        have computed then). The snapshot stays valid for another restore."""
+        _set_state(self, snapshot.tracker)
+        _set_state(self._ismc, snapshot.ismc)
+        if self._observer is not None and snapshot.observer is not None:
+            _set_state(self._observer, snapshot.observer)
+
     def _disturbance_or_none(self) -> np.ndarray | None:
         """d̂ for the law, or None without estimation (the SPEC's law, the same arithmetic bit for bit)."""
         return self._observer.disturbance.copy() if self._observer is not None and self._estimating else None
@@ -824,6 +844,39 @@ class LmpcTracker:
         return np.concatenate(out)
 
 
+@dataclass(frozen=True)
+class TrackerSnapshot:
+    """A tracker's step state (:meth:`LmpcTracker.snapshot`): the attributes of the tracker, of its
+    ISMC integral and of its observer (None without one), each copied."""
+
+    tracker: dict[str, Any]
+    ismc: dict[str, Any]
+    observer: dict[str, Any] | None
+
+
+def _copied(value: Any) -> Any:
+    """``value`` by value when a step could change it in place (arrays, containers), else itself."""
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    if isinstance(value, dict):  # Counter too
+        return type(value)({key: _copied(item) for key, item in value.items()})
+    if isinstance(value, tuple) and hasattr(value, "_fields"):  # a named tuple takes its fields
+        return type(value)(*(_copied(item) for item in value))
+    if isinstance(value, (list, deque, tuple)):
+        return type(value)(_copied(item) for item in value)
+    return value
+
+
+def _state_of(obj: object) -> dict[str, Any]:
+    return {name: _copied(value) for name, value in vars(obj).items()}
+
+
+def _set_state(obj: object, state: dict[str, Any]) -> None:
+    attributes = vars(obj)
+    attributes.clear()  # an attribute first set after the snapshot goes too
+    attributes.update({name: _copied(value) for name, value in state.items()})
+
+
 #: The contraction quantities of the law at a step's state: (sat τ_h (3) [N, N, N m], V = ½‖s‖²,
 #: sᵀG (3), sᵀa, bound = max(ρV̇_h, V̇_h)).
 _LawValues = tuple[np.ndarray, float, np.ndarray, float, float]
@@ -844,4 +897,4 @@ def _lag_weights(dt: float, time_constant: float) -> tuple[float, float]:
 
 
 __all__ = ["PAPER_SETTINGS", "SMOOTH_INPUT_RATE_WEIGHTS", "SOLVERS", "LmpcTracker", "TrackerParams",
-           "TrackerStep"]
+           "TrackerSnapshot", "TrackerStep"]
