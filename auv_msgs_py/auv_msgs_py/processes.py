@@ -291,6 +291,45 @@ def write_json_atomic(path, data) -> None:
     os.replace(tmp, path)
 
 
+class StatusFile:
+    """A status file another process polls (:func:`read_json`), rewritten atomically
+    (:func:`write_json_atomic`) at most every ``min_interval_s`` wall seconds.
+
+    On a journaling file system the temp-and-rename costs 0.1–1 ms (more with ``discard``): written
+    after every step of a lock-step run of ≈ 3 ms, it takes a core while the controllers compute that
+    step. ``offer(record)`` writes at once when the interval has passed since the last write or when
+    ``force`` (a record a reader must not miss), else keeps it; ``flush_due()`` (from a periodic timer)
+    writes a kept one whose interval has passed, ``flush()`` any kept one. So the file is at most
+    ``min_interval_s`` (plus the timer's period while no record comes) behind the last offer, and its
+    content is always one whole offered record. ``min_interval_s`` 0: every record is written."""
+
+    def __init__(self, path, min_interval_s: float, clock: Callable[[], float] = time.monotonic) -> None:
+        if not (isinstance(min_interval_s, (int, float)) and 0.0 <= min_interval_s < math.inf):
+            raise ValueError(f"min_interval_s must be a finite number >= 0, got {min_interval_s!r}")
+        self.path, self.min_interval_s, self._clock = path, float(min_interval_s), clock
+        self._kept: dict | None = None
+        self._written_at = -math.inf
+        self.writes = 0
+
+    def offer(self, record: dict, force: bool = False) -> None:
+        """The newest record (OSError from the write)."""
+        self._kept = record
+        if force or self._clock() - self._written_at >= self.min_interval_s:
+            self.flush()
+
+    def flush_due(self) -> None:
+        if self._kept is not None and self._clock() - self._written_at >= self.min_interval_s:
+            self.flush()
+
+    def flush(self) -> None:
+        record, self._kept = self._kept, None
+        if record is None:
+            return
+        write_json_atomic(self.path, record)
+        self._written_at = self._clock()
+        self.writes += 1
+
+
 def strict_json(data) -> str:
     """``data`` as standard JSON (indented, sorted keys, a final newline) with every non-finite float
     written as null: Python's NaN/Infinity tokens are not JSON, and jq or a browser refuse the whole

@@ -65,7 +65,7 @@ from auv_msgs_py.inbox import InboxParams, Inputs
 from auv_msgs_py.lifecycle import ManagedNode
 from auv_msgs_py.node_runtime import ControlLoop, FatalNodeError, NodeGroups, main_for, steady_clock
 from auv_msgs_py.params import READ_ONLY_PARAMETERS, declare_dataclass, refuse_undeclared
-from auv_msgs_py.processes import write_json_atomic
+from auv_msgs_py.processes import StatusFile
 from auv_msgs_py.tf import tf_publisher
 from auv_msgs_py.wire import ClockWire, ObstacleWire, OdometryWire, TransformWire
 
@@ -90,6 +90,9 @@ class SimNodeParams:
     stop_at_duration: bool = True  # stop stepping at the scene's duration
     stop_at_goal_m: float = 0.0  # > 0: stop stepping once this close to the scene's target [m]
     outcome_file: str = ""  # non-empty: after each published step, the sim's own state and outcome (JSON)
+    # Wall s between two rewrites of outcome_file at most (0: after every step); step 0, a collision, the
+    # last step and the node's shutdown are always written (processes.StatusFile).
+    outcome_interval_s: float = 0.02
     command_input: str = "wrench"  # "wrench" (cmd_wrench) or "thrusters" (thrust_cmd forces, tau = B f)
 
     def __post_init__(self):
@@ -100,6 +103,8 @@ class SimNodeParams:
         for name in ("real_time_factor", "command_timeout_s", "stale_command_s", "startup_timeout_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        if not (isinstance(self.outcome_interval_s, (int, float)) and 0.0 <= self.outcome_interval_s <= 60.0):
+            raise ValueError(f"outcome_interval_s must be in [0, 60] s, got {self.outcome_interval_s!r}")
         if not (self.stop_at_goal_m >= 0.0):
             raise ValueError(f"stop_at_goal_m must be >= 0, got {self.stop_at_goal_m!r}")
         for name in ("expected_subscribers", "expected_obstacle_subscribers"):
@@ -189,6 +194,8 @@ class SimNode(ManagedNode):
         self.tf_wire = TransformWire(self.frames)
         self.started = self.finished = False
         self.__dict__.pop("_outcome_track", None)
+        self.outcome = (StatusFile(self.cfg.outcome_file, self.cfg.outcome_interval_s)
+                        if self.cfg.outcome_file else None)
 
         self.clock_pub = self.create_lifecycle_publisher(Clock, topics.CLOCK, 10)
         self.odom_pub = self.create_lifecycle_publisher(Odometry, topics.ODOM, topics.CONTROL_QOS)
@@ -290,16 +297,21 @@ class SimNode(ManagedNode):
     def _write_outcome_file(self):
         """The simulator's own truth for whoever started it (parameter ``outcome_file``; "" = none).
 
-        After every published step the file is rewritten atomically (temp + rename) with the state just
-        published and the outcome so far, as JSON: ``t`` [s] and ``stamp_ns`` (the published stamp),
-        ``steps``, ``state`` [x, y, psi, u, v, r], ``target``, ``distance_to_target_m``, ``clearance_m``,
-        ``min_clearance_m``, ``collided`` (also between samples), ``collisions`` (entries into collision
-        at published steps, >= 1 when collided), ``current_velocity`` [m/s ENU] and ``current_source``
-        ("scene" or "parameters"), ``odom_dropouts``, ``finished`` and ``finish_reason`` ("goal", "duration"
-        or ""), ``mode``, ``pid``. A mission reads its result here, never from what is on the wire; the
-        file survives a killed simulator with its last published step.
+        After each published step the file is rewritten atomically (temp + rename) with the state just
+        published and the outcome so far, at most every ``outcome_interval_s`` of wall time (the newest
+        step kept for the next write, or for the lock-step watch's within 50 ms) and always at step 0,
+        at the step of a collision, at the last step and at shutdown; as JSON: ``t`` [s] and
+        ``stamp_ns`` (the published stamp), ``steps``, ``state`` [x, y, psi, u, v, r], ``target``,
+        ``distance_to_target_m``, ``clearance_m``, ``min_clearance_m``, ``collided`` (also between
+        samples), ``collisions`` (entries into collision at published steps, >= 1 when collided),
+        ``current_velocity`` [m/s ENU] and ``current_source`` ("scene" or "parameters"),
+        ``odom_dropouts``, ``finished`` and ``finish_reason`` ("goal", "duration" or ""), ``mode``,
+        ``pid``, ``step0_monotonic_s`` and ``monotonic_s`` (CLOCK_MONOTONIC [s] at
+        step 0 and at this step's publication). A mission reads its result here, never from what is on
+        the wire; the file survives a killed simulator with one of its last published steps (the last
+        one when that was a collision or the end).
         """
-        if not self.cfg.outcome_file:
+        if self.outcome is None:
             return
         import os
 
@@ -327,8 +339,14 @@ class SimNode(ManagedNode):
             "finished": bool(self.finished), "finish_reason": reason, "mode": self.cfg.mode,
             "pid": os.getpid(), "step0_monotonic_s": track["step0"], "monotonic_s": time.monotonic(),
         }
+        first = self.outcome.writes == 0
+        self._outcome_write(self.outcome.offer, record,
+                            force=first or self.finished or record["collisions"] != track.get("written", 0))
+        track["written"] = record["collisions"]
+
+    def _outcome_write(self, write, *args, **kwargs):
         try:
-            write_json_atomic(self.cfg.outcome_file, record)
+            write(*args, **kwargs)
         except OSError as err:
             raise FatalNodeError(f"cannot write outcome_file {self.cfg.outcome_file!r}: {err}") from None
 
@@ -356,6 +374,8 @@ class SimNode(ManagedNode):
         return self.started
 
     def _lockstep_watch(self):
+        if self.outcome is not None:
+            self._outcome_write(self.outcome.flush_due)  # the last step, while the next one is awaited
         if not self._ready():
             return
         if self.finished:
@@ -418,6 +438,11 @@ class SimNode(ManagedNode):
                                                 hardware=self.hardware))
 
     def close(self):
+        if self.outcome is not None:
+            try:
+                self.outcome.flush()  # the last published step, whatever the interval
+            except OSError as err:
+                self.get_logger().error(f"cannot write outcome_file {self.cfg.outcome_file!r}: {err}")
         self.inputs.close()
 
     # --- real time ------------------------------------------------------------------------------
