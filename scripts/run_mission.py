@@ -8,8 +8,9 @@ bag recorder, all on a private ROS_DOMAIN_ID; shows progress; stops everything a
 an early outcome, timeout or Ctrl-C; writes ``OUT/bag`` (rosbag2), ``OUT/summary.json`` and plots.
 
 Trust: the mission's outcome (reached, collisions, clearance, final distance, steps, sim time) is the
-simulator's own state, which it writes to ``OUT/sim_state.json`` after every published step
-(parameter ``outcome_file``), never what is on the wire: a forged odometry message cannot make a mission
+simulator's own state, which it writes to ``OUT/sim_state.json`` as it steps (parameter
+``outcome_file``: at most every ``outcome_interval_s`` of wall time, and always at step 0, a collision
+and the last step), never what is on the wire: a forged odometry message cannot make a mission
 report reached. Publishers on the suite's topics from nodes that are not the mission's are listed in
 the summary (``foreign_publishers``).
 
