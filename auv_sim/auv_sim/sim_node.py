@@ -89,7 +89,7 @@ class SimNodeParams:
     expected_obstacle_subscribers: int = 1  # obstacle subscribers (the planner) to see before step 0
     stop_at_duration: bool = True  # stop stepping at the scene's duration
     stop_at_goal_m: float = 0.0  # > 0: stop stepping once this close to the scene's target [m]
-    outcome_file: str = ""  # non-empty: the sim's own state and outcome as it steps (JSON, _write_outcome_file)
+    outcome_file: str = ""  # non-empty: the sim's truth as it steps (JSON, _write_outcome_file)
     # Wall s between two rewrites of outcome_file at most (0: after every step); step 0, a collision, the
     # last step and the node's shutdown are always written (processes.StatusFile).
     outcome_interval_s: float = 0.02
