@@ -99,9 +99,11 @@ def test_two_lockstep_runs_publish_identical_messages(fig4_runs):
         assert n > 0 and abs(len(ma) - len(mb)) <= 1, topic
         assert ma[:n] == mb[:n], f"{topic} differs between two lock-step runs"
     # Run a's tracker published the steps it computed ahead and computed again the ones a new plan came
-    # with (every solve: the plan comes after the odometry it answers); run b computed none ahead.
+    # with (every solve after the first: the plan comes after the odometry it answers; before the first
+    # plan nothing is computed ahead); run b computed none ahead.
     ahead_a, ahead_b = last_tracker_ahead(out_a), last_tracker_ahead(out_b)
-    assert ahead_a[1] == sa["path_messages"] and ahead_a[0] >= sa["steps"] - sa["path_messages"] - 1, ahead_a
+    assert ahead_a[1] == sa["path_messages"] - 1, ahead_a
+    assert ahead_a[0] >= sa["steps"] - sa["path_messages"], ahead_a
     assert ahead_b == (0, 0)
 
 

@@ -11,9 +11,9 @@ Without a path it holds station at the first good pose. With ``wait_for_planner`
 runs) it computes step k only after the planner's ``planner_step`` note for step k and the plan
 that note names, so a run is deterministic; if the planner falls silent for
 ``planner_wait_timeout_s`` it stops waiting and tracks what it has (then holds station at its end).
-With ``compute_ahead`` (default) it computes step k on its odometry while the note is on its way and
-publishes that wrench when the note comes, unless a new plan came with it: then the tracker's state
-goes back to before (``LmpcTracker.snapshot``/``restore``) and the step is computed on the new plan.
+With ``compute_ahead`` (default), once it holds a plan, it computes step k on its odometry while the
+note is on its way and publishes that wrench when the note comes, unless a new plan came with it: then
+the tracker's state goes back to before (``LmpcTracker.snapshot``/``restore``) and the step is computed on the new plan.
 The wrench is the same bit for bit either way; on the steps without a new plan the planner's note is
 then all the tracker waits for.
 With no fresh odometry for ``odom_timeout_s`` (or a control step running that long) it publishes
@@ -297,7 +297,8 @@ class TrackerNode(ManagedNode):
             self.pending = (t, x)
             self.pending_since = time.monotonic()
             self._try_pending()
-            if self.pending is not None and self.cfg.compute_ahead:
+            # Not before the first plan: the planner's first step brings one, so it would be undone.
+            if self.pending is not None and self.cfg.compute_ahead and self.reference_kind == "plan":
                 self._compute_ahead(t, x)
         else:
             self._control(t, x)
