@@ -14,8 +14,8 @@ that note names, so a run is deterministic; if the planner falls silent for
 With ``compute_ahead`` (default), once it holds a plan, it computes step k on its odometry while the
 note is on its way and publishes that wrench when the note comes, unless a new plan came with it: then
 the tracker's state goes back to before (``LmpcTracker.snapshot``/``restore``) and the step is
-computed on the new plan. The wrench is the same bit for bit either way; on the steps without a new plan the planner's note is
-then all the tracker waits for.
+computed on the new plan. The wrench is the same bit for bit either way; on the steps without a new
+plan the planner's note is then all the tracker waits for.
 With no fresh odometry for ``odom_timeout_s`` (or a control step running that long) it publishes
 zero thrust and reports ERROR until odometry returns. The watchdog runs on the steady clock and in its
 own thread: with ``use_sim_time`` a dead simulator also stops the ROS clock, and a flood of input or a
