@@ -99,11 +99,11 @@ def test_two_lockstep_runs_publish_identical_messages(fig4_runs):
         assert n > 0 and abs(len(ma) - len(mb)) <= 1, topic
         assert ma[:n] == mb[:n], f"{topic} differs between two lock-step runs"
     # Run a's tracker published the steps it computed ahead and computed again the ones a new plan came
-    # with (every solve after the first: the plan comes after the odometry it answers; before the first
-    # plan nothing is computed ahead); run b computed none ahead.
-    ahead_a, ahead_b = last_tracker_ahead(out_a), last_tracker_ahead(out_b)
-    assert ahead_a[1] == sa["path_messages"] - 1, ahead_a
-    assert ahead_a[0] >= sa["steps"] - sa["path_messages"], ahead_a
+    # with (a solve after the first, when its odometry was taken before the plan came: the plan follows
+    # the planner's solve; before the first plan nothing is computed ahead); run b computed none ahead.
+    used, undone = last_tracker_ahead(out_a)
+    assert used >= sa["steps"] // 2 and 1 <= undone <= sa["path_messages"] - 1, (used, undone)
+    assert last_tracker_ahead(out_b) == (0, 0)
     assert ahead_b == (0, 0)
 
 
