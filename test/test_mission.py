@@ -104,7 +104,6 @@ def test_two_lockstep_runs_publish_identical_messages(fig4_runs):
     used, undone = last_tracker_ahead(out_a)
     assert used >= sa["steps"] // 2 and 1 <= undone <= sa["path_messages"] - 1, (used, undone)
     assert last_tracker_ahead(out_b) == (0, 0)
-    assert ahead_b == (0, 0)
 
 
 def last_tracker_ahead(out: Path) -> tuple[int, int]:
