@@ -90,21 +90,32 @@ def launch(request, ros_env, tmp_path):
             print(f"\n----- output of {proc.name} (exit {proc.returncode}) -----\n{proc.output()}")
 
 
-@pytest.fixture
-def run_mission_module():
-    """scripts/run_mission.py as a module, for tests of its rules (scripts/ is not on the test path:
-    it is otherwise run as a process)."""
+def script_module(name: str):
+    """scripts/<name>.py as a module, for tests of its rules (scripts/ is not on the test path: it is
+    otherwise run as a process; importing a script runs none of its ``__main__`` code)."""
     import importlib.util
     import sys
     from pathlib import Path
 
     spec = importlib.util.spec_from_file_location(
-        "run_mission", Path(__file__).resolve().parents[1] / "scripts" / "run_mission.py")
+        name, Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py")
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
-    sys.modules["run_mission"] = module  # its dataclasses look their module up
+    sys.modules[name] = module  # its dataclasses look their module up
     try:
         spec.loader.exec_module(module)
     finally:
-        del sys.modules["run_mission"]
+        del sys.modules[name]
     return module
+
+
+@pytest.fixture
+def run_mission_module():
+    """scripts/run_mission.py as a module."""
+    return script_module("run_mission")
+
+
+@pytest.fixture
+def recorder_module():
+    """scripts/bag_recorder.py as a module (importing it installs no signal handler)."""
+    return script_module("bag_recorder")

@@ -315,22 +315,6 @@ def test_sigkilled_recorder_leaves_splits_the_mcap_library_reads(ros, tmp_path):
 
 # --- Issue 19: a SIGINT must stop the recorder whenever it comes --------------------------------------
 
-@pytest.fixture
-def recorder_module():
-    """scripts/bag_recorder.py as a module (importing it installs no signal handler)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("bag_recorder", ROOT / "scripts" / "bag_recorder.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["bag_recorder"] = module  # its dataclasses look their module up
-    try:
-        spec.loader.exec_module(module)
-    finally:
-        del sys.modules["bag_recorder"]
-    return module
-
-
 def test_sqlite3_split_opened_in_the_executor_thread_closes_in_the_main_thread(recorder_module, tmp_path):
     """The executor's thread opens a split at its first message; at a SIGINT the main thread closes the
     open split. sqlite3's default connection refused that: the recorder exited 1 and lost the split."""
