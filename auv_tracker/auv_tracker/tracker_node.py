@@ -111,10 +111,8 @@ class TrackerNodeParams:
 
 @dataclass(frozen=True)
 class _Ahead:
-    """A lock-step step computed before its planner note: its time [s], its result and the tracker's
-    state before it."""
+    """A lock-step step computed before its planner note: its result and the tracker's state before it."""
 
-    t: float
     result: TrackerStep
     before: TrackerSnapshot
 
@@ -312,7 +310,7 @@ class TrackerNode(ManagedNode):
             return  # the planner has not finished this step, or its plan has not arrived yet
         self.pending = None
         self.acks = {k: v for k, v in self.acks.items() if k > t}
-        self._control(t, x, self._take_ahead(t))
+        self._control(t, x, self._take_ahead())
 
     def _compute_ahead(self, t: float, x):
         """Step t on the plan held now, before its note; kept with the state to go back to."""
@@ -324,17 +322,13 @@ class TrackerNode(ManagedNode):
         except Exception:  # computed again after the note, and handled there
             tracker.restore(before)
             return
-        self.ahead = _Ahead(t, result, before)
+        self.ahead = _Ahead(result, before)
 
-    def _take_ahead(self, t: float):
-        """The result computed ahead for step t, if any (its plan still held: a new one undid it)."""
+    def _take_ahead(self):
+        """The result computed ahead for the pending step, if any. It is that step's, on the plan still
+        held: a newer odometry or a new plan undid it first (``_undo_ahead``)."""
         ahead, self.ahead = self.ahead, None
         if ahead is None:
-            return None
-        if ahead.t != t:  # not this step's: as if it had not been computed
-            if self.tracker is not None:
-                self.tracker.restore(ahead.before)
-                self.ahead_undone += 1
             return None
         self.ahead_used += 1
         return ahead.result
@@ -358,7 +352,7 @@ class TrackerNode(ManagedNode):
         self.planner_silent = True
         t, x = self.pending
         self.pending = None
-        self._control(t, x, self._take_ahead(t))
+        self._control(t, x, self._take_ahead())
 
     # --- watchdog (its own thread) --------------------------------------------------------------
 
