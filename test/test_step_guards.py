@@ -13,7 +13,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Path
 from rclpy.signals import SignalHandlerOptions
-from std_msgs.msg import Header
+from std_msgs.msg import Float64MultiArray, Header
 from topic_log import Capture
 
 from auv_core.obstacles import ObstacleState
@@ -183,3 +183,66 @@ def test_tracker_fallback_without_a_reference_is_zero_thrust(tracker):
     tau, applied = tracker.tracker.recover(0.0, np.zeros(6))
     assert applied == "zero thrust" and np.all(tau == 0.0)
     assert math.isfinite(float(np.sum(tau)))
+
+
+def test_tracker_answers_a_repeated_step_again_with_the_same_wrench(tracker):
+    """The lock-step simulator publishes a step again while its wrench is awaited (auv_msgs_py.lockstep):
+    the tracker's answer to it may be what was lost, so it goes out again, unchanged, and only for that
+    step and at a bounded rate."""
+    from auv_tracker.tracker_node import REANSWER_MIN_S
+
+    tracker.thrust_pub = Capture(Float64MultiArray)
+    tracker.odom.stamp = 1.0
+    tracker._on_odom(np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    assert len(tracker.wrench_pub) == 1
+    tracker._on_odom_repeat(1.0)  # at once: within REANSWER_MIN_S of the answer
+    assert len(tracker.wrench_pub) == 1
+    t, wrench, thrust, at = tracker.answer
+    tracker.answer = (t, wrench, thrust, at - REANSWER_MIN_S)
+    tracker._on_odom_repeat(0.8)  # a step it did not answer last: nothing
+    assert len(tracker.wrench_pub) == 1
+    tracker._on_odom_repeat(1.0)
+    assert len(tracker.wrench_pub) == 2 and tracker.wrench_pub[1] == tracker.wrench_pub[0]
+    assert len(tracker.thrust_pub) == 2 and tracker.thrust_pub[1] == tracker.thrust_pub[0]
+    assert tracker.answers_repeated == 1 and tracker.tracker.step_count == 1  # not computed again
+
+
+def test_tracker_holding_a_lockstep_odometry_as_it_activates_answers_it(ros_args):
+    """An odometry taken in while inactive, and held only after activate_node ran (the input and the
+    lifecycle service are different threads), is still answered: activation always leaves the control
+    thread a look at what is held."""
+    from auv_tracker.tracker_node import TrackerNode
+
+    ros_args("wait_for_planner:=true", "autostart:=false")
+    node = TrackerNode()
+    try:
+        node.configure_node()
+        node.wrench_pub, node.diag_pub = Capture(WrenchStamped), Capture(DiagnosticArray)
+        posted = []
+        node.loop.post = lambda key, fn, *args, **kw: posted.append((fn, args))
+        node.activate_node()  # the odometry callback had seen the node inactive ...
+        node.odom.stamp = 0.0
+        node.held = np.zeros(6)  # ... and holds the odometry just after
+        node._on_planner_step((0.0, ""))  # the planner's note for step 0 (no new plan)
+        for fn, args in posted:  # the control thread, after the odometry callback
+            fn(*args)
+        assert len(node.wrench_pub) == 1 and cv.time_to_sec(node.wrench_pub[0].header.stamp) == 0.0
+    finally:
+        node.close()
+        node.destroy_node()
+
+
+def test_an_unconfigured_simulator_waits_without_an_error_and_closes(ros_args):
+    """autostart false: the lock-step watch runs every 50 ms while the node waits for its lifecycle
+    manager; it found no outcome writer (an AttributeError each time, which ended the node after 1000)."""
+    from auv_sim.sim_node import SimNode
+
+    ros_args("autostart:=false", "mode:=lockstep")
+    node = SimNode()
+    try:
+        for _ in range(3):
+            node._fatal_on_error(node._lockstep_watch)()
+        assert node.sim is None and not node.started
+    finally:
+        node.close()
+        node.destroy_node()

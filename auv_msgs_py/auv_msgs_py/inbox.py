@@ -21,6 +21,12 @@ vehicle:
    stamp can hold back real messages for at most ``max_stamp_future_s`` (none with ``single_source``);
 4. **content**: the ``conversions`` function (non-finite numbers, frames, quaternions, ...).
 
+A **repeat**, the very bytes of the last accepted message from the same publisher (a lock-step
+simulator publishing its step again when no command came: ``lockstep.StepResend``), is neither checked
+again nor delivered nor rejected: it is counted (``<name>.repeats``) and ``on_repeat(stamp)`` runs in
+the control thread, so a node can answer it again (the tracker's wrench of that step). It carries
+nothing new, so whoever sends it changes no state.
+
 A sensor topic (``topics.SENSOR_TOPICS``: odometry) is read by two readers, reliable and best effort,
 so it is accepted from a driver that publishes SensorDataQoS (best effort) as from a reliable one (a
 reliable reader never matches a best-effort writer). A reliable writer matches both readers: its
@@ -422,7 +428,8 @@ class Inputs:
               on_value: Callable | None = None, stamp_of: Callable | None = _header_stamp,
               single_source: bool | None = None, ordered: bool = True, unstamped_ok: bool = False,
               require_stamp: bool = False, count: CountLimit | None = None,
-              max_bytes: int = FIXED_MAX_BYTES, keep: int = 1, deliver: bool = True) -> Inbox:
+              max_bytes: int = FIXED_MAX_BYTES, keep: int = 1, deliver: bool = True,
+              on_repeat: Callable[[float | None], None] | None = None) -> Inbox:
         """An Inbox on ``topic``, its values named ``name`` in the diagnostics.
 
         ``convert``: message -> value (raises MessageRejected); ``on_value(value)`` runs in the control
@@ -432,14 +439,15 @@ class Inputs:
         ``unstamped_ok``: a zero stamp skips the window and the order; ``require_stamp``: a message
         without one is rejected; ``count``: (field, parameter, CDR reader, limit) of a sequence checked
         before deserialisation; ``max_bytes``: serialized size limit; ``keep``: accepted values of this
-        topic that may wait for the control thread (1: only the newest)."""
+        topic that may wait for the control thread (1: only the newest); ``on_repeat(stamp)``: runs in
+        the control thread for a repeat of the last accepted message (see the module doc)."""
         from . import topics
 
         box = Inbox(self, msg_type, topic, convert, qos, name=name, on_value=on_value, stamp_of=stamp_of,
                     single_source=self.limits.single_source if single_source is None else single_source,
                     watched=single_source is not False, ordered=ordered, unstamped_ok=unstamped_ok,
                     require_stamp=require_stamp, count=count, max_bytes=max_bytes, keep=keep,
-                    deliver=deliver, best_effort_too=topic in topics.SENSOR_TOPICS)
+                    deliver=deliver, best_effort_too=topic in topics.SENSOR_TOPICS, on_repeat=on_repeat)
         self.inboxes.append(box)
         return box
 
@@ -526,7 +534,8 @@ class Inbox:
                  on_value: Callable | None, stamp_of: Callable | None, single_source: bool, watched: bool,
                  ordered: bool, unstamped_ok: bool, require_stamp: bool,
                  count: CountLimit | None, max_bytes: int,
-                 keep: int, deliver: bool, best_effort_too: bool = False):
+                 keep: int, deliver: bool, best_effort_too: bool = False,
+                 on_repeat: Callable[[float | None], None] | None = None):
         self._inputs = inputs
         self._node = inputs.node
         self.msg_type = msg_type
@@ -535,6 +544,7 @@ class Inbox:
         self.name = name
         self._convert = convert
         self._on_value = on_value
+        self._on_repeat = on_repeat
         self._stamp_of = stamp_of
         self.single_source = single_source
         self.watched = watched
@@ -554,6 +564,8 @@ class Inbox:
         self.arrival_wall: float | None = None
         self.accepted = 0
         self.received = 0
+        self.repeats = 0  # the last accepted message again, from its publisher (module doc)
+        self._last: tuple[bytes, bytes | None] | None = None  # (bytes, gid) of the last accepted one
         self.rejections: Counter = Counter()
         self._rejected_total = 0
         self._buckets: deque = deque(maxlen=int(RATE_WINDOW_S) + 2)  # [second, rejections]
@@ -615,7 +627,8 @@ class Inbox:
             fields = ",".join(f"{k}={v}" for k, v in self.rejections.most_common(4))
             publishers = list(self._publishers)
         names = [f"{n or '<unnamed>'}{'*' if gid == self._source else ''}" for gid, n in publishers]
-        out = {f"{self.name}.accepted": self.accepted, f"{self.name}.rejected": self.rejected,
+        out = {f"{self.name}.accepted": self.accepted, f"{self.name}.repeats": self.repeats,
+               f"{self.name}.rejected": self.rejected,
                f"{self.name}.rejected_per_s": self.rejection_rate(), f"{self.name}.rejected_by": fields}
         if self.watched:
             out[f"{self.name}.publishers"] = ",".join(names)  # * marks the source
@@ -744,6 +757,9 @@ class Inbox:
                 self._check_source(gid)
             if data is None:
                 raise MessageRejected("<message>", f"{size} bytes", "larger than this topic's size limit")
+            if self._last is not None and self._last == (data, gid):
+                self._repeat()
+                return
             if self._count is not None:
                 field, parameter, reader, limit = self._count
                 n = reader(data)
@@ -763,7 +779,17 @@ class Inbox:
         except Exception as err:  # a malformed message must never take the node down: count it
             self._reject(MessageRejected("<message>", type(err).__name__, str(err)))
             return
+        self._last = (data, gid)
         self._accept(value, stamp, gid)
+
+    def _repeat(self) -> None:
+        self.repeats += 1
+        if self._on_repeat is None:
+            return
+        if self._inputs.loop is not None:
+            self._inputs.loop.post((self, "repeat"), self._on_repeat, self._reference)
+        else:
+            self._on_repeat(self._reference)
 
     def _check_stamp(self, msg) -> float | None:
         raw = self._stamp_of(msg) if self._stamp_of is not None else None
@@ -854,6 +880,7 @@ class Inbox:
     def reset_stamp(self) -> None:
         """Forget the last stamp (e.g. when sim time restarts) so the next message is accepted."""
         self._reference = None
+        self._last = None
 
     def close(self) -> None:
         self._take.close()

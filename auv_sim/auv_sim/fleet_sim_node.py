@@ -7,16 +7,16 @@ and every other vehicle as an obstacle: position, radius = hull + ``vehicle_marg
 ``<name>/cmd_wrench`` (frame ``<name>/base_link``) through ``auv_msgs_py.inbox``, stamps checked against
 the simulated time, the first tracker per vehicle listened to.
 
-Lock-step: step k is published for every vehicle, then the node waits until each vehicle's wrench
-stamped t_k has come, integrates all plants over [t_k, t_k + T] and checks every pair of vehicles at
-each plant substep (``fleet.pair_clearance``), like obstacle contacts. A vehicle whose wrench does not
-come within ``command_timeout_s`` (wall) ends the node naming it. It stops at the scene's duration, at
-the first collision (``stop_on_collision``), or once every vehicle has been within ``stop_at_goal_m`` of
-its target. After each published step ``outcome_file`` (if set) holds the truth as JSON: ``t``,
-``stamp_ns``, ``steps``, ``finished``, ``finish_reason`` (goal, duration, collision), ``vehicles`` (per
-vehicle: name, state, target, distance_to_target_m, min_clearance_m, collided, collisions — the
-obstacle ids and vehicle names touched —, reached_at_s), ``min_inter_vehicle_m``,
-``inter_vehicle_collisions``, ``wall_since_first_step_s``.
+Lock-step: step k is published for every vehicle, then the node waits until each vehicle's wrench stamped t_k
+has come, integrates all plants over [t_k, t_k + T] and checks every pair of vehicles at each plant substep
+(``fleet.pair_clearance``), like obstacle contacts. While a wrench is awaited the step's messages go out
+again, unchanged, every ``resend_after_s`` (``auv_msgs_py.lockstep``). A vehicle whose wrench does not come
+within ``command_timeout_s`` (wall) ends the node naming it. It stops at the scene's duration, at the first
+collision (``stop_on_collision``), or once every vehicle has been within ``stop_at_goal_m`` of its target.
+After each published step ``outcome_file`` (if set) holds the truth as JSON: ``t``, ``stamp_ns``, ``steps``,
+``finished``, ``finish_reason`` (goal, duration, collision), ``vehicles`` (per vehicle: name, state, target,
+distance_to_target_m, min_clearance_m, collided, collisions — the obstacle ids and vehicle names touched —,
+reached_at_s), ``min_inter_vehicle_m``, ``inter_vehicle_collisions``, ``wall_since_first_step_s``.
 
 The sonar (``sonar.*``, the single simulator's ``SonarParams``; off by default; docs/SENSING.md): with
 ``sonar.enabled`` each vehicle ``<name>`` has one, publishing ``<name>/sonar`` (sensor_msgs/LaserScan in
@@ -62,6 +62,7 @@ from auv_msgs_py import topics
 from auv_msgs_py.conversions import InputLimits
 from auv_msgs_py.frames import Frames
 from auv_msgs_py.inbox import InboxParams, Inputs
+from auv_msgs_py.lockstep import StepResend
 from auv_msgs_py.node_runtime import ControlLoop, FatalNodeError, NodeGroups, main_for, steady_clock
 from auv_msgs_py.params import declare_dataclass, refuse_undeclared
 from auv_msgs_py.processes import write_json_atomic
@@ -78,6 +79,8 @@ class FleetSimParams:
     scene: str = "swap4"  # shipped fleet scene name or path to a scene YAML file with a vehicles list
     command_timeout_s: float = 10.0  # wall s to wait for a step's wrenches before giving up
     startup_timeout_s: float = 180.0  # wall s to wait for the first wrenches (solvers build)
+    # wall s without every wrench of a step before its messages go out again, unchanged (0: never)
+    resend_after_s: float = 2.0
     expected_subscribers: int = 2  # odom subscribers per vehicle to see before step 0 (0: at once)
     expected_obstacle_subscribers: int = 1  # obstacle subscribers per vehicle before step 0
     stop_at_goal_m: float = 0.0  # > 0: stop once every vehicle has been this close to its target [m]
@@ -89,6 +92,8 @@ class FleetSimParams:
         for name in ("command_timeout_s", "startup_timeout_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        if not (isinstance(self.resend_after_s, (int, float)) and 0.0 <= self.resend_after_s <= 60.0):
+            raise ValueError(f"resend_after_s must be in [0, 60] s, got {self.resend_after_s!r}")
         for name in ("stop_at_goal_m", "vehicle_margin"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0.0):
                 raise ValueError(f"{name} must be >= 0 and finite, got {getattr(self, name)!r}")
@@ -170,6 +175,7 @@ class FleetSimNode(Node):
         self.tf_pub = tf_publisher(self)
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
         self.started = self.finished = False
+        self.resend = StepResend(self.cfg.resend_after_s)
         self.finish_reason = ""
         self.first_step_wall: float | None = None
         self.wait_since = time.monotonic()
@@ -184,7 +190,7 @@ class FleetSimNode(Node):
 
     def _publish_state(self):
         t = self.t
-        self.clock_pub.publish(self.clock_wire.serialized(t))
+        step = [(self.clock_pub, self.clock_wire.serialized(t))]
         seen = []
         for v in self.vehicles:
             m = v.sim.measure_held()
@@ -196,19 +202,21 @@ class FleetSimNode(Node):
             others = [vehicle_obstacle(o.index, t, seen[o.index][0][:2], seen[o.index][1],
                                        o.sim.radius + self.cfg.vehicle_margin)[0]
                       for o in self.vehicles if o is not v]
-            v.obstacle_pub.publish(v.obstacle_wire.serialized(v.sim.measured_obstacles() + others, t))
+            step.append((v.obstacle_pub, v.obstacle_wire.serialized(v.sim.measured_obstacles() + others, t)))
             # Its sonar: the scene's obstacles and the other vehicles' hulls, true, in its body frame.
             scan = v.sim.scan(hull_circles(sims, v.index)) if v.sonar_pub is not None else None
             if scan is not None:
-                v.sonar_pub.publish(cv.scan_to_laserscan(scan, v.frames.body))
-            v.odom_pub.publish(v.odom_wire.serialized(seen[v.index][0], t))
+                step.append((v.sonar_pub, cv.scan_to_laserscan(scan, v.frames.body)))
+            step.append((v.odom_pub, v.odom_wire.serialized(seen[v.index][0], t)))
             transforms.extend(tf_message(seen[v.index][0], t, v.frames).transforms)
         msg = tf_message(self.vehicles[0].sim.measure_held(), t, self.vehicles[0].frames)
         msg.transforms = transforms
-        self.tf_pub.publish(msg)
+        step.append((self.tf_pub, msg))
+        self.resend.publish(step, time.monotonic())
         collided = any(v.sim.collided or v.touched for v in self.vehicles)
         values = {"sim_time_s": t, "steps": self.vehicles[0].sim.steps, "finished": self.finished,
-                  "min_inter_vehicle_m": self.min_inter, "inter_vehicle_collisions": len(self.touching)}
+                  "min_inter_vehicle_m": self.min_inter, "inter_vehicle_collisions": len(self.touching),
+                  "step_resends": self.resend.steps}
         for v in self.vehicles:
             values[f"{v.name}.true_state"] = ",".join(repr(float(x)) for x in v.sim.x)
             values[f"{v.name}.min_clearance_m"] = v.sim.min_clearance
@@ -252,7 +260,7 @@ class FleetSimNode(Node):
                 v.odom_pub.get_subscription_count() >= self.cfg.expected_subscribers
                 and (v.sonar_pub or v.obstacle_pub).get_subscription_count()
                 >= self.cfg.expected_obstacle_subscribers
-                and self.count_publishers(self.resolve_topic_name(f"{v.name}/{topics.WRENCH}")) >= 1
+                and v.wrench.subscription.get_publisher_count() >= 1  # matched by our reader
                 for v in self.vehicles)
             if ready:
                 self.started = True
@@ -260,12 +268,20 @@ class FleetSimNode(Node):
             return
         if self.finished:
             return
+        self.loop.post("resend", self._resend)  # in the control thread, where the steps are published
         steps = self.vehicles[0].sim.steps
         limit = self.cfg.startup_timeout_s if steps == 0 else self.cfg.command_timeout_s
         if time.monotonic() - self.wait_since > limit:
             missing = [v.name for v in self.vehicles if v.tau is None]
             raise FatalNodeError(f"lock-step: no cmd_wrench stamped t = {self.t:.3f} s from {missing} within "
                                  f"{limit:.1f} s (are their trackers running?)")
+
+    def _resend(self):
+        if not self.finished and self.resend.due(time.monotonic()) == 1:
+            missing = [v.name for v in self.vehicles if v.tau is None]
+            self.get_logger().warning(
+                f"lock-step: no cmd_wrench stamped t = {self.t:.3f} s from {missing} after "
+                f"{self.cfg.resend_after_s:g} s: publishing the step again", throttle_duration_sec=10.0)
 
     def _on_wrench(self, index: int, tau):
         if not self.started or self.finished:

@@ -5,8 +5,10 @@ and ``/diagnostics``; applies the latest ``cmd_wrench`` (geometry_msgs/WrenchSta
 
 Modes
 - ``lockstep``: publishes step k, then waits for the wrench stamped with step k's time before it
-  integrates the step. Deterministic and as fast as the controllers allow. A command that does not
-  come within ``command_timeout_s`` (wall clock) ends the node with a clear error, never a hang.
+  integrates the step. Deterministic and as fast as the controllers allow. While the wrench is
+  awaited, the step's messages go out again, unchanged, every ``resend_after_s`` (a reader that
+  matched too late to get them; ``auv_msgs_py.lockstep``). A command that does not come within
+  ``command_timeout_s`` (wall clock) ends the node with a clear error, never a hang.
 - ``realtime``: steps on a wall-clock timer (``real_time_factor``) with the latest wrench; a wrench
   older than ``stale_command_s`` of sim time is replaced by zero thrust (the vehicle coasts, and
   the diagnostics say so at WARN level).
@@ -63,6 +65,7 @@ from auv_msgs_py.diagnostics import DiagnosticsParams
 from auv_msgs_py.frames import declare_frames
 from auv_msgs_py.inbox import InboxParams, Inputs
 from auv_msgs_py.lifecycle import ManagedNode
+from auv_msgs_py.lockstep import StepResend
 from auv_msgs_py.node_runtime import ControlLoop, FatalNodeError, NodeGroups, main_for, steady_clock
 from auv_msgs_py.params import READ_ONLY_PARAMETERS, declare_dataclass, refuse_undeclared
 from auv_msgs_py.processes import StatusFile
@@ -85,6 +88,9 @@ class SimNodeParams:
     command_timeout_s: float = 10.0  # lockstep: wall s to wait for a step's wrench before giving up
     stale_command_s: float = 0.6  # realtime: sim s after which the last wrench is dropped (coast)
     startup_timeout_s: float = 120.0  # lockstep: wall s to wait for the first wrench (solver builds)
+    # lockstep: wall s without this step's wrench before its messages are published again, unchanged,
+    # and again each resend_after_s after that (0: never; auv_msgs_py.lockstep)
+    resend_after_s: float = 2.0
     expected_subscribers: int = 2  # odom subscribers to see before step 0 (0: start at once)
     expected_obstacle_subscribers: int = 1  # obstacle subscribers (the planner) to see before step 0
     stop_at_duration: bool = True  # stop stepping at the scene's duration
@@ -105,6 +111,8 @@ class SimNodeParams:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
         if not (isinstance(self.outcome_interval_s, (int, float)) and 0.0 <= self.outcome_interval_s <= 60.0):
             raise ValueError(f"outcome_interval_s must be in [0, 60] s, got {self.outcome_interval_s!r}")
+        if not (isinstance(self.resend_after_s, (int, float)) and 0.0 <= self.resend_after_s <= 60.0):
+            raise ValueError(f"resend_after_s must be in [0, 60] s, got {self.resend_after_s!r}")
         if not (self.stop_at_goal_m >= 0.0):
             raise ValueError(f"stop_at_goal_m must be >= 0, got {self.stop_at_goal_m!r}")
         for name in ("expected_subscribers", "expected_obstacle_subscribers"):
@@ -129,6 +137,8 @@ class SimNode(ManagedNode):
         self.status_wire = diag.OwnStatusWire(self, TASK, self.naming, self.hardware)  # the per-step status
         self.rate = diag.DiagnosticsRate(diag_cfg.period)
         self.sim = None
+        self.outcome: StatusFile | None = None  # outcome_file's writer, once configured
+        self.resend = StepResend(self.cfg.resend_after_s)
         self.active = False
         self.clock_pub = self.odom_pub = self.obstacle_pub = self.diag_pub = self.tf_pub = None
         self.sonar_pub = None
@@ -193,6 +203,7 @@ class SimNode(ManagedNode):
         self.odom_wire = OdometryWire(self.frames, self.odom_covariance)
         self.tf_wire = TransformWire(self.frames)
         self.started = self.finished = False
+        self.resend = StepResend(self.cfg.resend_after_s)  # its counters are this run's
         self.__dict__.pop("_outcome_track", None)
         self.outcome = (StatusFile(self.cfg.outcome_file, self.cfg.outcome_interval_s)
                         if self.cfg.outcome_file else None)
@@ -239,15 +250,16 @@ class SimNode(ManagedNode):
 
     def _publish_state(self):
         t = self.sim.t
-        self.clock_pub.publish(self.clock_wire.serialized(t))
         # What the controllers see (noise, delay; a dropout holds the last report), not the truth.
-        self.obstacle_pub.publish(self.obstacle_wire.serialized(self.sim.measured_obstacles(), t))
+        step = [(self.clock_pub, self.clock_wire.serialized(t)),
+                (self.obstacle_pub, self.obstacle_wire.serialized(self.sim.measured_obstacles(), t))]
         scan = self.sim.scan() if self.sonar_pub is not None else None
         if scan is not None:
-            self.sonar_pub.publish(cv.scan_to_laserscan(scan, self.frames.body))
+            step.append((self.sonar_pub, cv.scan_to_laserscan(scan, self.frames.body)))
         seen = self.sim.measure_held()
-        self.odom_pub.publish(self.odom_wire.serialized(seen, t))
-        self.tf_pub.publish(self.tf_wire.serialized(seen, t))
+        step += [(self.odom_pub, self.odom_wire.serialized(seen, t)),
+                 (self.tf_pub, self.tf_wire.serialized(seen, t))]
+        self.resend.publish(step, time.monotonic())
         current = self.sim.current_velocity
         level, message = diag.OK, "finished" if self.finished else "running"
         if self.coasting:
@@ -268,6 +280,7 @@ class SimNode(ManagedNode):
                     "current": f"{current[0]:.6g},{current[1]:.6g}",
                     "true_state": ",".join(repr(float(v)) for v in self.sim.x),  # exact, for scoring
                     "odom_dropouts": self.sim.sensor.dropouts,
+                    "step_resends": self.resend.steps,
                     **self.inputs.values(),
                     "mode": self.cfg.mode,
                     "command_input": self.cfg.command_input,
@@ -366,7 +379,8 @@ class SimNode(ManagedNode):
                 # with the sonar, the planner reads the scans instead of the obstacles
                 and (self.sonar_pub or self.obstacle_pub).get_subscription_count()
                 >= self.cfg.expected_obstacle_subscribers
-                and self.count_publishers(topics.WRENCH) >= 1
+                # matched by our own reader (a publisher on the graph may not be yet)
+                and self.wrench.subscription.get_publisher_count() >= 1
             )
         ):
             self.started = True
@@ -381,7 +395,13 @@ class SimNode(ManagedNode):
         if self.finished:
             return
         limit = self.cfg.startup_timeout_s if self.sim.steps == 0 else self.cfg.command_timeout_s
-        waited = time.monotonic() - self.wait_since
+        now = time.monotonic()
+        waited = now - self.wait_since
+        if self.resend.due(now) == 1:
+            self.get_logger().warning(
+                f"lock-step: no {self.resolve_topic_name(topics.WRENCH)} stamped t = {self.sim.t:.3f} s "
+                f"after {waited:.1f} s: publishing the step again (every {self.cfg.resend_after_s:g} s)",
+                throttle_duration_sec=10.0)
         if waited > limit:
             raise FatalNodeError(
                 f"lock-step: no {self.resolve_topic_name(topics.WRENCH)} stamped "
@@ -416,7 +436,8 @@ class SimNode(ManagedNode):
 
     def _step_error(self, err: BaseException):
         """An exception in a step (a callback of the control group): the plant cannot go on."""
-        raise FatalNodeError(f"simulator step at t = {self.sim.t:.3f} s failed: {type(err).__name__}: {err}")
+        at = f"at t = {self.sim.t:.3f} s " if self.sim is not None else ""
+        raise FatalNodeError(f"simulator step {at}failed: {type(err).__name__}: {err}")
 
     def _fatal_on_error(self, step):
         def guarded():

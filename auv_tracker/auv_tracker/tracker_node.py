@@ -16,6 +16,9 @@ note is on its way and publishes that wrench when the note comes, unless a new p
 the tracker's state goes back to before (``LmpcTracker.snapshot``/``restore``) and the step is
 computed on the new plan. The wrench is the same bit for bit either way; on the steps without a new
 plan the planner's note is then all the tracker waits for.
+An odometry repeated byte for byte (a lock-step simulator publishing its step again,
+``auv_msgs_py.lockstep``) is answered again with the same wrench, if this node has answered it
+(``answers_repeated``).
 With no fresh odometry for ``odom_timeout_s`` (or a control step running that long) it publishes
 zero thrust and reports ERROR until odometry returns. The watchdog runs on the steady clock and in its
 own thread: with ``use_sim_time`` a dead simulator also stops the ROS clock, and a flood of input or a
@@ -69,6 +72,8 @@ from auv_msgs_py.wire import ThrustWire, WrenchWire
 
 #: planner_step notes kept while waiting for their step (older ones are dropped first).
 MAX_ACKS = 64
+#: Steady s between two repeats of the same answer at least (a step published again: _on_odom_repeat).
+REANSWER_MIN_S = 0.1
 #: Read-only beyond the suite's set: what the subscriptions' QoS and the inbox limits were built from,
 #: the ISMC gains (the surface and its integral), the input limits and the diagnostics settings.
 NODE_READ_ONLY = READ_ONLY_PARAMETERS["lmpc_tracker"] + (
@@ -152,6 +157,7 @@ class TrackerNode(ManagedNode):
         self.last_step_error = ""
         self.retunes = 0
         self.ahead_used = self.ahead_undone = 0  # steps computed ahead: published / computed again
+        self.answers_repeated = 0  # answers published again for a step the simulator repeated
         self.allocation_ms = float("nan")
         self.last_rejected = 0  # odometry rejections seen at the last report
 
@@ -162,7 +168,7 @@ class TrackerNode(ManagedNode):
             Odometry, topics.ODOM,
             partial(cv.state_from_odometry, world_frame=self.frames.world, body_frame=self.frames.body,
                     limits=self.input_limits),
-            topics.INPUT_QOS, name="odom", on_value=self._on_odom,
+            topics.INPUT_QOS, name="odom", on_value=self._on_odom, on_repeat=self._on_odom_repeat,
         )
         # Waiting for our own planner (lock-step), read its latched plan transient-local: a plan sent
         # before the reader matched is still delivered. Otherwise volatile, matching any producer.
@@ -194,6 +200,8 @@ class TrackerNode(ManagedNode):
         self.watchdog_tripped = False
         self.last_step_wall = 0.0
         self.held: np.ndarray | None = None  # lock-step odometry received while inactive
+        # (step [s], wrench bytes, thrust bytes, steady s) of the last publication
+        self.answer: tuple[float, bytes, bytes, float] | None = None
         self.ahead: _Ahead | None = None  # the pending step computed ahead (compute_ahead)
 
     # --- lifecycle ------------------------------------------------------------------------------
@@ -221,8 +229,9 @@ class TrackerNode(ManagedNode):
         self.watchdog_tripped = False
         self.last_step_wall = time.monotonic()
         self.active = True
-        if self.held is not None:
-            self.loop.post("activate", self._answer_held)
+        # Always posted: an odometry taken in while this ran is held after the check would have been
+        # made, and the control thread runs this after it.
+        self.loop.post("activate", self._answer_held)
 
     def _answer_held(self):
         """The lock-step odometry that came while inactive (control thread)."""
@@ -300,6 +309,20 @@ class TrackerNode(ManagedNode):
                 self._compute_ahead(t, x)
         else:
             self._control(t, x)
+
+    def _on_odom_repeat(self, stamp: float | None):
+        """The simulator published its step again (``auv_msgs_py.lockstep``): if this node has answered
+        that step, its answer may be what was lost, and it goes out again, the same bytes (at most every
+        REANSWER_MIN_S). A step still waiting for the planner is answered when the planner's note comes."""
+        answer = self.answer
+        if not self.active or stamp is None or answer is None or abs(answer[0] - stamp) > 1e-9:
+            return
+        if time.monotonic() - answer[3] < REANSWER_MIN_S:
+            return
+        self.wrench_pub.publish(answer[1])
+        self.thrust_pub.publish(answer[2])
+        self.answer = (*answer[:3], time.monotonic())
+        self.answers_repeated += 1
 
     def _try_pending(self):
         if self.pending is None:
@@ -501,7 +524,9 @@ class TrackerNode(ManagedNode):
         start = time.perf_counter()
         forces = allocator.allocate(tau).forces
         self.allocation_ms = (time.perf_counter() - start) * 1e3
-        self.thrust_pub.publish(self.thrust_wire.serialized(forces))  # cv.thrust_to_msg's, as bytes
+        thrust = self.thrust_wire.serialized(forces)  # cv.thrust_to_msg's, as bytes
+        self.thrust_pub.publish(thrust)
+        self.answer = (t, msg, thrust, time.monotonic())
 
     def _status_values(self, extra: dict) -> dict:
         values = {
@@ -518,6 +543,7 @@ class TrackerNode(ManagedNode):
             "retunes": self.retunes,
             "ahead_used": self.ahead_used,
             "ahead_undone": self.ahead_undone,
+            "answers_repeated": self.answers_repeated,
             "live_refused": self.live.refused,
             **self.inputs.values(),
         }

@@ -99,6 +99,24 @@ def test_the_system_clock_checks_the_future_only(node):
     assert box.accepted == 1 and box.rejections["header.stamp"] == 1
 
 
+def test_a_repeat_of_the_last_message_is_counted_and_handed_to_on_repeat_not_rejected(node):
+    repeats = []
+    _inputs, box, clock, got, _ = make(node, on_repeat=repeats.append)
+    first = odom(10.0)
+    give(box, first)
+    give(box, first)  # the simulator's step published again (auv_msgs_py.lockstep): the same bytes
+    assert (box.accepted, box.repeats, box.rejected, len(got)) == (1, 1, 0, 1)
+    assert repeats == [pytest.approx(10.0)]
+    assert box.report()["odom.repeats"] == 1
+    give(box, first, OTHER)  # the same bytes from another publisher: its, so not the source's repeat
+    assert box.repeats == 1 and box.rejections["publisher"] == 1
+    give(box, odom(10.0, x=1.0))  # the same stamp, other content: a duplicated stamp, rejected
+    assert box.repeats == 1 and box.rejections["header.stamp"] == 1 and repeats == [pytest.approx(10.0)]
+    clock.t = 10.2
+    give(box, odom(10.2))  # the next one is new again
+    assert (box.accepted, len(got)) == (2, 2)
+
+
 def test_only_the_first_valid_publisher_is_the_source(node):
     _inputs, box, clock, got, _ = make(node)
     bad = cv.state_to_odometry(np.zeros(6), 10.0)

@@ -1,0 +1,64 @@
+"""A lock-step simulator's step published again while its command is awaited (the simulator nodes).
+
+A lock-step simulator publishes step k once and waits for the command stamped k. DDS delivers a
+reliable message to every reader the writer has matched, but matching is two-sided and asynchronous:
+a reader that has not yet matched the writer when step k goes out drops it, and a volatile reader is
+not sent it again once it does. At step 0, right after the nodes come up, that happened in this
+project's CI (the tracker's odometry reader, once in a run of some forty missions), and the run then
+waited for a command that could not come until ``startup_timeout_s`` ended it.
+
+:class:`StepResend` keeps the step's messages and, while no command has come, publishes them again,
+byte for byte, every ``after_s`` of wall time. A reader that missed them takes them as new; one that
+had them sees a repeat of its last message, which its Inbox counts and does not deliver again
+(``inbox`` module doc). The tracker answers a repeat of an odometry it has answered with the same
+wrench, so a command lost on its way back is covered too.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Protocol
+
+
+class _Publisher(Protocol):
+    def publish(self, msg: Any) -> None: ...
+
+
+class StepResend:
+    """The messages of the step being awaited, and when to publish them again.
+
+    ``after_s``: wall s without the step's command before its messages go out again, and again each
+    ``after_s`` after that (0: never). ``count``: messages published again so far; ``steps``: steps
+    that needed it.
+    """
+
+    def __init__(self, after_s: float):
+        if not (isinstance(after_s, (int, float)) and math.isfinite(after_s) and after_s >= 0.0):
+            raise ValueError(f"resend_after_s must be >= 0 and finite, got {after_s!r}")
+        self.after_s = float(after_s)
+        self._messages: list[tuple[_Publisher, Any]] = []
+        self._since = 0.0
+        self._sent = 0  # resends of the current step
+        self.count = 0
+        self.steps = 0
+
+    def publish(self, messages: list[tuple[_Publisher, Any]], now: float) -> None:
+        """Publish a new step's ``(publisher, message)`` pairs in order and keep them (``now``: steady
+        clock [s])."""
+        for publisher, msg in messages:
+            publisher.publish(msg)
+        self._messages, self._since, self._sent = messages, now, 0
+
+    def due(self, now: float) -> int:
+        """Publish the step's messages again if ``after_s`` more has passed without its command;
+        returns how many times this step has been published again (0: not yet)."""
+        if self.after_s <= 0.0 or not self._messages:
+            return 0
+        if now - self._since < self.after_s * (self._sent + 1):
+            return self._sent
+        for publisher, msg in self._messages:
+            publisher.publish(msg)
+        self.steps += self._sent == 0
+        self._sent += 1
+        self.count += len(self._messages)
+        return self._sent
