@@ -841,6 +841,7 @@ def mission_summary(scene, bag_dir: Path, r: Run, goal_tolerance: float) -> dict
             final_distance_m=float(final["distance_to_target_m"]),
             min_clearance_m=float(final["min_clearance_m"]),
             collisions=max(int(final["collisions"]), 1 if final["collided"] else 0),
+            step_resends=int(final.get("step_resends", 0)),  # steps published again (a late reader)
         )
         summary["reached"] = (summary["final_distance_m"] <= goal_tolerance and summary["collisions"] == 0
                               and summary["outcome"] == REACHED)

@@ -28,8 +28,8 @@ class StepResend:
     """The messages of the step being awaited, and when to publish them again.
 
     ``after_s``: wall s without the step's command before its messages go out again, and again each
-    ``after_s`` after that (0: never). ``count``: messages published again so far; ``steps``: steps
-    that needed it.
+    ``after_s`` after that (0: never). ``sent``: times the current step went out again; ``count``:
+    messages published again so far; ``steps``: steps that needed it.
     """
 
     def __init__(self, after_s: float):
@@ -38,7 +38,7 @@ class StepResend:
         self.after_s = float(after_s)
         self._messages: list[tuple[_Publisher, Any]] = []
         self._since = 0.0
-        self._sent = 0  # resends of the current step
+        self.sent = 0
         self.count = 0
         self.steps = 0
 
@@ -47,18 +47,18 @@ class StepResend:
         clock [s])."""
         for publisher, msg in messages:
             publisher.publish(msg)
-        self._messages, self._since, self._sent = messages, now, 0
+        self._messages, self._since, self.sent = messages, now, 0
 
-    def due(self, now: float) -> int:
-        """Publish the step's messages again if ``after_s`` more has passed without its command;
-        returns how many times this step has been published again (0: not yet)."""
+    def due(self, now: float) -> bool:
+        """Publish the step's messages again if ``after_s`` more has passed without its command
+        (``now``: steady clock [s]); whether they went out."""
         if self.after_s <= 0.0 or not self._messages:
-            return 0
-        if now - self._since < self.after_s * (self._sent + 1):
-            return self._sent
+            return False
+        if now - self._since < self.after_s * (self.sent + 1):
+            return False
         for publisher, msg in self._messages:
             publisher.publish(msg)
-        self.steps += self._sent == 0
-        self._sent += 1
+        self.steps += self.sent == 0
+        self.sent += 1
         self.count += len(self._messages)
-        return self._sent
+        return True

@@ -277,7 +277,7 @@ class FleetSimNode(Node):
                                  f"{limit:.1f} s (are their trackers running?)")
 
     def _resend(self):
-        if not self.finished and self.resend.due(time.monotonic()) == 1:
+        if not self.finished and self.resend.due(time.monotonic()) and self.resend.sent == 1:
             missing = [v.name for v in self.vehicles if v.tau is None]
             self.get_logger().warning(
                 f"lock-step: no cmd_wrench stamped t = {self.t:.3f} s from {missing} after "

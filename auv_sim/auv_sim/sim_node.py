@@ -318,7 +318,8 @@ class SimNode(ManagedNode):
         ``distance_to_target_m``, ``clearance_m``, ``min_clearance_m``, ``collided`` (also between
         samples), ``collisions`` (entries into collision at published steps, >= 1 when collided),
         ``current_velocity`` [m/s ENU] and ``current_source`` ("scene" or "parameters"),
-        ``odom_dropouts``, ``finished`` and ``finish_reason`` ("goal", "duration" or ""), ``mode``,
+        ``odom_dropouts``, ``step_resends`` (steps so far published again: ``resend_after_s``),
+        ``finished`` and ``finish_reason`` ("goal", "duration" or ""), ``mode``,
         ``pid``, ``step0_monotonic_s`` and ``monotonic_s`` (CLOCK_MONOTONIC [s] at
         step 0 and at this step's publication). A mission reads its result here, never from what is on
         the wire; the file survives a killed simulator with one of its last published steps (the last
@@ -348,6 +349,7 @@ class SimNode(ManagedNode):
             "collided": bool(self.sim.collided),
             "current_velocity": [float(v) for v in self.sim.current_velocity],
             "current_source": self.current_source, "odom_dropouts": int(self.sim.sensor.dropouts),
+            "step_resends": self.resend.steps,
             "collisions": max(track["entries"], 1 if self.sim.collided else 0),
             "finished": bool(self.finished), "finish_reason": reason, "mode": self.cfg.mode,
             "pid": os.getpid(), "step0_monotonic_s": track["step0"], "monotonic_s": time.monotonic(),
@@ -397,7 +399,7 @@ class SimNode(ManagedNode):
         limit = self.cfg.startup_timeout_s if self.sim.steps == 0 else self.cfg.command_timeout_s
         now = time.monotonic()
         waited = now - self.wait_since
-        if self.resend.due(now) == 1:
+        if self.resend.due(now) and self.resend.sent == 1:
             self.get_logger().warning(
                 f"lock-step: no {self.resolve_topic_name(topics.WRENCH)} stamped t = {self.sim.t:.3f} s "
                 f"after {waited:.1f} s: publishing the step again (every {self.cfg.resend_after_s:g} s)",

@@ -18,22 +18,22 @@ def test_the_step_goes_out_again_each_interval_unchanged_until_the_next_step():
     resend = StepResend(2.0)
     resend.publish([(clock, b"clock0"), (odom, b"odom0")], now=100.0)
     assert (clock, odom) == ([b"clock0"], [b"odom0"])
-    assert resend.due(101.9) == 0 and odom == [b"odom0"]
-    assert resend.due(102.0) == 1 and (clock, odom) == ([b"clock0"] * 2, [b"odom0"] * 2)
-    assert resend.due(103.0) == 1 and len(odom) == 2  # the next one 2 s after the first resend
-    assert resend.due(104.1) == 2 and len(odom) == 3
+    assert not resend.due(101.9) and odom == [b"odom0"]
+    assert resend.due(102.0) and (clock, odom) == ([b"clock0"] * 2, [b"odom0"] * 2)
+    assert not resend.due(103.0) and len(odom) == 2  # the next one 2 s after the first resend
+    assert resend.due(104.1) and len(odom) == 3 and resend.sent == 2
     resend.publish([(clock, b"clock1"), (odom, b"odom1")], now=105.0)  # the command came: step 1
-    assert resend.due(106.0) == 0 and odom[-1] == b"odom1" and len(odom) == 4
-    assert resend.due(107.0) == 1 and odom[-1] == b"odom1"
+    assert not resend.due(106.0) and odom[-1] == b"odom1" and len(odom) == 4 and resend.sent == 0
+    assert resend.due(107.0) and odom[-1] == b"odom1"
     assert (resend.steps, resend.count) == (2, 6)
 
 
 def test_zero_never_publishes_again_and_nothing_goes_out_before_a_step():
     odom = Publisher()
-    assert StepResend(1.0).due(1e9) == 0
+    assert not StepResend(1.0).due(1e9)
     never = StepResend(0.0)
     never.publish([(odom, b"odom0")], now=0.0)
-    assert never.due(1e9) == 0 and odom == [b"odom0"]
+    assert not never.due(1e9) and odom == [b"odom0"]
 
 
 @pytest.mark.parametrize("bad", [-1.0, float("nan"), float("inf"), "2"])
