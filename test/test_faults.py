@@ -268,7 +268,7 @@ def test_signal_to_mission_stops_every_child_and_closes_the_bag(sig, tmp_path, r
         progress = re.match(r"\s+t =\s+(\d+\.\d+) s ", line)
         if progress and float(progress.group(1)) >= 1.0:
             break
-        assert time.monotonic() < deadline, "mission never started"
+        assert time.monotonic() < deadline, "mission never started:\n" + "".join(seen)
     else:
         raise AssertionError(f"mission ended before 1 s of sim time: {proc.wait()}\n{''.join(seen)}")
     proc.send_signal(sig)

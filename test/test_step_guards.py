@@ -246,3 +246,19 @@ def test_an_unconfigured_simulator_waits_without_an_error_and_closes(ros_args):
     finally:
         node.close()
         node.destroy_node()
+
+
+def test_tracker_deactivated_during_a_step_publishes_nothing_after_its_zero_wrench(tracker):
+    """Deactivation (the lifecycle service's thread) and a control step (the control thread) overlap: the
+    step that finishes after the zero wrench does not publish (its wrench would be the last command)."""
+    tracker.thrust_pub = Capture(Float64MultiArray)
+    tracker.odom.stamp = 1.0
+    tracker._on_odom(np.zeros(6))  # holds station here
+    tracker._control(1.2, np.array([0.3, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    assert np.any(cv.tau_from_wrench(tracker.wrench_pub[-1]) != 0.0)
+    tracker.deactivate_node()
+    assert np.all(cv.tau_from_wrench(tracker.wrench_pub[-1]) == 0.0)
+    assert np.all(cv.thrust_from_msg(tracker.thrust_pub[-1], 4) == 0.0)
+    count = len(tracker.wrench_pub), len(tracker.thrust_pub)
+    tracker._publish(np.array([100.0, 0.0, 0.0]), 1.4)  # the step that was running
+    assert (len(tracker.wrench_pub), len(tracker.thrust_pub)) == count

@@ -42,6 +42,7 @@ odometry message is rejected.
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 from functools import partial
@@ -146,6 +147,9 @@ class TrackerNode(ManagedNode):
         self.allocator: ThrustAllocator | None = None
         self.active = False
         self.wrench_pub = self.thrust_pub = self.diag_pub = None
+        # Held around each publication of a command and around deactivation: a control step that
+        # finishes while the node is deactivated never publishes after its zero wrench.
+        self._publishing = threading.Lock()
         # Only lock-step (waiting for the planner's note each step) couples the periods.
         self.period_guard = LockstepPeriodGuard(
             self.get_name(), "sample_time", self.tracker_params.sample_time,
@@ -240,11 +244,13 @@ class TrackerNode(ManagedNode):
             self._on_odom(held)
 
     def deactivate_node(self):
-        """Stop control: one zero wrench and zero thruster forces go out while still active."""
-        self.active = False
+        """Stop control: one zero wrench and zero thruster forces go out while still active (the
+        lifecycle publishers), and are the last commands."""
+        with self._publishing:
+            self.active = False
+            self._publish_zero(self.inputs.clock.now())
         self.pending = None
         self.ahead = None  # its state is forgotten anyway: an activation after a step resets the tracker
-        self._publish(np.zeros(3), self.inputs.clock.now())
 
     def cleanup_node(self):
         for pub in (self.wrench_pub, self.thrust_pub, self.diag_pub):
@@ -319,8 +325,11 @@ class TrackerNode(ManagedNode):
             return
         if time.monotonic() - answer[3] < REANSWER_MIN_S:
             return
-        self.wrench_pub.publish(answer[1])
-        self.thrust_pub.publish(answer[2])
+        with self._publishing:
+            if not self.active:
+                return
+            self.wrench_pub.publish(answer[1])
+            self.thrust_pub.publish(answer[2])
         self.answer = (*answer[:3], time.monotonic())
         self.answers_repeated += 1
 
@@ -403,7 +412,8 @@ class TrackerNode(ManagedNode):
             self.get_logger().error(f"{why}: thrust cut to zero")
         self.watchdog_tripped = True
         # Stamped from the validated clock (/clock's source under use_sim_time), never a forged one.
-        self._publish(np.zeros(3), self.inputs.clock.now())
+        with self._publishing:
+            self._publish_zero(self.inputs.clock.now())
         if self.trip_rate.due(time.monotonic(), diag.ERROR):
             self._report(diag.ERROR, "odometry timeout: zero thrust",
                          self._status_values({"odom_age_s": age, "watchdog_reason": why}))
@@ -507,8 +517,18 @@ class TrackerNode(ManagedNode):
                                               "tau": ",".join(f"{v:.6g}" for v in tau)}),
                          stamp=cv.sec_to_time(t))
 
+    def _publish_zero(self, t: float):
+        """Zero wrench and zero thruster forces (the watchdog's and the lifecycle's threads, holding
+        ``_publishing``): messages of their own, neither the control thread's wires nor its allocator."""
+        allocator = self.allocator
+        if self.wrench_pub is None or allocator is None:
+            return
+        self.wrench_pub.publish(cv.tau_to_wrench(np.zeros(3), t, self.frames.body))
+        self.thrust_pub.publish(cv.thrust_to_msg(np.zeros(allocator.n_thrusters)))
+
     def _publish(self, tau, t: float):
-        """The wrench on ``cmd_wrench`` and its allocation to the thrusters on ``thrust_cmd``."""
+        """The wrench on ``cmd_wrench`` and its allocation to the thrusters on ``thrust_cmd`` (control
+        thread; nothing once deactivated)."""
         allocator = self.allocator
         if self.wrench_pub is None or allocator is None:
             return
@@ -520,12 +540,18 @@ class TrackerNode(ManagedNode):
             self.get_logger().error(f"refused to publish {err}; publishing zero thrust")
             tau = np.zeros(3)
             msg = self.wrench_wire.serialized(tau, t)
-        self.wrench_pub.publish(msg)
+        with self._publishing:
+            if not self.active:
+                return
+            self.wrench_pub.publish(msg)
         start = time.perf_counter()
         forces = allocator.allocate(tau).forces
         self.allocation_ms = (time.perf_counter() - start) * 1e3
         thrust = self.thrust_wire.serialized(forces)  # cv.thrust_to_msg's, as bytes
-        self.thrust_pub.publish(thrust)
+        with self._publishing:
+            if not self.active:
+                return
+            self.thrust_pub.publish(thrust)
         self.answer = (t, msg, thrust, time.monotonic())
 
     def _status_values(self, extra: dict) -> dict:

@@ -214,7 +214,8 @@ class ThrustAllocator:
             status = "saturated"
             # A demand beyond MAX_DEMAND capacities is scaled down to it along its direction first: the
             # QP's tolerances are relative, and no thruster set gets nearer to it anyway.
-            forces = self._closest(demand * min(1.0, MAX_DEMAND / float(np.max(np.abs(demand)))))
+            peak = float(np.max(np.abs(demand)))  # > 0 unless the exact QP failed on no demand at all
+            forces = self._closest(demand * (MAX_DEMAND / peak) if peak > MAX_DEMAND else demand)
             if forces is not None:
                 # Least effort for the wrench the priority settled on (its own forces if that QP trips
                 # on the bounds' tolerance).

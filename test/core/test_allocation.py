@@ -158,3 +158,12 @@ def test_limits_scalar_or_per_thruster_must_match_the_matrix():
     assert np.all(ThrustAllocator(params=AllocationParams(thrust_limits=250.0)).limits == 250.0)
     with pytest.raises(ValueError, match="3 values, the thrust matrix 4 thrusters"):
         ThrustAllocator(params=AllocationParams(thrust_limits=(1.0, 2.0, 3.0)))
+
+
+def test_no_demand_is_zero_thrust_even_when_the_exact_qp_fails(monkeypatch):
+    """A QP that fails on a zero wrench (one allocator once shared by two threads did) goes on to the
+    closest-wrench QP with the demand unscaled, never a division by its zero peak."""
+    allocator = ThrustAllocator()
+    monkeypatch.setattr(allocator, "_met", lambda demand: None)
+    result = allocator.allocate(np.zeros(3))
+    assert np.all(result.forces == 0.0) and np.all(result.wrench == 0.0), result
