@@ -348,10 +348,10 @@ def node_parameters(args, mission: Mission, scene_path: str, sim_state: Path) ->
 RECORDED_FROM_START = (topics.ODOM, topics.PLAN, topics.PLANNER_STEP, topics.WRENCH, topics.OBSTACLES)
 
 
-def _recording_all(status_path: Path) -> bool:
-    """Whether the recorder's status file lists every topic of :data:`RECORDED_FROM_START`."""
+def _not_recorded(status_path: Path) -> list[str]:
+    """The topics of :data:`RECORDED_FROM_START` the recorder's status file does not list yet."""
     topics_seen = set((read_json(status_path) or {}).get("topics", {}))
-    return {f"/{name}" for name in RECORDED_FROM_START} <= topics_seen
+    return sorted({f"/{name}" for name in RECORDED_FROM_START} - topics_seen)
 
 
 def bring_up(r: Run, monitor, timeout: float = CONFIGURE_TIMEOUT_S) -> bool:
@@ -380,7 +380,10 @@ def bring_up(r: Run, monitor, timeout: float = CONFIGURE_TIMEOUT_S) -> bool:
                     return False
             r.phase(f"{phase}d")
             if phase == "configure":
-                monitor.wait_until(lambda: _recording_all(r.recorder_status_path), timeout)
+                if not monitor.wait_until(lambda: not _not_recorded(r.recorder_status_path), timeout):
+                    print(f"run_mission: the recorder has not subscribed to "
+                          f"{_not_recorded(r.recorder_status_path)} within {timeout:.0f} s; starting anyway "
+                          f"(their first messages are not in the bag)", file=sys.stderr, flush=True)
                 r.phase("recording")
     finally:
         for client in clients:

@@ -263,14 +263,22 @@ def test_signal_to_mission_stops_every_child_and_closes_the_bag(sig, tmp_path, r
     proc = start_mission(out, ros_domain, "--realtime")
     deadline = time.monotonic() + 120
     seen = []
-    for line in proc.stdout:  # its progress lines: "  t =    1.0 s  distance to goal ..."
-        seen.append(line)
-        progress = re.match(r"\s+t =\s+(\d+\.\d+) s ", line)
-        if progress and float(progress.group(1)) >= 1.0:
-            break
-        assert time.monotonic() < deadline, "mission never started:\n" + "".join(seen)
-    else:
-        raise AssertionError(f"mission ended before 1 s of sim time: {proc.wait()}\n{''.join(seen)}")
+    try:
+        for line in proc.stdout:  # its progress lines: "  t =    1.0 s  distance to goal ..."
+            seen.append(line)
+            progress = re.match(r"\s+t =\s+(\d+\.\d+) s ", line)
+            if progress and float(progress.group(1)) >= 1.0:
+                break
+            assert time.monotonic() < deadline, "mission never started:\n" + "".join(seen)
+        else:
+            raise AssertionError(f"mission ended before 1 s of sim time: {proc.wait()}\n{''.join(seen)}")
+    except AssertionError:
+        proc.send_signal(signal.SIGINT)  # its children with it, and what it says on the way out
+        rest, _ = proc.communicate(timeout=60)
+        logs = "".join(f"\n--- {log.name}\n{log.read_text(errors='replace')}"
+                       for log in sorted((out / "logs").glob("*.log")))
+        print(rest + logs)
+        raise
     proc.send_signal(sig)
     rest, _ = proc.communicate(timeout=60)
     assert proc.returncode == 1, rest

@@ -76,6 +76,8 @@ from auv_msgs_py.wire import ClockWire, ObstacleWire, OdometryWire, TransformWir
 TASK = "simulation"
 #: The simulator's parameters are all read-only: a plant does not change under a running mission.
 READ_ONLY = READ_ONLY_PARAMETERS["auv_sim"] + ("*",)
+#: Wall s between two log lines naming what step 0 still waits for (and before the first).
+START_REPORT_S = 5.0
 
 
 @dataclass(frozen=True)
@@ -368,26 +370,36 @@ class SimNode(ManagedNode):
     # --- lock-step ------------------------------------------------------------------------------
 
     def _ready(self) -> bool:
+        """Start (publish step 0) once the expected odometry subscribers and a wrench publisher are
+        matched: before that, messages would go nowhere and the first seconds would be unobserved.
+        While it waits, every START_REPORT_S it logs what for."""
         if not self.active:
             return False
-        """Start (publish step 0) once the expected odometry subscribers and a wrench publisher are
-        matched: before that, messages would go nowhere and the first seconds would be unobserved."""
-        # Matched counts from the publishers themselves (DDS matching), not the graph: a reader the
-        # graph already lists may not be matched yet, and would miss step 0.
-        if not self.started and (
-            self.cfg.expected_subscribers == 0
-            or (
-                self.odom_pub.get_subscription_count() >= self.cfg.expected_subscribers
-                # with the sonar, the planner reads the scans instead of the obstacles
-                and (self.sonar_pub or self.obstacle_pub).get_subscription_count()
-                >= self.cfg.expected_obstacle_subscribers
-                # matched by our own reader (a publisher on the graph may not be yet)
-                and self.wrench.subscription.get_publisher_count() >= 1
-            )
-        ):
-            self.started = True
-            self._publish_state()
-        return self.started
+        if self.started:
+            return True
+        missing = self._start_missing()
+        if missing:
+            if time.monotonic() - self.wait_since >= START_REPORT_S:
+                self.get_logger().warning(f"step 0 waits for {', '.join(missing)}",
+                                          throttle_duration_sec=START_REPORT_S)
+            return False
+        self.started = True
+        self._publish_state()
+        return True
+
+    def _start_missing(self) -> list[str]:
+        """What step 0 still waits for, as phrases (empty: nothing)."""
+        if self.cfg.expected_subscribers == 0:
+            return []
+        # Matched counts (DDS matching), not the graph: a reader the graph already lists may not be
+        # matched yet, and would miss step 0; with the sonar, the planner reads the scans.
+        obstacles = self.sonar_pub or self.obstacle_pub
+        counts = [(self.odom_pub.get_subscription_count(), self.cfg.expected_subscribers,
+                   f"{self.odom_pub.topic_name} readers"),
+                  (obstacles.get_subscription_count(), self.cfg.expected_obstacle_subscribers,
+                   f"{obstacles.topic_name} readers"),
+                  (self.wrench.subscription.get_publisher_count(), 1, f"{self.wrench.resolved} publishers")]
+        return [f"{what} ({n} of {need} matched)" for n, need, what in counts if n < need]
 
     def _lockstep_watch(self):
         if self.outcome is not None:
