@@ -386,7 +386,10 @@ def bring_up(r: Run, monitor, timeout: float = CONFIGURE_TIMEOUT_S) -> bool:
                           f"(their first messages are not in the bag)", file=sys.stderr, flush=True)
                 r.phase("recording")
     finally:
-        for client in clients:
+        for role, client in zip(MANAGED, clients, strict=True):
+            if client.lost_answers:
+                print(f"run_mission: {client.lost_answers} lifecycle answer(s) of the {role} lost; judged by "
+                      f"its state", file=sys.stderr, flush=True)
             client.close()
     return True
 

@@ -57,9 +57,15 @@ GOAL_STATE = {"configure": INACTIVE, "activate": ACTIVE, "deactivate": INACTIVE,
 #: A get_state not answered within this [s] is asked again: Fast DDS drops a service response sent
 #: before the server has matched the client's response reader ("failed to send response (timeout)"),
 #: which wait_for_service does not rule out, so a first request just after discovery can go unanswered.
+#: A transition's answer is waited for in slices of this too, the node's state asked after each: one
+#: that has reached the goal state answered it (its answer was lost).
 STATE_RETRY_S = 2.0
 #: [s] how often a wait checks that the target process still runs (LifecycleClient ``alive``)
 ALIVE_POLL_S = 0.25
+
+
+class _NotYet(Exception):
+    """A slice of a wait for an answer ended without it (the request still pending)."""
 
 
 class LifecycleError(RuntimeError):
@@ -199,6 +205,7 @@ class LifecycleClient:
         self.target = target.rstrip("/")
         self.spin = spin
         self.timeout = timeout
+        self.lost_answers = 0  # transitions judged done by the state reached (their answer lost)
         self._change = node.create_client(ChangeState, f"{self.target}/change_state")
         self._get = node.create_client(GetState, f"{self.target}/get_state")
 
@@ -216,7 +223,8 @@ class LifecycleClient:
     def transition(self, label: str) -> str:
         """Ask for the transition ``label`` (one of :data:`TRANSITIONS`); the state reached."""
         request = self._request(label)
-        return self._settle(label, lambda: self._call(self._change, request, label))
+        return self._settle(label, lambda: self._transition_answer(
+            self._send(self._change, request, label), label))
 
     def begin(self, label: str) -> Callable[[], str]:
         """Ask for the transition ``label`` now and return the wait for its answer: calling it returns
@@ -233,7 +241,7 @@ class LifecycleClient:
                 raise failed
         else:
             def answer():
-                return self._answer(sent, label)
+                return self._transition_answer(sent, label)
         return lambda: self._settle(label, answer)
 
     @staticmethod
@@ -299,8 +307,28 @@ class LifecycleClient:
                                  f"(not a managed node, or not running){self._gone()}")
         return client, client.call_async(request)
 
-    def _answer(self, sent, what: str, timeout: float | None = None):
-        """The response to ``sent`` (from :meth:`_send`), waited for at most ``timeout`` [s]."""
+    def _transition_answer(self, sent, label: str) -> ChangeState.Response:
+        """The answer to the transition ``label`` ``sent``, waited for at most ``timeout``: in slices of
+        STATE_RETRY_S, after each of which the node's state is asked. A node in the goal state has done
+        the transition, and its answer (lost, see STATE_RETRY_S) is not waited for any longer; a
+        configure may take the whole ``timeout`` (a solver compiled on a cold cache)."""
+        deadline = time.monotonic() + self.timeout
+        while True:
+            remaining = deadline - time.monotonic()
+            try:
+                return self._answer(sent, label, max(min(STATE_RETRY_S, remaining), 0.0),
+                                    give_up=remaining <= STATE_RETRY_S)
+            except _NotYet:
+                pass
+            if self._state_now() == GOAL_STATE[label]:
+                client, future = sent
+                client.remove_pending_request(future)
+                self.lost_answers += 1
+                return ChangeState.Response(success=True)
+
+    def _answer(self, sent, what: str, timeout: float | None = None, give_up: bool = True):
+        """The response to ``sent`` (from :meth:`_send`), waited for at most ``timeout`` [s];
+        ``give_up`` False: :class:`_NotYet` after the timeout, the request still pending."""
         timeout = self.timeout if timeout is None else timeout
         client, future = sent
         done = threading.Event()
@@ -315,6 +343,8 @@ class LifecycleClient:
             return future.done()
 
         if not self._wait(answered, timeout) or future.result() is None:
+            if not give_up and (self.alive is None or self.alive()):
+                raise _NotYet
             client.remove_pending_request(future)
             raise LifecycleError(f"{self.target}: {what} not answered within {timeout:g} s{self._gone()}")
         return future.result()

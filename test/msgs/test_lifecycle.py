@@ -127,33 +127,37 @@ def test_an_unanswered_request_is_retried_or_checked_not_repeated():
     from auv_msgs_py import lifecycle as lc
 
     calls, lost = [], [True]
+    state = [lc.INACTIVE]
 
     def fake_call(client, request, what, timeout=None):
         calls.append(what)
         if what == "get_state" and lost:
             lost.pop()
             raise lc.LifecycleError("get_state not answered")  # the lost first answer
-        if what == "configure":
-            raise lc.LifecycleError("configure not answered")  # executed, answer lost
-        return SimpleNamespace(current_state=SimpleNamespace(label=lc.INACTIVE))
+        return SimpleNamespace(current_state=SimpleNamespace(label=state[0]))
+
+    def fake_answer(sent, what, timeout=None, give_up=True):  # a transition executed, its answer lost
+        if not give_up:
+            raise lc._NotYet
+        raise lc.LifecycleError(f"{what} not answered")
 
     client = lc.LifecycleClient.__new__(lc.LifecycleClient)
     client.target, client.timeout, client._get, client._change, client.alive = "/n", 5.0, None, None, None
-    client._call = fake_call
+    client.lost_answers = 0
+    client._call, client._answer = fake_call, fake_answer
+    client._send = lambda c, request, what: calls.append(what) or (SimpleNamespace(
+        remove_pending_request=lambda future: calls.append("forgotten")), None)
     assert client.state() == lc.INACTIVE and calls == ["get_state", "get_state"]
     calls.clear()
     assert client.transition("configure") == lc.INACTIVE
-    assert calls == ["configure", "get_state"]  # configure asked once, then the state checked
+    # configure asked once; its first slice of waiting ended, the state said inactive: the request is
+    # forgotten, and the state read once more for the result
+    assert calls == ["configure", "get_state", "forgotten", "get_state"] and client.lost_answers == 1
     calls.clear()
+    client.timeout = 0.0  # the last slice at once: the answer given up, the state checked
     with pytest.raises(lc.LifecycleError, match="activate not answered"):
-        def lost_activate(client_, request, what, timeout=None):
-            calls.append(what)
-            if what == "activate":
-                raise lc.LifecycleError("activate not answered")
-            return SimpleNamespace(current_state=SimpleNamespace(label=lc.INACTIVE))
-        client._call = lost_activate
         client.transition("activate")  # not active afterwards: the error stands
-    assert calls == ["activate", "get_state"]
+    assert calls == ["activate", "get_state"] and client.lost_answers == 1
 
 
 @pytest.mark.ros
@@ -208,3 +212,62 @@ def test_thread_priority_puts_every_thread_under_sched_fifo_from_activation(laun
                  "bad")
     assert bad.wait(timeout=TIMEOUT_S) == 2
     assert "thread_priority" in bad.output() and "100" in bad.output()
+
+
+@pytest.mark.ros
+def test_a_transition_whose_answer_never_comes_is_judged_by_the_state_it_reached(ros_domain):
+    """A target that configures but whose answer does not arrive (Fast DDS drops one sent before the
+    server matched the client's reader): the client sees the state reached within a few seconds
+    instead of waiting out its whole timeout (run_mission's 120 s; CI once sat a bring-up out)."""
+    import rclpy
+    from lifecycle_msgs.msg import State
+    from lifecycle_msgs.srv import ChangeState, GetState
+    from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+    from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=ros_domain, signal_handler_options=SignalHandlerOptions.NO)
+    target = rclpy.create_node("withholding_target", context=context)
+    driver = rclpy.create_node("driver", context=context)
+    label, release = ["unconfigured"], threading.Event()
+
+    def change_state(request, response):
+        label[0] = "inactive"  # configured ...
+        release.wait(TIMEOUT_S)  # ... and the answer held back until the client has decided
+        response.success = True
+        return response
+
+    def get_state(request, response):
+        response.current_state = State(label=label[0])
+        return response
+
+    target.create_service(ChangeState, "~/change_state", change_state,
+                          callback_group=MutuallyExclusiveCallbackGroup())
+    target.create_service(GetState, "~/get_state", get_state, callback_group=MutuallyExclusiveCallbackGroup())
+    executor = MultiThreadedExecutor(num_threads=2, context=context)
+    executor.add_node(target)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    outcome = []
+    try:
+        client = LifecycleClient(driver, "/withholding_target", spin=True, timeout=3600.0,
+                                 executor=SingleThreadedExecutor(context=context))
+
+        def configure():
+            try:
+                outcome.append(client.configure())
+            except LifecycleError as err:
+                outcome.append(err)
+
+        waiter = threading.Thread(target=configure, daemon=True)
+        waiter.start()
+        waiter.join(TIMEOUT_S)  # fails only if the wait ran on towards its hour
+        assert outcome == [INACTIVE] and client.lost_answers == 1, outcome
+    finally:
+        release.set()
+        executor.shutdown()
+        spinner.join(timeout=5.0)
+        target.destroy_node()
+        driver.destroy_node()
+        rclpy.try_shutdown(context=context)
