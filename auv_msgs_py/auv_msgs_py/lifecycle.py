@@ -37,7 +37,7 @@ import time
 from collections.abc import Callable
 
 import rclpy
-from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.msg import Transition, TransitionEvent
 from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
@@ -54,6 +54,10 @@ UNCONFIGURED, INACTIVE, ACTIVE, FINALIZED = "unconfigured", "inactive", "active"
 #: The state each transition reaches when it succeeds.
 GOAL_STATE = {"configure": INACTIVE, "activate": ACTIVE, "deactivate": INACTIVE, "cleanup": UNCONFIGURED,
               "shutdown": FINALIZED}
+#: The transition state each transition passes through (REP-2002): the node's transition event out of it
+#: names the state the transition ended in, whether it succeeded or not.
+TRANSITION_STATE = {"configure": "configuring", "activate": "activating", "deactivate": "deactivating",
+                    "cleanup": "cleaningup", "shutdown": "shuttingdown"}
 #: A get_state not answered within this [s] is asked again: Fast DDS drops a service response sent
 #: before the server has matched the client's response reader ("failed to send response (timeout)"),
 #: which wait_for_service does not rule out, so a first request just after discovery can go unanswered.
@@ -205,9 +209,19 @@ class LifecycleClient:
         self.target = target.rstrip("/")
         self.spin = spin
         self.timeout = timeout
-        self.lost_answers = 0  # transitions judged done by the state reached (their answer lost)
+        self.lost_answers = 0  # transitions judged by their event or the state reached (answer lost)
         self._change = node.create_client(ChangeState, f"{self.target}/change_state")
         self._get = node.create_client(GetState, f"{self.target}/get_state")
+        # (start, goal) state labels of the target's transition events, in order of arrival
+        self._events: list[tuple[str, str]] = []
+        self._events_lock = threading.Lock()
+        self._event_sub = node.create_subscription(TransitionEvent, f"{self.target}/transition_event",
+                                                   self._on_event, 10)
+
+    def _on_event(self, msg) -> None:
+        with self._events_lock:
+            self._events.append((msg.start_state.label, msg.goal_state.label))
+            del self._events[:-64]  # bounded: only the latest matter
 
     def state(self) -> str:
         """The target's current state label (asked again every STATE_RETRY_S until ``timeout``)."""
@@ -223,8 +237,11 @@ class LifecycleClient:
     def transition(self, label: str) -> str:
         """Ask for the transition ``label`` (one of :data:`TRANSITIONS`); the state reached."""
         request = self._request(label)
-        return self._settle(label, lambda: self._transition_answer(
-            self._send(self._change, request, label), label))
+
+        def answer():
+            mark = self._event_mark()
+            return self._transition_answer(self._send(self._change, request, label), label, mark)
+        return self._settle(label, answer)
 
     def begin(self, label: str) -> Callable[[], str]:
         """Ask for the transition ``label`` now and return the wait for its answer: calling it returns
@@ -232,6 +249,7 @@ class LifecycleClient:
         nodes' transitions run at once when all are begun before any is waited for (a script's
         bring-up; with ``spin``, waiting for one answer spins the node, which takes in the others')."""
         request = self._request(label)
+        mark = self._event_mark()
         try:
             sent = self._send(self._change, request, label)
         except LifecycleError as err:  # no service: raised by the wait, as transition() would
@@ -241,7 +259,7 @@ class LifecycleClient:
                 raise failed
         else:
             def answer():
-                return self._transition_answer(sent, label)
+                return self._transition_answer(sent, label, mark)
         return lambda: self._settle(label, answer)
 
     @staticmethod
@@ -295,6 +313,7 @@ class LifecycleClient:
     def close(self) -> None:
         self.node.destroy_client(self._change)
         self.node.destroy_client(self._get)
+        self.node.destroy_subscription(self._event_sub)
 
     def _call(self, client, request, what: str, timeout: float | None = None):
         return self._answer(self._send(client, request, what), what, timeout)
@@ -307,11 +326,26 @@ class LifecycleClient:
                                  f"(not a managed node, or not running){self._gone()}")
         return client, client.call_async(request)
 
-    def _transition_answer(self, sent, label: str) -> ChangeState.Response:
-        """The answer to the transition ``label`` ``sent``, waited for at most ``timeout``: in slices of
-        STATE_RETRY_S, after each of which the node's state is asked. A node in the goal state has done
-        the transition, and its answer (lost, see STATE_RETRY_S) is not waited for any longer; a
-        configure may take the whole ``timeout`` (a solver compiled on a cold cache)."""
+    def _event_mark(self) -> int:
+        with self._events_lock:
+            return len(self._events)
+
+    def _event_outcome(self, label: str, mark: int) -> bool | None:
+        """Whether the transition ``label`` asked at event ``mark`` reached its goal state, by the
+        target's transition event out of its transition state; None before that event."""
+        with self._events_lock:
+            events = self._events[mark:]
+        for start, goal in events:
+            if start == TRANSITION_STATE[label]:
+                return goal == GOAL_STATE[label]
+        return None
+
+    def _transition_answer(self, sent, label: str, mark: int) -> ChangeState.Response:
+        """The answer to the transition ``label`` ``sent`` (its events from ``mark`` on), waited for at
+        most ``timeout``: in slices of STATE_RETRY_S. Its answer can be lost (see STATE_RETRY_S): after
+        each slice the target's transition event out of the transition state says how it ended, and
+        without one a node in the goal state has done it. A configure may take the whole ``timeout``
+        (a solver compiled on a cold cache)."""
         deadline = time.monotonic() + self.timeout
         while True:
             remaining = deadline - time.monotonic()
@@ -320,11 +354,14 @@ class LifecycleClient:
                                     give_up=remaining <= STATE_RETRY_S)
             except _NotYet:
                 pass
-            if self._state_now() == GOAL_STATE[label]:
+            done = self._event_outcome(label, mark)
+            if done is None and self._state_now() == GOAL_STATE[label]:
+                done = True
+            if done is not None:
                 client, future = sent
                 client.remove_pending_request(future)
                 self.lost_answers += 1
-                return ChangeState.Response(success=True)
+                return ChangeState.Response(success=done)
 
     def _answer(self, sent, what: str, timeout: float | None = None, give_up: bool = True):
         """The response to ``sent`` (from :meth:`_send`), waited for at most ``timeout`` [s];

@@ -143,7 +143,7 @@ def test_an_unanswered_request_is_retried_or_checked_not_repeated():
 
     client = lc.LifecycleClient.__new__(lc.LifecycleClient)
     client.target, client.timeout, client._get, client._change, client.alive = "/n", 5.0, None, None, None
-    client.lost_answers = 0
+    client.lost_answers, client._events, client._events_lock = 0, [], threading.Lock()  # no events
     client._call, client._answer = fake_call, fake_answer
     client._send = lambda c, request, what: calls.append(what) or (SimpleNamespace(
         remove_pending_request=lambda future: calls.append("forgotten")), None)
@@ -215,12 +215,15 @@ def test_thread_priority_puts_every_thread_under_sched_fifo_from_activation(laun
 
 
 @pytest.mark.ros
-def test_a_transition_whose_answer_never_comes_is_judged_by_the_state_it_reached(ros_domain):
-    """A target that configures but whose answer does not arrive (Fast DDS drops one sent before the
-    server matched the client's reader): the client sees the state reached within a few seconds
-    instead of waiting out its whole timeout (run_mission's 120 s; CI once sat a bring-up out)."""
+@pytest.mark.parametrize(("event", "reached"), [(True, INACTIVE), (True, UNCONFIGURED), (False, INACTIVE)])
+def test_a_transition_whose_answer_never_comes_is_judged_by_its_event_or_the_state(ros_domain, event,
+                                                                                     reached):
+    """A target that configures (or refuses) but whose answer does not arrive (Fast DDS drops one sent
+    before the server matched the client's reader; CI once saw it for a refusal): the client takes the
+    outcome from the target's transition event, or without one from the state reached, within a few
+    seconds instead of waiting out its whole timeout (run_mission's 120 s)."""
     import rclpy
-    from lifecycle_msgs.msg import State
+    from lifecycle_msgs.msg import State, TransitionEvent
     from lifecycle_msgs.srv import ChangeState, GetState
     from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
     from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
@@ -231,11 +234,18 @@ def test_a_transition_whose_answer_never_comes_is_judged_by_the_state_it_reached
     target = rclpy.create_node("withholding_target", context=context)
     driver = rclpy.create_node("driver", context=context)
     label, release = ["unconfigured"], threading.Event()
+    events = target.create_publisher(TransitionEvent, "~/transition_event", 10)
 
     def change_state(request, response):
-        label[0] = "inactive"  # configured ...
+        label[0] = reached  # configured, or refused ...
+        if event:
+            matched = threading.Event()
+            while events.get_subscription_count() < 1 and not matched.wait(0.01):
+                pass  # the client's reader, made with the client, matched before the event goes out
+            events.publish(TransitionEvent(start_state=State(label="configuring"),
+                                           goal_state=State(label=reached)))
         release.wait(TIMEOUT_S)  # ... and the answer held back until the client has decided
-        response.success = True
+        response.success = reached == INACTIVE
         return response
 
     def get_state(request, response):
@@ -258,12 +268,13 @@ def test_a_transition_whose_answer_never_comes_is_judged_by_the_state_it_reached
             try:
                 outcome.append(client.configure())
             except LifecycleError as err:
-                outcome.append(err)
+                outcome.append(str(err))
 
         waiter = threading.Thread(target=configure, daemon=True)
         waiter.start()
         waiter.join(TIMEOUT_S)  # fails only if the wait ran on towards its hour
-        assert outcome == [INACTIVE] and client.lost_answers == 1, outcome
+        expected = INACTIVE if reached == INACTIVE else "/withholding_target: configure refused or failed"
+        assert len(outcome) == 1 and outcome[0].startswith(expected) and client.lost_answers == 1, outcome
     finally:
         release.set()
         executor.shutdown()
