@@ -83,13 +83,13 @@ class InboxParams:
     bounds are ``conversions.InputLimits``."""
 
     max_stamp_age_s: float = 5.0  # reject stamps older than the node's clock by more [s] (sim time)
-    # reject stamps ahead of the node's clock by more [s]: lock-step odometry t_k may be read before
-    # /clock t_k, and a real-time simulator may run several periods ahead of a loaded node
+    #: reject stamps ahead of the node's clock by more [s]: lock-step odometry t_k may be read before
+    #: /clock t_k, and a real-time simulator may run several periods ahead of a loaded node
     max_stamp_future_s: float = 1.0
     single_source: bool = True  # odom, plan, obstacles, cmd_wrench, planner_step: first source only
-    # A publisher of a node with the source's name replaces a source silent this long [s] (a restarted
-    # node): longer than any silence of a live source here (odometry 0.2 s, plans <= N_p T = 2 s),
-    # shorter than a restart takes; without it a SIGKILLed source is only released by the DDS lease.
+    #: A publisher of a node with the source's name replaces a source silent this long [s] (a restarted
+    #: node): longer than any silence of a live source here (odometry 0.2 s, plans <= N_p T = 2 s),
+    #: shorter than a restart takes; without it a SIGKILLed source is only released by the DDS lease.
     source_timeout_s: float = 3.0
 
     def __post_init__(self):

@@ -95,13 +95,13 @@ class PlannerNodeParams:
     fixed_point: tuple = (0.0, 0.0)  # the trigger's point A [m] (the mission passes the scene's)
     obstacle_sync: str = "latest"  # "exact": same stamp as odometry; "latest": newest, predicted
     status_period_s: float = 1.0  # wall s between "why I am idle" reports
-    # an obstacle array with more markers is rejected before it is read (flood bound): 2 per
-    # obstacle + DELETEALL, so 255 obstacles
+    #: an obstacle array with more markers is rejected before it is read (flood bound): 2 per
+    #: obstacle + DELETEALL, so 255 obstacles
     max_obstacle_markers: int = 512
     obstacle_source: str = "markers"  # "markers": the obstacles topic; "sonar": tracks from sonar scans
     sonar_steps: int = 1  # lock-step with the sonar: a scan every this many control steps, from step 0
-    # σ per axis of the obstacles topic's estimates (its source's noise: markers carry no covariance)
-    # [m], [m/s]: each obstacle read is inflated and its hazard test gets the dead-band, as a tracked one
+    #: σ per axis of the obstacles topic's estimates (its source's noise: markers carry no covariance)
+    #: [m], [m/s]: each obstacle read is inflated and its hazard test gets the dead-band, as a tracked one
     obstacle_position_sigma: float = 0.0
     obstacle_velocity_sigma: float = 0.0
 

@@ -79,7 +79,7 @@ class FleetSimParams:
     scene: str = "swap4"  # shipped fleet scene name or path to a scene YAML file with a vehicles list
     command_timeout_s: float = 10.0  # wall s to wait for a step's wrenches before giving up
     startup_timeout_s: float = 180.0  # wall s to wait for the first wrenches (solvers build)
-    # wall s without every wrench of a step before its messages go out again, unchanged (0: never)
+    #: wall s without every wrench of a step before its messages go out again, unchanged (0: never)
     resend_after_s: float = 2.0
     expected_subscribers: int = 2  # odom subscribers per vehicle to see before step 0 (0: at once)
     expected_obstacle_subscribers: int = 1  # obstacle subscribers per vehicle before step 0

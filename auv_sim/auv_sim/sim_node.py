@@ -90,16 +90,16 @@ class SimNodeParams:
     command_timeout_s: float = 10.0  # lockstep: wall s to wait for a step's wrench before giving up
     stale_command_s: float = 0.6  # realtime: sim s after which the last wrench is dropped (coast)
     startup_timeout_s: float = 120.0  # lockstep: wall s to wait for the first wrench (solver builds)
-    # lockstep: wall s without this step's wrench before its messages are published again, unchanged,
-    # and again each resend_after_s after that (0: never; auv_msgs_py.lockstep)
+    #: lockstep: wall s without this step's wrench before its messages are published again, unchanged,
+    #: and again each resend_after_s after that (0: never; auv_msgs_py.lockstep)
     resend_after_s: float = 2.0
     expected_subscribers: int = 2  # odom subscribers to see before step 0 (0: start at once)
     expected_obstacle_subscribers: int = 1  # obstacle subscribers (the planner) to see before step 0
     stop_at_duration: bool = True  # stop stepping at the scene's duration
     stop_at_goal_m: float = 0.0  # > 0: stop stepping once this close to the scene's target [m]
     outcome_file: str = ""  # non-empty: the sim's truth as it steps (JSON, _write_outcome_file)
-    # Wall s between two rewrites of outcome_file at most (0: after every step); step 0, a collision, the
-    # last step and the node's shutdown are always written (processes.StatusFile).
+    #: Wall s between two rewrites of outcome_file at most (0: after every step); step 0, a collision,
+    #: the last step and the node's shutdown are always written (processes.StatusFile).
     outcome_interval_s: float = 0.02
     command_input: str = "wrench"  # "wrench" (cmd_wrench) or "thrusters" (thrust_cmd forces, tau = B f)
 

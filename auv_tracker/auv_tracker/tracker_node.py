@@ -88,18 +88,18 @@ class TrackerNodeParams:
     """Node-level settings of the tracker (the controller's own are ``TrackerParams``)."""
 
     wait_for_planner: bool = False  # lock-step: compute step k after the planner's note for step k
-    # With wait_for_planner: compute step k on its odometry, before the note, and use it when the note
-    # brings no new plan (the same wrench; module docstring). False: compute it after the note.
+    #: With wait_for_planner: compute step k on its odometry, before the note, and use it when the note
+    #: brings no new plan (the same wrench; module docstring). False: compute it after the note.
     compute_ahead: bool = True
     planner_wait_timeout_s: float = 3.0  # wall s to wait for that note before tracking what we have
     odom_timeout_s: float = 1.0  # wall s without odometry before thrust is cut (watchdog)
     nominal_speed: float = 0.3  # m/s, for paths without timing (all stamps zero)
     nominal_yaw_rate: float = 0.5  # rad/s, likewise
-    # Continue each timed plan this long [s] past its end at its last (v, ω), so the tracker does not
-    # brake before every re-plan of a receding-horizon planner; the mission sets N·T for ours
-    # (auv_core.mission.Mission.plan_extension_s). The default 0 is SPEC §6, hold the last pose at rest:
-    # with an unknown planner, or none left alive, the vehicle must not run on past the last plan.
-    # Paths without timing (re-timed at the nominal speed) are complete paths, never continued.
+    #: Continue each timed plan this long [s] past its end at its last (v, ω), so the tracker does not
+    #: brake before every re-plan of a receding-horizon planner; the mission sets N·T for ours
+    #: (auv_core.mission.Mission.plan_extension_s). The default 0 is SPEC §6, hold the last pose at rest:
+    #: with an unknown planner, or none left alive, the vehicle must not run on past the last plan.
+    #: Paths without timing (re-timed at the nominal speed) are complete paths, never continued.
     plan_extension_s: float = 0.0
     max_path_poses: int = 1000  # a plan with more poses is rejected before it is read (flood bound)
 
