@@ -1,7 +1,7 @@
 """Each parameter's ROS description is its own comment (auv_msgs_py.param_docs): a comment-only line at a
 field's indentation right above it must be a ``#:`` line. A plain ``#`` line there continues the comment
 of the field before it, and the descriptor then tells a user of one parameter what another does (it did
-for six). Lines aligned under a trailing comment are its continuation, as meant."""
+for seven). Lines aligned under a trailing comment are its continuation, as meant."""
 
 from __future__ import annotations
 
