@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 
 import rclpy
@@ -61,8 +62,8 @@ TRANSITION_STATE = {"configure": "configuring", "activate": "activating", "deact
 #: A get_state not answered within this [s] is asked again: Fast DDS drops a service response sent
 #: before the server has matched the client's response reader ("failed to send response (timeout)"),
 #: which wait_for_service does not rule out, so a first request just after discovery can go unanswered.
-#: A transition's answer is waited for in slices of this too, the node's state asked after each: one
-#: that has reached the goal state answered it (its answer was lost).
+#: A transition's answer is waited for in slices of this too: after each, the node's transition event
+#: (or without one its state) says how a transition whose answer was lost ended.
 STATE_RETRY_S = 2.0
 #: [s] how often a wait checks that the target process still runs (LifecycleClient ``alive``)
 ALIVE_POLL_S = 0.25
@@ -212,16 +213,17 @@ class LifecycleClient:
         self.lost_answers = 0  # transitions judged by their event or the state reached (answer lost)
         self._change = node.create_client(ChangeState, f"{self.target}/change_state")
         self._get = node.create_client(GetState, f"{self.target}/get_state")
-        # (start, goal) state labels of the target's transition events, in order of arrival
-        self._events: list[tuple[str, str]] = []
+        # (serial, start, goal state labels) of the target's latest transition events, in order
+        self._events: deque[tuple[int, str, str]] = deque(maxlen=64)
+        self._event_serial = 0
         self._events_lock = threading.Lock()
         self._event_sub = node.create_subscription(TransitionEvent, f"{self.target}/transition_event",
                                                    self._on_event, 10)
 
     def _on_event(self, msg) -> None:
         with self._events_lock:
-            self._events.append((msg.start_state.label, msg.goal_state.label))
-            del self._events[:-64]  # bounded: only the latest matter
+            self._events.append((self._event_serial, msg.start_state.label, msg.goal_state.label))
+            self._event_serial += 1
 
     def state(self) -> str:
         """The target's current state label (asked again every STATE_RETRY_S until ``timeout``)."""
@@ -327,14 +329,15 @@ class LifecycleClient:
         return client, client.call_async(request)
 
     def _event_mark(self) -> int:
+        """The serial the next transition event will have."""
         with self._events_lock:
-            return len(self._events)
+            return self._event_serial
 
     def _event_outcome(self, label: str, mark: int) -> bool | None:
         """Whether the transition ``label`` asked at event ``mark`` reached its goal state, by the
         target's transition event out of its transition state; None before that event."""
         with self._events_lock:
-            events = self._events[mark:]
+            events = [(start, goal) for serial, start, goal in self._events if serial >= mark]
         for start, goal in events:
             if start == TRANSITION_STATE[label]:
                 return goal == GOAL_STATE[label]
@@ -348,18 +351,20 @@ class LifecycleClient:
         (a solver compiled on a cold cache)."""
         deadline = time.monotonic() + self.timeout
         while True:
-            remaining = deadline - time.monotonic()
+            remaining = max(deadline - time.monotonic(), 0.0)
             try:
-                return self._answer(sent, label, max(min(STATE_RETRY_S, remaining), 0.0),
-                                    give_up=remaining <= STATE_RETRY_S)
+                return self._answer(sent, label, min(STATE_RETRY_S, remaining), give_up=False)
             except _NotYet:
                 pass
             done = self._event_outcome(label, mark)
             if done is None and self._state_now() == GOAL_STATE[label]:
                 done = True
-            if done is not None:
+            if done is not None or remaining <= STATE_RETRY_S:
                 client, future = sent
                 client.remove_pending_request(future)
+                if done is None:
+                    raise LifecycleError(f"{self.target}: {label} not answered within {self.timeout:g} s"
+                                         f"{self._gone()}")
                 self.lost_answers += 1
                 return ChangeState.Response(success=done)
 

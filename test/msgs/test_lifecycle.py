@@ -143,7 +143,8 @@ def test_an_unanswered_request_is_retried_or_checked_not_repeated():
 
     client = lc.LifecycleClient.__new__(lc.LifecycleClient)
     client.target, client.timeout, client._get, client._change, client.alive = "/n", 5.0, None, None, None
-    client.lost_answers, client._events, client._events_lock = 0, [], threading.Lock()  # no events
+    client.lost_answers, client._events, client._event_serial = 0, [], 0  # no events
+    client._events_lock = threading.Lock()
     client._call, client._answer = fake_call, fake_answer
     client._send = lambda c, request, what: calls.append(what) or (SimpleNamespace(
         remove_pending_request=lambda future: calls.append("forgotten")), None)
@@ -154,10 +155,37 @@ def test_an_unanswered_request_is_retried_or_checked_not_repeated():
     # forgotten, and the state read once more for the result
     assert calls == ["configure", "get_state", "forgotten", "get_state"] and client.lost_answers == 1
     calls.clear()
-    client.timeout = 0.0  # the last slice at once: the answer given up, the state checked
-    with pytest.raises(lc.LifecycleError, match="activate not answered"):
+    client.timeout = 0.0  # the last slice at once: the state not the goal, the answer given up
+    with pytest.raises(lc.LifecycleError, match="activate not answered within 0 s"):
         client.transition("activate")  # not active afterwards: the error stands
-    assert calls == ["activate", "get_state"] and client.lost_answers == 1
+    assert calls == ["activate", "get_state", "forgotten", "get_state"] and client.lost_answers == 1
+
+
+def test_a_transitions_event_is_found_after_many_earlier_ones():
+    """The client keeps the latest 64 events: a long-lived one (a lifecycle manager cycling a node) still
+    finds the event of the transition it just asked for, and only that one."""
+    from collections import deque
+    from types import SimpleNamespace
+
+    from auv_msgs_py import lifecycle as lc
+
+    def event(start, goal):
+        return SimpleNamespace(start_state=SimpleNamespace(label=start),
+                               goal_state=SimpleNamespace(label=goal))
+
+    client = lc.LifecycleClient.__new__(lc.LifecycleClient)
+    client._events, client._event_serial, client._events_lock = deque(maxlen=64), 0, threading.Lock()
+    for _ in range(50):  # cycles of configure (refused and done) and cleanup before
+        for start, goal in (("unconfigured", "configuring"), ("configuring", "unconfigured"),
+                            ("unconfigured", "configuring"), ("configuring", "inactive"),
+                            ("inactive", "cleaningup"), ("cleaningup", "unconfigured")):
+            client._on_event(event(start, goal))
+    mark = client._event_mark()
+    assert client._event_outcome("configure", mark) is None  # nothing since the mark
+    client._on_event(event("unconfigured", "configuring"))
+    assert client._event_outcome("configure", mark) is None  # still configuring
+    client._on_event(event("configuring", "unconfigured"))
+    assert client._event_outcome("configure", mark) is False  # refused
 
 
 @pytest.mark.ros
