@@ -267,9 +267,10 @@ def test_a_transition_whose_answer_never_comes_is_judged_by_its_event_or_the_sta
     def change_state(request, response):
         label[0] = reached  # configured, or refused ...
         if event:
-            matched = threading.Event()
-            while events.get_subscription_count() < 1 and not matched.wait(0.01):
-                pass  # the client's reader, made with the client, matched before the event goes out
+            # the client's reader, made with the client, matched before the event goes out (bounded)
+            tries = int(TIMEOUT_S / 0.01)
+            while events.get_subscription_count() < 1 and tries > 0 and not release.wait(0.01):
+                tries -= 1
             events.publish(TransitionEvent(start_state=State(label="configuring"),
                                            goal_state=State(label=reached)))
         release.wait(TIMEOUT_S)  # ... and the answer held back until the client has decided
@@ -306,6 +307,9 @@ def test_a_transition_whose_answer_never_comes_is_judged_by_its_event_or_the_sta
     finally:
         release.set()
         executor.shutdown()
+        # rclpy's shutdown does not wait for its worker threads: the withheld answer is sent before the
+        # target is destroyed (as node_runtime does)
+        executor._executor.shutdown(wait=True)
         spinner.join(timeout=5.0)
         target.destroy_node()
         driver.destroy_node()
