@@ -325,13 +325,9 @@ class TrackerNode(ManagedNode):
             return
         if time.monotonic() - answer[3] < REANSWER_MIN_S:
             return
-        with self._publishing:
-            if not self.active:
-                return
-            self.wrench_pub.publish(answer[1])
-            self.thrust_pub.publish(answer[2])
-        self.answer = (*answer[:3], time.monotonic())
-        self.answers_repeated += 1
+        if self._command(self.wrench_pub, answer[1]) and self._command(self.thrust_pub, answer[2]):
+            self.answer = (*answer[:3], time.monotonic())
+            self.answers_repeated += 1
 
     def _try_pending(self):
         if self.pending is None:
@@ -540,19 +536,22 @@ class TrackerNode(ManagedNode):
             self.get_logger().error(f"refused to publish {err}; publishing zero thrust")
             tau = np.zeros(3)
             msg = self.wrench_wire.serialized(tau, t)
-        with self._publishing:
-            if not self.active:
-                return
-            self.wrench_pub.publish(msg)
+        if not self._command(self.wrench_pub, msg):
+            return
         start = time.perf_counter()
         forces = allocator.allocate(tau).forces
         self.allocation_ms = (time.perf_counter() - start) * 1e3
         thrust = self.thrust_wire.serialized(forces)  # cv.thrust_to_msg's, as bytes
+        if self._command(self.thrust_pub, thrust):
+            self.answer = (t, msg, thrust, time.monotonic())
+
+    def _command(self, publisher, msg) -> bool:
+        """Publish one command message of the control thread, unless the node has been deactivated
+        meanwhile (then its zero wrench stays the last command); whether it went out."""
         with self._publishing:
-            if not self.active:
-                return
-            self.thrust_pub.publish(thrust)
-        self.answer = (t, msg, thrust, time.monotonic())
+            if self.active:
+                publisher.publish(msg)
+            return self.active
 
     def _status_values(self, extra: dict) -> dict:
         values = {
