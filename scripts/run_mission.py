@@ -390,6 +390,9 @@ def bring_up(r: Run, monitor, timeout: float = CONFIGURE_TIMEOUT_S) -> bool:
             if client.lost_answers:
                 print(f"run_mission: {client.lost_answers} lifecycle answer(s) of the {role} lost; judged by "
                       f"its state", file=sys.stderr, flush=True)
+            if client.asked_again:
+                print(f"run_mission: {client.asked_again} lifecycle request(s) to the {role} asked again (it "
+                      f"was still in the transition's start state)", file=sys.stderr, flush=True)
             client.close()
     return True
 

@@ -59,12 +59,21 @@ GOAL_STATE = {"configure": INACTIVE, "activate": ACTIVE, "deactivate": INACTIVE,
 #: names the state the transition ended in, whether it succeeded or not.
 TRANSITION_STATE = {"configure": "configuring", "activate": "activating", "deactivate": "deactivating",
                     "cleanup": "cleaningup", "shutdown": "shuttingdown"}
+#: The primary states each transition starts from (REP-2002): a node found there after the transition
+#: was asked has either not received the request or refused it.
+START_STATES = {"configure": (UNCONFIGURED,), "activate": (INACTIVE,), "deactivate": (ACTIVE,),
+                "cleanup": (INACTIVE,), "shutdown": (UNCONFIGURED, INACTIVE, ACTIVE)}
 #: A get_state not answered within this [s] is asked again: Fast DDS drops a service response sent
 #: before the server has matched the client's response reader ("failed to send response (timeout)"),
 #: which wait_for_service does not rule out, so a first request just after discovery can go unanswered.
 #: A transition's answer is waited for in slices of this too: after each, the node's transition event
-#: (or without one its state) says how a transition whose answer was lost ended.
+#: (or without one its state) says how a transition whose answer was lost ended, and a node still in
+#: the transition's start state is asked again. Before a transition is asked, the client's reader of
+#: the target's transition events is given up to this long to match (an event sent before the match
+#: is lost, as CI once saw for a refusal whose answer was lost too).
 STATE_RETRY_S = 2.0
+#: [s] how often the match of the event reader is looked at
+MATCH_POLL_S = 0.01
 #: [s] how often a wait checks that the target process still runs (LifecycleClient ``alive``)
 ALIVE_POLL_S = 0.25
 
@@ -211,6 +220,7 @@ class LifecycleClient:
         self.spin = spin
         self.timeout = timeout
         self.lost_answers = 0  # transitions judged by their event or the state reached (answer lost)
+        self.asked_again = 0  # transition requests sent again (the node still in the start state)
         self._change = node.create_client(ChangeState, f"{self.target}/change_state")
         self._get = node.create_client(GetState, f"{self.target}/get_state")
         # (serial, start, goal state labels) of the target's latest transition events, in order
@@ -219,6 +229,7 @@ class LifecycleClient:
         self._events_lock = threading.Lock()
         self._event_sub = node.create_subscription(TransitionEvent, f"{self.target}/transition_event",
                                                    self._on_event, 10)
+        self._match_waited = False  # the event reader's match waited for once (matched or not)
 
     def _on_event(self, msg) -> None:
         with self._events_lock:
@@ -242,7 +253,7 @@ class LifecycleClient:
 
         def answer():
             mark = self._event_mark()
-            return self._transition_answer(self._send(self._change, request, label), label, mark)
+            return self._transition_answer(self._ask(request, label), request, label, mark)
         return self._settle(label, answer)
 
     def begin(self, label: str) -> Callable[[], str]:
@@ -253,7 +264,7 @@ class LifecycleClient:
         request = self._request(label)
         mark = self._event_mark()
         try:
-            sent = self._send(self._change, request, label)
+            sent = self._ask(request, label)
         except LifecycleError as err:  # no service: raised by the wait, as transition() would
             failed = err
 
@@ -261,7 +272,7 @@ class LifecycleClient:
                 raise failed
         else:
             def answer():
-                return self._transition_answer(sent, label, mark)
+                return self._transition_answer(sent, request, label, mark)
         return lambda: self._settle(label, answer)
 
     @staticmethod
@@ -275,8 +286,7 @@ class LifecycleClient:
         try:
             response = answer()
         except LifecycleError:
-            # Not answered: a transition is not asked twice (a second configure would be refused
-            # once the first is done); its response may have been lost, so ask where the node is.
+            # Not answered: its response may have been lost, so ask where the node is.
             if self.state() == GOAL_STATE[label]:
                 return GOAL_STATE[label]
             raise
@@ -320,13 +330,27 @@ class LifecycleClient:
     def _call(self, client, request, what: str, timeout: float | None = None):
         return self._answer(self._send(client, request, what), what, timeout)
 
-    def _send(self, client, request, what: str):
-        """(client, future) of ``request`` once the service is there."""
+    def _send(self, client, request, what: str, before: Callable[[], None] | None = None):
+        """(client, future) of ``request`` once the service is there (and ``before()`` has returned)."""
         if not self._wait(lambda: client.wait_for_service(timeout_sec=self._slice(self.timeout)),
                           self.timeout):
             raise LifecycleError(f"{self.target}: no lifecycle service for {what} within {self.timeout:g} s "
                                  f"(not a managed node, or not running){self._gone()}")
+        if before is not None:
+            before()
         return client, client.call_async(request)
+
+    def _ask(self, request, label: str):
+        """Send the transition ``request`` once the service is there and the event reader has matched
+        the target's event writer, or (the first time only) STATE_RETRY_S have passed: then its event
+        may be lost, and the wait relies on the answer or the state."""
+        def events_matched() -> None:
+            deadline = time.monotonic() + STATE_RETRY_S
+            while (not self._match_waited and self._event_sub.get_publisher_count() < 1
+                   and time.monotonic() < deadline):
+                time.sleep(MATCH_POLL_S)
+            self._match_waited = True
+        return self._send(self._change, request, label, before=events_matched)
 
     def _event_mark(self) -> int:
         """The serial the next transition event will have."""
@@ -343,21 +367,32 @@ class LifecycleClient:
                 return goal == GOAL_STATE[label]
         return None
 
-    def _transition_answer(self, sent, label: str, mark: int) -> ChangeState.Response:
+    def _transition_answer(self, sent, request, label: str, mark: int) -> ChangeState.Response:
         """The answer to the transition ``label`` ``sent`` (its events from ``mark`` on), waited for at
         most ``timeout``: in slices of STATE_RETRY_S. Its answer can be lost (see STATE_RETRY_S): after
         each slice the target's transition event out of the transition state says how it ended, and
-        without one a node in the goal state has done it. A configure may take the whole ``timeout``
-        (a solver compiled on a cold cache)."""
+        without one a node in the goal state has done it. A node still in a start state of the
+        transition has not received the request, or has refused it and both its answer and its event
+        were lost: ``request`` is sent again, which gets the answer in both cases (a node that refused
+        runs its configure hook once more and refuses again). A configure may take the whole
+        ``timeout`` (a solver compiled on a cold cache); a node busy in it is in the transition state,
+        or does not answer get_state, and is not asked again."""
         deadline = time.monotonic() + self.timeout
+        again = False
         while True:
             remaining = max(deadline - time.monotonic(), 0.0)
             try:
-                return self._answer(sent, label, min(STATE_RETRY_S, remaining), give_up=False)
+                response = self._answer(sent, label, min(STATE_RETRY_S, remaining), give_up=False)
             except _NotYet:
                 pass
+            else:
+                if not response.success and again and self._state_now() == GOAL_STATE[label]:
+                    # the first request did it after all: the repeat, asked in the goal state, was refused
+                    response = ChangeState.Response(success=True)
+                return response
             done = self._event_outcome(label, mark)
-            if done is None and self._state_now() == GOAL_STATE[label]:
+            now = self._state_now() if done is None else None
+            if now == GOAL_STATE[label]:
                 done = True
             if done is not None or remaining <= STATE_RETRY_S:
                 client, future = sent
@@ -367,6 +402,12 @@ class LifecycleClient:
                                          f"{self._gone()}")
                 self.lost_answers += 1
                 return ChangeState.Response(success=done)
+            if now in START_STATES[label]:
+                client, future = sent
+                client.remove_pending_request(future)
+                sent = self._ask(request, label)
+                again = True
+                self.asked_again += 1
 
     def _answer(self, sent, what: str, timeout: float | None = None, give_up: bool = True):
         """The response to ``sent`` (from :meth:`_send`), waited for at most ``timeout`` [s];

@@ -10,6 +10,7 @@ import threading
 from pathlib import Path
 
 import pytest
+from lifecycle_msgs.srv import ChangeState
 from ros_client import client_nodes
 from std_msgs.msg import Float64
 
@@ -119,15 +120,18 @@ def test_autostart_brings_the_node_up_alone_and_a_bad_value_stops_it(launch, obs
     assert "bad configuration: configure refused: gain must be > 0, got 0.0" in bad.output()
 
 
-def test_an_unanswered_request_is_retried_or_checked_not_repeated():
-    """Fast DDS can drop a service response sent just after discovery: get_state is asked again, and a
-    transition whose answer was lost is judged by the state reached, never asked twice."""
+def test_an_unanswered_request_is_judged_by_the_state_or_asked_again():
+    """Fast DDS can drop a service response sent just after discovery: get_state is asked again; a
+    transition whose answer was lost is judged by the state reached; a node still in the start state
+    (the request lost, or refused with its answer and event lost) is asked again, and a repeat refused
+    because the first request did it after all counts as done."""
     from types import SimpleNamespace
 
     from auv_msgs_py import lifecycle as lc
 
     calls, lost = [], [True]
     state = [lc.INACTIVE]
+    answers: list = []  # the responses that do arrive, one per request sent, in order (None: lost)
 
     def fake_call(client, request, what, timeout=None):
         calls.append(what)
@@ -136,18 +140,21 @@ def test_an_unanswered_request_is_retried_or_checked_not_repeated():
             raise lc.LifecycleError("get_state not answered")  # the lost first answer
         return SimpleNamespace(current_state=SimpleNamespace(label=state[0]))
 
-    def fake_answer(sent, what, timeout=None, give_up=True):  # a transition executed, its answer lost
+    def fake_answer(sent, what, timeout=None, give_up=True):
+        response = sent[1]
+        if response is not None:
+            return response
         if not give_up:
             raise lc._NotYet
         raise lc.LifecycleError(f"{what} not answered")
 
     client = lc.LifecycleClient.__new__(lc.LifecycleClient)
     client.target, client.timeout, client._get, client._change, client.alive = "/n", 5.0, None, None, None
-    client.lost_answers, client._events, client._event_serial = 0, [], 0  # no events
+    client.lost_answers, client.asked_again, client._events, client._event_serial = 0, 0, [], 0  # no events
     client._events_lock = threading.Lock()
     client._call, client._answer = fake_call, fake_answer
-    client._send = lambda c, request, what: calls.append(what) or (SimpleNamespace(
-        remove_pending_request=lambda future: calls.append("forgotten")), None)
+    client._ask = lambda request, what: calls.append(what) or (SimpleNamespace(
+        remove_pending_request=lambda future: calls.append("forgotten")), answers.pop(0) if answers else None)
     assert client.state() == lc.INACTIVE and calls == ["get_state", "get_state"]
     calls.clear()
     assert client.transition("configure") == lc.INACTIVE
@@ -155,10 +162,33 @@ def test_an_unanswered_request_is_retried_or_checked_not_repeated():
     # forgotten, and the state read once more for the result
     assert calls == ["configure", "get_state", "forgotten", "get_state"] and client.lost_answers == 1
     calls.clear()
+
+    # still unconfigured after the first slice: asked again, and the repeat's refusal is the answer
+    state[0], answers[:] = lc.UNCONFIGURED, [None, ChangeState.Response(success=False)]
+    with pytest.raises(lc.LifecycleError, match="/n: configure refused or failed"):
+        client.transition("configure")
+    assert calls[:5] == ["configure", "get_state", "forgotten", "configure", "get_state"]
+    assert client.asked_again == 1 and client.lost_answers == 1
+    calls.clear()
+
+    # the repeat refused, but the node is in the goal state: the first request did it
+    state_after = iter([lc.INACTIVE, lc.ACTIVE, lc.ACTIVE])
+    state[0], answers[:] = lc.INACTIVE, [None, ChangeState.Response(success=False)]
+
+    def moving_call(client_, request, what, timeout=None):
+        calls.append(what)
+        return SimpleNamespace(current_state=SimpleNamespace(label=next(state_after)))
+    client._call = moving_call
+    assert client.transition("activate") == lc.ACTIVE
+    assert calls == ["activate", "get_state", "forgotten", "activate", "get_state", "get_state"]
+    assert client.asked_again == 2
+    calls.clear()
+
+    client._call, state[0], answers[:] = fake_call, lc.ACTIVE, []
     client.timeout = 0.0  # the last slice at once: the state not the goal, the answer given up
-    with pytest.raises(lc.LifecycleError, match="activate not answered within 0 s"):
-        client.transition("activate")  # not active afterwards: the error stands
-    assert calls == ["activate", "get_state", "forgotten", "get_state"] and client.lost_answers == 1
+    with pytest.raises(lc.LifecycleError, match="configure not answered within 0 s"):
+        client.transition("configure")  # not inactive afterwards: the error stands, nothing asked again
+    assert calls == ["configure", "get_state", "forgotten", "get_state"] and client.asked_again == 2
 
 
 def test_a_transitions_event_is_found_after_many_earlier_ones():
@@ -243,17 +273,20 @@ def test_thread_priority_puts_every_thread_under_sched_fifo_from_activation(laun
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize(("event", "reached"), [(True, INACTIVE), (True, UNCONFIGURED), (False, INACTIVE)])
+@pytest.mark.parametrize(("event", "reached"), [(True, INACTIVE), (True, UNCONFIGURED), (False, INACTIVE),
+                                               (False, UNCONFIGURED)])
 def test_a_transition_whose_answer_never_comes_is_judged_by_its_event_or_the_state(ros_domain, event,
                                                                                      reached):
     """A target that configures (or refuses) but whose answer does not arrive (Fast DDS drops one sent
-    before the server matched the client's reader; CI once saw it for a refusal): the client takes the
-    outcome from the target's transition event, or without one from the state reached, within a few
-    seconds instead of waiting out its whole timeout (run_mission's 120 s)."""
+    before the server matched the client's reader; CI saw it twice for a refusal, once with the event
+    lost too): the client takes the outcome from the target's transition event, or without one from the
+    state reached, within a few seconds instead of waiting out its whole timeout (run_mission's 120 s).
+    A refusal with neither (the node still unconfigured) is asked again, and the repeat's answer
+    (given at once here) is the outcome."""
     import rclpy
     from lifecycle_msgs.msg import State, TransitionEvent
-    from lifecycle_msgs.srv import ChangeState, GetState
-    from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+    from lifecycle_msgs.srv import GetState
+    from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
     from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
@@ -261,10 +294,14 @@ def test_a_transition_whose_answer_never_comes_is_judged_by_its_event_or_the_sta
     rclpy.init(context=context, domain_id=ros_domain, signal_handler_options=SignalHandlerOptions.NO)
     target = rclpy.create_node("withholding_target", context=context)
     driver = rclpy.create_node("driver", context=context)
-    label, release = ["unconfigured"], threading.Event()
+    label, release, asked = ["unconfigured"], threading.Event(), []
     events = target.create_publisher(TransitionEvent, "~/transition_event", 10)
 
     def change_state(request, response):
+        asked.append(request.transition.label)
+        if len(asked) > 1:  # asked again: answered at once
+            response.success = label[0] == UNCONFIGURED and reached == INACTIVE
+            return response
         label[0] = reached  # configured, or refused ...
         if event:
             # the client's reader, made with the client, matched before the event goes out (bounded)
@@ -282,9 +319,9 @@ def test_a_transition_whose_answer_never_comes_is_judged_by_its_event_or_the_sta
         return response
 
     target.create_service(ChangeState, "~/change_state", change_state,
-                          callback_group=MutuallyExclusiveCallbackGroup())
+                          callback_group=ReentrantCallbackGroup())
     target.create_service(GetState, "~/get_state", get_state, callback_group=MutuallyExclusiveCallbackGroup())
-    executor = MultiThreadedExecutor(num_threads=2, context=context)
+    executor = MultiThreadedExecutor(num_threads=3, context=context)
     executor.add_node(target)
     spinner = threading.Thread(target=executor.spin, daemon=True)
     spinner.start()
@@ -303,7 +340,10 @@ def test_a_transition_whose_answer_never_comes_is_judged_by_its_event_or_the_sta
         waiter.start()
         waiter.join(TIMEOUT_S)  # fails only if the wait ran on towards its hour
         expected = INACTIVE if reached == INACTIVE else "/withholding_target: configure refused or failed"
-        assert len(outcome) == 1 and outcome[0].startswith(expected) and client.lost_answers == 1, outcome
+        assert len(outcome) == 1 and outcome[0].startswith(expected), outcome
+        again = not event and reached == UNCONFIGURED
+        assert (client.lost_answers, client.asked_again) == ((0, 1) if again else (1, 0)), asked
+        assert asked == ["configure"] * (1 + again)
     finally:
         release.set()
         executor.shutdown()
