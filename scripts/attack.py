@@ -32,7 +32,9 @@ the plant ran, no node died (a planner respawn counts as a death), the outcome i
 node it targets). Exit status 0 only if every attack was survived; 1 otherwise; 2 for a bad option.
 
 ``preempt_odom`` goes beyond the issue's list (not in ``--all``): an attacker that is on the graph
-before the simulator and sends valid-looking odometry from the start.
+before the simulator and sends valid-looking odometry from the start. ``single_source`` alone takes it
+for the source (first come); run_mission's ``source_nodes`` (each input from its node of the run) is
+what rejects it.
 
 Groups (attacks that share a mission do not touch each other's verdict: one-shot attacks are sent at
 different sim times, each attacker has its own node name): see ``--list``. ``--each`` runs one mission
@@ -40,9 +42,10 @@ per attack instead, ``--one`` all selected attacks in a single mission (then att
 share its rejections: each is credited with those in its own window, cut where the next one starts).
 
 ``--single-source off`` runs the missions with every node's ``single_source`` parameter false (a
-params file for all nodes): the nodes then read every publisher, so the stamp window, the size limits
-and the magnitude bounds are what meet the attacks (``spoof_goal`` and ``second_publisher`` then need
-``single_source`` by design and are expected to fail).
+params file for all nodes) and without run_mission's ``source_nodes`` (``--source-nodes off``): the
+nodes then read every publisher, so the stamp window, the size limits and the magnitude bounds are
+what meet the attacks (``spoof_goal``, ``second_publisher`` and ``preempt_odom`` then need the source
+checks by design and are expected to fail).
 """
 
 from __future__ import annotations
@@ -686,7 +689,7 @@ def run_group(group: str, names: list[str], out_root: Path, args) -> tuple[Missi
     if args.single_source == "off":
         params = out / "single_source_off.yaml"
         params.write_text("/**:\n  ros__parameters:\n    single_source: false\n")
-        mission_cmd += ["--params-file", params]
+        mission_cmd += ["--params-file", params, "--source-nodes", "off"]
     with domain_id() as did:
         env = dict(os.environ, ROS_DOMAIN_ID=str(did), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         started = time.monotonic()

@@ -101,6 +101,10 @@ def parse_args(argv=None):
     ap.add_argument("--params-file", type=Path,
                     help="ROS parameter YAML passed to every node (method settings, falcon.*, ismc.*; not "
                          "what the mission derives: period, horizons, radius, goal, tolerances)")
+    ap.add_argument("--source-nodes", choices=["on", "off"], default="on",
+                    help="on (default): each node reads each input only from the node of this run that "
+                         "publishes it (the nodes' source_nodes parameter), so a node on the graph first "
+                         "is not taken for the simulator; off: the nodes' own source_nodes (--params-file)")
     ap.add_argument("--period", type=float, default=Timing.period,
                     help="control period T of planner, tracker and plant [s]")
     ap.add_argument("--goal-tolerance", type=float, default=Mission.goal_tolerance,
@@ -340,7 +344,27 @@ def node_parameters(args, mission: Mission, scene_path: str, sim_state: Path) ->
         # Brought up by this script in order; every step's status (the summary reads per-step times).
         params[NODES[role].node_name].update({AUTOSTART: False, "diagnostics.period": 0.0,
                                               realtime.PARAMETER: args.thread_priority})
+    if args.source_nodes == "on":
+        for name, sources in source_nodes(params).items():
+            params[name]["source_nodes"] = sources
     return params
+
+
+def source_nodes(params: dict[str, dict]) -> dict[str, str]:
+    """Each node's ``source_nodes`` for this run (the one publisher node of each input it reads from a
+    node of the run: an attacker on the graph first is not taken for the simulator), from the generated
+    ``params`` (which obstacle input the planner has, which command input the simulator)."""
+    sim, planner, tracker = (f"/{NODES[role].node_name}" for role in ("sim", "planner", "tracker"))
+    sonar = params[NODES["planner"].node_name].get("obstacle_source") == "sonar"
+    thrusters = params[NODES["sim"].node_name].get("command_input") == "thrusters"
+    obstacles, command = "sonar" if sonar else "obstacles", "thrust_cmd" if thrusters else "wrench"
+    expected = {
+        "planner": {"odom": sim, "clock": sim, obstacles: sim},
+        "tracker": {"odom": sim, "clock": sim, "path": planner, "planner_step": planner},
+        "sim": {"wrench": tracker, command: tracker},
+    }
+    return {NODES[role].node_name: ",".join(f"{k}={v}" for k, v in inputs.items())
+            for role, inputs in expected.items()}
 
 
 #: Topics the recorder must have subscribed to before the simulator is activated (its first step's

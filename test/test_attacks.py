@@ -96,17 +96,11 @@ def test_each_attack_reached_its_targets_and_was_rejected_there(attack_run, name
         assert row["total"] > 10_000, row  # a flood, not a trickle (rate: attack.py's table)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "missing defence: single_source takes the first publisher whose message passes every check as the "
-    "source of a topic, whoever it is. An attacker already on the graph before the simulator starts, "
-    "sending valid-looking odometry stamped just after /clock, becomes the source of /odom for both "
-    "planner and tracker ('source of /odom: /attacker_preempt_odom'; the real simulator is then the "
-    "ignored 'second publisher on /odom: /auv_sim'): the vehicle is blind and the mission ends stalled "
-    "with watchdog trips, or the tracker's lock-step period guard, fed the attacker's stamps, exits 3 "
-    "('control period mismatch ... the simulator (odometry step) has 2.0 s') and the mission ends "
-    "node_failed. Needs a source that is known, not first come (e.g. an expected publisher node per "
-    "topic, or SROS2 permissions)."))
 def test_an_attacker_on_the_graph_before_the_simulator_cannot_become_the_odometry_source(tmp_path, capsys):
+    """An attacker on the graph before the simulator starts, sending valid-looking odometry stamped just
+    after /clock from the start. single_source alone takes the first valid publisher, so it became the
+    source of /odom for planner and tracker (the vehicle blind, the mission stalled or node_failed);
+    run_mission's source_nodes (odom=/auv_sim, ...) rejects it whoever comes first."""
     argv = [sys.executable, ATTACK, "--attack", "preempt_odom", "--out", tmp_path / "missions",
             "--json", tmp_path / "attack.json"]
     proc = subprocess.run(argv, capture_output=True, text=True, timeout=600, check=False)

@@ -121,6 +121,10 @@ def test_the_suite_nodes_refuse_a_misspelled_parameter(role, launch):
         ("sim", "falcon.thrust_max:=1e300", "FalconParams.thrust_max"),
         ("sim", "substeps:=100000", "substeps"),
         ("sim", "auv_radius:=1e300", "auv_radius"),
+        # a misspelt input would leave it open to every node: refused, naming the inputs there are
+        ("tracker", "source_nodes:=odometry=/auv_sim",
+         "no input named odometry on this node (its inputs: odom, path, planner_step)"),
+        ("planner", "source_nodes:=odom=auv_sim", "source_nodes: entry 'odom=auv_sim' is not input=/node"),
     ],
 )
 def test_a_value_out_of_range_exits_2_naming_it(role, param, needle, launch):

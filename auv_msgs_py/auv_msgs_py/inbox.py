@@ -4,6 +4,11 @@ An ``Inbox`` takes each message *serialized*, with the gid of the publisher that
 cheapest first, so one bad message (or a flood of them) costs a bounded amount of work and never the
 vehicle:
 
+0. **expected source** (``source_nodes``, e.g. ``odom=/auv_sim``): a message from a publisher of any
+   other node is dropped unread, whoever was on the graph first. The publisher's node is looked up on the
+   graph by its gid (a gid the graph does not list yet is looked up again at most every
+   ``UNKNOWN_REFRESH_S``, its messages dropped until then). It does not stop a node that takes the
+   expected name: only SROS2 permissions do;
 1. **source** (``single_source``): the first publisher whose message passes every check becomes the
    topic's source; messages from any other publisher are dropped unread while the source is on the
    graph. The source is released when it leaves the graph (after a SIGKILL only when the DDS lease
@@ -46,6 +51,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import re
 import struct
 import threading
 import time
@@ -91,12 +97,46 @@ class InboxParams:
     #: node): longer than any silence of a live source here (odometry 0.2 s, plans <= N_p T = 2 s),
     #: shorter than a restart takes; without it a SIGKILLed source is only released by the DDS lease.
     source_timeout_s: float = 3.0
+    #: inputs whose publisher must be a named node: comma-separated ``input=/node`` pairs, ``input`` as
+    #: the input status names it (odom, path, planner_step, obstacles, sonar, goal, wrench, thrust_cmd,
+    #: clock, peer_plan.<vehicle>), ``/node`` the publisher's full node name (e.g.
+    #: ``odom=/auv_sim,clock=/auv_sim``). A message of any other node is rejected (field ``publisher``),
+    #: whoever was first; an entry naming none of the node's inputs stops it at start-up. Empty: any
+    #: node (with single_source the first valid one). A node that takes the name is not stopped: SROS2 is.
+    source_nodes: str = ""
 
     def __post_init__(self):
         for name in ("max_stamp_age_s", "max_stamp_future_s", "source_timeout_s"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0 [s], got {value!r}")
+        parse_source_nodes(self.source_nodes)
+
+    def expected_sources(self) -> dict[str, str]:
+        """{input name: full name of the node that must publish it} (``source_nodes``)."""
+        return parse_source_nodes(self.source_nodes)
+
+
+_INPUT_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.]*")
+_NODE_NAME = re.compile(r"(/[A-Za-z_][A-Za-z0-9_]*)+")
+
+
+def parse_source_nodes(text: str) -> dict[str, str]:
+    """{input name: publisher's full node name} of a ``source_nodes`` value (:class:`InboxParams`);
+    ValueError naming the entry that is not ``input=/node``."""
+    if not isinstance(text, str):
+        raise ValueError(f"source_nodes must be a string of input=/node pairs, got {text!r}")
+    out: dict[str, str] = {}
+    for entry in (e.strip() for e in text.split(",")):
+        if not entry:
+            continue
+        name, sep, node = (part.strip() for part in entry.partition("="))
+        if not sep or not _INPUT_NAME.fullmatch(name) or not _NODE_NAME.fullmatch(node):
+            raise ValueError(f"source_nodes: entry {entry!r} is not input=/node (e.g. odom=/auv_sim)")
+        if name in out:
+            raise ValueError(f"source_nodes: input {name!r} named twice ({out[name]}, {node})")
+        out[name] = node
+    return out
 
 
 # --- CDR: counts before deserialisation --------------------------------------------------------
@@ -404,6 +444,7 @@ class Inputs:
         self.clock = InputClock(node, now)
         self.inboxes: list[Inbox] = []
         self._graph_lock = threading.Lock()
+        self._expected = limits.expected_sources()
         self.clock_in: Inbox | None = None
         if self.clock.sim_time:
             from rosgraph_msgs.msg import Clock
@@ -443,13 +484,26 @@ class Inputs:
         the control thread for a repeat of the last accepted message (see the module doc)."""
         from . import topics
 
+        expected = self._expected.get(name)
         box = Inbox(self, msg_type, topic, convert, qos, name=name, on_value=on_value, stamp_of=stamp_of,
                     single_source=self.limits.single_source if single_source is None else single_source,
-                    watched=single_source is not False, ordered=ordered, unstamped_ok=unstamped_ok,
-                    require_stamp=require_stamp, count=count, max_bytes=max_bytes, keep=keep,
-                    deliver=deliver, best_effort_too=topic in topics.SENSOR_TOPICS, on_repeat=on_repeat)
+                    watched=single_source is not False or expected is not None, ordered=ordered,
+                    unstamped_ok=unstamped_ok, require_stamp=require_stamp, count=count,
+                    max_bytes=max_bytes, keep=keep, deliver=deliver,
+                    best_effort_too=topic in topics.SENSOR_TOPICS, on_repeat=on_repeat,
+                    expected_node=expected)
         self.inboxes.append(box)
         return box
+
+    def verify_sources(self) -> None:
+        """Refuse a ``source_nodes`` entry that names none of this node's inputs (ValueError naming the
+        parameter): a misspelt one would leave its input open to every node. Call once every Inbox of
+        the node is made."""
+        names = {box.name for box in self.inboxes}
+        unknown = sorted(set(self._expected) - names)
+        if unknown:
+            raise ValueError(f"parameter source_nodes: no input named {', '.join(unknown)} on this node "
+                             f"(its inputs: {', '.join(sorted(names))})")
 
     # -- graph -----------------------------------------------------------------------------------
 
@@ -502,6 +556,7 @@ class Inputs:
                         f"-{self.limits.max_stamp_age_s if self.clock.check_age else math.inf:g}"
                         f"/+{self.limits.max_stamp_future_s:g}",
                         "single_source": self.limits.single_source,
+                        "source_nodes": self.limits.source_nodes,
                         "publisher_gid": _rcl_libs() is not None}
         rejecting = []
         for box in self.inboxes:
@@ -535,7 +590,7 @@ class Inbox:
                  ordered: bool, unstamped_ok: bool, require_stamp: bool,
                  count: CountLimit | None, max_bytes: int,
                  keep: int, deliver: bool, best_effort_too: bool = False,
-                 on_repeat: Callable[[float | None], None] | None = None):
+                 on_repeat: Callable[[float | None], None] | None = None, expected_node: str | None = None):
         self._inputs = inputs
         self._node = inputs.node
         self.msg_type = msg_type
@@ -547,6 +602,9 @@ class Inbox:
         self._on_repeat = on_repeat
         self._stamp_of = stamp_of
         self.single_source = single_source
+        #: the full name of the node this input must come from (``source_nodes``), None: any
+        self.expected_node = expected_node
+        self._expected_gids: set[bytes] = set()  # publishers seen on the graph as that node's
         self.watched = watched
         self._ordered = ordered
         self._unstamped_ok = unstamped_ok
@@ -581,6 +639,9 @@ class Inbox:
         self.subscription = self._node.create_subscription(msg_type, topic, self._never_called, qos,
                                                            callback_group=_NeverGroup())
         self._take = _SerializedTake(self.subscription, max_bytes)
+        if expected_node is not None and not self._take.with_gid:
+            raise ValueError(f"parameter source_nodes: {name}={expected_node} cannot be enforced on "
+                             f"{self.resolved}: no publisher gid ({_LIBS_ERROR})")
         self._read = _reader_for(msg_type)
         self._waitable = _InboxWaitable(self.drain, self.subscription, inputs.group)
         self._node.add_waitable(self._waitable)
@@ -634,6 +695,8 @@ class Inbox:
             out[f"{self.name}.publishers"] = ",".join(names)  # * marks the source
             out[f"{self.name}.source"] = self.source_name
             out[f"{self.name}.foreign"] = self.foreign
+        if self.expected_node is not None:
+            out[f"{self.name}.expected_source"] = self.expected_node
         if self._be_take is not None:
             out[f"{self.name}.reliable_copies"] = self.reliable_copies  # dropped unread, see module doc
         return out
@@ -642,7 +705,14 @@ class Inbox:
         """"second publisher on /odom: ..." while this watched topic has more than one, else ""."""
         with self._lock:
             publishers = list(self._publishers)
-        if not self.watched or len(publishers) < 2:
+        if not self.watched:
+            return ""
+        if self.expected_node is not None:
+            others = [n or "<unnamed>" for _, n in publishers if n != self.expected_node]
+            if others:
+                return (f"publisher on {self.resolved} other than its expected source {self.expected_node}: "
+                        f"{', '.join(others)} (ignored: source_nodes)")
+        if len(publishers) < 2:
             return ""
         names = f"{len(publishers)} publishers on {self.resolved}: " + ", ".join(
             n or "<unnamed>" for _, n in publishers)
@@ -686,6 +756,22 @@ class Inbox:
                 if g == gid:
                     return name
         return ""
+
+    def _check_expected(self, gid: bytes) -> None:
+        """Raise MessageRejected for a message of a publisher the graph does not list as one of the
+        expected node's (``source_nodes``)."""
+        if gid in self._expected_gids:
+            return
+        name = self._publisher_name(gid)
+        if not name and time.monotonic() - self._graph_read_at >= UNKNOWN_REFRESH_S:
+            self.refresh_publishers()  # who is this?
+            name = self._publisher_name(gid)
+        if name == self.expected_node:
+            self._expected_gids.add(gid)
+            return
+        self.foreign += 1
+        raise MessageRejected("publisher", name or f"<publisher {gid.hex()}, not on the graph yet>",
+                              f"not {self.expected_node}, the expected source of this input (source_nodes)")
 
     def _check_source(self, gid: bytes) -> None:
         """Raise MessageRejected for a message of a publisher that is not this topic's source (unless
@@ -753,8 +839,11 @@ class Inbox:
         """Check one serialized message (``data`` None: larger than the byte limit) from ``gid``."""
         self.received += 1
         try:
-            if self.single_source and gid is not None:
-                self._check_source(gid)
+            if gid is not None:
+                if self.expected_node is not None:
+                    self._check_expected(gid)
+                if self.single_source:
+                    self._check_source(gid)
             if data is None:
                 raise MessageRejected("<message>", f"{size} bytes", "larger than this topic's size limit")
             if self._last is not None and self._last == (data, gid):

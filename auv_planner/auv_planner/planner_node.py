@@ -206,6 +206,7 @@ class PlannerNode(ManagedNode):
         )
         # Plan sharing in a fleet (docs/FLEETS.md): the other vehicles' plans; off by default.
         self.peers = PeerPlans(self, self.inputs, world, self.input_limits)
+        self.inputs.verify_sources()
         if self.sonar and self.peers.sharing.enabled:
             # A sonar track is anonymous: no plan could be matched to it, sharing would silently do nothing.
             raise ValueError("plan_sharing.enabled: true needs obstacle_source: markers (a sonar's tracks "

@@ -164,6 +164,7 @@ class FleetSimNode(Node):
                 partial(cv.tau_from_wrench, body_frame=frames.body, limits=self.input_limits),
                 topics.INPUT_QOS, name=f"{spec.name}.wrench", on_value=partial(self._on_wrench, i))
             self.vehicles.append(v)
+        self.inputs.verify_sources()
         self.pairs = [(a, b) for a in self.vehicles for b in self.vehicles if a.index < b.index]
         self.min_inter = min((pair_clearance(a.sim.substep_positions[-1:], b.sim.substep_positions[-1:],
                                              a.sim.radius, b.sim.radius) for a, b in self.pairs),

@@ -162,6 +162,7 @@ class SimNode(ManagedNode):
                 partial(cv.thrust_from_msg, n_thrusters=n, limits=self.input_limits),
                 topics.INPUT_QOS, name="thrust_cmd", on_value=self._on_thrust, stamp_of=None,
             )
+        self.inputs.verify_sources()
         self.fresh_thrust = False  # a thrust_cmd received since the last step (lock-step, thrusters)
         self.started = False
         self.finished = False

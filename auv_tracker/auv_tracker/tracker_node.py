@@ -189,6 +189,7 @@ class TrackerNode(ManagedNode):
             Header, topics.PLANNER_STEP, cv.planner_step_from_msg, topics.STEP_INPUT_QOS, name="planner_step",
             on_value=self._on_planner_step, stamp_of=lambda m: m.stamp, keep=16,
         )
+        self.inputs.verify_sources()
         self.create_timer(0.05, self._watch, clock=steady_clock(), callback_group=self.groups.watchdog)
         self.create_timer(1.0, self._report_inputs, clock=steady_clock(), callback_group=self.groups.watchdog)
         refuse_undeclared(self)

@@ -148,6 +148,38 @@ def test_a_source_is_released_when_it_leaves_the_graph_or_its_node_restarts(node
     assert len(got) == 3 and got[-1][0] == 3.0
 
 
+def test_an_expected_source_is_the_only_one_read_whoever_comes_first(node):
+    _inputs, box, clock, got, graph = make(node, InboxParams(source_nodes="odom=/auv_sim, clock=/auv_sim"))
+    give(box, odom(10.0, x=5.0), OTHER)  # valid, and first: still not /auv_sim
+    assert got == [] and box.rejections["publisher"] == 1 and box.foreign == 1 and box.source_name == ""
+    give(box, odom(10.0), SOURCE)
+    assert [x[0] for x in got] == [0.0] and box.source_name == "/auv_sim"
+    late = bytes(range(48, 64))  # a publisher the graph does not list yet: dropped until it does
+    give(box, odom(10.1, x=1.0), late)
+    assert len(got) == 1 and box.rejections["publisher"] == 2
+    graph.append((late, "/auv_sim"))  # e.g. the simulator's second writer, named a moment later
+    box._graph_read_at = -math.inf
+    box.arrival_wall -= InboxParams().source_timeout_s  # the first writer silent: a restart
+    give(box, odom(10.2, x=2.0), late)
+    assert len(got) == 2 and got[-1][0] == 2.0
+    box.refresh_publishers()
+    assert "other than its expected source /auv_sim: /attacker" in box.conflict()
+    assert box.report()["odom.expected_source"] == "/auv_sim"
+
+
+def test_source_nodes_are_validated_and_must_name_an_input_of_the_node(node):
+    assert InboxParams(source_nodes=" odom=/auv_sim ,path=/ns/empc_planner,").expected_sources() == {
+        "odom": "/auv_sim", "path": "/ns/empc_planner"}
+    for bad, said in (("odom", "'odom' is not input=/node"), ("odom=auv_sim", "is not input=/node"),
+                      ("odom=/auv sim", "is not input=/node"), ("odom=/a,odom=/b", "'odom' named twice")):
+        with pytest.raises(ValueError, match=said):
+            InboxParams(source_nodes=bad)
+    misspelt = InboxParams(source_nodes="odom=/auv_sim,odometry=/auv_sim")
+    inputs = make(node, misspelt)[0]
+    with pytest.raises(ValueError, match=r"no input named odometry on this node \(its inputs: odom\)"):
+        inputs.verify_sources()
+
+
 def test_single_source_off_reads_every_publisher_and_still_reports(node):
     _inputs, box, _clock, got, _ = make(node, InboxParams(single_source=False))
     give(box, odom(10.0), SOURCE)
