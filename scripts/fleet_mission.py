@@ -123,6 +123,21 @@ def run(args, scene: Scene, scene_path: str, build_mission) -> int:
     return EXIT_OK if summary["all_reached"] else EXIT_FAILED
 
 
+def _source_nodes(scene: Scene, name: str, params: dict[str, dict], sharing: bool) -> dict[str, str]:
+    """The ``source_nodes`` of vehicle ``name``'s planner and tracker (run_mission.source_nodes, for a
+    fleet): its odometry, obstacles and the clock from the fleet simulator, its plan from its own
+    planner, the others' plans from theirs."""
+    sim = f"/{NODES['fleet_sim'].node_name}"
+    planner = NODES["planner"].node_name
+    obstacles = "sonar" if params[planner].get("obstacle_source") == "sonar" else "obstacles"
+    peers = {f"peer_plan.{v.name}": f"/{v.name}/{planner}" for v in scene.vehicles if v.name != name} \
+        if sharing else {}
+    expected = {planner: {"odom": sim, "clock": sim, obstacles: sim, **peers},
+                NODES["tracker"].node_name: {"odom": sim, "clock": sim, "path": f"/{name}/{planner}",
+                                             "planner_step": f"/{name}/{planner}"}}
+    return {node: ",".join(f"{k}={v}" for k, v in inputs.items()) for node, inputs in expected.items()}
+
+
 def _commands(args, scene: Scene, scene_path: str, missions, bag_dir: Path, params_dir: Path,
               sim_state: Path, recorder_status: Path) -> dict[str, list]:
     """argv of every child: recorder, the fleet simulator, ``<name>/planner`` and ``<name>/tracker``."""
@@ -139,6 +154,9 @@ def _commands(args, scene: Scene, scene_path: str, missions, bag_dir: Path, para
                                        "fleet.vehicles": ",".join(v.name for v in scene.vehicles)})
         params["lmpc_tracker"].update(wait_for_planner=True, planner_wait_timeout_s=3.0, **frames,
                                       **{AUTOSTART: True})
+        if args.source_nodes == "on":
+            for node, sources in _source_nodes(scene, spec.name, params, args.plan_sharing == "on").items():
+                params[node]["source_nodes"] = sources
         for role, node in (("planner", "empc_planner"), ("tracker", "lmpc_tracker")):
             path = params_dir / f"{spec.name}.{node}.yaml"
             path.write_text(params_file_text(params[node]))
@@ -151,6 +169,9 @@ def _commands(args, scene: Scene, scene_path: str, missions, bag_dir: Path, para
                stop_at_goal_m=float(missions[0].goal_tolerance),
                expected_subscribers=3, expected_obstacle_subscribers=2,  # planner, tracker, recorder
                vehicle_margin=obstacle_radius(missions[0]) - missions[0].vehicle.radius)
+    if args.source_nodes == "on":
+        sim["source_nodes"] = ",".join(f"{v.name}.wrench=/{v.name}/{NODES['tracker'].node_name}"
+                                       for v in scene.vehicles)
     path = params_dir / "auv_fleet_sim.yaml"
     path.write_text(params_file_text(sim))
     commands["sim"] = [NODES["fleet_sim"].path(), "--ros-args", "--params-file", str(path)]

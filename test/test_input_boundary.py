@@ -450,8 +450,9 @@ def test_a_realtime_mission_beside_a_flood_and_a_forger_still_reaches(launch, gr
     (stopped,) = [log_time(line) for line in sim_log.splitlines() if "plant stopped" in line]
     trips = [line for line in tracker_log.splitlines() if "thrust cut" in line and log_time(line) < stopped]
     assert not trips, f"the tracker's watchdog tripped during the run: {trips}"  # (after it: expected)
-    assert "second publisher on /odom: /flooder" in tracker_log
-    assert "second publisher on /cmd_wrench: /flooder" in sim_log
+    # run_mission names each input's node (source_nodes): the flooder is reported as not that node
+    assert "publisher on /odom other than its expected source /auv_sim: /flooder" in tracker_log
+    assert "publisher on /cmd_wrench other than its expected source /lmpc_tracker: /flooder" in sim_log
     with capsys.disabled():
         print(f"\n[mission beside a flood] {summary['reason']}, sim {summary['sim_time_s']:.1f} s in "
               f"{summary['wall_time_s']:.1f} s wall, min clearance {summary['min_clearance_m']:.3f} m, "

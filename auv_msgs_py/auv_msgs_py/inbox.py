@@ -702,7 +702,8 @@ class Inbox:
         return out
 
     def conflict(self) -> str:
-        """"second publisher on /odom: ..." while this watched topic has more than one, else ""."""
+        """"second publisher on /odom: ...", or a publisher of another node than the expected one
+        (source_nodes), while this watched topic has one; else ""."""
         with self._lock:
             publishers = list(self._publishers)
         if not self.watched:
