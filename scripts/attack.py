@@ -44,8 +44,8 @@ share its rejections: each is credited with those in its own window, cut where t
 ``--single-source off`` runs the missions with every node's ``single_source`` parameter false (a
 params file for all nodes) and without run_mission's ``source_nodes`` (``--source-nodes off``): the
 nodes then read every publisher, so the stamp window, the size limits and the magnitude bounds are
-what meet the attacks (``spoof_goal``, ``second_publisher`` and ``preempt_odom`` then need the source
-checks by design and are expected to fail).
+what meet the attacks (``spoof_goal`` and ``second_publisher`` then need the source checks by design
+and are expected to fail; ``preempt_odom`` then meets the stamp order only).
 """
 
 from __future__ import annotations
