@@ -378,15 +378,27 @@ def _not_recorded(status_path: Path) -> list[str]:
     return sorted({f"/{name}" for name in RECORDED_FROM_START} - topics_seen)
 
 
-def bring_up(r: Run, monitor, timeout: float = CONFIGURE_TIMEOUT_S) -> bool:
-    """Configure the managed nodes of :data:`MANAGED` at once (all asked, then every answer waited
-    for: their builds overlap instead of adding up), wait until the recorder has subscribed to every
-    topic of :data:`RECORDED_FROM_START` (their publishers exist once configured), then activate them
-    at once; False (outcome set) if one refuses or does not answer (the first in MANAGED order)."""
+def lifecycle_clients(r: Run, monitor, timeout: float = CONFIGURE_TIMEOUT_S) -> list[LifecycleClient]:
+    """A LifecycleClient per node of :data:`MANAGED`, made before the nodes start: each reads its
+    node's transition events and asks only once that reader has matched (or 2 s passed), and made
+    early the match is done by the time the bring-up asks (made just before, it cost 0.3 s of
+    start-up in two of three runs)."""
+    def alive(role: str):
+        return lambda: r.children[role].alive()  # its process, started after the client is made
+
     # alive: a node that exits while configuring (a refused parameter) ends the wait at once.
-    clients = [LifecycleClient(monitor.node, f"/{NODES[role].node_name}", spin=True,
-                               executor=monitor.executor, timeout=timeout, alive=r.children[role].alive)
-               for role in MANAGED]
+    return [LifecycleClient(monitor.node, f"/{NODES[role].node_name}", spin=True, executor=monitor.executor,
+                            timeout=timeout, alive=alive(role))
+            for role in MANAGED]
+
+
+def bring_up(r: Run, monitor, clients: list[LifecycleClient]) -> bool:
+    """Configure the managed nodes of :data:`MANAGED` (``clients``, in that order) at once (all
+    asked, then every answer waited for: their builds overlap instead of adding up), wait until the
+    recorder has subscribed to every topic of :data:`RECORDED_FROM_START` (their publishers exist once
+    configured), then activate them at once; False (outcome set) if one refuses or does not answer
+    (the first in MANAGED order). The clients are closed."""
+    timeout = clients[0].timeout
     try:
         for phase in ("configure", "activate"):
             answers = [client.begin(phase) for client in clients]
@@ -551,6 +563,7 @@ def run(args) -> int:
                                  recorder_status)
         monitor = Monitor(did)
         r = Run(args, scene, out, commands, env, sim_state, recorder_status, mission=mission)
+        clients = lifecycle_clients(r, monitor)
         started = r.started_monotonic = time.monotonic()
         try:
             for name in ("recorder", "planner", "tracker", "sim"):
@@ -558,7 +571,7 @@ def run(args) -> int:
             r.phase("processes_started")
             if _wait_for_nodes(r, monitor, {RECORDER_NODE, *(NODES[k].node_name for k in
                                                              ("planner", "tracker", "sim"))},
-                               120.0, stop_reason) and bring_up(r, monitor):
+                               120.0, stop_reason) and bring_up(r, monitor, clients):
                 _supervise(r, monitor, stop_reason, started)
         finally:
             try:
