@@ -34,9 +34,10 @@ from auv_core.fleet import obstacle_radius
 from auv_core.scene import Scene, vehicle_scene
 from auv_msgs_py import bag_io
 from auv_msgs_py import conversions as cv
+from auv_msgs_py.inbox import format_source_nodes
 from auv_msgs_py.lifecycle import AUTOSTART
 from auv_msgs_py.params import mission_parameters, params_file_text
-from auv_msgs_py.processes import NODES, NodeProcess, read_json, shm_clean, strict_json
+from auv_msgs_py.processes import NODES, NodeProcess, controller_sources, read_json, shm_clean, strict_json
 
 REPO = Path(__file__).resolve().parents[1]
 EXIT_OK, EXIT_FAILED, EXIT_CONFIG = 0, 1, 2
@@ -127,15 +128,13 @@ def _source_nodes(scene: Scene, name: str, params: dict[str, dict], sharing: boo
     """The ``source_nodes`` of vehicle ``name``'s planner and tracker (run_mission.source_nodes, for a
     fleet): its odometry, obstacles and the clock from the fleet simulator, its plan from its own
     planner, the others' plans from theirs."""
-    sim = f"/{NODES['fleet_sim'].node_name}"
     planner = NODES["planner"].node_name
-    obstacles = "sonar" if params[planner].get("obstacle_source") == "sonar" else "obstacles"
-    peers = {f"peer_plan.{v.name}": f"/{v.name}/{planner}" for v in scene.vehicles if v.name != name} \
-        if sharing else {}
-    expected = {planner: {"odom": sim, "clock": sim, obstacles: sim, **peers},
-                NODES["tracker"].node_name: {"odom": sim, "clock": sim, "path": f"/{name}/{planner}",
-                                             "planner_step": f"/{name}/{planner}"}}
-    return {node: ",".join(f"{k}={v}" for k, v in inputs.items()) for node, inputs in expected.items()}
+    expected = controller_sources(f"/{NODES['fleet_sim'].node_name}", f"/{name}/{planner}",
+                                  sonar=params[planner].get("obstacle_source") == "sonar")
+    if sharing:
+        expected["planner"].update({f"peer_plan.{v.name}": f"/{v.name}/{planner}"
+                                    for v in scene.vehicles if v.name != name})
+    return {NODES[role].node_name: format_source_nodes(inputs) for role, inputs in expected.items()}
 
 
 def _commands(args, scene: Scene, scene_path: str, missions, bag_dir: Path, params_dir: Path,
@@ -170,8 +169,9 @@ def _commands(args, scene: Scene, scene_path: str, missions, bag_dir: Path, para
                expected_subscribers=3, expected_obstacle_subscribers=2,  # planner, tracker, recorder
                vehicle_margin=obstacle_radius(missions[0]) - missions[0].vehicle.radius)
     if args.source_nodes == "on":
-        sim["source_nodes"] = ",".join(f"{v.name}.wrench=/{v.name}/{NODES['tracker'].node_name}"
-                                       for v in scene.vehicles)
+        tracker = NODES["tracker"].node_name
+        sim["source_nodes"] = format_source_nodes({f"{v.name}.wrench": f"/{v.name}/{tracker}"
+                                                   for v in scene.vehicles})
     path = params_dir / "auv_fleet_sim.yaml"
     path.write_text(params_file_text(sim))
     commands["sim"] = [NODES["fleet_sim"].path(), "--ros-args", "--params-file", str(path)]

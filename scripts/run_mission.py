@@ -70,9 +70,18 @@ from auv_core.scene import SceneError, load_scene, scene_to_dict
 from auv_msgs_py import bag_io, realtime, topics
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.diagnostics import INPUTS_TASK, status_owner
+from auv_msgs_py.inbox import format_source_nodes
 from auv_msgs_py.lifecycle import AUTOSTART, LifecycleClient, LifecycleError
 from auv_msgs_py.params import DERIVED_PARAMETERS, mission_parameters, params_file_text
-from auv_msgs_py.processes import NODES, GraphProbe, NodeProcess, read_json, shm_clean, strict_json
+from auv_msgs_py.processes import (
+    NODES,
+    GraphProbe,
+    NodeProcess,
+    controller_sources,
+    read_json,
+    shm_clean,
+    strict_json,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 RECORDER_NODE = "bag_recorder"  # scripts/bag_recorder.py's default --node-name
@@ -357,14 +366,9 @@ def source_nodes(params: dict[str, dict]) -> dict[str, str]:
     sim, planner, tracker = (f"/{NODES[role].node_name}" for role in ("sim", "planner", "tracker"))
     sonar = params[NODES["planner"].node_name].get("obstacle_source") == "sonar"
     thrusters = params[NODES["sim"].node_name].get("command_input") == "thrusters"
-    obstacles, command = "sonar" if sonar else "obstacles", "thrust_cmd" if thrusters else "wrench"
-    expected = {
-        "planner": {"odom": sim, "clock": sim, obstacles: sim},
-        "tracker": {"odom": sim, "clock": sim, "path": planner, "planner_step": planner},
-        "sim": {"wrench": tracker, command: tracker},
-    }
-    return {NODES[role].node_name: ",".join(f"{k}={v}" for k, v in inputs.items())
-            for role, inputs in expected.items()}
+    expected = controller_sources(sim, planner, sonar=sonar)
+    expected["sim"] = {"wrench": tracker, "thrust_cmd" if thrusters else "wrench": tracker}
+    return {NODES[role].node_name: format_source_nodes(inputs) for role, inputs in expected.items()}
 
 
 #: Topics the recorder must have subscribed to before the simulator is activated (its first step's

@@ -139,6 +139,11 @@ def parse_source_nodes(text: str) -> dict[str, str]:
     return out
 
 
+def format_source_nodes(sources: dict[str, str]) -> str:
+    """The ``source_nodes`` value of {input name: full node name} (:func:`parse_source_nodes`'s inverse)."""
+    return ",".join(f"{name}={node}" for name, node in sources.items())
+
+
 # --- CDR: counts before deserialisation --------------------------------------------------------
 
 

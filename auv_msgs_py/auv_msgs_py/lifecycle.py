@@ -330,27 +330,34 @@ class LifecycleClient:
     def _call(self, client, request, what: str, timeout: float | None = None):
         return self._answer(self._send(client, request, what), what, timeout)
 
-    def _send(self, client, request, what: str, before: Callable[[], None] | None = None):
-        """(client, future) of ``request`` once the service is there (and ``before()`` has returned)."""
+    def _send(self, client, request, what: str):
+        """(client, future) of ``request`` once the service is there."""
+        self._await_service(client, what)
+        return client, client.call_async(request)
+
+    def _await_service(self, client, what: str) -> None:
         if not self._wait(lambda: client.wait_for_service(timeout_sec=self._slice(self.timeout)),
                           self.timeout):
             raise LifecycleError(f"{self.target}: no lifecycle service for {what} within {self.timeout:g} s "
                                  f"(not a managed node, or not running){self._gone()}")
-        if before is not None:
-            before()
-        return client, client.call_async(request)
 
     def _ask(self, request, label: str):
         """Send the transition ``request`` once the service is there and the event reader has matched
         the target's event writer, or (the first time only) STATE_RETRY_S have passed: then its event
         may be lost, and the wait relies on the answer or the state."""
-        def events_matched() -> None:
-            deadline = time.monotonic() + STATE_RETRY_S
-            while (not self._match_waited and self._event_sub.get_publisher_count() < 1
-                   and time.monotonic() < deadline):
-                time.sleep(MATCH_POLL_S)
-            self._match_waited = True
-        return self._send(self._change, request, label, before=events_matched)
+        self._await_service(self._change, label)
+        deadline = time.monotonic() + STATE_RETRY_S
+        while (not self._match_waited and self._event_sub.get_publisher_count() < 1
+               and time.monotonic() < deadline):
+            time.sleep(MATCH_POLL_S)
+        self._match_waited = True
+        return self._change, self._change.call_async(request)
+
+    @staticmethod
+    def _forget(sent) -> None:
+        """Drop the pending request ``sent`` (from :meth:`_send`): a late answer to it is ignored."""
+        client, future = sent
+        client.remove_pending_request(future)
 
     def _event_mark(self) -> int:
         """The serial the next transition event will have."""
@@ -395,16 +402,14 @@ class LifecycleClient:
             if now == GOAL_STATE[label]:
                 done = True
             if done is not None or remaining <= STATE_RETRY_S:
-                client, future = sent
-                client.remove_pending_request(future)
+                self._forget(sent)
                 if done is None:
                     raise LifecycleError(f"{self.target}: {label} not answered within {self.timeout:g} s"
                                          f"{self._gone()}")
                 self.lost_answers += 1
                 return ChangeState.Response(success=done)
             if now in START_STATES[label]:
-                client, future = sent
-                client.remove_pending_request(future)
+                self._forget(sent)
                 sent = self._ask(request, label)
                 again = True
                 self.asked_again += 1
@@ -413,7 +418,7 @@ class LifecycleClient:
         """The response to ``sent`` (from :meth:`_send`), waited for at most ``timeout`` [s];
         ``give_up`` False: :class:`_NotYet` after the timeout, the request still pending."""
         timeout = self.timeout if timeout is None else timeout
-        client, future = sent
+        future = sent[1]
         done = threading.Event()
         future.add_done_callback(lambda _: done.set())
 
@@ -428,7 +433,7 @@ class LifecycleClient:
         if not self._wait(answered, timeout) or future.result() is None:
             if not give_up and (self.alive is None or self.alive()):
                 raise _NotYet
-            client.remove_pending_request(future)
+            self._forget(sent)
             raise LifecycleError(f"{self.target}: {what} not answered within {timeout:g} s{self._gone()}")
         return future.result()
 

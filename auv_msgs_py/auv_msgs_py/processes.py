@@ -71,6 +71,14 @@ NODES: dict[str, NodeSpec] = {
 }
 
 
+def controller_sources(sim: str, planner: str, *, sonar: bool) -> dict[str, dict[str, str]]:
+    """Which node each input of one vehicle's planner and tracker comes from, {role: {input: node}}
+    (their ``source_nodes``; full node names): odometry, obstacles (``sonar``: the scans) and the clock
+    from the simulator ``sim``, the plan and the step note from the vehicle's planner ``planner``."""
+    return {"planner": {"odom": sim, "clock": sim, ("sonar" if sonar else "obstacles"): sim},
+            "tracker": {"odom": sim, "clock": sim, "path": planner, "planner_step": planner}}
+
+
 def resolve_executable(package: str, executable: str) -> Path:
     """The file ``ros2 run package executable`` starts: ament index -> package prefix ->
     ``<prefix>/lib/<package>/<executable>``, which must be an executable file."""
