@@ -43,6 +43,11 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 #: ``--stop-deadline``, and the deadline of a signal that comes before the arguments are read.
 STOP_DEADLINE_S = 20.0
 
+#: ``--batch-ms``'s default [ms]: the recorder wakes at most this often. A lock-step step is 3-7 ms here,
+#: and every step brings ~10 messages: waking for each took the nodes' cores (docs/PERFORMANCE.md, "The
+#: supervisor and the recorder off the cores").
+BATCH_MS = 10.0
+
 _stop: list[int] = []  # the stop signals received, first first
 
 
@@ -408,6 +413,7 @@ class Recorder(Node):
         )
         self.bag = bag
         self.args = args
+        self.sim_time = args.use_sim_time
         self.wanted = dict(args.topic or [])  # topic -> type name, or None to take it from the graph
         self.exclude = re.compile(args.exclude) if args.exclude else None
         self.subs: dict = {}
@@ -482,8 +488,10 @@ class Recorder(Node):
         offered = [offered_qos(p.qos_profile) for p in publishers]
         self.bag.add_topic(TopicRecord(topic, msgtype, msgdef, rihs01, offered))
         self.status.add_topic(topic, bag_io.header_stamp_reader(msgtype))
+        # A callback of two arguments gets the MessageInfo too (rclpy's type hints do not say so).
         self.subs[topic] = (qos, self.create_subscription(
-            cls, topic, lambda data, topic=topic: self.on_message(topic, data), qos, raw=True,
+            cls, topic, lambda data, info, topic=topic: self.on_message(topic, data, info),  # type: ignore[arg-type]
+            qos, raw=True,
         ))
         self.get_logger().info(
             f"recording {topic} [{msgtype}] ({qos.reliability.name.lower()}, {qos.durability.name.lower()})"
@@ -501,8 +509,11 @@ class Recorder(Node):
                 "its messages may not be recorded"
             )
 
-    def on_message(self, topic: str, data: bytes) -> None:
-        if self.bag.write(topic, self.get_clock().now().nanoseconds, data):
+    def on_message(self, topic: str, data: bytes, info: dict | None = None) -> None:
+        """Write one message; its log time is when the middleware received it (``info``), not when it
+        was taken (``--batch-ms`` later at most), unless the log time is sim time."""
+        received = info.get("received_timestamp", 0) if info is not None and not self.sim_time else 0
+        if self.bag.write(topic, received or self.get_clock().now().nanoseconds, data):
             self.status.note(topic, data)
 
 
@@ -570,6 +581,11 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         help="subscription history depth: a burst this long is buffered while Python catches up",
     )
     parser.add_argument("--use-sim-time", action="store_true", help="log time = /clock time, not wall")
+    parser.add_argument(
+        "--batch-ms", type=float, default=BATCH_MS,
+        help="wake at most every this many ms and take all that is queued (DDS holds --qos-depth per "
+             f"topic meanwhile), instead of once per message; 0: once per message (default {BATCH_MS:g})",
+    )
     parser.add_argument("--status-file", type=Path,
                         help="keep what has been recorded (counts, last header stamps per topic) in this "
                              "JSON file")
@@ -592,6 +608,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         parser.error(f"--nice must be in 0..19, got {args.nice}")
     if args.split_period <= 0 or args.discovery_period <= 0 or args.qos_depth < 1:
         parser.error("--split-period and --discovery-period must be > 0, --qos-depth >= 1")
+    if not 0 <= args.batch_ms <= 1000:
+        parser.error(f"--batch-ms must be in [0, 1000] ms, got {args.batch_ms}")
     if not args.stop_deadline > 0:
         parser.error(f"--stop-deadline must be > 0 s, got {args.stop_deadline}")
     if args.output is None:
@@ -620,7 +638,7 @@ def main(argv: list[str] | None = None) -> int:
     node = Recorder(args, bag)
     # The nodes' executor: its thread waits on the recorder's subscriptions alone and keeps its wait
     # set between messages (rclpy's rebuilt it in Python for every message: most of the recorder's CPU).
-    executor = GroupExecutor()
+    executor = GroupExecutor(batch_s=args.batch_ms * 1e-3)
     executor.add_node(node)
     try:
         while not _stop:

@@ -152,7 +152,7 @@ def interleaved(args) -> dict | None:
         "startup_s": _spread([m["startup_s"] for m in missions]),
         "startup_phases_s": {k: statistics.median(p.get(k, math.nan) for p in phases) for k in phases[0]},
         "missions": [{k: m.get(k) for k in ("outcome", "sim_time_s", "wall_time_s", "startup_s", "steps",
-                                            "planner_solves")} for m in missions],
+                                            "planner_solves", "step_resends")} for m in missions],
         "bare": bares,
         "bare_group": group_bares,
     }

@@ -60,6 +60,8 @@ import numpy as np
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Path as PathMsg
+from rclpy.qos import QoSProfile
+from rclpy.serialization import deserialize_message
 
 from auv_core.config import Timing
 from auv_core.metrics import distance_to_plan_in_force, summary_stats
@@ -185,7 +187,21 @@ def check_options(args) -> str:
 class Monitor(GraphProbe):
     """What the mission reads from DDS: the planner's diagnostics (no_feasible_plan streaks, counters
     for the progress line), the plan count and publishers that are not the mission's. Never the
-    vehicle's state: that comes from the simulator's own file."""
+    vehicle's state: that comes from the simulator's own file.
+
+    It must not cost the nodes the cores they step on: every node publishes /diagnostics at every
+    lock-step step, and waking for each one, deserializing it in Python, took 18 % of a mission's wall
+    time on this 2-core machine (docs/PERFORMANCE.md, "The supervisor and the recorder off the
+    cores"). So both topics are read as bytes; while supervising, :meth:`poll` takes what arrived every
+    50 ms instead of waking per message (the readers keep :data:`MONITOR_DEPTH` messages); a
+    diagnostics message is deserialized only when it can carry a planner's no_feasible_plan or end
+    a streak of them (the exact rule is :meth:`_on_diag`'s), and the last few for the progress line.
+    """
+
+    #: Reader history [messages] for /diagnostics and /plan: more than arrive between two polls.
+    MONITOR_DEPTH = 1000
+    #: The last raw /diagnostics messages kept for the progress line's counters (a few per node).
+    RECENT = 12
 
     def __init__(self, domain_id: int):
         super().__init__(domain_id, MONITOR_NODE)
@@ -195,19 +211,44 @@ class Monitor(GraphProbe):
         self.no_plan_last: float | None = None
         self.foreign: dict[str, set[str]] = {}
         self._last_scan = 0.0
-        self.node.create_subscription(PathMsg, topics.PLAN, self._on_path, topics.CONTROL_QOS)
-        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diag,
-                                      topics.DIAGNOSTICS_QOS)
+        self._recent: deque[bytes] = deque(maxlen=self.RECENT)
+        self._recent_read = True  # self.diag holds what _recent says
+        depth = self.MONITOR_DEPTH
+        self._polled = [
+            (self.node.create_subscription(PathMsg, topics.PLAN, self._on_path, _with_depth(
+                topics.CONTROL_QOS, depth), raw=True), self._on_path),
+            (self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diag_bytes,
+                                           _with_depth(topics.DIAGNOSTICS_QOS, depth), raw=True),
+             self._on_diag_bytes),
+        ]
 
-    def _on_path(self, _msg):
+    def poll(self, seconds: float) -> None:
+        """Wait ``seconds``, then take everything that arrived on the two topics (no executor: one
+        wake-up per poll, not one per message)."""
+        time.sleep(seconds)
+        for sub, handle in self._polled:
+            with sub.handle:
+                while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+                    handle(taken[0])
+
+    def _on_path(self, _data):
         self.paths += 1
 
-    def _on_diag(self, msg):
+    def _on_diag_bytes(self, data: bytes) -> None:
+        self._recent.append(data)
+        self._recent_read = False
+        # A message without the planner's name holds no planner status, and one without the words
+        # no_feasible_plan can only end a streak: only those two cases need it read.
+        if _PLANNER_NAME in data and (self.no_plan_since is not None or _NO_PLAN_WORDS in data):
+            self._on_diag(deserialize_message(data, DiagnosticArray), streak_only=True)
+
+    def _on_diag(self, msg, streak_only: bool = False):
         for status in msg.status:
             name = status_key(status.name)
             values = {kv.key: kv.value for kv in status.values}
             values["_message"] = status.message
-            self.diag[name] = values
+            if not streak_only:
+                self.diag[name] = values
             if name == NODES["planner"].node_name and "t" in values:
                 try:
                     t = float(values["t"])
@@ -220,6 +261,14 @@ class Monitor(GraphProbe):
                     self.no_plan_since = self.no_plan_last = None
 
     def value(self, node: str, key: str, default=None):
+        """``key`` of ``node``'s latest status among the last diagnostics received (progress line)."""
+        if not self._recent_read:
+            self._recent_read = True
+            for data in self._recent:
+                for status in deserialize_message(data, DiagnosticArray).status:
+                    values = {kv.key: kv.value for kv in status.values}
+                    values["_message"] = status.message
+                    self.diag[status_key(status.name)] = values
         return self.diag.get(node, {}).get(key, default)
 
     def no_plan_for(self) -> float:
@@ -246,6 +295,16 @@ class Monitor(GraphProbe):
                         self.foreign[topic].add(who)
                         print(f"run_mission: WARNING: {who} publishes {topic} beside the mission "
                               "(not trusted: the outcome is the simulator's own)", file=sys.stderr)
+
+
+_PLANNER_NAME = NODES["planner"].node_name.encode()
+_NO_PLAN_WORDS = NO_FEASIBLE_PLAN.encode()
+
+
+def _with_depth(qos: QoSProfile, depth: int) -> QoSProfile:
+    """``qos`` keeping ``depth`` messages."""
+    return QoSProfile(history=qos.history, depth=depth, reliability=qos.reliability,
+                      durability=qos.durability)
 
 
 class LogWatch:
@@ -637,7 +696,7 @@ def _supervise(r: Run, monitor: Monitor, stop_reason, started: float) -> None:
     first_step_wall = None
     last_print = 0.0
     while True:
-        monitor.spin_for(0.05)
+        monitor.poll(0.05)
         monitor.scan_publishers()
         now = time.monotonic()
         if stop_reason["signal"]:

@@ -12,6 +12,7 @@ import signal
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -250,6 +251,52 @@ def publish_paced(probe: GraphProbe, pub, n: int, period: float) -> None:
     for i in range(n):
         pub.publish(stamped_odom(i))
         time.sleep(period)  # pacing: spreads the stream over many splits (nothing waits on this)
+
+
+@pytest.mark.parametrize("batch_ms", ["10", "0"], ids=["batched", "per_message"])
+def test_a_burst_is_recorded_whole_in_order_at_its_receive_times(ros, tmp_path, batch_ms):
+    """The recorder wakes at most every --batch-ms and takes all that is queued (the default: a lock-step
+    mission's messages no longer wake it one by one): a burst of 400 odometry messages, far faster than
+    that, is recorded whole and in order, each logged at or after the moment it was published (its
+    middleware receive time, not the later take)."""
+    probe, start = ros
+    pub = probe.node.create_publisher(Odometry, "/odom", QoSProfile(depth=1000))
+    bag = tmp_path / "bag"
+    rec = start("--topic", "/odom", "nav_msgs/msg/Odometry", "--batch-ms", batch_ms)
+    wait_for(probe, lambda: pub.get_subscription_count() >= 1, rec, "recorder subscription")
+    sent_ns = []
+    for i in range(400):
+        sent_ns.append(time.time_ns())
+        pub.publish(odom(i))
+    wait_for(probe, lambda: bag_counts(bag).get("/odom", 0) >= 400, rec, "the burst")
+    assert stop(rec, signal.SIGINT) == 0
+    logged = bag_io.read_bag(bag)["/odom"]
+    assert [m.pose.pose.position.x for _, m in logged] == [float(i) for i in range(400)]
+    log_ns = [t for t, _ in logged]
+    assert log_ns == sorted(log_ns)
+    assert all(t >= s for t, s in zip(log_ns, sent_ns, strict=True))
+
+
+def test_the_log_time_is_the_receive_time_unless_it_is_sim_time(recorder_module):
+    """on_message logs what the middleware says it received it at (exact however late the batch is
+    taken); under --use-sim-time, and without that information, the node's clock at the take."""
+    written = []
+
+    class Bag:
+        def write(self, topic, t_ns, data):
+            written.append((topic, t_ns))
+            return False  # nothing to note in the status
+
+    class Clock:  # the node's clock at the take
+        def now(self):
+            return SimpleNamespace(nanoseconds=999)
+
+    for sim_time, info, expect_received in ((False, {"received_timestamp": 123}, True),
+                                            (False, None, False), (True, {"received_timestamp": 123}, False)):
+        rec = recorder_module.Recorder.__new__(recorder_module.Recorder)
+        rec.bag, rec.sim_time, rec.get_clock = Bag(), sim_time, Clock
+        rec.on_message("/odom", b"", info)
+        assert written[-1] == ("/odom", 123 if expect_received else 999), (sim_time, info)
 
 
 def test_split_metadata_stays_constant_and_the_status_file_tells_what_is_held(ros, tmp_path):

@@ -165,25 +165,42 @@ def test_a_node_refusing_its_configuration_makes_the_mission_exit_2(launch, ros_
     assert "v_max" in mission.output()
 
 
-def test_no_feasible_plan_streak_is_counted_in_sim_time(run_mission_module):
-    """The rule behind outcome no_feasible_plan: consecutive planner diagnostics, timed by their t."""
+@pytest.mark.parametrize("wire", [False, True], ids=["messages", "bytes"])
+def test_no_feasible_plan_streak_is_counted_in_sim_time(run_mission_module, wire):
+    """The rule behind outcome no_feasible_plan: consecutive planner diagnostics, timed by their t; the
+    same when the monitor reads them as bytes (it deserializes only those that can matter), with the
+    progress line's counters from the latest status of each node."""
+    from collections import deque
+
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from rclpy.serialization import serialize_message
 
     run_mission = run_mission_module
     monitor = run_mission.Monitor.__new__(run_mission.Monitor)
     monitor.diag, monitor.no_plan_since, monitor.no_plan_last = {}, None, None
+    monitor._recent, monitor._recent_read = deque(maxlen=run_mission.Monitor.RECENT), True
 
-    def diag(node: str, t: float, status: str) -> DiagnosticArray:
-        return DiagnosticArray(status=[DiagnosticStatus(name=f"/{node}", message=status,
-                                                        values=[KeyValue(key="t", value=str(t))])])
+    def diag(node: str, t: float, status: str, solves: int = 0) -> DiagnosticArray:
+        return DiagnosticArray(status=[DiagnosticStatus(name=f"/{node}", message=status, values=[
+            KeyValue(key="t", value=str(t)), KeyValue(key="solves", value=str(solves))])])
 
+    def give(msg):
+        if wire:
+            monitor._on_diag_bytes(serialize_message(msg))
+        else:
+            monitor._on_diag(msg)
+
+    give(diag("empc_planner", 0.8, "ok", solves=3))
     for k in range(6):
-        monitor._on_diag(diag("empc_planner", 1.0 + 0.2 * k, "no_feasible_plan"))
+        give(diag("empc_planner", 1.0 + 0.2 * k, "no_feasible_plan", solves=4))
     assert monitor.no_plan_for() == pytest.approx(1.0)
-    monitor._on_diag(diag("auv_sim", 3.0, "no_feasible_plan"))  # another node's status: not the planner's
+    give(diag("auv_sim", 3.0, "no_feasible_plan"))  # another node's status: not the planner's
+    give(diag("lmpc_tracker", 3.0, "tracking"))
     assert monitor.no_plan_for() == pytest.approx(1.0)
-    monitor._on_diag(diag("empc_planner", 2.4, "ok"))
+    give(diag("empc_planner", 2.4, "ok", solves=5))
     assert monitor.no_plan_for() == 0.0
+    assert monitor.value("empc_planner", "solves") == "5"
+    assert monitor.value("lmpc_tracker", "_message") == "tracking"
 
 
 def test_a_killed_planner_is_replaced_and_the_mission_reaches(launch, graph_probe, ros_domain, tmp_path):

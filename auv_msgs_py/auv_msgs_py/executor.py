@@ -192,8 +192,10 @@ class _GroupThread:
                 tmr.handle.call_timer()
                 run(tmr.callback)
         for sub in _ready(wait_set, "subscription", subs):
-            taken = sub.handle.take_message(sub.msg_type, sub.raw)
-            if taken is not None:
+            for _ in range(self.executor.takes_per_wake):
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is None:
+                    break
                 if sub._callback_type is Subscription.CallbackType.MessageOnly:
                     run(sub.callback, taken[0])
                 else:
@@ -221,6 +223,8 @@ class _GroupThread:
                 self._drive(coro)
         if self.executor.task_thread() is self:
             self.executor.run_tasks()
+        if self.executor.batch_s > 0.0:
+            time.sleep(self.executor.batch_s)  # shutdown() waits for it: at most batch_s
         return True
 
     def _run(self, callback, *args) -> None:
@@ -275,8 +279,14 @@ class GroupExecutor(Executor):
     spinning thread starts the group threads (and any new group's), then waits up to ``timeout_sec``
     for a callback's exception and raises it."""
 
-    def __init__(self, *, context=None) -> None:
+    def __init__(self, *, context=None, batch_s: float = 0.0) -> None:
+        """``batch_s`` [s]: each group thread waits at least this long after running what was ready,
+        and then takes every queued message of a ready subscription, not one: a wake-up per batch
+        instead of per message, for a process whose latency does not matter (the bag recorder); the
+        subscriptions' history depth must hold a batch. 0: one message per wake-up, at once."""
         super().__init__(context=context)
+        self.batch_s = batch_s
+        self.takes_per_wake = 1 if batch_s <= 0.0 else 1000
         self._threads: dict[int, _GroupThread] = {}
         self._threads_lock = threading.Lock()
         self._errors: queue.SimpleQueue = queue.SimpleQueue()
