@@ -24,8 +24,12 @@ until the recorder holds a given message (e.g. the simulator's final odometry) b
 
 Subscriptions are raw (no deserialisation) and adapt to the publishers' offered QoS as rosbag2 does:
 reliable only if every publisher is reliable, transient-local only if every publisher is, so best-effort
-and latched publishers are all recorded.  Log time = receive time from the node clock: wall time by
-default (the rosbag2 default), /clock time with --use-sim-time.
+and latched publishers are all recorded.  Log time = receive time: the middleware's (system clock) by
+default (the rosbag2 default), /clock time at the take with --use-sim-time.
+
+Batches (``--batch-ms``, default 10): the recorder wakes at most that often and takes everything queued
+(each topic's reader keeps ``--qos-depth`` messages meanwhile), instead of once per message: in a
+lock-step mission a message a millisecond, each waking it on the cores the nodes step on.
 """
 
 # ruff: noqa: E402  (the stop handlers go in before the imports below: _install_stop_handlers says why)
