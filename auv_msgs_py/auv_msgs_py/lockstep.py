@@ -12,6 +12,11 @@ byte for byte, every ``after_s`` of wall time. A reader that missed them takes t
 had them sees a repeat of its last message, which its Inbox counts and does not deliver again
 (``inbox`` module doc). The tracker answers a repeat of an odometry it has answered with the same
 wrench, so a command lost on its way back is covered too.
+
+Step 0 is the step a late reader can miss, and it goes out again sooner (``first_after_s``, the
+simulators' ``step0_resend_after_s``, 0.25 s): its own work takes ~20 ms here (the planner's first
+guide search and solve, the tracker's first warm start), and with ``after_s`` alone a lost step 0
+made start-up 2 s longer (twice in ~110 missions, docs/PERFORMANCE.md).
 """
 
 from __future__ import annotations
@@ -24,19 +29,29 @@ class _Publisher(Protocol):
     def publish(self, msg: Any) -> None: ...
 
 
+def _check_wait(name: str, value: object) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+        raise ValueError(f"{name} must be >= 0 and finite, got {value!r}")
+
+
 class StepResend:
     """The messages of the step being awaited, and when to publish them again.
 
     ``after_s``: wall s without the step's command before its messages go out again, and again each
-    ``after_s`` after that (0: never). ``sent``: times the current step went out again; ``count``:
-    messages published again so far; ``steps``: steps that needed it.
+    ``after_s`` after that (0: never). ``first_after_s``: the same wait before the first resend of the
+    first step published (step 0), then ``after_s`` again (None: ``after_s``). ``sent``: times the
+    current step went out again; ``count``: messages published again so far; ``steps``: steps that
+    needed it.
     """
 
-    def __init__(self, after_s: float):
-        if not (isinstance(after_s, (int, float)) and math.isfinite(after_s) and after_s >= 0.0):
-            raise ValueError(f"resend_after_s must be >= 0 and finite, got {after_s!r}")
+    def __init__(self, after_s: float, first_after_s: float | None = None):
+        _check_wait("resend_after_s", after_s)
+        if first_after_s is not None:
+            _check_wait("step0_resend_after_s", first_after_s)
         self.after_s = float(after_s)
+        self.first_after_s = self.after_s if first_after_s is None else float(first_after_s)
         self._messages: list[tuple[_Publisher, Any]] = []
+        self._wait = self.first_after_s  # before the current step's first resend [s]
         self._since = 0.0
         self.sent = 0
         self.count = 0
@@ -47,6 +62,7 @@ class StepResend:
         clock [s])."""
         for publisher, msg in messages:
             publisher.publish(msg)
+        self._wait = self.first_after_s if not self._messages else self.after_s
         self._messages, self._since, self.sent = messages, now, 0
 
     def due(self, now: float) -> bool:
@@ -54,7 +70,7 @@ class StepResend:
         (``now``: steady clock [s]); whether they went out."""
         if self.after_s <= 0.0 or not self._messages:
             return False
-        if now - self._since < self.after_s * (self.sent + 1):
+        if now - self._since < self._wait + self.after_s * self.sent:
             return False
         for publisher, msg in self._messages:
             publisher.publish(msg)

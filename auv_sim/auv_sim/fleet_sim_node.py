@@ -81,6 +81,9 @@ class FleetSimParams:
     startup_timeout_s: float = 180.0  # wall s to wait for the first wrenches (solvers build)
     #: wall s without every wrench of a step before its messages go out again, unchanged (0: never)
     resend_after_s: float = 2.0
+    #: lockstep: the same for step 0, the step a reader that matched late misses, sooner: its own work
+    #: is ~20 ms here, and a lost step 0 then costs this, not resend_after_s (resend_after_s 0: never)
+    step0_resend_after_s: float = 0.25
     expected_subscribers: int = 2  # odom subscribers per vehicle to see before step 0 (0: at once)
     expected_obstacle_subscribers: int = 1  # obstacle subscribers per vehicle before step 0
     stop_at_goal_m: float = 0.0  # > 0: stop once every vehicle has been this close to its target [m]
@@ -92,8 +95,9 @@ class FleetSimParams:
         for name in ("command_timeout_s", "startup_timeout_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
-        if not (isinstance(self.resend_after_s, (int, float)) and 0.0 <= self.resend_after_s <= 60.0):
-            raise ValueError(f"resend_after_s must be in [0, 60] s, got {self.resend_after_s!r}")
+        for name in ("resend_after_s", "step0_resend_after_s"):
+            if not (isinstance(getattr(self, name), (int, float)) and 0.0 <= getattr(self, name) <= 60.0):
+                raise ValueError(f"{name} must be in [0, 60] s, got {getattr(self, name)!r}")
         for name in ("stop_at_goal_m", "vehicle_margin"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0.0):
                 raise ValueError(f"{name} must be >= 0 and finite, got {getattr(self, name)!r}")
@@ -176,7 +180,7 @@ class FleetSimNode(Node):
         self.tf_pub = tf_publisher(self)
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
         self.started = self.finished = False
-        self.resend = StepResend(self.cfg.resend_after_s)
+        self.resend = StepResend(self.cfg.resend_after_s, self.cfg.step0_resend_after_s)
         self.finish_reason = ""
         self.first_step_wall: float | None = None
         self.wait_since = time.monotonic()

@@ -93,6 +93,9 @@ class SimNodeParams:
     #: lockstep: wall s without this step's wrench before its messages are published again, unchanged,
     #: and again each resend_after_s after that (0: never; auv_msgs_py.lockstep)
     resend_after_s: float = 2.0
+    #: lockstep: the same for step 0, the step a reader that matched late misses, sooner: its own work
+    #: is ~20 ms here, and a lost step 0 then costs this, not resend_after_s (resend_after_s 0: never)
+    step0_resend_after_s: float = 0.25
     expected_subscribers: int = 2  # odom subscribers to see before step 0 (0: start at once)
     expected_obstacle_subscribers: int = 1  # obstacle subscribers (the planner) to see before step 0
     stop_at_duration: bool = True  # stop stepping at the scene's duration
@@ -113,8 +116,9 @@ class SimNodeParams:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
         if not (isinstance(self.outcome_interval_s, (int, float)) and 0.0 <= self.outcome_interval_s <= 60.0):
             raise ValueError(f"outcome_interval_s must be in [0, 60] s, got {self.outcome_interval_s!r}")
-        if not (isinstance(self.resend_after_s, (int, float)) and 0.0 <= self.resend_after_s <= 60.0):
-            raise ValueError(f"resend_after_s must be in [0, 60] s, got {self.resend_after_s!r}")
+        for name in ("resend_after_s", "step0_resend_after_s"):
+            if not (isinstance(getattr(self, name), (int, float)) and 0.0 <= getattr(self, name) <= 60.0):
+                raise ValueError(f"{name} must be in [0, 60] s, got {getattr(self, name)!r}")
         if not (self.stop_at_goal_m >= 0.0):
             raise ValueError(f"stop_at_goal_m must be >= 0, got {self.stop_at_goal_m!r}")
         for name in ("expected_subscribers", "expected_obstacle_subscribers"):
@@ -140,7 +144,7 @@ class SimNode(ManagedNode):
         self.rate = diag.DiagnosticsRate(diag_cfg.period)
         self.sim = None
         self.outcome: StatusFile | None = None  # outcome_file's writer, once configured
-        self.resend = StepResend(self.cfg.resend_after_s)
+        self.resend = StepResend(self.cfg.resend_after_s, self.cfg.step0_resend_after_s)
         self.active = False
         self.clock_pub = self.odom_pub = self.obstacle_pub = self.diag_pub = self.tf_pub = None
         self.sonar_pub = None
@@ -206,7 +210,8 @@ class SimNode(ManagedNode):
         self.odom_wire = OdometryWire(self.frames, self.odom_covariance)
         self.tf_wire = TransformWire(self.frames)
         self.started = self.finished = False
-        self.resend = StepResend(self.cfg.resend_after_s)  # its counters are this run's
+        # its counters are this run's, and this run's step 0 goes out again after step0_resend_after_s
+        self.resend = StepResend(self.cfg.resend_after_s, self.cfg.step0_resend_after_s)
         self.__dict__.pop("_outcome_track", None)
         self.outcome = (StatusFile(self.cfg.outcome_file, self.cfg.outcome_interval_s)
                         if self.cfg.outcome_file else None)

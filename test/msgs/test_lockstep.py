@@ -28,6 +28,22 @@ def test_the_step_goes_out_again_each_interval_unchanged_until_the_next_step():
     assert (resend.steps, resend.count) == (2, 6)
 
 
+def test_step_0_goes_out_again_sooner_then_at_the_usual_interval_and_later_steps_as_before():
+    """step0_resend_after_s: the first step published is the one a reader that matched late misses."""
+    odom = Publisher()
+    resend = StepResend(2.0, 0.25)
+    resend.publish([(odom, b"odom0")], now=10.0)
+    assert not resend.due(10.2) and resend.due(10.25) and odom == [b"odom0"] * 2
+    assert not resend.due(12.0) and resend.due(12.25) and len(odom) == 3  # then every 2 s
+    resend.publish([(odom, b"odom1")], now=13.0)  # step 1: 2 s before its first resend
+    assert not resend.due(14.0) and resend.due(15.0) and odom[-1] == b"odom1"
+    never = StepResend(0.0, 0.25)  # resend_after_s 0 turns both off
+    never.publish([(odom, b"odom0")], now=0.0)
+    assert not never.due(1e9)
+    with pytest.raises(ValueError, match="step0_resend_after_s"):
+        StepResend(2.0, -1.0)
+
+
 def test_zero_never_publishes_again_and_nothing_goes_out_before_a_step():
     odom = Publisher()
     assert not StepResend(1.0).due(1e9)
