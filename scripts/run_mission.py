@@ -190,12 +190,13 @@ class Monitor(GraphProbe):
     vehicle's state: that comes from the simulator's own file.
 
     It must not cost the nodes the cores they step on: every node publishes /diagnostics at every
-    lock-step step, and waking for each one, deserializing it in Python, took 18 % of a mission's wall
-    time on this 2-core machine (docs/PERFORMANCE.md, "The supervisor and the recorder off the
-    cores"). So both topics are read as bytes; while supervising, :meth:`poll` takes what arrived every
-    50 ms instead of waking per message (the readers keep :data:`MONITOR_DEPTH` messages); a
-    diagnostics message is deserialized only when it can carry a planner's no_feasible_plan or end
-    a streak of them (the exact rule is :meth:`_on_diag`'s), and the last few for the progress line.
+    lock-step step, and it used to wake for each one and deserialize it in Python. Polling them as bytes made
+    a mission 17 % faster on this 2-core machine at normal scheduling (docs/PERFORMANCE.md, "The
+    supervisor and the recorder off the cores"). So both topics are read as bytes; while supervising,
+    :meth:`poll` takes what arrived every 50 ms instead of waking per message (the readers keep
+    :data:`MONITOR_DEPTH` messages); a diagnostics message is deserialized only when it can carry a
+    planner's no_feasible_plan or end a streak of them (the exact rule is :meth:`_on_diag`'s), and the
+    last few for the progress line.
     """
 
     #: Reader history [messages] for /diagnostics and /plan: more than arrive between two polls.
@@ -244,9 +245,7 @@ class Monitor(GraphProbe):
 
     def _on_diag(self, msg, streak_only: bool = False):
         for status in msg.status:
-            name = status_key(status.name)
-            values = {kv.key: kv.value for kv in status.values}
-            values["_message"] = status.message
+            name, values = _status_values(status)
             if not streak_only:
                 self.diag[name] = values
             if name == NODES["planner"].node_name and "t" in values:
@@ -266,9 +265,8 @@ class Monitor(GraphProbe):
             self._recent_read = True
             for data in self._recent:
                 for status in deserialize_message(data, DiagnosticArray).status:
-                    values = {kv.key: kv.value for kv in status.values}
-                    values["_message"] = status.message
-                    self.diag[status_key(status.name)] = values
+                    name, values = _status_values(status)
+                    self.diag[name] = values
         return self.diag.get(node, {}).get(key, default)
 
     def no_plan_for(self) -> float:
@@ -299,6 +297,13 @@ class Monitor(GraphProbe):
 
 _PLANNER_NAME = NODES["planner"].node_name.encode()
 _NO_PLAN_WORDS = NO_FEASIBLE_PLAN.encode()
+
+
+def _status_values(status) -> tuple[str, dict[str, str]]:
+    """(the status's node key, its values with ``_message`` = the status message)."""
+    values = {kv.key: kv.value for kv in status.values}
+    values["_message"] = status.message
+    return status_key(status.name), values
 
 
 def _with_depth(qos: QoSProfile, depth: int) -> QoSProfile:

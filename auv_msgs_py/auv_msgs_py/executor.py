@@ -57,6 +57,10 @@ from rclpy.waitable import NumberOfEntities
 #: not wake for by itself (a timer on ROS time when /clock jumps, a coroutine's future set elsewhere).
 _WAIT_NS = 100_000_000
 
+#: Messages a batching executor (``batch_s`` > 0) takes from one ready subscription per wake-up at
+#: most: the bag recorder's reader depth (``--qos-depth``), so one wake-up empties a reader.
+_BATCH_TAKES = 1000
+
 #: How often a thread waiting for a future looks at it [s].
 _FUTURE_POLL_S = 0.005
 
@@ -286,7 +290,7 @@ class GroupExecutor(Executor):
         subscriptions' history depth must hold a batch. 0: one message per wake-up, at once."""
         super().__init__(context=context)
         self.batch_s = batch_s
-        self.takes_per_wake = 1 if batch_s <= 0.0 else 1000
+        self.takes_per_wake = _BATCH_TAKES if batch_s > 0.0 else 1
         self._threads: dict[int, _GroupThread] = {}
         self._threads_lock = threading.Lock()
         self._errors: queue.SimpleQueue = queue.SimpleQueue()
