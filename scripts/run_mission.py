@@ -229,7 +229,10 @@ class Monitor(GraphProbe):
         time.sleep(seconds)
         for sub, handle in self._polled:
             with sub.handle:
-                while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+                for _ in range(self.MONITOR_DEPTH):  # a flood cannot keep the supervisor here
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if taken is None:
+                        break
                     handle(taken[0])
 
     def _on_path(self, _data):
@@ -241,7 +244,9 @@ class Monitor(GraphProbe):
         # A message without the planner's name holds no planner status, and one without the words
         # no_feasible_plan can only end a streak: only those two cases need it read.
         if _PLANNER_NAME in data and (self.no_plan_since is not None or _NO_PLAN_WORDS in data):
-            self._on_diag(deserialize_message(data, DiagnosticArray), streak_only=True)
+            msg = _diagnostics(data)
+            if msg is not None:
+                self._on_diag(msg, streak_only=True)
 
     def _on_diag(self, msg, streak_only: bool = False):
         for status in msg.status:
@@ -264,7 +269,8 @@ class Monitor(GraphProbe):
         if not self._recent_read:
             self._recent_read = True
             for data in self._recent:
-                for status in deserialize_message(data, DiagnosticArray).status:
+                msg = _diagnostics(data)
+                for status in msg.status if msg is not None else ():
                     name, values = _status_values(status)
                     self.diag[name] = values
         return self.diag.get(node, {}).get(key, default)
@@ -297,6 +303,15 @@ class Monitor(GraphProbe):
 
 _PLANNER_NAME = NODES["planner"].node_name.encode()
 _NO_PLAN_WORDS = NO_FEASIBLE_PLAN.encode()
+
+
+def _diagnostics(data: bytes) -> DiagnosticArray | None:
+    """``data`` deserialized; None for bytes that are no DiagnosticArray (anyone may publish on
+    /diagnostics: a malformed message must not end the supervision)."""
+    try:
+        return deserialize_message(data, DiagnosticArray)
+    except Exception:
+        return None
 
 
 def _status_values(status) -> tuple[str, dict[str, str]]:

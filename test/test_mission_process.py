@@ -201,6 +201,9 @@ def test_no_feasible_plan_streak_is_counted_in_sim_time(run_mission_module, wire
     assert monitor.no_plan_for() == 0.0
     assert monitor.value("empc_planner", "solves") == "5"
     assert monitor.value("lmpc_tracker", "_message") == "tracking"
+    if wire:  # malformed bytes naming the planner (anyone may publish): ignored, nothing raised
+        monitor._on_diag_bytes(b"\x00\x01\x00\x00empc_planner no_feasible_plan")
+        assert monitor.no_plan_for() == 0.0 and monitor.value("empc_planner", "solves") == "5"
 
 
 def test_a_killed_planner_is_replaced_and_the_mission_reaches(launch, graph_probe, ros_domain, tmp_path):
