@@ -923,16 +923,18 @@ class Inbox:
         arrival = time.monotonic()
         self.arrival_wall = arrival
         self.accepted += 1
-        # A new source is named (a graph read) and announced once the control loop is idle, after its
+        # A new source is named (a graph read) and announced once the control loop pauses, after its
         # message is handed on: the first message of a topic is a step's input, and rclpy's logger
-        # costs milliseconds on a first call from a module (it reads the caller's source to find its line).
+        # costs 0.4 ms a line, 1.3 ms on a first call from a module (it reads the caller's source to find
+        # its line), which on step 0 of a lock-step mission came before the planner's odometry.
         if self._deliver_in_control:
             self._inputs.loop.post(self, self._deliver, value, stamp, arrival, keep=self._keep)
-            if new_source is not None:
-                self._inputs.loop.post_idle((self, "source"), self._announce_source, new_source)
         else:
             self._deliver(value, stamp, arrival)
-            if new_source is not None:
+        if new_source is not None:
+            if self._inputs.loop is not None:
+                self._inputs.loop.post_idle((self, "source"), self._announce_source, new_source)
+            else:
                 self._announce_source(new_source)
 
     def _announce_source(self, gid: bytes) -> None:

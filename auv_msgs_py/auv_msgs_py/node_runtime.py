@@ -7,6 +7,8 @@ time (``FatalNodeError``, e.g. the lock-step simulator's command timeout).
 
 from __future__ import annotations
 
+import gc
+import math
 import re
 import sys
 import threading
@@ -94,9 +96,10 @@ TRACE_ENV = "AUV_STEP_TRACE_DIR"
 class StepTrace:
     """Timestamps (CLOCK_MONOTONIC [s], one clock for every process of the host) of what a node does
     with each message, to follow one lock-step step across processes: ``take <topic>`` when an Inbox
-    starts checking a message, ``post <topic>`` when it hands the accepted value to the control loop,
+    starts checking a message and ``taken <topic>`` when it is done with it, ``post <topic>`` when it hands the accepted value to the control loop,
     ``run <function>`` when the control thread starts a posted call, ``done <function>`` when it
-    returns, ``pub <topic>`` when a message is handed to rclpy. Enabled by :data:`TRACE_ENV` (off by
+    returns, ``pub <topic>`` when a message is handed to rclpy, ``gc start <generation>`` / ``gc stop
+    <generation>`` around each garbage collection (any thread's). Enabled by :data:`TRACE_ENV` (off by
     default: it wraps those four methods); ``dump(name)`` writes
     ``<dir>/<name>-<pid>.trace.json``: a list of [t, event]."""
 
@@ -117,7 +120,10 @@ class StepTrace:
 
         def traced_handle(inbox, data, size, gid):
             note((clock(), f"take {inbox.resolved}"))
-            return handle(inbox, data, size, gid)
+            try:
+                return handle(inbox, data, size, gid)
+            finally:
+                note((clock(), f"taken {inbox.resolved}"))
 
         def traced_call(loop, fn, args):
             name = getattr(fn, "__name__", str(fn))
@@ -136,6 +142,11 @@ class StepTrace:
             return post(loop, key, fn, *args, keep=keep)
 
         ControlLoop.post = traced_post  # type: ignore[method-assign]
+
+        def traced_gc(phase, info):
+            note((clock(), f"gc {phase} {info['generation']}"))
+
+        gc.callbacks.append(traced_gc)
         Publisher.publish = traced_publish  # type: ignore[method-assign]
         Inbox.handle = traced_handle  # type: ignore[method-assign]
         ControlLoop._call = traced_call  # type: ignore[method-assign, assignment]
@@ -271,6 +282,12 @@ EXECUTOR_ENV = "AUV_EXECUTOR"
 #: Worker threads of the multi-threaded executor: inputs, control, watchdog, rclpy's default group.
 EXECUTOR_THREADS = 4
 
+#: How long [s] the control loop must have run nothing before it runs housekeeping
+#: (``ControlLoop.post_idle``): longer than the gaps between one step's inputs (≤ 1-2 ms in lock-step, also
+#: under load), shorter than a real-time period's pause (T = 0.2 s), so a lock-step mission logs a new
+#: source when it pauses or ends instead of in the step that brought it.
+IDLE_QUIET_S = 0.02
+
 #: The GIL switch interval of node processes [s]: Python's default (5 ms) would let a thread that
 #: validates a flood of messages hold the interpreter for 5 ms at a time against the control thread.
 SWITCH_INTERVAL_S = 0.0005
@@ -327,7 +344,9 @@ class ControlLoop:
     queued call with the same ``key`` is replaced (only the newest value of an input matters), unless
     ``keep`` > 1 lets that many calls of one key wait. Calls run in the order they were (last) posted.
     ``post_idle(key, fn, *args)`` queues housekeeping that must not delay a step: it runs only when no
-    posted call is waiting.
+    posted call is waiting and none has run for :data:`IDLE_QUIET_S` since it was queued and since the
+    last call (a pause between steps; a lock-step step's inputs come a fraction of a millisecond apart,
+    so running at the first empty queue put it between a step's obstacles and its odometry).
     An exception in a call is logged, counted (``exceptions``, ``last_exception``) and handed to
     ``on_error`` (if any); ``FatalNodeError`` ends the node.
     """
@@ -343,6 +362,9 @@ class ControlLoop:
         self.last_exception = ""
         self.superseded = 0  # queued calls replaced by a newer one of the same key before they ran
         self.busy_since: float | None = None  # steady time the running call started (None: idle)
+        self._last_done = -math.inf  # steady time [s] the last call returned
+        self._idle_posted = -math.inf  # steady time [s] of the last post_idle
+        self._wake: threading.Timer | None = None  # brings the idle calls back after the quiet time
         self._guard = node.create_guard_condition(self._run, callback_group=group)
 
     def post(self, key: Hashable, fn: Callable, *args, keep: int = 1) -> None:
@@ -364,6 +386,7 @@ class ControlLoop:
         with self._lock:
             self._idle.pop(key, None)
             self._idle[key] = (fn, args)
+            self._idle_posted = time.monotonic()
         self._guard.trigger()
 
     def pending(self) -> int:
@@ -380,6 +403,10 @@ class ControlLoop:
                 if self._queue:
                     _key, (fn, args) = self._queue.popitem(last=False)
                 elif self._idle:
+                    quiet_for = time.monotonic() - max(self._last_done, self._idle_posted)
+                    if quiet_for < IDLE_QUIET_S:
+                        self._wake_after(IDLE_QUIET_S - quiet_for)
+                        return
                     _key, (fn, args) = self._idle.popitem(last=False)
                 else:
                     return
@@ -398,6 +425,23 @@ class ControlLoop:
                     self._on_error(err)
             finally:
                 self.busy_since = None
+                self._last_done = time.monotonic()
+
+    def _wake_after(self, delay: float) -> None:
+        """Trigger the control group again in ``delay`` [s] (called with the lock held); one pending
+        wake-up at a time, and any later call's end looks again."""
+        if self._wake is not None and self._wake.is_alive():
+            return
+
+        def wake() -> None:
+            try:
+                self._guard.trigger()
+            except Exception:  # noqa: BLE001 - the node was destroyed meanwhile: nothing left to run
+                pass
+
+        self._wake = threading.Timer(delay, wake)
+        self._wake.daemon = True
+        self._wake.start()
 
 
 def main_for(make_node):

@@ -5,6 +5,7 @@ entities made while spinning served, callback errors raised where the node decid
 from __future__ import annotations
 
 import threading
+import time
 
 import pytest
 import rclpy
@@ -267,13 +268,22 @@ def test_spin_until_future_complete_returns_when_the_answer_comes(spun, domain):
     assert not s.errors
 
 
-def test_the_control_loop_runs_idle_housekeeping_after_every_posted_call(domain):
+def test_the_control_loop_runs_idle_housekeeping_only_in_a_pause(domain):
     """node_runtime.ControlLoop: a call queued with post_idle (a new source's log line) waits until no
-    posted call (a step's input) is queued, whatever the order they were queued in."""
-    from auv_msgs_py.node_runtime import ControlLoop
+    posted call (a step's input) is queued, whatever the order they were queued in, and then until the
+    loop has run nothing for IDLE_QUIET_S since it was queued: inputs arriving one after the other, as
+    one lock-step step's do, all run first."""
+    from auv_msgs_py.node_runtime import IDLE_QUIET_S, ControlLoop
 
-    ran: list[str] = []
+    ran: list[tuple[str, float, float]] = []  # (name, start, end) [s, monotonic]
     done = threading.Event()
+    changed = threading.Condition()
+
+    def note(name: str) -> None:
+        start = time.monotonic()
+        with changed:
+            ran.append((name, start, time.monotonic()))
+            changed.notify_all()
 
     def make(context):
         node = rclpy.create_node("control_loop_test", context=context)
@@ -284,14 +294,29 @@ def test_the_control_loop_runs_idle_housekeeping_after_every_posted_call(domain)
     try:
         loop = spun.node.loop
 
+        posted: list[float] = []
+
         def first():
-            ran.append("first")
-            loop.post_idle("announce", lambda: (ran.append("idle"), done.set()))
-            loop.post("odom", ran.append, "odom")
-            loop.post("obstacles", ran.append, "obstacles")
+            note("first")
+            posted.append(time.monotonic())
+            loop.post_idle("announce", lambda: (note("idle"), done.set()))
+            loop.post("odom", note, "odom")
+            loop.post("obstacles", note, "obstacles")
 
         loop.post("first", first)
+        # Inputs that come one after the other, each once the queue was empty again: the housekeeping
+        # must wait for them all.
+        for k in range(5):
+            with changed:
+                assert changed.wait_for(lambda k=k: len(ran) >= 3 + k, WAIT_S), ran
+            loop.post(("late", k), note, f"late{k}")
         assert done.wait(WAIT_S), ran
-        assert ran == ["first", "odom", "obstacles", "idle"]
+        names = [name for name, _, _ in ran]
+        assert names[-1] == "idle" and names.count("idle") == 1, names
+        assert names[:3] == ["first", "odom", "obstacles"]
+        idle_start = ran[-1][1]
+        last_end = max(end for name, _, end in ran[:-1])
+        assert idle_start - last_end >= IDLE_QUIET_S, (idle_start - last_end, ran)
+        assert idle_start - posted[0] >= IDLE_QUIET_S
     finally:
         spun.close()
