@@ -96,12 +96,12 @@ TRACE_ENV = "AUV_STEP_TRACE_DIR"
 class StepTrace:
     """Timestamps (CLOCK_MONOTONIC [s], one clock for every process of the host) of what a node does
     with each message, to follow one lock-step step across processes: ``take <topic>`` when an Inbox
-    starts checking a message and ``taken <topic>`` when it is done with it, ``post <topic>`` when it hands the accepted value to the control loop,
-    ``run <function>`` when the control thread starts a posted call, ``done <function>`` when it
-    returns, ``pub <topic>`` when a message is handed to rclpy, ``gc start <generation>`` / ``gc stop
-    <generation>`` around each garbage collection (any thread's). Enabled by :data:`TRACE_ENV` (off by
-    default: it wraps those four methods); ``dump(name)`` writes
-    ``<dir>/<name>-<pid>.trace.json``: a list of [t, event]."""
+    starts checking a message and ``taken <topic>`` when it is done with it, ``post <topic>`` when it
+    hands the accepted value to the control loop, ``run <function>`` when the control thread starts a
+    posted call, ``done <function>`` when it returns, ``pub <topic>`` when a message is handed to rclpy,
+    ``gc start <generation>`` / ``gc stop <generation>`` around each garbage collection (any thread's).
+    Enabled by :data:`TRACE_ENV` (off by default: it wraps those four methods and adds a gc callback);
+    ``dump(name)`` writes ``<dir>/<name>-<pid>.trace.json``: a list of [t, event]."""
 
     def __init__(self, directory: str) -> None:
         from rclpy.publisher import Publisher
