@@ -365,6 +365,7 @@ class ControlLoop:
         self._last_done = -math.inf  # steady time [s] the last call returned
         self._idle_posted = -math.inf  # steady time [s] of the last post_idle
         self._wake: threading.Timer | None = None  # brings the idle calls back after the quiet time
+        self._thread: int | None = None  # ident of the thread that runs the calls (once it ran one)
         self._guard = node.create_guard_condition(self._run, callback_group=group)
 
     def post(self, key: Hashable, fn: Callable, *args, keep: int = 1) -> None:
@@ -389,6 +390,26 @@ class ControlLoop:
             self._idle_posted = time.monotonic()
         self._guard.trigger()
 
+    def run_and_wait(self, fn: Callable, *args, timeout: float = 10.0) -> bool:
+        """Run ``fn(*args)`` in the control thread and wait up to ``timeout`` [s] for it to return; True
+        if it did. For a warm-up that must happen in the thread that will do the work: glibc gives each
+        thread its own malloc arena, and a thread's first large allocations grow it page by page (the
+        planner's first guide search, docs/PERFORMANCE.md "Step 0"). Called from the control thread
+        itself, ``fn`` runs at once."""
+        if threading.get_ident() == self._thread:
+            fn(*args)
+            return True
+        done = threading.Event()
+
+        def call() -> None:
+            try:
+                fn(*args)
+            finally:
+                done.set()
+
+        self.post(("run_and_wait", fn), call)
+        return done.wait(timeout)
+
     def pending(self) -> int:
         with self._lock:
             return len(self._queue) + len(self._idle)
@@ -398,6 +419,7 @@ class ControlLoop:
         fn(*args)
 
     def _run(self) -> None:
+        self._thread = threading.get_ident()
         while True:
             with self._lock:
                 if self._queue:

@@ -52,7 +52,7 @@ from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from auv_core.fleet import is_vehicle_obstacle
-from auv_core.guidance import GUIDE_NO_WAY, wait_search_ready, warm_search
+from auv_core.guidance import GUIDE_NO_WAY, wait_search_ready, warm_search, warm_up_search
 from auv_core.obstacle_tracking import ObstacleTracker, ObstacleTrackingParams
 from auv_core.planner import (
     STATUS_EVASIVE,
@@ -230,6 +230,11 @@ class PlannerNode(ManagedNode):
         # step, not in it; the simulator may step before this node is activated, so it is waited for here
         # (docs/PERFORMANCE.md, start-up).
         wait_search_ready()
+        if self.planner_params.guidance:
+            # That warm-up searched in a thread of its own; the control thread's own first search would
+            # still grow the thread's malloc arena: 7.3-10.7 ms on fig4's step 0, 4.6-5.9 ms after one
+            # search here (docs/PERFORMANCE.md "Step 0").
+            self.loop.run_and_wait(warm_up_search, self.planner_params)
         self.path_pub = self.create_lifecycle_publisher(Path, topics.PLAN, topics.LATCHED_QOS)
         self.path_wire = PathWire(self.frames.world)
         for poses in (self.planner.params.N_p + 1, 1):  # its plans and the hold path, off the first step

@@ -320,3 +320,40 @@ def test_the_control_loop_runs_idle_housekeeping_only_in_a_pause(domain):
         assert idle_start - posted[0] >= IDLE_QUIET_S
     finally:
         spun.close()
+
+
+def test_run_and_wait_runs_in_the_control_thread_and_waits_for_it(domain):
+    """node_runtime.ControlLoop.run_and_wait (the planner's warm-up search at configure): the call runs
+    in the thread that runs the posted calls, the caller gets control back once it returned, and from
+    the control thread itself it runs at once instead of waiting for itself."""
+    from auv_msgs_py.node_runtime import ControlLoop
+
+    threads: dict[str, int] = {}
+
+    def make(context):
+        node = rclpy.create_node("run_and_wait_test", context=context)
+        node.loop = ControlLoop(node, MutuallyExclusiveCallbackGroup())
+        return node
+
+    spun = Spun(domain, make)
+    try:
+        loop = spun.node.loop
+        step_ran = threading.Event()
+        loop.post("step", lambda: (threads.setdefault("step", threading.get_ident()), step_ran.set()))
+        assert step_ran.wait(WAIT_S)
+
+        def warm_up():
+            time.sleep(0.05)  # a warm-up's work: the caller must not get control back before it is done
+            threads["warm_up"] = threading.get_ident()
+
+        assert loop.run_and_wait(warm_up, timeout=WAIT_S)
+        assert threads["warm_up"] == threads["step"] != threading.get_ident()
+
+        nested: list[bool] = []
+        inner_done = threading.Event()
+        loop.post("outer", lambda: (nested.append(loop.run_and_wait(lambda: threads.setdefault(
+            "inner", threading.get_ident()), timeout=WAIT_S)), inner_done.set()))
+        assert inner_done.wait(WAIT_S)
+        assert nested == [True] and threads["inner"] == threads["step"]
+    finally:
+        spun.close()
