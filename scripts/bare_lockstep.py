@@ -1,14 +1,18 @@
 """The bare two-process lock-step: the DDS floor a lock-step mission is measured against.
 
-    scripts/ros_env.sh .venv/bin/python scripts/bare_lockstep.py [--steps 300] [--json]
+    scripts/ros_env.sh .venv/bin/python scripts/bare_lockstep.py [--steps 300] [--json] [--chain]
 
 Two processes on a private ROS_DOMAIN_ID, with the suite's topics and QoS (``auv_msgs_py.topics``) and
 no computation: a *clock* publishes ``/clock`` and ``odom`` (nav_msgs/Odometry) for step k, exactly as
 the simulator's writers do, and waits for the ``cmd_wrench`` stamped t_k; a *controller* (on sim time,
 as the real controllers) answers every odometry with a WrenchStamped carrying its stamp. Each step is
 one round trip through DDS and rclpy's executor in both processes — what a lock-step mission cannot
-beat. Prints sim s per wall s over ``--steps`` steps of ``--dt`` (wall time from step 0's publication
-to the last ack), or with ``--json`` one JSON object (keys ``steps``, ``sim_s``, ``wall_s``, ``rtf``,
+beat. ``--chain``: the mission's own topology, three processes: a *planner* answers every odometry with
+the step note (``planner_step``, a std_msgs/Header of its stamp) and the *controller*, like the tracker,
+takes both the odometry and the note of step k before it answers, so a step is three hops (clock →
+planner → controller → clock) with none of the nodes' computation: the floor of that chain. Prints sim
+s per wall s over ``--steps`` steps of ``--dt`` (wall time from step 0's publication to the last ack), or
+with ``--json`` one JSON object (keys ``steps``, ``sim_s``, ``wall_s``, ``rtf``,
 ``step_ms``). ``scripts/bench_mission.py`` runs it interleaved with the missions it compares.
 """
 
@@ -41,7 +45,10 @@ def _executor(node, executor: str):
     return chosen
 
 
-def _clock_role(steps: int, dt: float, executor: str) -> int:
+def _clock_role(steps: int, dt: float, executor: str, readers: int = 1) -> int:
+    """Publish step k's /clock and odometry once the wrench of step k - 1 came, from when ``readers``
+    odometry readers (the chain's planner and controller: 2) and a wrench writer have matched. The
+    chain's note is latched (``topics.STEP_QOS``), so a note reader matched late still gets it."""
     import rclpy
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
@@ -78,7 +85,7 @@ def _clock_role(steps: int, dt: float, executor: str) -> int:
     wrench_sub = node.create_subscription(WrenchStamped, topics.WRENCH, on_wrench, topics.INPUT_QOS)
     spinner = _executor(node, executor)
     deadline = time.monotonic() + MATCH_TIMEOUT_S
-    while odom_pub.get_subscription_count() < 1 or wrench_sub.get_publisher_count() < 1:
+    while odom_pub.get_subscription_count() < readers or wrench_sub.get_publisher_count() < 1:
         spinner.spin_once(timeout_sec=0.05)
         if time.monotonic() > deadline:
             print("bare_lockstep: the controller did not match", file=sys.stderr)
@@ -101,12 +108,15 @@ def _clock_role(steps: int, dt: float, executor: str) -> int:
     return 0
 
 
-def _controller_role(executor: str) -> int:
+def _controller_role(executor: str, chain: bool = False) -> int:
+    """Answer each odometry with a wrench of its stamp; ``chain``: only once the planner's note of the
+    same stamp has come too (in either order), as the tracker waits for it in lock-step."""
     import rclpy
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
     from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
+    from std_msgs.msg import Header
 
     from auv_msgs_py import topics
 
@@ -116,10 +126,57 @@ def _controller_role(executor: str) -> int:
     pub = node.create_publisher(WrenchStamped, topics.WRENCH, topics.CONTROL_QOS)
     wrench = WrenchStamped()
     wrench.header.frame_id = topics.BODY_FRAME
+    seen: dict[str, tuple[int, int] | None] = {"odom": None, "note": None}
+
+    def answer(stamp) -> None:
+        wrench.header.stamp = stamp
+        pub.publish(wrench)
+
+    def arrived(kind: str, stamp) -> None:
+        seen[kind] = (stamp.sec, stamp.nanosec)
+        if seen["odom"] == seen["note"]:
+            answer(stamp)
 
     def on_odom(msg: Odometry) -> None:
-        wrench.header.stamp = msg.header.stamp
-        pub.publish(wrench)
+        if chain:
+            arrived("odom", msg.header.stamp)
+        else:
+            answer(msg.header.stamp)
+
+    def on_note(msg: Header) -> None:
+        arrived("note", msg.stamp)
+
+    node.create_subscription(Odometry, topics.ODOM, on_odom, topics.INPUT_QOS)
+    if chain:
+        node.create_subscription(Header, topics.PLANNER_STEP, on_note, topics.STEP_QOS)
+    spinner = _executor(node, executor)
+    try:
+        while rclpy.ok():
+            spinner.spin_once(timeout_sec=0.5)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    return 0
+
+
+def _planner_role(executor: str) -> int:
+    """Answer each odometry with the step note of its stamp (``--chain``'s middle process)."""
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Header
+
+    from auv_msgs_py import topics
+
+    rclpy.init()
+    node = rclpy.create_node("bare_planner",
+                             parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+    pub = node.create_publisher(Header, topics.PLANNER_STEP, topics.STEP_QOS)
+    note = Header()
+
+    def on_odom(msg: Odometry) -> None:
+        note.stamp = msg.header.stamp
+        pub.publish(note)
 
     node.create_subscription(Odometry, topics.ODOM, on_odom, topics.INPUT_QOS)
     spinner = _executor(node, executor)
@@ -132,29 +189,33 @@ def _controller_role(executor: str) -> int:
 
 
 def run_pair(steps: int, dt: float, env: dict[str, str] | None = None, timeout: float = 120.0,
-             executor: str = "rclpy", thread_priority: int = 0) -> dict:
-    """One bare lock-step measurement (two fresh processes on a free ROS_DOMAIN_ID); its JSON result.
-    ``thread_priority``: both processes under SCHED_FIFO at it (0: normal scheduling), as the nodes'
-    parameter of that name. Raises RuntimeError when the clock process fails."""
+             executor: str = "rclpy", thread_priority: int = 0, chain: bool = False) -> dict:
+    """One bare lock-step measurement (two fresh processes on a free ROS_DOMAIN_ID, three with
+    ``chain``); its JSON result. ``thread_priority``: every process under SCHED_FIFO at it (0: normal
+    scheduling), as the nodes' parameter of that name. Raises RuntimeError when the clock process
+    fails."""
     from domain_coordinator import domain_id
 
     me = Path(__file__).resolve()
     with domain_id() as did:
         child_env = dict(env or os.environ, ROS_DOMAIN_ID=str(did), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         role = [sys.executable, str(me), "--executor", executor, "--thread-priority", str(thread_priority),
-                "--role"]
-        controller = subprocess.Popen(role + ["controller"], env=child_env,
-                                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                *(["--chain"] if chain else []), "--role"]
+        helpers = [subprocess.Popen(role + [name], env=child_env, stdout=subprocess.DEVNULL,
+                                    stderr=subprocess.PIPE, text=True)
+                   for name in (["controller", "planner"] if chain else ["controller"])]
         try:
             clock = subprocess.run(role + ["clock", "--steps", str(steps), "--dt", str(dt)], env=child_env,
                                    capture_output=True, text=True, timeout=timeout, check=False)
         finally:
-            controller.terminate()
-            try:
-                controller.wait(timeout=10.0)
-            except subprocess.TimeoutExpired:
-                controller.kill()
-                controller.wait()
+            for helper in helpers:
+                helper.terminate()
+            for helper in helpers:
+                try:
+                    helper.wait(timeout=10.0)
+                except subprocess.TimeoutExpired:
+                    helper.kill()
+                    helper.wait()
     if clock.returncode != 0:
         raise RuntimeError(f"bare lock-step failed ({clock.returncode}): {clock.stderr[-1000:]}")
     return json.loads(clock.stdout.strip().splitlines()[-1])
@@ -162,7 +223,7 @@ def run_pair(steps: int, dt: float, env: dict[str, str] | None = None, timeout: 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--role", choices=["pair", "clock", "controller"], default="pair")
+    ap.add_argument("--role", choices=["pair", "clock", "controller", "planner"], default="pair")
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--dt", type=float, default=0.2, help="sim s per step (the mission's period)")
     ap.add_argument("--json", action="store_true")
@@ -170,7 +231,9 @@ def main(argv=None) -> int:
                     help="rclpy: rclpy's own executor, the baseline bench_mission.py compares against; "
                          "group: the nodes' GroupExecutor (auv_msgs_py.executor)")
     ap.add_argument("--thread-priority", type=realtime.priority_argument, default=0,
-                    help="SCHED_FIFO priority of both processes (auv_msgs_py.realtime; 0: normal)")
+                    help="SCHED_FIFO priority of every process (auv_msgs_py.realtime; 0: normal)")
+    ap.add_argument("--chain", action="store_true",
+                    help="three processes, the mission's topology: clock -> planner -> controller -> clock")
     args = ap.parse_args(argv)
     if args.steps < 1 or not args.dt > 0:
         ap.error(f"--steps must be >= 1 and --dt > 0, got {args.steps}, {args.dt}")
@@ -180,15 +243,19 @@ def main(argv=None) -> int:
         if refused is not None:
             print(f"bare_lockstep: {refused}", file=sys.stderr)
     if args.role == "clock":
-        return _clock_role(args.steps, args.dt, args.executor)
+        return _clock_role(args.steps, args.dt, args.executor, readers=2 if args.chain else 1)
     if args.role == "controller":
-        return _controller_role(args.executor)
-    result = run_pair(args.steps, args.dt, executor=args.executor, thread_priority=args.thread_priority)
+        return _controller_role(args.executor, chain=args.chain)
+    if args.role == "planner":
+        return _planner_role(args.executor)
+    result = run_pair(args.steps, args.dt, executor=args.executor, thread_priority=args.thread_priority,
+                      chain=args.chain)
     if args.json:
         print(json.dumps(result))
     else:
-        print(f"bare lock-step: {result['steps']} steps, {result['sim_s']:.1f} sim s in "
-              f"{result['wall_s']:.3f} wall s = {result['rtf']:.1f}x real time "
+        name = "bare lock-step chain" if args.chain else "bare lock-step"
+        print(f"{name}: {result['steps']} steps, {result['sim_s']:.1f} sim s in {result['wall_s']:.3f} wall "
+              f"s = {result['rtf']:.1f}x real time "
               f"({result['step_ms']:.2f} ms per step)")
     return 0
 

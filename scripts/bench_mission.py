@@ -6,13 +6,14 @@
 Runs scripts/run_mission.py ``--runs`` times, interleaved with as many runs of the bare two-process
 lock-step (scripts/bare_lockstep.py: the suite's /clock and odometry writers and an acking controller,
 no computation, on rclpy's own executor: the baseline; and the same with the nodes' GroupExecutor, the
-floor with it; each round runs the three in turn, each first in turn, so the machine's load hits all
-alike), and prints,
+floor with it; and ``bare_lockstep.py --chain`` on the GroupExecutor, the mission's own three-process
+topology clock → planner → controller with no computation, the floor of that chain; each round runs the
+four in turn, each first in turn, so the machine's load hits all alike), and prints,
 per run, sim time, wall time of the stepping (the simulator's own publish times of step 0 and the last
 step) and their ratio, the mission's median against the target of 20x real time and against the bare
 lock-step's (target >= 25 %), and start-up to step 0 with its phases (target <= 3 s warm). ``--json``:
 one JSON object instead (``rtf_median``, ``bare_lockstep_rtf``, ``ratio``, ``bare_group_lockstep_rtf``,
-``ratio_to_bare_group``, spreads, ``startup_s``,
+``ratio_to_bare_group``, ``bare_chain_lockstep_rtf``, ``ratio_to_bare_chain``, spreads, ``startup_s``,
 ``startup_phases_s``, the runs); with ``--make`` it also times the README's main command
 (`make mission`) end to end, against the target of 30 s on a warm venv.
 
@@ -111,12 +112,12 @@ def interleaved(args) -> dict | None:
     ratios (None when a run failed)."""
     import bare_lockstep
 
-    missions, bares, group_bares = [], [], []
-    kinds = ["mission", "bare", "bare_group"]
+    missions, bares, group_bares, chain_bares = [], [], [], []
+    kinds = ["mission", "bare", "bare_group", "bare_chain"]
     priority = args.thread_priority
     mission_args = f"{args.mission_args} --thread-priority {priority}"
     for i in range(args.runs):
-        for which in kinds[i % 3:] + kinds[:i % 3]:  # each kind first in turn
+        for which in kinds[i % len(kinds):] + kinds[:i % len(kinds)]:  # each kind first in turn
             if which == "mission":
                 summary = _mission(args.scene, mission_args)
                 if summary is None:
@@ -126,15 +127,19 @@ def interleaved(args) -> dict | None:
                 try:
                     if which == "bare":
                         bares.append(bare_lockstep.run_pair(args.bare_steps, 0.2, thread_priority=priority))
-                    else:
+                    elif which == "bare_group":
                         group_bares.append(bare_lockstep.run_pair(args.bare_steps, 0.2, executor="group",
                                                                   thread_priority=priority))
+                    else:
+                        chain_bares.append(bare_lockstep.run_pair(args.bare_steps, 0.2, executor="group",
+                                                                  thread_priority=priority, chain=True))
                 except RuntimeError as err:
                     print(err, file=sys.stderr)
                     return None
     rtf = [m["sim_time_s"] / m["wall_time_s"] for m in missions]
     bare = [b["rtf"] for b in bares]
     group_bare = [b["rtf"] for b in group_bares]
+    chain_bare = [b["rtf"] for b in chain_bares]
     rtf_median, bare_median = statistics.median(rtf), statistics.median(bare)
     phases = [m.get("startup_phases_s", {}) for m in missions]
     return {
@@ -146,6 +151,12 @@ def interleaved(args) -> dict | None:
         "bare_group_lockstep_rtf": statistics.median(group_bare),
         "ratio_to_bare_group": rtf_median / statistics.median(group_bare),
         "bare_group_rtf": _spread(group_bare),
+        # The mission's own topology with nothing computed (bare_lockstep.py --chain, GroupExecutor): three
+        # hops a step, the clock's burst read by two processes; what the mission's stepping could reach if
+        # the nodes took no time at all.
+        "bare_chain_lockstep_rtf": statistics.median(chain_bare),
+        "ratio_to_bare_chain": rtf_median / statistics.median(chain_bare),
+        "bare_chain_rtf": _spread(chain_bare),
         "ratio_per_round": [m / b for m, b in zip(rtf, bare, strict=True)],
         "step_ms": _spread([1000.0 * m["wall_time_s"] / max(1, m["steps"]) for m in missions]),
         "bare_step_ms": _spread([b["step_ms"] for b in bares]),
@@ -155,6 +166,7 @@ def interleaved(args) -> dict | None:
                                             "planner_solves", "step_resends")} for m in missions],
         "bare": bares,
         "bare_group": group_bares,
+        "bare_chain": chain_bares,
     }
 
 
@@ -181,6 +193,11 @@ def report(res: dict) -> None:
     print(f"the bare lock-step with the nodes' GroupExecutor instead of rclpy's: median "
           f"{res['bare_group_lockstep_rtf']:.1f}x ({group['min']:.1f}..{group['max']:.1f}); mission / that: "
           f"{res['ratio_to_bare_group']:.3f}")
+    chain = res["bare_chain_rtf"]
+    print(f"the bare three-process chain of the mission's topology (clock -> planner -> controller, nothing "
+          f"computed, GroupExecutor): median {res['bare_chain_lockstep_rtf']:.1f}x ({chain['min']:.1f}.."
+          f"{chain['max']:.1f}); mission / that: {res['ratio_to_bare_chain']:.3f}; that / the two-process "
+          f"bare: {res['bare_chain_lockstep_rtf'] / res['bare_lockstep_rtf']:.3f}")
     phases = ", ".join(f"{k} {v:.2f}" for k, v in res["startup_phases_s"].items())
     print(f"start-up to step 0: median {up['median']:.2f} s ({up['min']:.2f}..{up['max']:.2f}; target <= "
           f"{TARGET_STARTUP_S:.0f} s warm: {'met' if up['median'] <= TARGET_STARTUP_S else 'NOT met'}); "

@@ -14,9 +14,12 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.ros
-def test_the_bare_lockstep_acks_every_step_and_reports_its_rate(ros_env):
-    proc = subprocess.run([sys.executable, REPO / "scripts" / "bare_lockstep.py", "--steps", "30", "--json"],
-                          env=ros_env, capture_output=True, text=True, timeout=120, check=False)
+@pytest.mark.parametrize("topology", [[], ["--chain"]], ids=["pair", "chain"])
+def test_the_bare_lockstep_acks_every_step_and_reports_its_rate(ros_env, topology):
+    """Both the two-process pair and the three-process chain (the controller answers only once the
+    planner's note of the step came too) reach the last of their 30 steps, each acked once."""
+    proc = subprocess.run([sys.executable, REPO / "scripts" / "bare_lockstep.py", "--steps", "30", "--json",
+                           *topology], env=ros_env, capture_output=True, text=True, timeout=120, check=False)
     assert proc.returncode == 0, proc.stderr[-2000:]
     result = json.loads(proc.stdout.strip().splitlines()[-1])
     assert result["steps"] == 30 and result["sim_s"] == pytest.approx(6.0)
