@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import shlex
 import statistics
 import subprocess
@@ -41,6 +40,7 @@ from pathlib import Path
 import yaml
 
 from auv_msgs_py import realtime
+from auv_msgs_py.processes import cpu_seconds
 
 REPO = Path(__file__).resolve().parents[1]
 TARGET_FACTOR = 20.0
@@ -204,15 +204,6 @@ def report(res: dict) -> None:
           f"phases (s from the start, medians): {phases}")
 
 
-def _cpu_ticks(pid: int) -> int | None:
-    """utime + stime of ``pid`` in clock ticks (None once it is gone)."""
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except (OSError, IndexError):
-        return None
-    return int(fields[11]) + int(fields[12])
-
-
 def long_run(args, out: Path) -> int:
     from auv_core.scene import load_scene, scene_to_dict
     from auv_msgs_py import bag_io
@@ -241,7 +232,6 @@ def long_run(args, out: Path) -> int:
     if recorder is None:
         print(proc.communicate()[0])
         return 1
-    hz = os.sysconf("SC_CLK_TCK")
     bag = mission_out / "bag"
     print(f"long lock-step run: {args.sim_duration:.0f} s of sim time, recorder pid {recorder}, "
           f"sample every {args.sample:.0f} wall s")
@@ -249,7 +239,7 @@ def long_run(args, out: Path) -> int:
           f"{'CPU ms / 1000 msgs':>19} {'metadata.yaml [B]':>18}")
     rows = []
     started = time.monotonic()
-    last_ticks, last_wall, last_msgs = _cpu_ticks(recorder), time.monotonic(), 0
+    last_cpu, last_wall, last_msgs = cpu_seconds(recorder), time.monotonic(), 0
     status_file = mission_out / "recorder_status.json"
     while proc.poll() is None:
         try:
@@ -257,14 +247,14 @@ def long_run(args, out: Path) -> int:
             break
         except subprocess.TimeoutExpired:
             pass
-        ticks, now = _cpu_ticks(recorder), time.monotonic()
-        if ticks is None or last_ticks is None:
+        used, now = cpu_seconds(recorder), time.monotonic()
+        if used is None or last_cpu is None:
             break
-        cpu = 100.0 * (ticks - last_ticks) / hz / (now - last_wall)
+        cpu = 100.0 * (used - last_cpu) / (now - last_wall)
         msgs = int((read_json(status_file) or {}).get("messages", last_msgs))
         # CPU per message recorded: the recorder's cost independent of how fast the run goes.
-        per_k = 1000.0 * (ticks - last_ticks) / hz * 1000.0 / max(1, msgs - last_msgs)
-        last_ticks, last_wall, last_msgs = ticks, now, msgs
+        per_k = 1000.0 * (used - last_cpu) * 1000.0 / max(1, msgs - last_msgs)
+        last_cpu, last_wall, last_msgs = used, now, msgs
         state = read_json(mission_out / "sim_state.json") or {"t": 0.0}
         splits = sum(1 for p in bag.glob("*.mcap"))
         try:

@@ -197,6 +197,40 @@ def solve_step_spans(directory: Path, skip: int = 5) -> dict[str, list[float]]:
     return spans
 
 
+def cpu_per_step(args) -> int:
+    """``--cpu`` unprofiled runs of ``--full-duration``; per process the CPU time per step [ms] of the
+    stepping (run_mission's ``process_cpu_ms_per_step``: /proc between its first sight of the stepping
+    and the end), with the wall time per step beside it: how much of the two cores the processes use."""
+    rows: dict[str, list[float]] = defaultdict(list)
+    wall: list[float] = []
+    for _ in range(args.cpu):
+        out = (args.out / "cpu").resolve()
+        proc = subprocess.run([sys.executable, REPO / "scripts" / "run_mission.py", "--scene", args.scene,
+                               "--out", out, "--quiet", "--no-plots", "--duration", str(args.full_duration),
+                               "--no-stop-at-goal", *shlex.split(args.mission_args)],
+                              capture_output=True, text=True, check=False)
+        path = out / "summary.json"
+        summary = json.loads(path.read_text()) if path.exists() else {}
+        if summary.get("outcome") not in ("reached", "duration"):  # not reached: exit status 1
+            print(f"mission failed: {summary.get('reason')}\n{proc.stderr[-2000:]}", file=sys.stderr)
+            return 1
+        for name, ms in summary["process_cpu_ms_per_step"].items():
+            rows[name].append(ms)
+        wall.append(1000.0 * summary["wall_time_s"] / max(1, summary["steps"]))
+    if args.json:
+        print(json.dumps({"cpu_ms_per_step": dict(rows), "wall_ms_per_step": wall}, indent=2))
+        return 0
+    print(f"mission {args.scene}, {args.cpu} unprofiled run(s) of {args.full_duration:g} sim s: CPU time per "
+          f"step [ms] of each process (user + system, all threads), per run")
+    for name, values in sorted(rows.items()):
+        each = " ".join(f"{v:.2f}" for v in values)
+        print(f"  {name:<9} median {statistics.median(values):6.2f}  ({each})")
+    total = [sum(v[i] for v in rows.values()) for i in range(len(wall))]
+    print(f"  {'all':<9} median {statistics.median(total):6.2f}  against {statistics.median(wall):.2f} ms of "
+          f"wall time per step ({2 * statistics.median(wall):.2f} ms of two cores)")
+    return 0
+
+
 def traced(args) -> int:
     """One mission with step traces; the timeline of a median step."""
     out = (args.out / "trace").resolve()
@@ -247,9 +281,14 @@ def main(argv=None) -> int:
                     help="more options for run_mission.py, one string (e.g. '--thread-priority 20')")
     ap.add_argument("--trace", action="store_true",
                     help="instead: one traced (not profiled) run and the timeline of a median step")
+    ap.add_argument("--cpu", type=int, metavar="RUNS", default=0,
+                    help="instead: RUNS unprofiled runs of --full-duration and each process's CPU time per "
+                         "step (from /proc, so nothing slows the run)")
     args = ap.parse_args(argv)
     if args.trace:
         return traced(args)
+    if args.cpu:
+        return cpu_per_step(args)
     # Two runs, the same but for their length: their difference is the stepping alone (start-up,
     # configuration and shutdown cancel), per step.
     short = profiled_mission(args, args.out / "short", ["--duration", str(args.short_duration),

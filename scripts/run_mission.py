@@ -80,6 +80,7 @@ from auv_msgs_py.processes import (
     GraphProbe,
     NodeProcess,
     controller_sources,
+    cpu_seconds,
     read_json,
     shm_clean,
     strict_json,
@@ -569,6 +570,10 @@ class Run:
     planner_respawns: int = 0
     drain: dict = field(default_factory=dict)
     sim_final: dict | None = None
+    # Each child's CPU time [s] when the stepping was first seen (with the simulator's step count then)
+    # and when it ended: their difference is the stepping's alone, start-up excluded.
+    cpu_first: tuple[int, dict[str, float | None]] | None = None
+    cpu_s: dict[str, float | None] = field(default_factory=dict)
     mission: Mission | None = None
     started_monotonic: float = 0.0
     #: Start-up phases: wall s from the mission's start to the end of each (summary ``startup_phases_s``).
@@ -726,6 +731,7 @@ def _supervise(r: Run, monitor: Monitor, stop_reason, started: float) -> None:
         if state is not None and first_step_wall is None:
             first_step_wall = now
             r.startup_s = now - started
+            r.cpu_first = (int(state["steps"]), {name: cpu_seconds(c.pid) for name, c in r.children.items()})
         if first_step_wall is not None:
             r.wall_time_s = now - first_step_wall
         if state is not None:
@@ -807,6 +813,7 @@ def _missing(status: dict | None, targets) -> list[str]:
 def _stop_in_order(r: Run, monitor: Monitor) -> None:
     """Simulator first (nothing new after its final step), then wait until the recorder holds the
     final step and its answers, then planner and tracker, then the recorder (it closes the bag)."""
+    r.cpu_s = {name: cpu_seconds(child.pid) for name, child in r.children.items()}
     sim = r.children.get("sim")
     if sim is not None:
         sim.stop()
@@ -832,6 +839,19 @@ def _stop_in_order(r: Run, monitor: Monitor) -> None:
         recorder.stop(timeout=30.0)
 
 
+def _stepping_cpu(r: Run) -> dict[str, float]:
+    """Each child's CPU time (user + system, all threads: /proc, so unprofiled) per simulator step [ms]
+    between the supervisor's first sight of the stepping and its end; empty when it saw no step between."""
+    if r.cpu_first is None or r.sim_final is None:
+        return {}
+    first_steps, first = r.cpu_first
+    steps = int(r.sim_final.get("steps", 0)) - first_steps
+    if steps <= 0:
+        return {}
+    return {name: round(1000.0 * (end - before) / steps, 3) for name, end in r.cpu_s.items()
+            if end is not None and (before := first.get(name)) is not None}
+
+
 def _finish(r: Run, monitor: Monitor, bag_dir: Path, did: int) -> int:
     args = r.args
     for name, child in r.children.items():
@@ -845,6 +865,7 @@ def _finish(r: Run, monitor: Monitor, bag_dir: Path, did: int) -> int:
     summary["mode"] = "realtime" if args.realtime else "lockstep"
     summary["trigger"] = not args.no_trigger
     summary["thread_priority"] = args.thread_priority
+    summary["process_cpu_ms_per_step"] = _stepping_cpu(r)
     summary["foreign_publishers"] = {t: sorted(w) for t, w in sorted(monitor.foreign.items())}
     (r.out / "summary.json").write_text(strict_json(summary))
     if not args.no_plots and summary.get("bag_messages", 0) > 0:

@@ -55,6 +55,9 @@ def test_fig4_mission_reaches_goal_without_collision(fig4_runs):
     for key in ("tracker_solve_ms", "planner_solve_ms"):
         assert set(summary[key]) == {"median", "p95", "max"}
     assert np.isfinite(summary["tracking_rmse_m"])
+    cpu = summary["process_cpu_ms_per_step"]  # empty only if the supervisor first saw the last step
+    assert set(cpu) in ({"sim", "planner", "tracker", "recorder"}, set())
+    assert all(v >= 0 for v in cpu.values())
     assert (out / "path.png").stat().st_size > 0 and (out / "inputs.png").stat().st_size > 0
 
 

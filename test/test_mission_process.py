@@ -253,3 +253,19 @@ def test_status_names_of_either_form_are_keyed_alike(run_mission_module):
     key = run_mission_module.status_key
     assert key("empc_planner: planning") == key("/empc_planner") == "empc_planner"
     assert key("lmpc_tracker: inputs") == key("/lmpc_tracker/inputs") == "lmpc_tracker/inputs"
+
+
+def test_stepping_cpu_is_per_step_between_the_first_sight_of_the_stepping_and_its_end(run_mission_module):
+    """The summary's process_cpu_ms_per_step: each child's CPU time from the supervisor's first sight of
+    the stepping (start-up excluded) to the end, over the steps between; nothing for a child that was
+    gone at either reading, and nothing at all when no step came between them."""
+    from types import SimpleNamespace
+
+    run = SimpleNamespace(cpu_first=(10, {"sim": 1.0, "planner": 2.0, "tracker": None}),
+                          cpu_s={"sim": 1.2, "planner": 2.5, "tracker": 3.0}, sim_final={"steps": 60})
+    expected = {"sim": pytest.approx(4.0), "planner": pytest.approx(10.0)}  # ms per step over 50 steps
+    assert run_mission_module._stepping_cpu(run) == expected
+    run.sim_final = {"steps": 10}
+    assert run_mission_module._stepping_cpu(run) == {}
+    run.cpu_first, run.sim_final = None, {"steps": 60}
+    assert run_mission_module._stepping_cpu(run) == {}

@@ -242,6 +242,16 @@ def pids_in_domain(domain_id: int) -> list[int]:
     return found
 
 
+def cpu_seconds(pid: int) -> float | None:
+    """CPU time [s], user and system, of all threads, that ``pid`` has used so far (/proc/<pid>/stat);
+    None once it is gone or without /proc. Unlike a profile it costs the process nothing."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime [ticks]
+
+
 def _alive(pid: int) -> bool:
     """True while ``pid`` exists and is not a zombie (a dead process its new parent has not reaped)."""
     try:
