@@ -108,13 +108,26 @@ def _clock_role(steps: int, dt: float, executor: str, readers: int = 1) -> int:
     return 0
 
 
+def _answer_until_stopped(node, executor: str) -> int:
+    """Spin an answering role's node until the process is stopped (SIGINT / SIGTERM)."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    spinner = _executor(node, executor)
+    try:
+        while rclpy.ok():
+            spinner.spin_once(timeout_sec=0.5)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    return 0
+
+
 def _controller_role(executor: str, chain: bool = False) -> int:
     """Answer each odometry with a wrench of its stamp; ``chain``: only once the planner's note of the
     same stamp has come too (in either order), as the tracker waits for it in lock-step."""
     import rclpy
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
-    from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
     from std_msgs.msg import Header
 
@@ -149,20 +162,13 @@ def _controller_role(executor: str, chain: bool = False) -> int:
     node.create_subscription(Odometry, topics.ODOM, on_odom, topics.INPUT_QOS)
     if chain:
         node.create_subscription(Header, topics.PLANNER_STEP, on_note, topics.STEP_QOS)
-    spinner = _executor(node, executor)
-    try:
-        while rclpy.ok():
-            spinner.spin_once(timeout_sec=0.5)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    return 0
+    return _answer_until_stopped(node, executor)
 
 
 def _planner_role(executor: str) -> int:
     """Answer each odometry with the step note of its stamp (``--chain``'s middle process)."""
     import rclpy
     from nav_msgs.msg import Odometry
-    from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
     from std_msgs.msg import Header
 
@@ -179,13 +185,7 @@ def _planner_role(executor: str) -> int:
         pub.publish(note)
 
     node.create_subscription(Odometry, topics.ODOM, on_odom, topics.INPUT_QOS)
-    spinner = _executor(node, executor)
-    try:
-        while rclpy.ok():
-            spinner.spin_once(timeout_sec=0.5)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    return 0
+    return _answer_until_stopped(node, executor)
 
 
 def run_pair(steps: int, dt: float, env: dict[str, str] | None = None, timeout: float = 120.0,

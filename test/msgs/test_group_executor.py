@@ -268,12 +268,24 @@ def test_spin_until_future_complete_returns_when_the_answer_comes(spun, domain):
     assert not s.errors
 
 
+def _with_control_loop(name: str):
+    """A Spun factory: a bare node with a node_runtime.ControlLoop in a group of its own (``node.loop``)."""
+    from auv_msgs_py.node_runtime import ControlLoop
+
+    def make(context):
+        node = rclpy.create_node(name, context=context)
+        node.loop = ControlLoop(node, MutuallyExclusiveCallbackGroup())
+        return node
+
+    return make
+
+
 def test_the_control_loop_runs_idle_housekeeping_only_in_a_pause(domain):
     """node_runtime.ControlLoop: a call queued with post_idle (a new source's log line) waits until no
     posted call (a step's input) is queued, whatever the order they were queued in, and then until the
     loop has run nothing for IDLE_QUIET_S since it was queued: inputs arriving one after the other, as
     one lock-step step's do, all run first."""
-    from auv_msgs_py.node_runtime import IDLE_QUIET_S, ControlLoop
+    from auv_msgs_py.node_runtime import IDLE_QUIET_S
 
     ran: list[tuple[str, float, float]] = []  # (name, start, end) [s, monotonic]
     done = threading.Event()
@@ -285,12 +297,7 @@ def test_the_control_loop_runs_idle_housekeeping_only_in_a_pause(domain):
             ran.append((name, start, time.monotonic()))
             changed.notify_all()
 
-    def make(context):
-        node = rclpy.create_node("control_loop_test", context=context)
-        node.loop = ControlLoop(node, MutuallyExclusiveCallbackGroup())
-        return node
-
-    spun = Spun(domain, make)
+    spun = Spun(domain, _with_control_loop("control_loop_test"))
     try:
         loop = spun.node.loop
 
@@ -326,16 +333,9 @@ def test_run_and_wait_runs_in_the_control_thread_and_waits_for_it(domain):
     """node_runtime.ControlLoop.run_and_wait (the planner's warm-up search at configure): the call runs
     in the thread that runs the posted calls, the caller gets control back once it returned, and from
     the control thread itself it runs at once instead of waiting for itself."""
-    from auv_msgs_py.node_runtime import ControlLoop
-
     threads: dict[str, int] = {}
 
-    def make(context):
-        node = rclpy.create_node("run_and_wait_test", context=context)
-        node.loop = ControlLoop(node, MutuallyExclusiveCallbackGroup())
-        return node
-
-    spun = Spun(domain, make)
+    spun = Spun(domain, _with_control_loop("run_and_wait_test"))
     try:
         loop = spun.node.loop
         step_ran = threading.Event()
