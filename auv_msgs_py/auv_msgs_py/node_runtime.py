@@ -288,6 +288,10 @@ EXECUTOR_THREADS = 4
 #: source when it pauses or ends instead of in the step that brought it.
 IDLE_QUIET_S = 0.02
 
+#: The longest [s] housekeeping waits for that pause: a lock-step mission steps without one until it
+#: ends, and its new sources should still be logged while it runs (then inside one step, once).
+IDLE_MAX_WAIT_S = 1.0
+
 #: The GIL switch interval of node processes [s]: Python's default (5 ms) would let a thread that
 #: validates a flood of messages hold the interpreter for 5 ms at a time against the control thread.
 SWITCH_INTERVAL_S = 0.0005
@@ -346,7 +350,9 @@ class ControlLoop:
     ``post_idle(key, fn, *args)`` queues housekeeping that must not delay a step: it runs only when no
     posted call is waiting and none has run for :data:`IDLE_QUIET_S` since it was queued and since the
     last call (a pause between steps; a lock-step step's inputs come a fraction of a millisecond apart,
-    so running at the first empty queue put it between a step's obstacles and its odometry).
+    so running at the first empty queue put it between a step's obstacles and its odometry), or once it
+    has waited :data:`IDLE_MAX_WAIT_S`. ``run_and_wait(fn, *args)`` runs a call in the control thread and
+    waits for it; its exception is raised in the caller.
     An exception in a call is logged, counted (``exceptions``, ``last_exception``) and handed to
     ``on_error`` (if any); ``FatalNodeError`` ends the node.
     """
@@ -364,6 +370,7 @@ class ControlLoop:
         self.busy_since: float | None = None  # steady time the running call started (None: idle)
         self._last_done = -math.inf  # steady time [s] the last call returned
         self._idle_posted = -math.inf  # steady time [s] of the last post_idle
+        self._idle_since = math.inf  # steady time [s] the oldest waiting idle call was queued
         self._wake: threading.Timer | None = None  # brings the idle calls back after the quiet time
         self._thread: int | None = None  # ident of the thread that runs the calls (once it ran one)
         self._guard = node.create_guard_condition(self._run, callback_group=group)
@@ -388,27 +395,34 @@ class ControlLoop:
             self._idle.pop(key, None)
             self._idle[key] = (fn, args)
             self._idle_posted = time.monotonic()
+            self._idle_since = min(self._idle_since, self._idle_posted)
         self._guard.trigger()
 
     def run_and_wait(self, fn: Callable, *args, timeout: float = 10.0) -> bool:
         """Run ``fn(*args)`` in the control thread and wait up to ``timeout`` [s] for it to return; True
-        if it did. For a warm-up that must happen in the thread that will do the work: glibc gives each
-        thread its own malloc arena, and a thread's first large allocations grow it page by page (the
-        planner's first guide search, docs/PERFORMANCE.md "Step 0"). Called from the control thread
-        itself, ``fn`` runs at once."""
+        if it did (its exception is raised here). For a warm-up that must happen in the thread that will
+        do the work: glibc gives each thread its own malloc arena, and a thread's first large allocations
+        grow it page by page (the planner's first guide search, docs/PERFORMANCE.md "Step 0"). Called
+        from the control thread itself, ``fn`` runs at once."""
         if threading.get_ident() == self._thread:
             fn(*args)
             return True
         done = threading.Event()
+        failed: list[BaseException] = []
 
         def call() -> None:
             try:
                 fn(*args)
+            except Exception as err:  # noqa: BLE001 - the caller's to handle, not the loop's
+                failed.append(err)
             finally:
                 done.set()
 
         self.post(("run_and_wait", fn), call)
-        return done.wait(timeout)
+        finished = done.wait(timeout)
+        if failed:
+            raise failed[0]
+        return finished
 
     def pending(self) -> int:
         with self._lock:
@@ -422,14 +436,18 @@ class ControlLoop:
         self._thread = threading.get_ident()
         while True:
             with self._lock:
-                if self._queue:
+                now = time.monotonic()
+                waited = now - self._idle_since  # -inf with nothing idle waiting
+                overdue = waited >= IDLE_MAX_WAIT_S
+                if self._queue and not overdue:
                     _key, (fn, args) = self._queue.popitem(last=False)
                 elif self._idle:
-                    quiet_for = time.monotonic() - max(self._last_done, self._idle_posted)
-                    if quiet_for < IDLE_QUIET_S:
-                        self._wake_after(IDLE_QUIET_S - quiet_for)
+                    quiet_for = now - max(self._last_done, self._idle_posted)
+                    if quiet_for < IDLE_QUIET_S and not overdue:
+                        self._wake_after(min(IDLE_QUIET_S - quiet_for, IDLE_MAX_WAIT_S - waited))
                         return
                     _key, (fn, args) = self._idle.popitem(last=False)
+                    self._idle_since = now if self._idle else math.inf
                 else:
                     return
             self.busy_since = time.monotonic()

@@ -234,7 +234,11 @@ class PlannerNode(ManagedNode):
             # That warm-up searched in a thread of its own; the control thread's own first search would
             # still grow the thread's malloc arena: 7.3-10.7 ms on fig4's step 0, 4.6-5.9 ms after one
             # search here (docs/PERFORMANCE.md "Step 0").
-            self.loop.run_and_wait(warm_up_search, self.planner_params)
+            try:
+                self.loop.run_and_wait(warm_up_search, self.planner_params)
+            except Exception as err:  # noqa: BLE001 - a warm-up: the first search then pays, or fails itself
+                self.get_logger().warning(f"the guide search's warm-up failed ({type(err).__name__}: {err}); "
+                                          "the first search pays its cost")
         self.path_pub = self.create_lifecycle_publisher(Path, topics.PLAN, topics.LATCHED_QOS)
         self.path_wire = PathWire(self.frames.world)
         for poses in (self.planner.params.N_p + 1, 1):  # its plans and the hold path, off the first step

@@ -355,5 +355,44 @@ def test_run_and_wait_runs_in_the_control_thread_and_waits_for_it(domain):
             "inner", threading.get_ident()), timeout=WAIT_S)), inner_done.set()))
         assert inner_done.wait(WAIT_S)
         assert nested == [True] and threads["inner"] == threads["step"]
+
+        def refuse():
+            raise ValueError("warm-up refused")
+
+        with pytest.raises(ValueError, match="warm-up refused"):
+            loop.run_and_wait(refuse, timeout=WAIT_S)
+        assert loop.exceptions == 0  # the caller's error, not the loop's
     finally:
+        spun.close()
+
+
+def test_idle_housekeeping_runs_within_its_longest_wait_while_the_loop_never_pauses(domain):
+    """A lock-step mission steps without a pause until it ends: its new sources are still logged while
+    it runs, once IDLE_MAX_WAIT_S has passed, between two of its calls."""
+    from auv_msgs_py.node_runtime import IDLE_MAX_WAIT_S, IDLE_QUIET_S
+
+    spun = Spun(domain, _with_control_loop("never_idle_test"))
+    done = threading.Event()
+    stop = threading.Event()
+    calls = [0]
+    try:
+        loop = spun.node.loop
+
+        def step():  # a step that brings the next one, IDLE_QUIET_S / 4 apart, until told to stop
+            calls[0] += 1
+            time.sleep(IDLE_QUIET_S / 4)  # the step's own work, not a synchronisation
+            if not stop.is_set():
+                loop.post("step", step)
+
+        posted = time.monotonic()
+        loop.post("step", step)
+        loop.post_idle("announce", lambda: done.set())
+        assert done.wait(WAIT_S)
+        ran_after = time.monotonic() - posted
+        steps_before = calls[0]
+        stop.set()
+        assert ran_after >= IDLE_MAX_WAIT_S
+        assert steps_before > IDLE_MAX_WAIT_S / IDLE_QUIET_S  # the loop was stepping all along
+    finally:
+        stop.set()
         spun.close()
