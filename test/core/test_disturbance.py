@@ -52,11 +52,15 @@ def tracker(**settings) -> LmpcTracker:
     return t
 
 
-def test_disabled_estimator_is_the_paper_lmpc_bit_for_bit():
+def test_disabled_estimator_is_the_paper_lmpc():
+    """The τ of the commit before the observer, recorded on the processor it ran on. There it is the same
+    bit for bit; on another one OpenBLAS picks other kernels (AVX-512 or AVX2), which moves the last bits:
+    ≈ 1e-9 relative on an AVX2 processor (2026-12-17), where a change to the law moves τ by far more."""
     golden = np.loadtxt(GOLDEN, delimiter=",")
     for column, settings in ((0, {}), (3, {"use_contraction": False})):
         run = run_tracking_loop(tracker(**PAPER_SETTINGS, **settings), REFERENCE, X0, len(golden), T, 10)
-        assert np.array_equal(run.taus, golden[:, column:column + 3]), settings
+        np.testing.assert_allclose(run.taus, golden[:, column:column + 3], rtol=1e-7, atol=1e-6,
+                                   err_msg=str(settings))
 
 
 def test_estimate_converges_to_a_constant_force_and_the_tracking_is_offset_free():
