@@ -403,10 +403,17 @@ class ControlLoop:
         if it did (its exception is raised here). For a warm-up that must happen in the thread that will
         do the work: glibc gives each thread its own malloc arena, and a thread's first large allocations
         grow it page by page (the planner's first guide search, docs/PERFORMANCE.md "Step 0"). Called
-        from the control thread itself, ``fn`` runs at once."""
+        from the control thread itself, ``fn`` runs at once; before the node is in an executor (an
+        autostart node's configure in its constructor), it is queued as the control thread's first call
+        and not waited for (False)."""
         if threading.get_ident() == self._thread:
             fn(*args)
             return True
+        if self._node.executor is None:
+            # Not spun yet (an autostart node configures in its constructor): waiting would wait the
+            # whole timeout. Queued, the call is the control thread's first, before any step's input.
+            self.post(("run_and_wait", fn), fn, *args)
+            return False
         done = threading.Event()
         failed: list[BaseException] = []
 

@@ -396,3 +396,41 @@ def test_idle_housekeeping_runs_within_its_longest_wait_while_the_loop_never_pau
     finally:
         stop.set()
         spun.close()
+
+
+def test_run_and_wait_before_the_node_is_spun_queues_the_call_first_and_does_not_wait(domain):
+    """An autostart node configures in its constructor, before any executor spins it: run_and_wait must
+    not sit out its timeout there (a fleet's planners did, 10 s each), and the call still runs in the
+    control thread, before the inputs posted after it."""
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = _with_control_loop("unspun_test")(context)
+        ran: list[tuple[str, int]] = []
+        started = time.monotonic()
+        warm_up = lambda: ran.append(("warm_up", threading.get_ident()))  # noqa: E731
+        assert node.loop.run_and_wait(warm_up, timeout=WAIT_S) is False
+        assert time.monotonic() - started < 1.0 and ran == []
+        done = threading.Event()
+        node.loop.post("odom", lambda: (ran.append(("odom", threading.get_ident())), done.set()))
+        executor = GroupExecutor(context=context)
+        executor.add_node(node)
+        stop = threading.Event()
+
+        def spin():
+            while not stop.is_set():
+                executor.spin_once(timeout_sec=0.05)
+
+        spinner = threading.Thread(target=spin, daemon=True)
+        spinner.start()
+        try:
+            assert done.wait(WAIT_S)
+            assert [name for name, _ in ran] == ["warm_up", "odom"] and ran[0][1] == ran[1][1]
+            assert ran[0][1] != threading.get_ident()
+        finally:
+            stop.set()
+            spinner.join(WAIT_S)
+            executor.shutdown(timeout_sec=WAIT_S)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
