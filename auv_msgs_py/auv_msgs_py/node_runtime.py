@@ -412,7 +412,7 @@ class ControlLoop:
         if self._node.executor is None:
             # Not spun yet (an autostart node configures in its constructor): waiting would wait the
             # whole timeout. Queued, the call is the control thread's first, before any step's input.
-            self.post(("run_and_wait", fn), fn, *args)
+            self.post(("run_and_wait", object()), fn, *args)  # a key of its own: never replaced
             return False
         done = threading.Event()
         failed: list[BaseException] = []
@@ -425,7 +425,7 @@ class ControlLoop:
             finally:
                 done.set()
 
-        self.post(("run_and_wait", fn), call)
+        self.post(("run_and_wait", done), call)  # a key of its own: two callers never replace each other
         finished = done.wait(timeout)
         if failed:
             raise failed[0]
