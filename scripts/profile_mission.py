@@ -112,13 +112,9 @@ def breakdown(path: Path) -> tuple[float, dict[str, float], list[tuple[float, in
     return total, dict(areas), funcs
 
 
-def profiled_mission(args, out: Path, extra: list[str]) -> tuple[dict, dict] | None:
-    """One profiled mission into ``out``: (summary, {process: breakdown}), None (said) if it failed."""
-    prof = (out / "profile").resolve()
-    prof.mkdir(parents=True, exist_ok=True)
-    for old in prof.glob("*.pstats"):
-        old.unlink()
-    env = dict(os.environ, AUV_PROFILE_DIR=str(prof))
+def _mission(args, out: Path, extra: list[str], env: dict[str, str] | None = None) -> dict | None:
+    """One run_mission.py run into ``out``; its summary, None (said) unless it reached the goal or the
+    duration (a run that ends at the duration exits 1, so the exit status does not tell)."""
     proc = subprocess.run([sys.executable, REPO / "scripts" / "run_mission.py", "--scene", args.scene,
                            "--out", out, "--quiet", "--no-plots", *extra, *shlex.split(args.mission_args)],
                           env=env, capture_output=True, text=True, check=False)
@@ -126,6 +122,18 @@ def profiled_mission(args, out: Path, extra: list[str]) -> tuple[dict, dict] | N
     summary = json.loads(path.read_text()) if path.exists() else {}
     if summary.get("outcome") not in ("reached", "duration"):
         print(f"mission failed: {summary.get('reason')}\n{proc.stderr[-2000:]}", file=sys.stderr)
+        return None
+    return summary
+
+
+def profiled_mission(args, out: Path, extra: list[str]) -> tuple[dict, dict] | None:
+    """One profiled mission into ``out``: (summary, {process: breakdown}), None (said) if it failed."""
+    prof = (out / "profile").resolve()
+    prof.mkdir(parents=True, exist_ok=True)
+    for old in prof.glob("*.pstats"):
+        old.unlink()
+    summary = _mission(args, out, extra, dict(os.environ, AUV_PROFILE_DIR=str(prof)))
+    if summary is None:
         return None
     return summary, {p.stem.rsplit("-", 1)[0]: breakdown(p) for p in sorted(prof.glob("*.pstats"))}
 
@@ -204,15 +212,9 @@ def cpu_per_step(args) -> int:
     rows: dict[str, list[float]] = defaultdict(list)
     wall: list[float] = []
     for _ in range(args.cpu):
-        out = (args.out / "cpu").resolve()
-        proc = subprocess.run([sys.executable, REPO / "scripts" / "run_mission.py", "--scene", args.scene,
-                               "--out", out, "--quiet", "--no-plots", "--duration", str(args.full_duration),
-                               "--no-stop-at-goal", *shlex.split(args.mission_args)],
-                              capture_output=True, text=True, check=False)
-        path = out / "summary.json"
-        summary = json.loads(path.read_text()) if path.exists() else {}
-        if summary.get("outcome") not in ("reached", "duration"):  # not reached: exit status 1
-            print(f"mission failed: {summary.get('reason')}\n{proc.stderr[-2000:]}", file=sys.stderr)
+        summary = _mission(args, (args.out / "cpu").resolve(),
+                           ["--duration", str(args.full_duration), "--no-stop-at-goal"])
+        if summary is None:
             return 1
         for name, ms in summary["process_cpu_ms_per_step"].items():
             rows[name].append(ms)
