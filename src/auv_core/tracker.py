@@ -36,6 +36,7 @@ import numpy as np
 
 from .backend import CASADI, NUMPY
 from .casadi_runtime import BufferedCall, compiled
+from .condensing import Block, condensed_residuals, stage_function
 from .config import Timing
 from .disturbance import DisturbanceObserver, ObserverParams
 from .geometry import wrap_angle
@@ -315,32 +316,23 @@ class LmpcTracker:
         def rhs(xx: Any, tt: Any) -> Any:
             return falcon_rhs(xx, tt, self.model, CASADI)
 
-        sq_q = ca.DM(np.sqrt(p.state_weights))
+        sq_q = np.sqrt(p.state_weights)
         sq_r = ca.DM(np.sqrt(p.input_weights))
-        residuals = []
-        xi = x0
-        for i in range(n - 1):  # x_0 is measured: its cost term is a constant
-            xi = rk4_step(rhs, xi, forces[i], T)
-            err = xi - xref[:, i + 1]
-            # heading error wrapped inside the model (derivative 1): ψ_D needs no unwrapping per step
-            err = ca.vertcat(err[:2], wrap_angle(err[2], CASADI), err[3:])
-            residuals.append(sq_q * err)
+        # One stage of the prediction (RK4 of the model, the weighted error at its end), the single
+        # definition both the condensed step data and IPOPT's NLP are built from.
+        stage = stage_function(rhs, rk4_step, T, sq_q, _state_error)
         # τ_D is the wrench the reference needs (SPEC §6, the same formula as ReferenceSample.wrench); with
         # d̂ acting, the thrusters owe τ_D − d̂ of it.
         tauref = ca.horzcat(*[ca.vertcat(*feedforward_terms(xref[3, i], nudot_ref[0, i], xref[5, i],
                                                              nudot_ref[1, i], self.model, CASADI))
                               for i in range(n)])
         thrust_ref = tauref - ca.repmat(dist, 1, n) if self._estimating else tauref
-        residuals += [sq_r * (taus[i] - thrust_ref[:, i]) for i in range(n)]
+        linear = [sq_r * (taus[i] - thrust_ref[:, i]) for i in range(n)]
         if self._rate_penalty:
             sq_d = ca.DM(np.sqrt(p.input_rate_weights))
-            residuals += [sq_d * (taus[0] - tau_prev)]
-            residuals += [sq_d * (taus[i] - taus[i - 1]) for i in range(1, n)]
-        res = ca.vertcat(*residuals)
-        # Gauss-Newton (SPEC §12: the exact Hessian is indefinite): the compiled function returns the
-        # residual and its Jacobian; H = 2JᵀJ is one small numpy product (far cheaper than in SX).
-        jac = ca.densify(ca.jacobian(res, u))
-        hess_sparsity = ca.Sparsity.dense(nu, nu)
+            linear += [sq_d * (taus[0] - tau_prev)]
+            linear += [sq_d * (taus[i] - taus[i - 1]) for i in range(1, n)]
+        lin = ca.vertcat(*linear)  # affine in u and d̂: its Jacobians are constants
 
         # Contraction row (SPEC §8, §11): x₀ is a parameter, so everything but τ₀ is a number.
         law = evaluate(x0, terms0, z, self.gains, self.model, CASADI,
@@ -355,10 +347,28 @@ class LmpcTracker:
         row = ca.horzcat(s_g * tau_max.T, ca.DM.zeros(1, nu - 3))
         upper = bound - s_a
         v_val = 0.5 * s.T @ s
+        law_out = [row, upper, tau_h_sat, v_val, s_g, s_a, vdot_h, bound]
 
-        step_data = ca.Function(
-            "lmpc_step_data", [u, par], [res, jac, row, upper, tau_h_sat, v_val, s_g, s_a, vdot_h, bound]
-        )
+        # The step data: residual and Jacobian by condensing (condensing.py: one stage's code, not the
+        # horizon's), the rest from SX. Gauss-Newton (SPEC §12: the exact Hessian is indefinite): the
+        # compiled function returns the residual and its Jacobian; H = 2JᵀJ is one small numpy product.
+        # x_0 is measured: its cost term is a constant, the state residuals are x_1..x_{N−1}'s.
+        side = ca.Function("lmpc_side", [u, par],
+                           [x0, ca.horzcat(*forces[:n - 1]), xref[:, 1:], lin, *law_out])
+        u_mx, par_mx = ca.MX.sym("u", nu), ca.MX.sym("par", par.numel())
+        x0_mx, f_mx, refs_mx, lin_mx, *law_mx = side(u_mx, par_mx)
+        u_blocks = [_block(forces[:n - 1], u[3 * j:3 * j + 3]) for j in range(n)]
+        groups = [u_blocks]
+        if p.rti_split:
+            groups.append([Block(6, np.eye(6), [None] * (n - 1))])
+            if self._estimating:
+                groups.append([_block(forces[:n - 1], dist)])
+        state_res, jacs = condensed_residuals(stage, sq_q, x0_mx, [f_mx[:, i] for i in range(n - 1)],
+                                              [refs_mx[:, i] for i in range(n - 1)], groups)
+        res = ca.vertcat(state_res, lin_mx)
+        jac = ca.densify(ca.vertcat(jacs[0], ca.MX(_constant(ca.jacobian(lin, u), "the cost's linear part"))))
+        step_data = ca.Function("lmpc_step_data", [u_mx, par_mx], [res, jac, *law_mx])
+        hess_sparsity = ca.Sparsity.dense(nu, nu)
         self._step_data = BufferedCall(compiled(step_data, p.cache_dir) if p.compile else step_data)
         self._n_res = res.numel()
         if p.rti_split:
@@ -366,8 +376,10 @@ class LmpcTracker:
             # when estimating), for the first-order feedback; the law alone (cheap) for the exact
             # contraction row at the measured state.
             fb = ca.vertcat(x0, dist) if self._estimating else x0
-            prep = ca.Function("lmpc_prep_data", [u, par], [res, jac, ca.densify(ca.jacobian(res, fb))])
-            law_fn = ca.Function("lmpc_law", [par], [row, upper, tau_h_sat, v_val, s_g, s_a, vdot_h, bound])
+            jac_fb = ca.densify(ca.vertcat(ca.horzcat(*jacs[1:]),
+                                           ca.MX(_constant(ca.jacobian(lin, fb), "the cost's linear part"))))
+            prep = ca.Function("lmpc_prep_data", [u_mx, par_mx], [res, jac, jac_fb])
+            law_fn = ca.Function("lmpc_law", [par], law_out)
             self._prep_data = BufferedCall(compiled(prep, p.cache_dir) if p.compile else prep)
             self._law = BufferedCall(compiled(law_fn, p.cache_dir) if p.compile else law_fn)
         nc = 1 if p.use_contraction else 0
@@ -387,7 +399,12 @@ class LmpcTracker:
             qp_in[5][:] = -1.0
             qp_in[6][:] = 1.0
         else:
-            nlp = {"x": u, "p": par, "f": res.T @ res}
+            xi, state_sx = x0, []
+            for i in range(n - 1):
+                xi, r_i, _, _ = stage(xi, forces[i], xref[:, i + 1])
+                state_sx.append(r_i)
+            res_sx = ca.vertcat(*state_sx, lin)
+            nlp = {"x": u, "p": par, "f": res_sx.T @ res_sx}
             if nc:
                 nlp["g"] = row @ u - upper
             opts = {
@@ -894,6 +911,32 @@ def _lag_weights(dt: float, time_constant: float) -> tuple[float, float]:
     f(dt) = c + (f₀ − c)·decay and mean f over [0, dt] = c + (f₀ − c)·mean_weight."""
     decay = math.exp(-dt / time_constant)
     return decay, (time_constant / dt) * (1.0 - decay)
+
+
+def _state_error(x: Any, ref: Any) -> Any:
+    """x − x_D with the heading error wrapped inside the model (derivative 1): ψ_D needs no unwrapping
+    per step."""
+    err = x - ref
+    return ca.vertcat(err[:2], wrap_angle(err[2], CASADI), err[3:])
+
+
+def _constant(expr: ca.SX, what: str) -> ca.DM:
+    """``expr`` as numbers (a derivative of an affine expression); a symbol left in it is a bug here."""
+    if not expr.is_constant():
+        raise AssertionError(f"LmpcTracker: the derivative of {what} is not constant")
+    return ca.DM(ca.evalf(expr))
+
+
+def _block(forces: Sequence[ca.SX], v: ca.SX) -> Block:
+    """The block of variables ``v`` (3): ∂f_i/∂v per stage, diagonal (the thrust model never couples
+    axes), None where f_i does not depend on it."""
+    gains: list[np.ndarray | None] = []
+    for f_i in forces:
+        d = np.array(_constant(ca.jacobian(f_i, v), "a stage's force"))
+        if np.any(d - np.diag(np.diag(d))):
+            raise AssertionError("LmpcTracker: a stage's force couples axes")
+        gains.append(np.diag(d).copy() if np.any(d) else None)
+    return Block(v.numel(), None, gains)
 
 
 __all__ = ["PAPER_SETTINGS", "SMOOTH_INPUT_RATE_WEIGHTS", "SOLVERS", "LmpcTracker", "TrackerParams",
