@@ -72,8 +72,9 @@ def condensed_residuals(stage: ca.Function, weights: np.ndarray, x0: ca.MX, forc
                         refs: Sequence[ca.MX], blocks: Sequence[Sequence[Block]]
                         ) -> tuple[ca.MX, list[ca.MX]]:
     """The stacked residuals r_1..r_M of the roll-out from x0 under ``forces`` f_0..f_{M−1} (MX, 3 each)
-    towards ``refs`` x_D,1..x_D,M, and per group of ``blocks`` the dense Jacobian (6M, Σ sizes) of the
-    residuals in that group's blocks, side by side in their order."""
+    towards ``refs`` x_D,1..x_D,M, and per group of ``blocks`` the Jacobian (6M, Σ sizes) of the
+    residuals in that group's blocks, side by side in their order. The Jacobians keep their structural
+    zeros: densify once, where the caller assembles its whole matrix (each densify is a copy)."""
     steps = len(forces)
     if len(refs) != steps:
         raise ValueError(f"condensed_residuals: {steps} forces but {len(refs)} references")
@@ -109,7 +110,7 @@ def condensed_residuals(stage: ca.Function, weights: np.ndarray, x0: ca.MX, forc
     jacobians, start = [], 0
     for group in blocks:
         columns = slice(start, start + len(group))
-        jacobians.append(ca.densify(ca.vertcat(*[ca.horzcat(*row[columns]) for row in rows])))
+        jacobians.append(ca.vertcat(*[ca.horzcat(*row[columns]) for row in rows]))
         start += len(group)
     return ca.vertcat(*residuals), jacobians
 

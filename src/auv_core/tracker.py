@@ -427,9 +427,9 @@ class LmpcTracker:
 
         Only :data:`STEP_FIELDS` changed: swapped, nothing rebuilt ("swapped"). Any other field (weights,
         τ_max, R_Δ, budgets, observer tuning): the OCP and the QP solver are rebuilt around it — a new
-        compiled function when ``compile`` (cached in ``cache_dir``, seconds on the first build of those
-        values) — the warm start restarts from a τ_h rollout, and with a new τ_max or observer tuning the
-        observer restarts ("rebuilt"). The reference and the ISMC integral are kept. A change to a
+        compiled function when ``compile`` (cached in ``cache_dir``, about a second on the first build of
+        those values) — the warm start restarts from a τ_h rollout, and with a new τ_max or observer tuning
+        the observer restarts ("rebuilt"). The reference and the ISMC integral are kept. A change to a
         :data:`STRUCTURE_FIELDS` field raises ``ValueError`` naming it (build a new tracker instead)."""
         if not isinstance(params, TrackerParams):
             raise ValueError(f"LmpcTracker.retune needs TrackerParams, got {type(params).__name__}")
