@@ -1,9 +1,9 @@
 """CasADi at run time: compiled code cached on disk, and zero-copy calls (SPEC §12).
 
-SPEC §12: build solver objects once, call them many times; compiled code is cached. The tracker's QP
-data (a dense Gauss-Newton Hessian of a condensed horizon, ~70k SX instructions) costs ~0.3 ms in
-CasADi's virtual machine and a few tens of µs compiled. The cache key is a hash of the serialised
-function and the CasADi version, so a changed problem never loads stale code.
+SPEC §12: build solver objects once, call them many times; compiled code is cached. The tracker's step
+data (the residuals of a condensed horizon and their Gauss-Newton Jacobian) takes ≈ 0.4 ms in CasADi's
+virtual machine and ≈ 20 µs compiled. The cache key is a hash of the serialised function and the
+CasADi version, so a changed problem never loads stale code.
 """
 
 from __future__ import annotations

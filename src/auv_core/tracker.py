@@ -19,7 +19,8 @@ Solvers (``TrackerParams.solver``):
 Every solver output is checked — solver status, finiteness, the box, the contraction (to
 ``contraction_tol``), the time budget — and on any failure the step applies sat(τ_h) and says why.
 Solver objects are built once in the constructor; a step only builds a parameter vector (vectorised
-numpy) and calls them. All SX; the per-step QP data is compiled to C once and cached under .cache/.
+numpy) and calls them. The problem is SX; the step data (residuals and Jacobian) is an MX graph over one
+SX stage (:mod:`auv_core.condensing`), compiled to C once and cached under .cache/.
 """
 
 from __future__ import annotations
