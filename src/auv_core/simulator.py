@@ -159,6 +159,7 @@ class Simulator:
         self.x = at_rest if x0 is None else np.array(x0, dtype=float)
         self.t = 0.0
         self.steps = 0
+        self._present: tuple[float, object, list[ObstacleState]] | None = None  # obstacles() at (t, scene's)
         self.min_clearance = self.clearance()
         self.collided = self.min_clearance < 0.0
         #: ids of the obstacles the hull has touched, at any substep (which obstacle a contact was with)
@@ -229,8 +230,12 @@ class Simulator:
         return list(self._measured_obstacles[1])
 
     def obstacles(self) -> list[ObstacleState]:
-        """Obstacles present now, with positions and velocities (the one motion definition)."""
-        return obstacles_at(self.scene, self.t)
+        """Obstacles present now, with positions and velocities (the one motion definition); computed
+        once per step and scene (a step's status, outcome and measurement each ask)."""
+        present = self._present
+        if present is None or present[0] != self.t or present[1] is not self.scene.obstacles:
+            present = self._present = (self.t, self.scene.obstacles, obstacles_at(self.scene, self.t))
+        return list(present[2])
 
     @property
     def radius(self) -> float:
@@ -239,7 +244,7 @@ class Simulator:
 
     def clearance(self) -> float:
         """Hull-to-surface distance [m] to the nearest obstacle present now (inf if none)."""
-        return clearance(self.x[:2], obstacles_at(self.scene, self.t), self.radius)
+        return clearance(self.x[:2], self.obstacles(), self.radius)
 
     def step(self, tau: Sequence[float] | np.ndarray) -> np.ndarray:
         """Advance one control step under the body wrench τ (N, N, N m) held constant; return x.

@@ -60,6 +60,11 @@ def test_substep_clearance_and_contacts_are_those_of_the_scene_motion():
             expected_min = min(expected_min, clearance(p, present, sim.radius))
             expected_contacts |= {o.id for o in present if clearance(p, [o], sim.radius) < 0.0}
         assert sim.min_clearance == expected_min
+        # what the step reports (status, outcome, measurement): the obstacles of its own time, not the last
+        # step's (obstacles() is computed once per step)
+        now = obstacles_at(sim.scene, sim.t)
+        assert sim.obstacles() == now and sim.obstacles() == now
+        assert sim.clearance() == clearance(sim.x[:2], now, sim.radius)
     assert sim.contact_ids == expected_contacts and {1, 5} <= expected_contacts
     assert sim.collided
 
