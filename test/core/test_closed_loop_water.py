@@ -11,6 +11,9 @@ from auv_core.water import CurrentParams
 
 
 def test_fig4_in_a_current_with_noisy_delayed_odometry_and_dropouts_reaches_without_collision():
+    # A marginal scenario: the controllers do not compensate the one-step delay, and about one sensing
+    # seed in five collides (docs/WATER.md "A delayed navigation solution is not compensated"); seed 3
+    # reaches with 0.02 m of clearance, and a change at rounding level can move that.
     sensing = SensingParams(pose_sigma=(0.02, 0.02, 0.01), twist_sigma=(0.01, 0.01, 0.005), delay_steps=1,
                             dropout_probability=0.1, seed=3)
     # The planner's margin covers the navigation noise (docs/WATER.md: 0.07 m is the ideal plant's).
