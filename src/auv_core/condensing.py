@@ -41,18 +41,33 @@ class Block:
     initial: np.ndarray | None
     gains: Sequence[np.ndarray | None]
 
+    def __post_init__(self) -> None:
+        if any(gain is not None for gain in self.gains) and self.size != NF:
+            raise ValueError(f"Block.size: a block a stage's force depends on has {NF} entries, "
+                             f"got {self.size}")
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One stage of the roll-out, ``function``: (x_i, f_i, x_D,i+1) → (x_{i+1}, r_{i+1}, A_i, B_i) in SX,
+    and the weights w (6,) its residual r = w ⊙ e carries (:func:`stage_function`)."""
+
+    function: ca.Function
+    weights: np.ndarray
+
 
 def stage_function(rhs: Callable[[Any, Any], Any], step: Callable[..., Any], sample_time: float,
-                   weights: np.ndarray, error: Callable[[Any, Any], Any]) -> ca.Function:
-    """(x_i, f_i, x_D,i+1) → (x_{i+1}, r_{i+1}, A_i, B_i): one stage of the roll-out in SX.
+                   weights: np.ndarray, error: Callable[[Any, Any], Any]) -> Stage:
+    """One stage of the roll-out.
 
     ``step(rhs, x, f, T)`` integrates ẋ = rhs(x, f) over ``sample_time`` T [s] (RK4 of the model),
     ``error(x, x_D)`` is the state error whose derivative in x is the identity, ``weights`` w (6,)."""
     x, f, ref = ca.SX.sym("x", NX), ca.SX.sym("f", NF), ca.SX.sym("x_ref", NX)
     nxt = step(rhs, x, f, sample_time)
     residual = ca.DM(weights) * error(nxt, ref)
-    return ca.Function("condensed_stage", [x, f, ref],
-                       [nxt, residual, ca.jacobian(nxt, x), ca.jacobian(nxt, f)])
+    function = ca.Function("condensed_stage", [x, f, ref],
+                           [nxt, residual, ca.jacobian(nxt, x), ca.jacobian(nxt, f)])
+    return Stage(function, np.asarray(weights, dtype=float))
 
 
 def _propagation(size: int, forced: bool, weights: np.ndarray) -> ca.Function:
@@ -68,9 +83,8 @@ def _propagation(size: int, forced: bool, weights: np.ndarray) -> ca.Function:
                        [nxt, ca.diag(ca.DM(weights)) @ nxt])
 
 
-def condensed_residuals(stage: ca.Function, weights: np.ndarray, x0: ca.MX, forces: Sequence[ca.MX],
-                        refs: Sequence[ca.MX], blocks: Sequence[Sequence[Block]]
-                        ) -> tuple[ca.MX, list[ca.MX]]:
+def condensed_residuals(stage: Stage, x0: ca.MX, forces: Sequence[ca.MX], refs: Sequence[ca.MX],
+                        blocks: Sequence[Sequence[Block]]) -> tuple[ca.MX, list[ca.MX]]:
     """The stacked residuals r_1..r_M of the roll-out from x0 under ``forces`` f_0..f_{M−1} (MX, 3 each)
     towards ``refs`` x_D,1..x_D,M, and per group of ``blocks`` the Jacobian (6M, Σ sizes) of the
     residuals in that group's blocks, side by side in their order. The Jacobians keep their structural
@@ -87,7 +101,7 @@ def condensed_residuals(stage: ca.Function, weights: np.ndarray, x0: ca.MX, forc
             return None, None
         key = (block.size, gain is not None)
         if key not in functions:
-            functions[key] = _propagation(block.size, gain is not None, weights)
+            functions[key] = _propagation(block.size, gain is not None, stage.weights)
         args = [a, ca.MX(NX, block.size) if sens is None else sens]
         if gain is not None:
             args += [b, ca.MX(ca.DM(gain))]
@@ -100,7 +114,7 @@ def condensed_residuals(stage: ca.Function, weights: np.ndarray, x0: ca.MX, forc
     residuals, rows = [], []
     x = x0
     for i in range(steps):
-        x, residual, a, b = stage(x, forces[i], refs[i])
+        x, residual, a, b = stage.function(x, forces[i], refs[i])
         residuals.append(residual)
         row = []
         for k, block in enumerate(flat):
@@ -115,4 +129,4 @@ def condensed_residuals(stage: ca.Function, weights: np.ndarray, x0: ca.MX, forc
     return ca.vertcat(*residuals), jacobians
 
 
-__all__ = ["Block", "condensed_residuals", "stage_function"]
+__all__ = ["Block", "Stage", "condensed_residuals", "stage_function"]

@@ -364,7 +364,7 @@ class LmpcTracker:
             groups.append([Block(6, np.eye(6), [None] * (n - 1))])
             if self._estimating:
                 groups.append([_block(forces[:n - 1], dist)])
-        state_res, jacs = condensed_residuals(stage, sq_q, x0_mx, [f_mx[:, i] for i in range(n - 1)],
+        state_res, jacs = condensed_residuals(stage, x0_mx, [f_mx[:, i] for i in range(n - 1)],
                                               [refs_mx[:, i] for i in range(n - 1)], groups)
         res = ca.vertcat(state_res, lin_mx)
         jac = ca.densify(ca.vertcat(jacs[0], ca.MX(_constant(ca.jacobian(lin, u), "the cost's linear part"))))
@@ -402,7 +402,7 @@ class LmpcTracker:
         else:
             xi, state_sx = x0, []
             for i in range(n - 1):
-                xi, r_i, _, _ = stage(xi, forces[i], xref[:, i + 1])
+                xi, r_i, _, _ = stage.function(xi, forces[i], xref[:, i + 1])
                 state_sx.append(r_i)
             res_sx = ca.vertcat(*state_sx, lin)
             nlp = {"x": u, "p": par, "f": res_sx.T @ res_sx}

@@ -71,7 +71,7 @@ def test_a_linear_model_gets_its_closed_form_jacobians():
     u_blocks = [Block(3, None, [np.full(3, coeff[i, j]) if coeff[i, j] else None for i in range(steps)])
                 for j in range(n_u)]
     groups = [u_blocks, [Block(6, np.eye(6), [None] * steps)], [Block(3, None, [np.ones(3)] * steps)]]
-    res, (jac_u, jac_x0, jac_d) = condensed_residuals(stage, w, x0, forces, refs, groups)
+    res, (jac_u, jac_x0, jac_d) = condensed_residuals(stage, x0, forces, refs, groups)
     values = [rng.normal(size=3 * n_u), rng.normal(size=6), rng.normal(size=3)]
     ref_values = [rng.normal(size=6) for _ in range(steps)]
     got = [np.array(o) for o in ca.Function("f", [u, x0, d, *refs], [res, jac_u, jac_x0, jac_d])(
@@ -94,8 +94,12 @@ def test_a_linear_model_gets_its_closed_form_jacobians():
         np.testing.assert_allclose(have, want, rtol=1e-12, atol=1e-12)
 
 
+def test_a_forced_block_of_another_size_is_refused_naming_the_field():
+    with pytest.raises(ValueError, match="Block.size: .* 3 entries, got 6"):
+        Block(6, None, [np.ones(3)])
+
+
 def test_mismatched_references_are_refused_with_their_counts():
     stage = stage_function(lambda x, f: x, _discrete, 0.1, np.ones(6), _error)
     with pytest.raises(ValueError, match="2 forces but 1 references"):
-        condensed_residuals(stage, np.ones(6), ca.MX.sym("x0", 6), [ca.MX.sym("f", 3)] * 2,
-                            [ca.MX.sym("r", 6)], [])
+        condensed_residuals(stage, ca.MX.sym("x0", 6), [ca.MX.sym("f", 3)] * 2, [ca.MX.sym("r", 6)], [])
