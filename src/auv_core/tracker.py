@@ -40,8 +40,7 @@ from .casadi_runtime import BufferedCall, compiled
 from .condensing import Block, condensed_residuals, stage_function
 from .config import Timing
 from .disturbance import DisturbanceObserver, ObserverParams
-from .geometry import wrap_angle
-from .ismc import IsmcController, IsmcGains, evaluate
+from .ismc import IsmcController, IsmcGains, evaluate, pose_error
 from .models import DEFAULT_FALCON, FalconParams, falcon_rhs, falcon_step, rk4_step
 from .reference import Reference, ReferenceSample, feedforward_terms, station_reference
 from .validation import (
@@ -915,10 +914,9 @@ def _lag_weights(dt: float, time_constant: float) -> tuple[float, float]:
 
 
 def _state_error(x: Any, ref: Any) -> Any:
-    """x − x_D with the heading error wrapped inside the model (derivative 1): ψ_D needs no unwrapping
-    per step."""
-    err = x - ref
-    return ca.vertcat(err[:2], wrap_angle(err[2], CASADI), err[3:])
+    """x − x_D with the heading error wrapped inside the model (``ismc.pose_error``, derivative 1): ψ_D
+    needs no unwrapping per step."""
+    return ca.vertcat(*pose_error(x, ref, CASADI), x[3:] - ref[3:])
 
 
 def _constant(expr: ca.SX, what: str) -> ca.DM:
