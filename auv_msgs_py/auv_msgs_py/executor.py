@@ -25,6 +25,12 @@ from the subscription's own thread. For the same reason no entity is shared betw
 group thread waits on its own guard condition, not on rclpy's SIGINT guard (a shutdown wakes them
 through :meth:`GroupExecutor.wake`).
 
+Each group's callbacks run holding the group's :func:`exclusive_lock`, so that code outside the
+executor may run a call *as* the group, in its own thread, while the group's thread is idle: the
+:class:`~auv_msgs_py.node_runtime.ControlLoop` does, for an input whose check ends with the control
+group free (no second thread woken per input, docs/PERFORMANCE.md "Inputs handed on without a
+thread switch").
+
 A ``ReentrantCallbackGroup`` is served by one thread too (its callbacks run one after the other: a
 stricter guarantee than it asks for; the nodes here use none). Callbacks may be coroutines that do
 not wait (rclpy's waitables are ``async def``); a coroutine that waits on a future is driven again at
@@ -69,6 +75,29 @@ _NODE_LISTS = {"sub": "subscriptions", "timer": "timers", "guard": "guards", "cl
                "service": "services", "waitable": "waitables"}
 
 
+_LOCKS_LOCK = threading.Lock()
+
+
+def exclusive_lock(group) -> threading.Lock:
+    """The lock a :class:`GroupExecutor` thread holds while it runs a callback of ``group`` (one per
+    group, made on first use). Whoever holds it may run code as one of the group's callbacks: nothing
+    else of the group runs meanwhile. Only this executor takes it; under rclpy's executors it excludes
+    nothing."""
+    lock = getattr(group, "_auv_exclusive_lock", None)
+    if lock is None:
+        with _LOCKS_LOCK:
+            lock = getattr(group, "_auv_exclusive_lock", None)
+            if lock is None:
+                lock = threading.Lock()
+                group._auv_exclusive_lock = lock
+    return lock
+
+
+def group_thread_name(group) -> str:
+    """The name of the thread a :class:`GroupExecutor` serves ``group`` in."""
+    return f"group-{id(group):x}"
+
+
 def _ready(wait_set, kind: str, entities: list) -> list:
     """The ``entities`` (all of one ``kind`` of the wait set) that the last wait found ready."""
     if not entities:
@@ -94,8 +123,10 @@ class _GroupThread:
         self.group = group
         self._wake = GuardCondition(callback=None, callback_group=None, context=executor.context)
         self._dirty = True
+        self._lock = exclusive_lock(group)
         self._pending: list = []  # coroutines of this group waiting on something
-        self.thread = threading.Thread(target=self._main, name=f"group-{id(group):x}", daemon=True)
+        self.thread = threading.Thread(target=self._main, name=group_thread_name(group),
+                                       daemon=True)
 
     def start(self) -> None:
         self.thread.start()
@@ -223,8 +254,9 @@ class _GroupThread:
                 run(waitable.execute, data)
         if self._pending:
             pending, self._pending = self._pending, []
-            for coro in pending:
-                self._drive(coro)
+            with self._lock:
+                for coro in pending:
+                    self._drive(coro)
         if self.executor.task_thread() is self:
             self.executor.run_tasks()
         if self.executor.batch_s > 0.0:
@@ -232,12 +264,13 @@ class _GroupThread:
         return True
 
     def _run(self, callback, *args) -> None:
-        try:
-            result = callback(*args)
-            if inspect.iscoroutine(result):
-                self._drive(result)
-        except Exception as err:
-            self.executor.report(err)
+        with self._lock:
+            try:
+                result = callback(*args)
+                if inspect.iscoroutine(result):
+                    self._drive(result)
+            except Exception as err:
+                self.executor.report(err)
 
     def _drive(self, coro) -> None:
         try:
@@ -247,6 +280,10 @@ class _GroupThread:
             self.executor.report(err)
 
     def _serve(self, srv, request, header) -> None:
+        with self._lock:
+            self._serve_locked(srv, request, header)
+
+    def _serve_locked(self, srv, request, header) -> None:
         try:
             response = srv.callback(request, srv.srv_type.Response())
             if inspect.iscoroutine(response):

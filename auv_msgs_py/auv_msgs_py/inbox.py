@@ -928,7 +928,7 @@ class Inbox:
         # costs 0.4 ms a line, 1.3 ms on a first call from a module (it reads the caller's source to find
         # its line), which on step 0 of a lock-step mission came before the planner's odometry.
         if self._deliver_in_control:
-            self._inputs.loop.post(self, self._deliver, value, stamp, arrival, keep=self._keep)
+            self._inputs.loop.post(self, self._deliver, value, stamp, arrival, keep=self._keep, inline=True)
         else:
             self._deliver(value, stamp, arrival)
         if new_source is not None:

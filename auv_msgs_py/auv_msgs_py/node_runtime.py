@@ -21,6 +21,8 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, MultiThreadedExecutor
 
+from .executor import GroupExecutor, exclusive_lock, group_thread_name
+
 EXIT_OK, EXIT_BAD_CONFIG, EXIT_FATAL = 0, 2, 3
 
 
@@ -97,11 +99,12 @@ class StepTrace:
     """Timestamps (CLOCK_MONOTONIC [s], one clock for every process of the host) of what a node does
     with each message, to follow one lock-step step across processes: ``take <topic>`` when an Inbox
     starts checking a message and ``taken <topic>`` when it is done with it, ``post <topic>`` when it
-    hands the accepted value to the control loop, ``run <function>`` when the control thread starts a
-    posted call, ``done <function>`` when it returns, ``pub <topic>`` when a message is handed to rclpy,
-    ``gc start <generation>`` / ``gc stop <generation>`` around each garbage collection (any thread's).
-    Enabled by :data:`TRACE_ENV` (off by default: it wraps those four methods and adds a gc callback);
-    ``dump(name)`` writes ``<dir>/<name>-<pid>.trace.json``: a list of [t, event]."""
+    hands the accepted value to the control loop, ``run <function>`` when a posted call starts (in the
+    control thread, or inline in the poster's), ``done <function>`` when it returns, ``pub <topic>``
+    when a message is handed to rclpy, ``gc start <generation>`` / ``gc stop <generation>`` around each
+    garbage collection (any thread's). Enabled by :data:`TRACE_ENV` (off by default: it wraps those
+    four methods and adds a gc callback); ``dump(name)`` writes ``<dir>/<name>-<pid>.trace.json``: a
+    list of [t, event]."""
 
     def __init__(self, directory: str) -> None:
         from rclpy.publisher import Publisher
@@ -137,9 +140,9 @@ class StepTrace:
 
         post = ControlLoop.post
 
-        def traced_post(loop, key, fn, *args, keep=1):
+        def traced_post(loop, key, fn, *args, keep=1, inline=False):
             note((clock(), f"post {getattr(key, 'resolved', key)}"))
-            return post(loop, key, fn, *args, keep=keep)
+            return post(loop, key, fn, *args, keep=keep, inline=inline)
 
         ControlLoop.post = traced_post  # type: ignore[method-assign]
 
@@ -263,14 +266,12 @@ def node_executor(node, choice: str = "group"):
     """The executor every node spins in: one thread per callback group of :class:`NodeGroups` plus the
     default group (parameter and lifecycle services, rclpy's /clock), so validating a flood of inputs,
     the control step and the watchdog never wait for each other (each group is mutually exclusive in
-    itself). :class:`auv_msgs_py.executor.GroupExecutor`, or for ``choice`` ``multithreaded`` (see
+    itself; an input's delivery runs in its own thread only while the control group is free). :class:`auv_msgs_py.executor.GroupExecutor`, or for ``choice`` ``multithreaded`` (see
     :data:`EXECUTOR_ENV`) rclpy's MultiThreadedExecutor, the one before it."""
     executor: Executor
     if choice == "multithreaded":
         executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
     else:
-        from .executor import GroupExecutor
-
         executor = GroupExecutor()
     executor.add_node(node)
     return executor
@@ -329,7 +330,8 @@ def _spin_guarded(executor, node):
 class NodeGroups:
     """The callback groups of a node, one worker thread each (:func:`node_executor`):
 
-    - ``inputs``: every subscription (:class:`auv_msgs_py.inbox.Inbox`): take, check, convert;
+    - ``inputs``: every subscription (:class:`auv_msgs_py.inbox.Inbox`): take, check, convert, and
+      when the control group is free, deliver (:meth:`ControlLoop.post`, inline);
     - ``control``: what the node does with validated inputs (:class:`ControlLoop`) and its step timers;
     - ``watchdog``: timers that must fire while the control step runs or inputs flood in (odometry
       timeout, lock-step start-up and command timeouts, idle and input reports).
@@ -347,12 +349,20 @@ class ControlLoop:
     ``post(key, fn, *args)`` queues ``fn(*args)`` and wakes the control group (a guard condition); a
     queued call with the same ``key`` is replaced (only the newest value of an input matters), unless
     ``keep`` > 1 lets that many calls of one key wait. Calls run in the order they were (last) posted.
+    ``post(..., inline=True)`` (an Inbox's delivery) runs the call at once in the caller's thread when
+    nothing is queued and the control group is free, holding the group's
+    :func:`~auv_msgs_py.executor.exclusive_lock` as its own thread would (so it excludes the group's
+    timers too): waking the control thread for it cost 0.3-0.5 ms per input in a lock-step mission, and
+    a quarter of the nodes' CPU (docs/PERFORMANCE.md "Inputs handed on without a thread switch"). Only
+    under :class:`~auv_msgs_py.executor.GroupExecutor`, whose threads take that lock; never from the
+    watchdog, which must stay free to see a step that hangs.
     ``post_idle(key, fn, *args)`` queues housekeeping that must not delay a step: it runs only when no
     posted call is waiting and none has run for :data:`IDLE_QUIET_S` since it was queued and since the
     last call (a pause between steps; a lock-step step's inputs come a fraction of a millisecond apart,
     so running at the first empty queue put it between a step's obstacles and its odometry), or once it
     has waited :data:`IDLE_MAX_WAIT_S`. ``run_and_wait(fn, *args)`` runs a call in the control thread and
-    waits for it; its exception is raised in the caller.
+    waits for it; its exception is raised in the caller (the threads that run posted calls:
+    :func:`run_in_group` for an input group's).
     An exception in a call is logged, counted (``exceptions``, ``last_exception``) and handed to
     ``on_error`` (if any); ``FatalNodeError`` ends the node.
     """
@@ -372,10 +382,14 @@ class ControlLoop:
         self._idle_posted = -math.inf  # steady time [s] of the last post_idle
         self._idle_since = math.inf  # steady time [s] the oldest waiting idle call was queued
         self._wake: threading.Timer | None = None  # brings the idle calls back after the quiet time
-        self._thread: int | None = None  # ident of the thread that runs the calls (once it ran one)
+        self._thread: int | None = None  # ident of the control group's thread (once it ran a call)
+        self._runner: int | None = None  # ident of the thread running a call now (None: none runs)
+        self._group_lock = exclusive_lock(group)
         self._guard = node.create_guard_condition(self._run, callback_group=group)
 
-    def post(self, key: Hashable, fn: Callable, *args, keep: int = 1) -> None:
+    def post(self, key: Hashable, fn: Callable, *args, keep: int = 1, inline: bool = False) -> None:
+        if inline and self._run_inline(fn, args):
+            return
         with self._lock:
             if keep <= 1:
                 if self._queue.pop((key, 0), None) is not None:
@@ -389,6 +403,19 @@ class ControlLoop:
                     del self._queue[old]
                     self.superseded += 1
         self._guard.trigger()
+
+    def _run_inline(self, fn: Callable, args: tuple) -> bool:
+        """Run ``fn(*args)`` here if nothing is queued and the control group is free (False: not run)."""
+        if not isinstance(self._node.executor, GroupExecutor):
+            return False  # rclpy's executors do not take the group's lock: it would exclude nothing
+        with self._lock:
+            if self._queue or not self._group_lock.acquire(blocking=False):
+                return False
+        try:
+            self._execute(fn, args)
+        finally:
+            self._group_lock.release()
+        return True
 
     def post_idle(self, key: Hashable, fn: Callable, *args) -> None:
         with self._lock:
@@ -406,7 +433,7 @@ class ControlLoop:
         from the control thread itself, ``fn`` runs at once; before the node is in an executor (an
         autostart node's configure in its constructor), it is queued as the control thread's first call
         and not waited for (False)."""
-        if threading.get_ident() == self._thread:
+        if threading.get_ident() in (self._thread, self._runner):
             fn(*args)
             return True
         if self._node.executor is None:
@@ -457,22 +484,28 @@ class ControlLoop:
                     self._idle_since = now if self._idle else math.inf
                 else:
                     return
-            self.busy_since = time.monotonic()
-            try:
-                self._call(fn, args)
-            except FatalNodeError:
-                raise
-            except Exception as err:  # one bad call must not end the node
-                self.exceptions += 1
-                self.last_exception = f"{type(err).__name__}: {err}"
-                self._node.get_logger().error(
-                    f"control: {getattr(fn, '__name__', fn)!s} raised {self.last_exception} "
-                    f"({self.exceptions} so far)", throttle_duration_sec=5.0)
-                if self._on_error is not None:
-                    self._on_error(err)
-            finally:
-                self.busy_since = None
-                self._last_done = time.monotonic()
+            self._execute(fn, args)
+
+    def _execute(self, fn: Callable, args: tuple) -> None:
+        """Run one call (the control group's thread, or an inline post's) and account for it."""
+        self._runner = threading.get_ident()
+        self.busy_since = time.monotonic()
+        try:
+            self._call(fn, args)
+        except FatalNodeError:
+            raise
+        except Exception as err:  # one bad call must not end the node
+            self.exceptions += 1
+            self.last_exception = f"{type(err).__name__}: {err}"
+            self._node.get_logger().error(
+                f"control: {getattr(fn, '__name__', fn)!s} raised {self.last_exception} "
+                f"({self.exceptions} so far)", throttle_duration_sec=5.0)
+            if self._on_error is not None:
+                self._on_error(err)
+        finally:
+            self.busy_since = None
+            self._runner = None
+            self._last_done = time.monotonic()
 
     def _wake_after(self, delay: float) -> None:
         """Trigger the control group again in ``delay`` [s] (called with the lock held); one pending
@@ -489,6 +522,42 @@ class ControlLoop:
         self._wake = threading.Timer(delay, wake)
         self._wake.daemon = True
         self._wake.start()
+
+
+def run_in_group(node, group, fn: Callable, *args, timeout: float = 10.0) -> bool:
+    """Run ``fn(*args)`` as a callback of ``group`` (in the thread that serves it) and wait up to
+    ``timeout`` [s] for it to return; True if it did (its exception is raised here). For a warm-up in
+    an input group's thread, which runs the control loop's calls inline (:meth:`ControlLoop.post`),
+    as :meth:`ControlLoop.run_and_wait` is for the control thread. Before the node is in an executor
+    (an autostart node's configure in its constructor) the call waits for the group's thread to start
+    and is not waited for (False; its failure is logged); called from that thread, it runs at once."""
+    if threading.current_thread().name == group_thread_name(group):
+        fn(*args)
+        return True
+    waited = node.executor is not None
+    done = threading.Event()
+    failed: list[BaseException] = []
+
+    def call() -> None:
+        try:
+            fn(*args)
+        except Exception as err:  # noqa: BLE001 - the caller's to handle, or logged
+            failed.append(err)
+            if not waited:
+                node.get_logger().warning(f"{getattr(fn, '__name__', fn)!s} in its group's thread: "
+                                          f"{type(err).__name__}: {err}")
+        finally:
+            done.set()
+
+    guard = node.create_guard_condition(call, callback_group=group)
+    guard.trigger()
+    if not waited:
+        return False  # the guard stays (one idle entity): destroyed with the node
+    finished = done.wait(timeout)
+    node.destroy_guard_condition(guard)
+    if failed:
+        raise failed[0]
+    return finished
 
 
 def main_for(make_node):

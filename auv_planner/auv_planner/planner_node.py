@@ -78,6 +78,7 @@ from auv_msgs_py.node_runtime import (
     LockstepPeriodGuard,
     NodeGroups,
     main_for,
+    run_in_group,
     steady_clock,
 )
 from auv_msgs_py.params import READ_ONLY_PARAMETERS, declare_dataclass, refuse_undeclared
@@ -231,11 +232,13 @@ class PlannerNode(ManagedNode):
         # (docs/PERFORMANCE.md, start-up).
         wait_search_ready()
         if self.planner_params.guidance:
-            # That warm-up searched in a thread of its own; the control thread's own first search would
-            # still grow the thread's malloc arena: 7.3-10.7 ms on fig4's step 0, 4.6-5.9 ms after one
-            # search here (docs/PERFORMANCE.md "Step 0").
+            # That warm-up searched in a thread of its own; a step's own first search would still grow
+            # its thread's malloc arena: 7.3-10.7 ms on fig4's step 0, 4.6-5.9 ms after one search here
+            # (docs/PERFORMANCE.md "Step 0"). Steps run in the input thread (an input's delivery, inline)
+            # and in the control thread (one queued behind another call): both search once here.
             try:
                 self.loop.run_and_wait(warm_up_search, self.planner_params)
+                run_in_group(self, self.groups.inputs, warm_up_search, self.planner_params)
             except Exception as err:  # noqa: BLE001 - a warm-up: the first search then pays, or fails itself
                 self.get_logger().warning(f"the guide search's warm-up failed ({type(err).__name__}: {err}); "
                                           "the first search pays its cost")

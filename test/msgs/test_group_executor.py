@@ -434,3 +434,166 @@ def test_run_and_wait_before_the_node_is_spun_queues_the_call_first_and_does_not
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def _intervals_overlap(a: list[tuple[float, float]], b: list[tuple[float, float]]) -> list:
+    return [(x, y) for x in a for y in b if x[0] < y[1] and y[0] < x[1]]
+
+
+def test_an_input_runs_inline_when_the_control_group_is_free_and_never_beside_the_groups_timers(domain):
+    """ControlLoop.post(inline=True), an Inbox's delivery: with nothing queued and the control group
+    free the call runs at once in the poster's thread (no second thread woken per input), holding the
+    group's lock, so it never overlaps the group's own callbacks (a timer here; the simulator's
+    lock-step watch and its outcome file were the race a lock-free version had); with a call running
+    or queued it waits its turn in the control thread, in the order posted."""
+    from auv_msgs_py.node_runtime import ControlLoop
+
+    group = MutuallyExclusiveCallbackGroup()
+    timer_runs: list[tuple[float, float]] = []
+    posted_runs: list[tuple[float, float]] = []
+    where: list[tuple[str, int]] = []
+
+    def make(context):
+        node = rclpy.create_node("inline_test", context=context)
+        node.loop = ControlLoop(node, group)
+
+        def tick():
+            start = time.monotonic()
+            time.sleep(0.002)  # the timer's own work
+            timer_runs.append((start, time.monotonic()))
+
+        node.create_timer(0.003, tick, callback_group=group)
+        return node
+
+    spun = Spun(domain, make)
+    try:
+        loop = spun.node.loop
+        here = threading.get_ident()
+
+        def call(name: str, done: threading.Event | None = None) -> None:
+            start = time.monotonic()
+            where.append((name, threading.get_ident()))
+            time.sleep(0.001)  # the step's own work
+            posted_runs.append((start, time.monotonic()))
+            if done is not None:
+                done.set()
+
+        for k in range(200):
+            done = threading.Event()
+            loop.post("odom", call, f"odom{k}", done, inline=True)
+            assert done.wait(WAIT_S)
+        assert len(timer_runs) > 20, timer_runs
+        assert _intervals_overlap(timer_runs, posted_runs) == []
+        inline_runs = sum(ident == here for _name, ident in where)
+        assert 0 < inline_runs <= 200, where  # inline whenever the timer was not running
+        # Behind a running call, in order, in the control thread.
+        release, started = threading.Event(), threading.Event()
+        loop.post("slow", lambda: (started.set(), release.wait(WAIT_S)))
+        assert started.wait(WAIT_S)
+        where.clear()
+        last = threading.Event()
+        loop.post("a", call, "a", inline=True)
+        loop.post("b", call, "b", last, inline=True)
+        assert where == []  # not run here while the group is busy
+        release.set()
+        assert last.wait(WAIT_S)
+        assert [name for name, _ in where] == ["a", "b"]
+        assert all(ident != here for _name, ident in where)
+        assert spun.errors == [] and loop.exceptions == 0
+    finally:
+        spun.close()
+
+
+def test_run_and_wait_from_an_inline_call_runs_at_once(domain):
+    """A call run inline in an input's thread may itself ask run_and_wait: it runs at once there, as
+    from the control thread, instead of waiting for a control thread it keeps from running."""
+    spun = Spun(domain, _with_control_loop("inline_nested_test"))
+    try:
+        loop = spun.node.loop
+        here = threading.get_ident()
+        ran: list[tuple[bool, int]] = []
+        for _attempt in range(20):  # until one ran inline (the group can be busy finishing a call)
+            done = threading.Event()
+            started = time.monotonic()
+            def outer(done=done):
+                ran.append((loop.run_and_wait(lambda: None, timeout=WAIT_S), threading.get_ident()))
+                done.set()
+
+            loop.post("outer", outer, inline=True)
+            assert done.wait(WAIT_S)
+            assert ran[-1][0] is True
+            assert time.monotonic() - started < WAIT_S / 2  # not a timed-out wait
+            if ran[-1][1] == here:
+                break
+        assert ran[-1][1] == here, ran
+    finally:
+        spun.close()
+
+
+def test_inline_posts_run_in_the_control_thread_under_rclpys_executor(domain):
+    """Under rclpy's MultiThreadedExecutor (AUV_EXECUTOR=multithreaded) nothing takes the group's lock,
+    so an inline post would exclude nothing: it goes to the control thread as before."""
+    from rclpy.executors import MultiThreadedExecutor
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    node = _with_control_loop("inline_mt_test")(context)
+    executor = MultiThreadedExecutor(num_threads=2, context=context)
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    try:
+        ran: list[int] = []
+        done = threading.Event()
+        node.loop.post("odom", lambda: (ran.append(threading.get_ident()), done.set()), inline=True)
+        assert done.wait(WAIT_S)
+        assert ran[0] != threading.get_ident()
+    finally:
+        executor.shutdown(timeout_sec=WAIT_S)
+        spinner.join(WAIT_S)
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def test_run_in_group_runs_in_that_groups_thread_and_waits_for_it(domain):
+    """node_runtime.run_in_group (the planner's warm-up in its input thread): the call runs in the
+    thread serving the group, the caller gets control back once it returned and gets its exception;
+    before the node is spun it is left for the group's thread and not waited for."""
+    from auv_msgs_py.node_runtime import run_in_group
+
+    group = MutuallyExclusiveCallbackGroup()
+    threads: dict[str, int] = {}
+    sub_ran = threading.Event()
+
+    def make(context):
+        node = rclpy.create_node("run_in_group_test", context=context)
+        node.create_subscription(String, "run_in_group_probe", lambda _m: (
+            threads.setdefault("sub", threading.get_ident()), sub_ran.set()), 10, callback_group=group)
+        node.early = run_in_group(node, group, lambda: threads.setdefault("early", threading.get_ident()))
+        return node
+
+    spun = Spun(domain, make)
+    try:
+        assert spun.node.early is False
+        pub = spun.node.create_publisher(String, "run_in_group_probe", 10)
+        deadline = time.monotonic() + WAIT_S
+        while not sub_ran.is_set() and time.monotonic() < deadline:
+            pub.publish(String(data="x"))
+            sub_ran.wait(0.05)
+        assert sub_ran.is_set()
+
+        def warm_up():
+            time.sleep(0.05)  # a warm-up's work: the caller must not get control back before it is done
+            threads["warm_up"] = threading.get_ident()
+
+        assert run_in_group(spun.node, group, warm_up, timeout=WAIT_S)
+        assert threads["warm_up"] == threads["sub"] == threads["early"] != threading.get_ident()
+
+        def refuse():
+            raise ValueError("warm-up refused")
+
+        with pytest.raises(ValueError, match="warm-up refused"):
+            run_in_group(spun.node, group, refuse, timeout=WAIT_S)
+        assert spun.errors == []
+    finally:
+        spun.close()
