@@ -266,7 +266,8 @@ def node_executor(node, choice: str = "group"):
     """The executor every node spins in: one thread per callback group of :class:`NodeGroups` plus the
     default group (parameter and lifecycle services, rclpy's /clock), so validating a flood of inputs,
     the control step and the watchdog never wait for each other (each group is mutually exclusive in
-    itself; an input's delivery runs in its own thread only while the control group is free). :class:`auv_msgs_py.executor.GroupExecutor`, or for ``choice`` ``multithreaded`` (see
+    itself; an input's delivery runs in its own thread only while the control group is free).
+    :class:`auv_msgs_py.executor.GroupExecutor`, or for ``choice`` ``multithreaded`` (see
     :data:`EXECUTOR_ENV`) rclpy's MultiThreadedExecutor, the one before it."""
     executor: Executor
     if choice == "multithreaded":
