@@ -235,6 +235,25 @@ def test_goal_inside_obstacle_is_refused(launch, graph_probe):
     assert "inside obstacle 4" in planner.output()
 
 
+def run_refused(cmd: list, env: dict, timeout: float = 60.0) -> subprocess.CompletedProcess:
+    """Run a node that must refuse its configuration and exit. One that hangs instead (seen once, on a
+    fresh clone's CI: the planner printed its refusal and was still alive 60 s later) is made to dump
+    every thread's Python stack (faulthandler, SIGABRT) before the test fails, so the hang says where."""
+    proc = subprocess.Popen([str(a) for a in cmd], env={**env, "PYTHONFAULTHANDLER": "1"},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGABRT)
+        try:
+            out, err = proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, err = proc.communicate()
+        pytest.fail(f"still running {timeout:g} s after its refusal; its threads:\n{out}{err}")
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
 @pytest.mark.parametrize(
     ("role", "param", "needle"),
     [("sim", "substeps:=0", "substeps"), ("sim", "mode:=fast", "mode"),
@@ -242,8 +261,7 @@ def test_goal_inside_obstacle_is_refused(launch, graph_probe):
      ("tracker", "rho:=1.5", "rho")],
 )
 def test_bad_parameter_stops_node_naming_it(role, param, needle, ros_env):
-    proc = subprocess.run([str(a) for a in argv(role, param)], env=ros_env, capture_output=True,
-                          text=True, timeout=60, check=False)
+    proc = run_refused(argv(role, param), ros_env)
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert needle in proc.stderr and param.split(":=")[1] in proc.stderr
 
@@ -355,8 +373,7 @@ def test_shipped_params_file_loads_and_a_bad_one_is_refused(role, package, confi
     assert proc.stop(signal.SIGINT) == 0
     bad = tmp_path / "bad.yaml"
     bad.write_text(f"{node}:\n  ros__parameters:\n    dt: -0.2\n    T: -0.2\n    sample_time: -0.2\n")
-    proc = subprocess.run([str(a) for a in argv(role)] + ["--params-file", str(bad)], env=ros_env,
-                          capture_output=True, text=True, timeout=60, check=False)
+    proc = run_refused(argv(role) + ["--params-file", bad], ros_env)
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert "-0.2" in proc.stderr
 
