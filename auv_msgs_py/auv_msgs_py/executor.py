@@ -281,19 +281,16 @@ class _GroupThread:
 
     def _serve(self, srv, request, header) -> None:
         with self._lock:
-            self._serve_locked(srv, request, header)
-
-    def _serve_locked(self, srv, request, header) -> None:
-        try:
-            response = srv.callback(request, srv.srv_type.Response())
-            if inspect.iscoroutine(response):
-                response = _run_coroutine(response)
+            try:
+                response = srv.callback(request, srv.srv_type.Response())
                 if inspect.iscoroutine(response):
-                    response.close()
-                    raise RuntimeError(f"service {srv.srv_name}: a callback that waits is not supported")
-            srv.send_response(response, header)
-        except Exception as err:
-            self.executor.report(err)
+                    response = _run_coroutine(response)
+                    if inspect.iscoroutine(response):
+                        response.close()
+                        raise RuntimeError(f"service {srv.srv_name}: a callback that waits is not supported")
+                srv.send_response(response, header)
+            except Exception as err:
+                self.executor.report(err)
 
     def _answer(self, cli, header, response) -> None:
         try:
