@@ -16,9 +16,10 @@ the summary (``foreign_publishers``).
 
 Processes: every child dies with the mission, even when the mission is SIGKILLed (parent-death
 signal: SIGKILL for the nodes, SIGTERM for the recorder, which then closes the bag). The stop is
-ordered: the simulator first, then the recorder is drained (it holds the simulator's final odometry
-and diagnostics, and the planner's and tracker's answers to them; ``--drain-timeout``), then planner
-and tracker, then the recorder closes the bag; summary.json is computed from the bag streaming.
+ordered: the simulator first (once the recorder holds its final odometry, when it finished: a stopped
+writer takes its unread samples with it), then the recorder is drained (it holds the simulator's final
+odometry and diagnostics, and the planner's and tracker's answers to them; ``--drain-timeout``), then
+planner and tracker, then the recorder closes the bag; summary.json is computed from the bag streaming.
 
 Real water: ``--profile NAME|PATH`` (auv_core/profiles, e.g. ``realistic``; docs/WATER.md) runs the
 mission on that plant: the simulator gets the current, the mismatched plant model (its ``falcon.*``),
@@ -810,24 +811,37 @@ def _missing(status: dict | None, targets) -> list[str]:
             if held.get(topic, {}).get("stamps", {}).get(str(stamp), 0) < n]
 
 
+def _wait_recorded(r: Run, monitor: Monitor, recorder, targets) -> list[str]:
+    """Wait up to ``--drain-timeout`` for the recorder to hold ``targets`` (:func:`_drain_targets`'
+    form); what it still misses (nothing without a live recorder to wait for)."""
+    missing = _missing(None, targets)
+    end = time.monotonic() + r.args.drain_timeout
+    while recorder is not None and recorder.alive() and time.monotonic() < end:
+        missing = _missing(read_json(r.recorder_status_path), targets)
+        if not missing:
+            break
+        monitor.spin_for(0.02)
+    return missing
+
+
 def _stop_in_order(r: Run, monitor: Monitor) -> None:
-    """Simulator first (nothing new after its final step), then wait until the recorder holds the
-    final step and its answers, then planner and tracker, then the recorder (it closes the bag)."""
+    """Simulator first (nothing new after its final step; when it finished, once the recorder holds
+    that step's odometry), then wait until the recorder holds the final step and its answers, then
+    planner and tracker, then the recorder (it closes the bag)."""
     r.cpu_s = {name: cpu_seconds(child.pid) for name, child in r.children.items()}
     sim = r.children.get("sim")
+    recorder = r.children.get("recorder")
+    finished = read_json(r.sim_state_path)
+    if sim is not None and finished is not None and finished.get("finished"):
+        # Its last step's messages may not be taken yet by a recorder that takes them in batches, and
+        # stopping it first lost that whole step from a bag (/clock, /obstacles, /odom, /tf; once in CI,
+        # its answers recorded): most likely unread samples go with their writer.
+        _wait_recorded(r, monitor, recorder, [("/odom", int(finished["stamp_ns"]), 1)])
     if sim is not None:
         sim.stop()
     r.sim_final = read_json(r.sim_state_path)
-    recorder = r.children.get("recorder")
     if r.sim_final is not None and recorder is not None and recorder.alive():
-        targets = _drain_targets(r, r.sim_final)
-        missing = _missing(None, targets)
-        end = time.monotonic() + r.args.drain_timeout
-        while time.monotonic() < end and recorder.alive():
-            missing = _missing(read_json(r.recorder_status_path), targets)
-            if not missing:
-                break
-            monitor.spin_for(0.02)
+        missing = _wait_recorded(r, monitor, recorder, _drain_targets(r, r.sim_final))
         r.drain = {"drained": not missing, "missing": missing}
         if missing:
             print(f"run_mission: the recorder did not get {missing} within {r.args.drain_timeout:.0f} s",
