@@ -29,6 +29,10 @@ BUILD_INPUTS := $(wildcard $(addsuffix /package.xml,$(PACKAGES)) $(addsuffix /se
 
 MISSION_ARGS ?=
 PYTEST_ARGS ?=
+# pytest-xdist workers (0: serial). The tests that start processes or join DDS run one after another on
+# one worker, as in a serial run; the in-process maths and adapters run beside them on the other
+# (test/conftest.py, --dist loadgroup). The suite took 14-15 min serial on a slow day, over the budget.
+PYTEST_WORKERS ?= 2
 
 .PHONY: help setup build mission test lint pytest reproduce bench soak replay clean
 
@@ -101,7 +105,7 @@ typecheck-core: $(VENV_STAMP)
 	$(MYPY) $(MYPY_CORE)
 
 pytest: $(BUILD_STAMP) $(CACHE_STAMP) bytecode
-	$(RUN) $(PY) -m pytest $(PYTEST_ARGS)
+	$(RUN) $(PY) -m pytest $(if $(filter-out 0,$(PYTEST_WORKERS)),-n $(PYTEST_WORKERS) --dist loadgroup) $(PYTEST_ARGS)
 
 test: lint pytest
 

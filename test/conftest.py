@@ -4,6 +4,7 @@ and node processes whose output is shown when a test fails."""
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import pytest
 
@@ -119,3 +120,24 @@ def run_mission_module():
 def recorder_module():
     """scripts/bag_recorder.py as a module (importing it installs no signal handler)."""
     return script_module("bag_recorder")
+
+
+#: Fixtures of tests that start node processes or join DDS (this file's).
+_PROCESS_FIXTURES = frozenset({"ros_domain", "ros_env", "graph_probe", "launch"})
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist (``make test``: ``-n 2 --dist loadgroup``) the tests that start processes, join
+    DDS or time themselves against the wall clock form one group, run one after another on one worker
+    as in a serial run: two missions side by side, one of them under SCHED_FIFO, starve each other's
+    real-time steps and solver budgets. Everything else (test/core, test/msgs without DDS: the
+    in-process maths and adapters) runs on the other worker beside them, one module per group so that
+    a module's fixtures are built once."""
+    here = Path(__file__).resolve().parent
+    in_process = {here / "core", here / "msgs"}
+    for item in items:
+        path = Path(str(item.path)).resolve()
+        alone = (item.get_closest_marker("ros") is not None
+                 or _PROCESS_FIXTURES.intersection(getattr(item, "fixturenames", ()))
+                 or path.parent not in in_process)
+        item.add_marker(pytest.mark.xdist_group("processes" if alone else path.stem))

@@ -192,13 +192,15 @@ def _synthetic_bag(path: Path, steps: int) -> None:
 
 
 def test_summary_streams_the_bag_in_bounded_memory(tmp_path, run_mission_module):
-    """Issue 10: the end-of-run statistics read the bag one message at a time: 10x the bag, about the
-    same peak memory (reading it whole would take ~10x)."""
+    """Issue 10: the end-of-run statistics read the bag one message at a time: 3x the bag, about the
+    same peak memory (reading it whole would take ~3x)."""
     import tracemalloc
 
     run_mission = run_mission_module
     peaks = {}
-    for steps in (1500, 15000):
+    # From ~1500 steps on the peak is the reader's own (2.6-3.0 MB, chunks full); under tracemalloc the
+    # read takes ~2.5 ms per step, so 15000 steps took ~60 s on a slow day.
+    for steps in (1500, 4500):
         bag = tmp_path / f"bag{steps}"
         _synthetic_bag(bag, steps)
         tracemalloc.start()
@@ -208,7 +210,8 @@ def test_summary_streams_the_bag_in_bounded_memory(tmp_path, run_mission_module)
         assert stats["odom_messages"] == steps and stats["path_messages"] == steps // 10
         assert stats["tracking_rmse_m"] < 1e-9  # the vehicle is exactly on the plan in force
         assert stats["path_length_m"] == pytest.approx(0.01 * (steps - 1))
-    assert peaks[15000] < 1.5 * peaks[1500] + 1_000_000, peaks
+    # Held whole, 4500 odometry messages as Python objects are ~8 MB: well past this bound.
+    assert peaks[4500] < 1.5 * peaks[1500] + 1_000_000, peaks
 
 
 @pytest.mark.ros

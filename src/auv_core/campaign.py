@@ -3,7 +3,9 @@
 The soak (``scripts/soak.py``) maps :func:`run_scene` over its jobs serially, on a local process pool
 (``--workers N``) or on a Dask cluster (``--cluster ADDRESS``); the rows are the same in all three,
 because a row depends on the job alone: the scene, the plant's noise and the controllers are seeded by
-the job's seed, and the tracker reused between a worker's scenes is reset by ``run_closed_loop``.
+the job's seed, the tracker reused between a worker's scenes is reset by ``run_closed_loop``, and its
+solve-time budget counts the solver's own CPU time (``LmpcTracker(budget_clock=time.thread_time)``),
+so a worker preempted on a loaded machine falls back no more often than the serial run.
 A new campaign option is a new field of :class:`SceneJob` used in :func:`run_scene`, so it reaches
 every executor unchanged. The fleet soak (``soak.py --fleet N``) maps :func:`run_fleet_scene` over
 :class:`FleetJob` s the same way (one row per vehicle; the trackers a worker reuses are reset by
@@ -12,6 +14,7 @@ every executor unchanged. The fleet soak (``soak.py --fleet N``) maps :func:`run
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -100,7 +103,8 @@ def _tracker_for(mission: Mission) -> LmpcTracker:
     for tracker in _TRACKERS:
         if tracker.params == mission.tracker_params:
             return tracker
-    tracker = LmpcTracker(mission.tracker_params, mission.vehicle.model, mission.gains)
+    tracker = LmpcTracker(mission.tracker_params, mission.vehicle.model, mission.gains,
+                          budget_clock=time.thread_time)
     _TRACKERS.append(tracker)
     return tracker
 
@@ -130,7 +134,8 @@ def run_fleet_scene(job: FleetJob) -> list[dict[str, Any]]:
     if any(t.params != m.tracker_params for t in _FLEET_TRACKERS):
         _FLEET_TRACKERS.clear()  # another tracking margin: other tracker parameters
     while len(_FLEET_TRACKERS) < len(missions):
-        _FLEET_TRACKERS.append(LmpcTracker(m.tracker_params, model=m.vehicle.model, gains=m.gains))
+        _FLEET_TRACKERS.append(LmpcTracker(m.tracker_params, model=m.vehicle.model, gains=m.gains,
+                                           budget_clock=time.thread_time))
     r = run_fleet(scene, missions, _FLEET_TRACKERS, PlanSharingParams(enabled=job.sharing == "on"))
     return [{"seed": job.seed, "vehicles": job.vehicles, "sharing": job.sharing, "vehicle": v.name,
              "outcome": v.outcome, "reason": v.reason, "collisions": v.collisions,

@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 import time
 from collections import Counter, deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -80,8 +80,8 @@ class TrackerParams:
     ``input_weights`` diag R_t; ``tau_max`` (N, N, N m) per-axis bound; ``rho`` ∈ (0, 1] contraction
     relaxation; ``use_contraction`` False gives plain MPC (the comparison row). Budgets: ``sqp_iterations``
     QPs per step (default 1 = pure RTI), ``max_qp_iterations`` per QP (0 forces a fallback),
-    ``max_nlp_iterations`` for IPOPT, ``max_solve_time`` [s] wall time of the solver calls in one step.
-    Tolerances:
+    ``max_nlp_iterations`` for IPOPT, ``max_solve_time`` [s] time of the solver calls in one step (by
+    ``LmpcTracker``'s ``budget_clock``: wall time, unless a campaign gives CPU time). Tolerances:
     ``contraction_tol`` relative (to 1 + |sᵀa| + |bound|), ``bound_tol`` relative to τ_max. ``compile``
     the QP-data function to C once, cached in ``cache_dir`` ("": ``<repo>/.cache/auv_core``).
 
@@ -242,6 +242,11 @@ class LmpcTracker:
         tracker.set_reference(PlanReference(plan))       # on every new plan
         result = tracker.step(t, measured_state)           # every control step
         apply(result.tau)
+
+    ``budget_clock`` [s] times the solver calls that ``max_solve_time`` bounds: the wall clock by default,
+    since on a vehicle a solve that was preempted is late all the same. An offline campaign passes
+    ``time.thread_time`` (the solver's own CPU time): there a preempted solve is only a loaded machine,
+    and its fallback would make a scene's outcome depend on what else ran (``auv_core.campaign``).
     """
 
     def __init__(
@@ -249,8 +254,10 @@ class LmpcTracker:
         params: TrackerParams | None = None,
         model: FalconParams = DEFAULT_FALCON,
         gains: IsmcGains | None = None,
+        budget_clock: Callable[[], float] = time.perf_counter,
     ) -> None:
         self.params = params or TrackerParams()
+        self._budget_clock = budget_clock
         self.model = model
         self.gains = gains or IsmcGains()
         self._tau_max = np.asarray(self.params.tau_max, dtype=float)
@@ -590,9 +597,9 @@ class LmpcTracker:
         data = self._step_data()
         law = _law_values(data[4:10])  # copied: the buffers are reused by _solve
 
-        solve_started = time.perf_counter()
+        solve_started = self._budget_clock()
         u_opt, iterations, failure = self._solve(par, data)
-        solve_time = time.perf_counter() - solve_started
+        solve_time = self._budget_clock() - solve_started
         return self._finish(t, x, sample, law, u_opt, iterations, failure, solve_time, started, False)
 
     def prepare(self) -> bool:
@@ -666,9 +673,9 @@ class LmpcTracker:
             qp_in[2][:] = row
             qp_in[4][:] = upper
         qp_in[7][:] = prep.u
-        solve_started = time.perf_counter()
+        solve_started = self._budget_clock()
         u_opt, iterations, failure = self._run_qp()
-        solve_time = time.perf_counter() - solve_started
+        solve_time = self._budget_clock() - solve_started
         return self._finish(t, x, prep.sample, law, u_opt, iterations, failure, solve_time, started, True)
 
     def _finish(self, t: float, x: np.ndarray, sample: ReferenceSample, law: _LawValues,

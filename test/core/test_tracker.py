@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
@@ -90,6 +92,33 @@ def test_iteration_budget_zero_falls_back_to_clipped_tau_h():
     _closed_loop(tracker, reference, 15, check=check)
     assert tracker.fallback_count == 15
     assert tracker.fallback_reasons["solver failed"] == 15
+
+
+@pytest.mark.parametrize("clock, falls_back", [(time.perf_counter, True), (time.thread_time, False)],
+                         ids=["wall clock (a vehicle)", "thread CPU time (a campaign)"])
+def test_a_solve_held_up_past_the_budget_falls_back_only_by_the_wall_clock(clock, falls_back):
+    """Step 3's QP is held up 0.15 s (a preempted process: no CPU used) against a 0.1 s budget. Timed by
+    the wall clock it is late and the step falls back to τ_h; timed by the thread's CPU time (what a
+    campaign gives) it is on time, and every wrench is the unhindered tracker's."""
+    reference = SineReference()
+    _, unhindered = _closed_loop(LmpcTracker(), reference, 5)
+    tracker = LmpcTracker(budget_clock=clock)
+    run_qp, calls = tracker._run_qp, []
+
+    def held_up():
+        calls.append(None)
+        if len(calls) == 3:
+            time.sleep(0.15)
+        return run_qp()
+
+    tracker._run_qp = held_up  # type: ignore[method-assign]
+    _, results = _closed_loop(tracker, reference, 5)
+    assert [r.fallback for r in results] == [False, False, falls_back, False, False]
+    if falls_back:
+        assert results[2].reason.startswith("time budget exceeded"), results[2].reason
+    else:
+        for got, want in zip(results, unhindered, strict=True):
+            np.testing.assert_array_equal(got.tau, want.tau)
 
 
 def test_a_failed_daqp_qp_names_its_status_and_the_next_step_solves_again():

@@ -23,8 +23,9 @@ before = threading.Event(); before_thread = threading.Thread(target=before.wait)
 refused = realtime.apply_thread_priority(int(sys.argv[1]))
 after = threading.Event(); after_thread = threading.Thread(target=after.wait); after_thread.start()
 policies = sorted(set(realtime.thread_policies().values()))
+threads = len(realtime.thread_ids())  # before the two are let go: a thread that ended is not listed
 before.set(); after.set()
-print(json.dumps({"refused": refused, "threads": len(realtime.thread_ids()), "policies": policies}))
+print(json.dumps({"refused": refused, "threads": threads, "policies": policies}))
 """
 
 
