@@ -125,19 +125,34 @@ def recorder_module():
 #: Fixtures of tests that start node processes or join DDS (this file's).
 _PROCESS_FIXTURES = frozenset({"ros_domain", "ros_env", "graph_probe", "launch"})
 
+#: Modules of test/ whose tests run real-time missions, SCHED_FIFO missions, kills and stops against
+#: deadlines, latency measurements or wall-clock solver budgets: under pytest-xdist, one at a time.
+ONE_AT_A_TIME = frozenset({
+    "test_attacks", "test_input_boundary", "test_faults", "test_mission", "test_mission_process",
+    "test_stack_done_when", "test_campaigns", "test_bag_recorder", "test_tracker_latency", "test_bench_tools",
+})
+
+
+_ALONE = pytest.StashKey[bool]()
+
 
 def pytest_collection_modifyitems(config, items):
-    """Under pytest-xdist (``make test``: ``-n 2 --dist loadgroup``) the tests that start processes, join
-    DDS or time themselves against the wall clock form one group, run one after another on one worker
-    as in a serial run: two missions side by side, one of them under SCHED_FIFO, starve each other's
-    real-time steps and solver budgets. Everything else (test/core, test/msgs without DDS: the
-    in-process maths and adapters) runs on the other worker beside them, one module per group so that
-    a module's fixtures are built once."""
+    """Under pytest-xdist (``make test``: ``-n 2 --dist loadgroup``) the tests of :data:`ONE_AT_A_TIME`,
+    and those of test/core and test/msgs that join DDS, form one group, run in order on one worker as in
+    a serial run: two such missions side by side starve each other's real-time steps (one of them
+    under SCHED_FIFO starves everything) and solver budgets. Every other module is a group of its own
+    (its fixtures built once), run on the other worker beside them: the in-process maths and adapters,
+    and the lock-step missions and node start-ups, which a loaded core only slows."""
     here = Path(__file__).resolve().parent
     in_process = {here / "core", here / "msgs"}
     for item in items:
         path = Path(str(item.path)).resolve()
-        alone = (item.get_closest_marker("ros") is not None
-                 or _PROCESS_FIXTURES.intersection(getattr(item, "fixturenames", ()))
-                 or path.parent not in in_process)
-        item.add_marker(pytest.mark.xdist_group("processes" if alone else path.stem))
+        joins_dds = (item.get_closest_marker("ros") is not None
+                     or _PROCESS_FIXTURES.intersection(getattr(item, "fixturenames", ())))
+        alone = ((path.parent == here and path.stem in ONE_AT_A_TIME)
+                 or (path.parent in in_process and joins_dds))
+        item.add_marker(pytest.mark.xdist_group("one_at_a_time" if alone else str(path.relative_to(here))))
+        item.stash[_ALONE] = bool(alone)
+    # The long group first (a stable sort: its own order and every module's stay as collected), so a
+    # worker starts on it at once instead of after the in-process modules.
+    items.sort(key=lambda item: not item.stash[_ALONE])
