@@ -29,9 +29,10 @@ BUILD_INPUTS := $(wildcard $(addsuffix /package.xml,$(PACKAGES)) $(addsuffix /se
 
 MISSION_ARGS ?=
 PYTEST_ARGS ?=
-# pytest-xdist workers (0: serial). The tests that start processes or join DDS run one after another on
-# one worker, as in a serial run; the in-process maths and adapters run beside them on the other
-# (test/conftest.py, --dist loadgroup). The suite took 14-15 min serial on a slow day, over the budget.
+# pytest-xdist workers (0: serial). The modules that run real-time or SCHED_FIFO missions, kill against
+# deadlines or time solver budgets run one after another on one worker, as in a serial run; every other
+# module runs beside them (test/conftest.py, --dist loadgroup). Serial, the suite took 14-15 min on a
+# slow day, over the budget.
 PYTEST_WORKERS ?= 2
 
 .PHONY: help setup build mission test lint pytest reproduce bench soak replay clean
