@@ -125,15 +125,15 @@ def recorder_module():
 #: Fixtures of tests that start node processes or join DDS (this file's).
 _PROCESS_FIXTURES = frozenset({"ros_domain", "ros_env", "graph_probe", "launch"})
 
+#: The xdist group of the tests run one at a time.
+ALONE = "one_at_a_time"
+
 #: Modules of test/ whose tests run real-time missions, SCHED_FIFO missions, kills and stops against
 #: deadlines, latency measurements or wall-clock solver budgets: under pytest-xdist, one at a time.
 ONE_AT_A_TIME = frozenset({
     "test_attacks", "test_input_boundary", "test_faults", "test_mission", "test_mission_process",
     "test_stack_done_when", "test_campaigns", "test_bag_recorder", "test_tracker_latency", "test_bench_tools",
 })
-
-
-_ALONE = pytest.StashKey[bool]()
 
 
 def pytest_collection_modifyitems(config, items):
@@ -151,8 +151,7 @@ def pytest_collection_modifyitems(config, items):
                      or _PROCESS_FIXTURES.intersection(getattr(item, "fixturenames", ())))
         alone = ((path.parent == here and path.stem in ONE_AT_A_TIME)
                  or (path.parent in in_process and joins_dds))
-        item.add_marker(pytest.mark.xdist_group("one_at_a_time" if alone else str(path.relative_to(here))))
-        item.stash[_ALONE] = bool(alone)
+        item.add_marker(pytest.mark.xdist_group(ALONE if alone else str(path.relative_to(here))))
     # The long group first (a stable sort: its own order and every module's stay as collected), so a
     # worker starts on it at once instead of after the in-process modules.
-    items.sort(key=lambda item: not item.stash[_ALONE])
+    items.sort(key=lambda item: item.get_closest_marker("xdist_group").args[0] != ALONE)
