@@ -327,7 +327,12 @@ class GroupExecutor(Executor):
         self.takes_per_wake = _BATCH_TAKES if batch_s > 0.0 else 1
         self._threads: dict[int, _GroupThread] = {}
         self._threads_lock = threading.Lock()
-        self._errors: queue.SimpleQueue = queue.SimpleQueue()
+        # queue.Queue, not SimpleQueue: spin_once waits on it in the main thread, and a recorder whose
+        # stop signal came during SimpleQueue's C-level timed wait (CPython 3.11) stayed in spin_once
+        # past its 0.1 s timeout until its 20 s stop deadline, three times under load (2026-12-17;
+        # no Python thread held the GIL). Queue waits on a threading lock, whose timed acquire
+        # resumes a signal-interrupted wait against its deadline.
+        self._errors: queue.Queue = queue.Queue()
         self._task_thread: _GroupThread | None = None
         _LIVE.add(self)
 
